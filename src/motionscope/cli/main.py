@@ -1,0 +1,55 @@
+"""``motionscope`` command line: one sub-command per verb, each in its own module here.
+
+Every user-fixable problem is a :class:`~motionscope.errors.MotionscopeError`; it is printed as one line
+on stderr and the process exits non-zero, never with a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .. import __version__
+from ..errors import MotionscopeError
+
+# verb -> module under motionscope.cli; each module has register(subparsers).
+VERBS = ["detect", "demo", "eval", "bench", "scene"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad options as one line and exit code 2 (its default is usage + 2)."""
+
+    def error(self, message: str):  # noqa: D102
+        self.exit(2, f"motionscope: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="motionscope", description="Find and name moving objects in video from a moving camera.")
+    parser.add_argument("--version", action="version", version=f"motionscope {__version__}")
+    sub = parser.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
+    for verb in VERBS:
+        importlib.import_module(f"motionscope.cli.{verb}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except MotionscopeError as exc:
+        print(f"motionscope: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("motionscope: interrupted; results written so far are kept", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,34 @@
+"""Profiles: which detector, which stages, in what order, with which settings.
+
+Each profile is a module here exposing ``DESCRIPTION`` and ``build(overrides: dict[str, str]) -> Detector``.
+``overrides`` come from ``--set key=value`` on the command line; the profile validates them.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from ..errors import OptionError
+
+PROFILES: dict[str, str] = {
+    "default": "motionscope.profiles.default",
+    "thesis": "motionscope.profiles.thesis",
+}
+
+
+def profile_names() -> list[str]:
+    return sorted(PROFILES)
+
+
+def build_detector(name: str, overrides: dict[str, str] | None = None):
+    """Return a fresh detector for profile ``name``; raises :class:`OptionError` for unknown names."""
+    if name not in PROFILES:
+        raise OptionError(f"unknown profile {name!r}; choose one of: {', '.join(profile_names())}")
+    module = importlib.import_module(PROFILES[name])
+    return module.build(dict(overrides or {}))
+
+
+def describe(name: str) -> str:
+    if name not in PROFILES:
+        raise OptionError(f"unknown profile {name!r}; choose one of: {', '.join(profile_names())}")
+    return importlib.import_module(PROFILES[name]).DESCRIPTION
