@@ -118,7 +118,9 @@ class Detection:
                 box=box,  # type: ignore[arg-type]
                 score=_finite(d.get("score", 1.0), "score"),
                 label=str(d.get("label", "unknown")),
-                label_scores={str(k): _finite(v, "label_scores") for k, v in dict(d.get("label_scores") or {}).items()},
+                label_scores={
+                    str(k): _finite(v, "label_scores") for k, v in dict(d.get("label_scores") or {}).items()
+                },
                 motion=motion,  # type: ignore[arg-type]
                 points=int(d.get("points", 0)),
                 track_id=None if track is None else int(track),

@@ -1,0 +1,65 @@
+"""Frame sources. :func:`open_source` picks the right one for a path, pattern, camera index or URL."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import InputError
+from .base import FrameSource, SourceFrame, to_bgr8
+from .images import IMAGE_SUFFIXES, ImageFilesSource, folder_source, glob_source, read_image
+from .video import LiveSource, VideoFileSource
+
+STREAM_SCHEMES = ("rtsp://", "rtsps://", "rtmp://", "http://", "https://", "udp://", "tcp://", "srt://")
+
+__all__ = [
+    "FrameSource",
+    "ImageFilesSource",
+    "LiveSource",
+    "SourceFrame",
+    "VideoFileSource",
+    "open_source",
+    "read_image",
+    "to_bgr8",
+]
+
+
+def open_source(
+    spec: str | int | Path, *, start: int = 0, end: int | None = None, step: int = 1
+) -> FrameSource:
+    """Open a frame source.
+
+    Parameters
+    ----------
+    spec : str, int or Path
+        A video file, a folder of images, a glob pattern (``"frames/*.png"``), a camera index (``0`` or
+        ``"camera:0"``) or a stream URL (``rtsp://…``, ``http://…``).
+    start, end, step : int
+        Frame slicing: yield frames ``start, start+step, …`` before ``end``.
+
+    Raises
+    ------
+    InputError
+        When the input does not exist, cannot be opened, or holds no frames.
+    """
+    slicing = {"start": start, "end": end, "step": step}
+    if isinstance(spec, int):
+        return LiveSource(spec, **slicing)
+    text = str(spec)
+    if text.startswith("camera:"):
+        try:
+            return LiveSource(int(text.split(":", 1)[1]), **slicing)
+        except ValueError:
+            raise InputError(f"bad camera spec {text!r}; use camera:N") from None
+    if text.lower().startswith(STREAM_SCHEMES):
+        return LiveSource(text, **slicing)
+    if any(ch in text for ch in "*?["):
+        return glob_source(text, **slicing)
+    path = Path(text)
+    if not path.exists():
+        raise InputError(f"input not found: {text}")
+    if path.is_dir():
+        return folder_source(path, **slicing)
+    suffix = path.suffix.lower()
+    if suffix in IMAGE_SUFFIXES:
+        return ImageFilesSource([path], f"image {path}", **slicing)
+    return VideoFileSource(path, **slicing)

@@ -1,0 +1,69 @@
+"""Option parsing shared by verbs that run the pipeline (detect, demo, bench)."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import OptionError
+from ..pipeline import PipelineSettings
+from ..profiles import profile_names
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = text.lower().split("x")
+        size = int(w), int(h)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH (e.g. 640x360), got {text!r}") from None
+    if size[0] < 16 or size[1] < 16:
+        raise argparse.ArgumentTypeError(f"size must be at least 16x16, got {text!r}")
+    return size
+
+
+def parse_overrides(pairs: list[str] | None) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in pairs or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise OptionError(f"--set expects key=value, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def add_pipeline_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("processing")
+    g.add_argument(
+        "--profile",
+        default="default",
+        help=f"detection profile: {', '.join(profile_names())} (default: default)",
+    )
+    g.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="change one profile setting (repeatable)"
+    )
+    g.add_argument(
+        "--pair-gap", type=int, default=1, metavar="K", help="compare frame t with frame t-K (default 1)"
+    )
+    size = g.add_mutually_exclusive_group()
+    size.add_argument("--resize", type=parse_size, metavar="WxH", help="process frames at this size")
+    size.add_argument(
+        "--max-side", type=int, metavar="N", help="process frames scaled to at most N px on the longer side"
+    )
+    g.add_argument("--threads", type=int, metavar="N", help="OpenCV threads (1 = single-threaded)")
+    g.add_argument("--no-recognition", action="store_true", help="skip labelling objects and the scene")
+    g.add_argument("--models", metavar="DIR", help="folder with optional learned models (see docs)")
+
+
+def settings_from_args(args: argparse.Namespace) -> PipelineSettings:
+    settings = PipelineSettings(
+        profile=args.profile,
+        overrides=parse_overrides(args.set),
+        pair_gap=args.pair_gap,
+        resize=args.resize,
+        max_side=args.max_side,
+        threads=args.threads,
+        recognise=not args.no_recognition,
+        models_dir=args.models,
+        figures=bool(getattr(args, "figures", None)),
+    )
+    settings.validate()
+    return settings

@@ -1,0 +1,94 @@
+"""``motionscope demo``: make a synthetic panning-camera clip, run ``detect`` on it, and score it."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..outputs.writers import ensure_dir
+from ..pipeline import OutputOptions, PipelineSettings, detect_to_folder
+from ..results import read_jsonl
+from ..synthetic import MOTIONS, SyntheticObject, make_sequence, write_video
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="run detect on a synthetic moving-camera clip made on the spot",
+        description="Write DIR/demo.avi (a synthetic clip with two moving objects and a moving "
+        "camera), run detect on it into DIR/results and compare with the known truth.",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("motionscope-demo"),
+        help="output folder (default ./motionscope-demo)",
+    )
+    p.add_argument("--motion", choices=MOTIONS, default="pan", help="camera motion of the clip (default pan)")
+    p.add_argument("--frames", type=int, default=40, help="clip length (default 40)")
+    p.add_argument("--profile", default="default", help="profile to run (default: default)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run)
+
+
+def demo_objects(width: int, height: int) -> list[SyntheticObject]:
+    return [
+        SyntheticObject(
+            centre=(width * 0.2, height * 0.62), size=(width * 0.10, height * 0.28), velocity=(4.0, 0.0)
+        ),
+        SyntheticObject(
+            centre=(width * 0.85, height * 0.3),
+            size=(width * 0.16, height * 0.12),
+            velocity=(-3.0, 0.5),
+            shape="rect",
+        ),
+    ]
+
+
+def _iou(a, b) -> float:
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def run(args: argparse.Namespace) -> int:
+    out = ensure_dir(args.out)
+    width, height = 480, 270
+    seq = make_sequence(
+        max(3, args.frames),
+        size=(width, height),
+        motion=args.motion,
+        objects=demo_objects(width, height),
+        seed=7,
+    )
+    clip = out / "demo.avi"
+    write_video(str(clip), seq.frames)
+    summary = detect_to_folder(
+        str(clip),
+        out / "results",
+        PipelineSettings(profile=args.profile),
+        OutputOptions(masks=True, video=True, progress="quiet" if args.quiet else "bar"),
+    )
+    results = read_jsonl(out / "results" / "detections.jsonl")
+    ious = []
+    for res in results[2:]:
+        for gt in seq.boxes[res.frame_index]:
+            best = max((_iou(gt, d.box) for d in res.detections), default=0.0)
+            ious.append(best)
+    mean_iou = float(np.mean(ious)) if ious else 0.0
+    found = float(np.mean([v >= 0.5 for v in ious])) if ious else 0.0
+    print(
+        f"demo: {summary['frames']} frames, {summary['median_ms_per_frame']} ms/frame median; "
+        f"objects found (IoU>=0.5) in {found:.0%} of cases, mean best IoU {mean_iou:.2f}",
+        file=sys.stdout,
+    )
+    print(
+        f"demo: clip {clip}, results in {out / 'results'} (detections.jsonl, masks/, annotated.mp4)",
+        file=sys.stdout,
+    )
+    return 0

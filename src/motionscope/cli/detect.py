@@ -1,0 +1,73 @@
+"""``motionscope detect INPUT --out DIR``: find moving objects and write result files."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ..errors import OptionError
+from ..pipeline import OutputOptions, detect_to_folder
+from .common import add_pipeline_options, settings_from_args
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "detect",
+        help="detect moving objects in a video, image folder, glob, camera or stream",
+        description="Detect moving objects and write DIR/detections.jsonl and DIR/summary.json.",
+    )
+    p.add_argument("input", nargs="?", help="video file, image folder, glob pattern, camera:N or stream URL")
+    p.add_argument("--camera", type=int, metavar="N", help="read from camera number N instead of INPUT")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    r = p.add_argument_group("frame range")
+    r.add_argument("--start", type=int, default=0, help="first frame index (default 0)")
+    r.add_argument("--end", type=int, help="stop before this frame index")
+    r.add_argument("--step", type=int, default=1, help="process every k-th frame (default 1)")
+    add_pipeline_options(p)
+    o = p.add_argument_group("outputs")
+    o.add_argument("--masks", action="store_true", help="write DIR/masks/<frame>.png (255 = moving)")
+    o.add_argument("--video", action="store_true", help="write DIR/annotated.mp4")
+    o.add_argument(
+        "--figures", type=Path, metavar="FIGDIR", help="write the method's figure panels per frame"
+    )
+    o.add_argument("--scene-maps", action="store_true", help="write DIR/scene/<frame>.png scene-part maps")
+    q = o.add_mutually_exclusive_group()
+    q.add_argument("--quiet", action="store_true", help="no progress output")
+    q.add_argument("--json-progress", action="store_true", help="progress as JSON lines on stderr")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.camera is not None and args.input:
+        raise OptionError("give INPUT or --camera, not both")
+    if args.camera is None and not args.input:
+        raise OptionError("missing INPUT (a video, folder, glob, camera:N or URL)")
+    spec = f"camera:{args.camera}" if args.camera is not None else args.input
+    settings = settings_from_args(args)
+    outputs = OutputOptions(
+        masks=args.masks,
+        video=args.video,
+        figures_dir=args.figures,
+        scene_maps=args.scene_maps,
+        progress="quiet" if args.quiet else "json" if args.json_progress else "bar",
+    )
+    summary = detect_to_folder(
+        spec, args.out, settings, outputs, start=args.start, end=args.end, step=args.step
+    )
+    if not args.quiet and not args.json_progress:
+        ms = summary["median_ms_per_frame"]
+        print(
+            f"{summary['frames']} frames -> {args.out}/detections.jsonl"
+            + (f" ({ms:.1f} ms/frame median, {summary['fps']:.1f} fps)" if ms else ""),
+            file=sys.stderr,
+        )
+    elif args.json_progress:
+        print(
+            json.dumps(
+                {"event": "summary", **{k: summary[k] for k in ("frames", "median_ms_per_frame", "fps")}}
+            ),
+            file=sys.stderr,
+        )
+    return 0

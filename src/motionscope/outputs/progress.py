@@ -1,0 +1,60 @@
+"""Progress reporting on stderr: a bar on a terminal, JSON lines for machines, or nothing."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+
+class Progress:
+    """``mode`` is ``bar`` (only drawn when stderr is a terminal), ``json`` or ``quiet``."""
+
+    def __init__(self, mode: str = "bar", total: int | None = None, label: str = "frames"):
+        self.mode = mode if mode != "bar" or sys.stderr.isatty() else "quiet"
+        self.total = total
+        self.label = label
+        self.count = 0
+        self._t0 = time.perf_counter()
+        self._last_draw = 0.0
+
+    def update(self, frame_index: int, detections: int, ms: float) -> None:
+        self.count += 1
+        now = time.perf_counter()
+        if self.mode == "json":
+            print(
+                json.dumps(
+                    {
+                        "event": "frame",
+                        "frame_index": frame_index,
+                        "done": self.count,
+                        "total": self.total,
+                        "detections": detections,
+                        "ms": round(ms, 2),
+                    }
+                ),
+                file=sys.stderr,
+                flush=True,
+            )
+        elif self.mode == "bar" and (now - self._last_draw > 0.1 or self.count == self.total):
+            self._last_draw = now
+            rate = self.count / max(now - self._t0, 1e-9)
+            if self.total:
+                frac = min(1.0, self.count / self.total)
+                bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+                text = f"\r[{bar}] {self.count}/{self.total} {self.label} {rate:5.1f}/s"
+            else:
+                text = f"\r{self.count} {self.label} {rate:5.1f}/s"
+            sys.stderr.write(text)
+            sys.stderr.flush()
+
+    def close(self, status: str = "done") -> None:
+        if self.mode == "bar":
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+        elif self.mode == "json":
+            print(
+                json.dumps({"event": "end", "status": status, "done": self.count}),
+                file=sys.stderr,
+                flush=True,
+            )

@@ -1,0 +1,125 @@
+"""Frame sources: one abstraction over video files, image folders, globs, cameras and network streams.
+
+A source yields :class:`SourceFrame` objects lazily (bounded memory: a one-hour video is never held
+whole), each with its index in the source, a name (the file stem for images, the zero-padded index for
+videos) and a BGR uint8 image. Grayscale, 16-bit, float and RGBA inputs are converted, not rejected.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+
+
+@dataclass
+class SourceFrame:
+    """One decoded frame: index in the source, a name, and a ``(H, W, 3)`` uint8 BGR image."""
+
+    index: int
+    name: str
+    image: np.ndarray
+
+
+def to_bgr8(image: np.ndarray) -> np.ndarray:
+    """Convert any decoded image (gray, 16-bit, float, BGRA) to 3-channel uint8 BGR.
+
+    16-bit images are scaled by 1/257 (full range to full range); float images are assumed in [0, 1]
+    when their maximum is <= 1, otherwise in [0, 255]. Alpha is dropped (composited over black would
+    darken semi-transparent pixels; motion analysis wants the colour as stored).
+    """
+    if image is None or image.size == 0:
+        raise InputError("empty image")
+    img = image
+    if img.dtype == np.uint16:
+        img = (img.astype(np.uint32) // 257).astype(np.uint8)
+    elif img.dtype in (np.float32, np.float64):
+        finite = np.nan_to_num(img.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+        scale = 255.0 if finite.max(initial=0.0) <= 1.0 else 1.0
+        img = np.clip(finite * scale, 0, 255).astype(np.uint8)
+    elif img.dtype != np.uint8:
+        img = np.clip(img, 0, 255).astype(np.uint8)
+    if img.ndim == 2:
+        return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    if img.ndim == 3 and img.shape[2] == 1:
+        return cv2.cvtColor(img[:, :, 0], cv2.COLOR_GRAY2BGR)
+    if img.ndim == 3 and img.shape[2] == 4:
+        return cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    if img.ndim == 3 and img.shape[2] == 3:
+        return np.ascontiguousarray(img)
+    raise InputError(f"unsupported image shape {image.shape}")
+
+
+class FrameSource:
+    """Base class. Subclasses implement :meth:`_frames`; slicing (start/end/step) is applied here.
+
+    Parameters
+    ----------
+    start : int
+        First frame index to yield.
+    end : int or None
+        Stop before this frame index (``None``: to the end).
+    step : int
+        Yield every ``step``-th frame from ``start``.
+    """
+
+    kind = "source"
+
+    def __init__(self, start: int = 0, end: int | None = None, step: int = 1):
+        if start < 0:
+            raise InputError(f"--start must be >= 0, got {start}")
+        if end is not None and end <= start:
+            raise InputError(f"--end ({end}) must be greater than --start ({start})")
+        if step < 1:
+            raise InputError(f"--step must be >= 1, got {step}")
+        self.start, self.end, self.step = start, end, step
+        self.warnings: list[str] = []
+        self.skipped_frames: list[int] = []
+
+    #: frames per second when known (videos, streams), else None
+    fps: float | None = None
+
+    def __len__(self) -> int:  # pragma: no cover - overridden where known
+        raise TypeError("length unknown")
+
+    def expected_count(self) -> int | None:
+        """Number of frames this source will yield after slicing, if known."""
+        total = self.total_frames()
+        if total is None:
+            return None
+        stop = total if self.end is None else min(total, self.end)
+        return max(0, (stop - self.start + self.step - 1) // self.step)
+
+    def total_frames(self) -> int | None:
+        return None
+
+    def _frames(self) -> Iterator[SourceFrame]:
+        raise NotImplementedError
+
+    def __iter__(self) -> Iterator[SourceFrame]:
+        for frame in self._frames():
+            if frame.index < self.start:
+                continue
+            if self.end is not None and frame.index >= self.end:
+                break
+            if (frame.index - self.start) % self.step:
+                continue
+            yield frame
+
+    def warn(self, message: str) -> None:
+        self.warnings.append(message)
+        print(f"motionscope: warning: {message}", file=sys.stderr)
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

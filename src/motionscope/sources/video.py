@@ -1,0 +1,147 @@
+"""Video-file, camera and network-stream sources (OpenCV's VideoCapture, FFmpeg back end)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+
+from ..errors import InputError
+from .base import FrameSource, SourceFrame, to_bgr8
+
+# How many consecutive undecodable frames we step over before deciding the file ends there.
+MAX_CORRUPT_RUN = 25
+
+
+def frame_name(index: int) -> str:
+    return f"{index:05d}"
+
+
+class VideoFileSource(FrameSource):
+    """Frames decoded one at a time from a video file.
+
+    Frames before ``start`` and between steps are grabbed but not decoded. Undecodable frames in the
+    middle of a file are skipped and reported (``skipped_frames``); a file that stops decoding before the
+    frame count in its header ends with a warning, keeping every frame decoded so far.
+    """
+
+    kind = "video"
+
+    def __init__(self, path: Path, **slicing):
+        super().__init__(**slicing)
+        self.path = path
+        self._cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+        if not self._cap.isOpened():
+            raise InputError(f"cannot open video {path} (unreadable, corrupt or unsupported format)")
+        fps = self._cap.get(cv2.CAP_PROP_FPS)
+        self.fps = float(fps) if fps and fps > 0 else None
+        count = int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        self._count = count if count > 0 else None
+
+    def total_frames(self) -> int | None:
+        return self._count
+
+    def _frames(self) -> Iterator[SourceFrame]:
+        cap = self._cap
+        index = 0
+        corrupt_run = 0
+        decoded_any = False
+        while self.end is None or index < self.end:
+            wanted = index >= self.start and (index - self.start) % self.step == 0
+            if wanted:
+                ok, image = cap.read()
+            else:
+                ok, image = cap.grab(), None
+            if not ok:
+                if self._count is not None and index < self._count - 1 and corrupt_run < MAX_CORRUPT_RUN:
+                    # Possibly a damaged frame mid-file: note it and try the next one.
+                    corrupt_run += 1
+                    if wanted:
+                        self.skipped_frames.append(index)
+                    index += 1
+                    continue
+                break
+            if corrupt_run and decoded_any:
+                self.warn(f"{self.path}: skipped {corrupt_run} undecodable frame(s) before frame {index}")
+            elif corrupt_run:
+                self.warn(f"{self.path}: could not decode the first {corrupt_run} frame(s)")
+            corrupt_run = 0
+            if wanted:
+                decoded_any = True
+                yield SourceFrame(index=index, name=frame_name(index), image=to_bgr8(image))
+            index += 1
+        if corrupt_run:
+            # Trailing frames we never decoded are not "skipped", the file simply ends there.
+            self.skipped_frames = [i for i in self.skipped_frames if i < index - corrupt_run]
+        if not decoded_any and (self.end is None or self.start < self.end):
+            raise InputError(
+                f"cannot decode any frame of {self.path} in the requested range (corrupt, truncated or empty video)"
+            )
+        if self._count is not None and index - corrupt_run < min(self._count, self.end or self._count) - 1:
+            self.warn(
+                f"{self.path}: video ended at frame {index - corrupt_run} but its header says {self._count} frames (truncated?)"
+            )
+
+    def __iter__(self) -> Iterator[SourceFrame]:
+        return self._frames()
+
+    def close(self) -> None:
+        self._cap.release()
+
+
+class LiveSource(FrameSource):
+    """A camera index or a network stream (RTSP/HTTP/…); reconnects with back-off when the stream breaks."""
+
+    kind = "live"
+
+    def __init__(self, target: int | str, reconnect: int = 5, backoff_s: float = 0.5, **slicing):
+        super().__init__(**slicing)
+        self.target = target
+        self.reconnect = reconnect
+        self.backoff_s = backoff_s
+        self._cap = self._open()
+        if self._cap is None:
+            raise InputError(f"cannot open {'camera' if isinstance(target, int) else 'stream'} {target}")
+        fps = self._cap.get(cv2.CAP_PROP_FPS)
+        self.fps = float(fps) if fps and fps > 0 else None
+
+    def _open(self):
+        cap = (
+            cv2.VideoCapture(self.target)
+            if isinstance(self.target, int)
+            else cv2.VideoCapture(self.target, cv2.CAP_FFMPEG)
+        )
+        if not cap.isOpened():
+            cap.release()
+            return None
+        return cap
+
+    def _frames(self) -> Iterator[SourceFrame]:
+        index = 0
+        failures = 0
+        while True:
+            ok, image = self._cap.read() if self._cap is not None else (False, None)
+            if ok:
+                failures = 0
+                yield SourceFrame(index=index, name=frame_name(index), image=to_bgr8(image))
+                index += 1
+                continue
+            if failures >= self.reconnect:
+                if index:
+                    self.warn(f"{self.target}: stream ended after {index} frames")
+                return
+            delay = self.backoff_s * (2**failures)
+            failures += 1
+            self.warn(
+                f"{self.target}: stream broke, reconnecting in {delay:.1f} s ({failures}/{self.reconnect})"
+            )
+            time.sleep(delay)
+            if self._cap is not None:
+                self._cap.release()
+            self._cap = self._open()
+
+    def close(self) -> None:
+        if self._cap is not None:
+            self._cap.release()

@@ -1,0 +1,154 @@
+"""Pipeline and `motionscope detect`: outputs, scaling to source pixels, pair gap, bad inputs."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import cv2
+import jsonschema
+import numpy as np
+import pytest
+
+from motionscope.cli.main import main
+from motionscope.pipeline import Pipeline, PipelineSettings
+from motionscope.results import read_jsonl
+from motionscope.sources import open_source
+
+from .test_results import schema
+
+
+def run_cli(args, capsys):
+    code = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_detect_writes_jsonl_summary_masks_and_video(difference_profile, image_folder, tmp_path, capsys):
+    out = tmp_path / "run"
+    code, _, err = run_cli(["detect", image_folder, "--out", out, "--masks", "--video", "--quiet"], capsys)
+    assert code == 0, err
+    results = read_jsonl(out / "detections.jsonl")
+    assert [r.frame_name for r in results] == [f"img_{i}" for i in range(6)]
+    s = schema()
+    for line in (out / "detections.jsonl").read_text().splitlines():
+        jsonschema.validate(json.loads(line), s)
+    # The square moved 4 px right per frame: the difference detector boxes it from frame 1 on.
+    assert results[0].detections == [] and all(r.detections for r in results[1:])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "done" and summary["frames"] == 6
+    assert (
+        summary["median_ms_per_frame"] > 0
+        and "difference" in summary["stages_median_ms"]
+        and summary["fps"] > 0
+    )
+    masks = sorted(os.listdir(out / "masks"))
+    assert masks == [f"img_{i}.png" for i in range(6)]
+    m = cv2.imread(str(out / "masks" / "img_3.png"), cv2.IMREAD_UNCHANGED)
+    assert m.shape == (64, 96) and set(np.unique(m)) <= {0, 255} and m.max() == 255
+    cap = cv2.VideoCapture(str(out / "annotated.mp4"))
+    assert cap.isOpened() and int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 6
+
+
+def test_results_are_in_source_pixels_when_processing_smaller(difference_profile, image_folder):
+    full = list(Pipeline(PipelineSettings()).run(open_source(image_folder)))
+    half = list(Pipeline(PipelineSettings(max_side=48)).run(open_source(image_folder)))
+    assert half[3].result.width == 96 and half[3].mask.shape == (64, 96)
+    b_full, b_half = full[3].result.detections[0].box, half[3].result.detections[0].box
+    assert np.allclose(b_full, b_half, atol=4.0)
+    resized = list(Pipeline(PipelineSettings(resize=(48, 32))).run(open_source(image_folder)))
+    assert np.allclose(resized[3].result.detections[0].box, b_full, atol=4.0)
+
+
+def test_pair_gap_pairs_frame_t_with_t_minus_k(difference_profile, image_folder):
+    pipe = Pipeline(PipelineSettings(pair_gap=2))
+    list(pipe.run(open_source(image_folder)))
+    assert difference_profile[-1].calls == [(0, None), (1, None), (2, 0), (3, 1), (4, 2), (5, 3)]
+
+
+def test_step_and_range(difference_profile, image_folder, tmp_path, capsys):
+    out = tmp_path / "r"
+    code, _, err = run_cli(
+        ["detect", image_folder, "--out", out, "--start", 1, "--end", 6, "--step", 2, "--quiet"], capsys
+    )
+    assert code == 0, err
+    assert [r.frame_index for r in read_jsonl(out / "detections.jsonl")] == [1, 3, 5]
+
+
+def test_json_progress_lines(difference_profile, image_folder, tmp_path, capsys):
+    code, _, err = run_cli(["detect", image_folder, "--out", tmp_path / "j", "--json-progress"], capsys)
+    assert code == 0
+    events = [json.loads(line) for line in err.splitlines()]
+    assert [e["event"] for e in events].count("frame") == 6 and events[-1]["event"] == "summary"
+
+
+def _one_line_error(code, err):
+    assert code != 0
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("motionscope: error:"), err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["detect", "MISSING/clip.mp4"],
+        ["detect", "{empty}"],
+        ["detect", "{folder}", "--profile", "nope"],
+        ["detect", "{folder}", "--step", "0"],
+        ["detect", "{folder}", "--pair-gap", "0"],
+        ["detect", "{folder}", "--resize", "ax3"],
+        ["detect", "{folder}", "--max-side", "4"],
+        ["detect", "{folder}", "--set", "novalue"],
+        ["detect", "{corrupt}"],
+        ["detect", "{one}"],
+    ],
+)
+def test_bad_inputs_give_one_clear_line(difference_profile, image_folder, tmp_path, capsys, args):
+    (tmp_path / "empty").mkdir()
+    corrupt = tmp_path / "corrupt.mp4"
+    corrupt.write_bytes(os.urandom(5000))
+    one = tmp_path / "one"
+    one.mkdir()
+    cv2.imwrite(str(one / "a.png"), np.zeros((10, 10, 3), np.uint8))
+    subst = {"{empty}": tmp_path / "empty", "{folder}": image_folder, "{corrupt}": corrupt, "{one}": one}
+    argv = [str(subst.get(a, a)) for a in args] + ["--out", str(tmp_path / "out"), "--quiet"]
+    code, _, err = run_cli(argv, capsys)
+    _one_line_error(code, err)
+
+
+def test_mixed_frame_sizes_error_keeps_earlier_results(difference_profile, image_folder, tmp_path, capsys):
+    cv2.imwrite(str(image_folder / "img_9.png"), np.zeros((50, 50, 3), np.uint8))
+    out = tmp_path / "mixed"
+    code, _, err = run_cli(["detect", image_folder, "--out", out, "--quiet"], capsys)
+    _one_line_error(code, err)
+    assert "same size" in err
+    assert len(read_jsonl(out / "detections.jsonl")) == 6
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "error" and summary["frames"] == 6
+
+
+def test_unwritable_output_folder(difference_profile, image_folder, tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    code, _, err = run_cli(["detect", image_folder, "--out", blocker / "sub", "--quiet"], capsys)
+    _one_line_error(code, err)
+
+
+def test_interrupt_keeps_results(difference_profile, image_folder, tmp_path, monkeypatch, capsys):
+    from motionscope import pipeline as pl
+
+    real_run = pl.Pipeline.run
+
+    def interrupted(self, source):
+        for i, step in enumerate(real_run(self, source)):
+            if i == 3:
+                raise KeyboardInterrupt
+            yield step
+
+    monkeypatch.setattr(pl.Pipeline, "run", interrupted)
+    out = tmp_path / "int"
+    code, _, err = run_cli(["detect", image_folder, "--out", out, "--quiet"], capsys)
+    assert code == 130 and "Traceback" not in err
+    assert len(read_jsonl(out / "detections.jsonl")) == 3
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
