@@ -1,12 +1,63 @@
-"""`motionscope bench` (placeholder until implemented)."""
+"""``motionscope bench``: speed of a profile next to a reference measured in the same run.
 
-from ..errors import MotionscopeError
+``motionscope bench --data ROOT [--profile P]`` times a profile over a dataset (DIS ULTRAFAST as the
+reference); ``motionscope bench thesis --data ROOT`` reproduces the thesis's comparison tables 3-1 to 3-3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+from ..bench.speed import bench_profile, format_report
+from ..errors import OptionError
+from .common import add_pipeline_options, settings_from_args
 
 
-def register(sub):
-    p = sub.add_parser("bench", help="(not implemented yet)")
+def default_data_root() -> Path:
+    env = os.environ.get("MOTIONSCOPE_DATA")
+    return Path(env) / "davis2016-train" if env else Path("../shared/data/davis2016-train")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "bench",
+        help="time a profile against OpenCV DIS flow, or reproduce the thesis tables",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "what",
+        nargs="?",
+        default="profile",
+        choices=["profile", "thesis"],
+        help="'profile' (default): time a profile; 'thesis': the thesis's Tables 3-1..3-3",
+    )
+    p.add_argument(
+        "--data", type=Path, default=None, help="dataset root (default ../shared/data/davis2016-train)"
+    )
+    p.add_argument("--sequences", help="comma-separated sequence names (default all)")
+    p.add_argument("--max-frames", type=int, help="frames per sequence (default all)")
+    p.add_argument("--pairs", type=int, default=10, help="thesis tables: frame pairs to use (default 10)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_pipeline_options(p)
     p.set_defaults(func=run)
 
 
-def run(args):
-    raise MotionscopeError("'bench' is not implemented yet")
+def run(args: argparse.Namespace) -> int:
+    root = args.data or default_data_root()
+    if args.max_frames is not None and args.max_frames < 3:
+        raise OptionError("--max-frames must be >= 3")
+    if args.what == "thesis":
+        from ..bench.thesis_tables import format_tables, thesis_tables
+
+        tables = thesis_tables(root, pairs=args.pairs)
+        print(json.dumps(tables, indent=2) if args.json else format_tables(tables))
+        return 0
+    settings = settings_from_args(args)
+    seqs = [s.strip() for s in args.sequences.split(",")] if args.sequences else None
+    report = bench_profile(root, settings, sequences=seqs, max_frames=args.max_frames)
+    print(json.dumps(report, indent=2) if args.json else format_report(report))
+    return 0

@@ -14,7 +14,7 @@ from .. import __version__
 from ..errors import MotionscopeError
 
 # verb -> module under motionscope.cli; each module has register(subparsers).
-VERBS = ["detect", "demo", "eval", "bench", "scene"]
+VERBS = ["detect", "demo", "eval", "bench", "scene", "export", "report", "batch"]
 
 
 class _Parser(argparse.ArgumentParser):

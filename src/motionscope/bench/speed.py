@@ -1,0 +1,140 @@
+"""Speed benchmark: a profile's per-frame time next to OpenCV's DIS optical flow, measured in one run.
+
+Machines here are noisy, so absolute milliseconds mean little across runs. Each frame is timed twice in
+the same loop: once through the whole pipeline (conversion, detector, recogniser: everything a user runs,
+decoding excluded) and once through the reference, ``cv2.DISOpticalFlow`` with ``PRESET_ULTRAFAST`` on
+the same two gray frames at source size. The figure reported is the ratio of the medians. The published
+moving-camera detector whose outputs are in ``shared/baselines/fastmcd`` takes about 1.9x that reference
+per 854x480 frame on these machines, so ``ratio / 1.9`` is our time as a multiple of that detector.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+
+from ..errors import InputError
+from ..pipeline import Pipeline, PipelineSettings
+from ..sources import open_source
+
+#: fastMCD's time per 854x480 frame as a multiple of DIS ULTRAFAST (shared/baselines/fastmcd/README.md).
+FASTMCD_DIS_RATIO = 1.9
+
+
+@dataclass
+class SequenceTiming:
+    name: str
+    frames: int
+    ms: list[float] = field(default_factory=list)
+    dis_ms: list[float] = field(default_factory=list)
+    stages: dict[str, list[float]] = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        med, ref = statistics.median(self.ms), statistics.median(self.dis_ms)
+        return {
+            "sequence": self.name,
+            "frames": self.frames,
+            "median_ms": round(med, 3),
+            "dis_median_ms": round(ref, 3),
+            "ratio_to_dis": round(med / ref, 3),
+        }
+
+
+def find_sequences(root: Path) -> list[tuple[str, Path]]:
+    """Sequences of a dataset root: DAVIS layout (JPEGImages/480p/<seq>) or plain sub-folders of images."""
+    root = Path(root)
+    if not root.exists():
+        raise InputError(f"dataset not found: {root}")
+    davis = root / "JPEGImages" / "480p"
+    base = davis if davis.is_dir() else root
+    seqs = sorted((p.name, p) for p in base.iterdir() if p.is_dir())
+    if not seqs:
+        raise InputError(f"no sequences (sub-folders of images) in {base}")
+    return seqs
+
+
+def bench_profile(
+    root: Path,
+    settings: PipelineSettings,
+    sequences: list[str] | None = None,
+    max_frames: int | None = None,
+    warmup: int = 2,
+) -> dict:
+    """Time ``settings`` over a dataset single-threaded, next to DIS ULTRAFAST; returns a JSON-able report."""
+    cv2.setNumThreads(1)
+    settings.threads = 1
+    available = find_sequences(root)
+    if sequences:
+        unknown = sorted(set(sequences) - {n for n, _ in available})
+        if unknown:
+            raise InputError(f"unknown sequence(s) {', '.join(unknown)} in {root}")
+        available = [(n, p) for n, p in available if n in sequences]
+    dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST)
+    pipeline = Pipeline(settings)
+    timings: list[SequenceTiming] = []
+    for name, path in available:
+        seq = SequenceTiming(name=name, frames=0)
+        prev_gray = None
+        for i, step in enumerate(pipeline.run(open_source(path, end=max_frames))):
+            gray = cv2.cvtColor(step.frame.image, cv2.COLOR_BGR2GRAY)
+            if prev_gray is not None:
+                t0 = time.perf_counter()
+                dis.calc(prev_gray, gray, None)
+                dis_ms = (time.perf_counter() - t0) * 1000
+                if i >= warmup:
+                    seq.ms.append(step.result.timings_ms["total"])
+                    seq.dis_ms.append(dis_ms)
+                    for k, v in step.result.timings_ms.items():
+                        seq.stages.setdefault(k, []).append(v)
+            prev_gray = gray
+            seq.frames += 1
+        if seq.ms:
+            timings.append(seq)
+    if not timings:
+        raise InputError("no sequence had enough frames to time")
+    all_ms = [v for s in timings for v in s.ms]
+    all_dis = [v for s in timings for v in s.dis_ms]
+    stages: dict[str, list[float]] = {}
+    for s in timings:
+        for k, v in s.stages.items():
+            stages.setdefault(k, []).extend(v)
+    ratio = statistics.median(all_ms) / statistics.median(all_dis)
+    per_seq_ratios = [s.summary()["ratio_to_dis"] for s in timings]
+    return {
+        "profile": settings.profile,
+        "processing": {"resize": settings.resize, "max_side": settings.max_side},
+        "frames_timed": len(all_ms),
+        "median_ms": round(statistics.median(all_ms), 3),
+        "dis_median_ms": round(statistics.median(all_dis), 3),
+        "ratio_to_dis": round(ratio, 3),
+        "ratio_to_fastmcd": round(ratio / FASTMCD_DIS_RATIO, 3),
+        "per_sequence_ratio_range": [min(per_seq_ratios), max(per_seq_ratios)],
+        "stages_median_ms": {k: round(statistics.median(v), 3) for k, v in stages.items()},
+        "sequences": [s.summary() for s in timings],
+        "note": "single-threaded (cv2.setNumThreads(1)); pipeline time excludes decoding; DIS ULTRAFAST on the "
+        "same gray frames at source size; first frames (warm-up) not timed",
+    }
+
+
+def format_report(report: dict) -> str:
+    lines = [
+        f"profile {report['profile']}  (processing {report['processing']})",
+        "",
+        f"{'sequence':<20}{'frames':>7}{'ms/frame':>10}{'DIS ms':>9}{'ratio':>8}",
+    ]
+    for s in report["sequences"]:
+        lines.append(
+            f"{s['sequence']:<20}{s['frames']:>7}{s['median_ms']:>10.2f}{s['dis_median_ms']:>9.2f}{s['ratio_to_dis']:>8.2f}"
+        )
+    lines += [
+        "",
+        f"median {report['median_ms']:.2f} ms/frame vs DIS ULTRAFAST {report['dis_median_ms']:.2f} ms: "
+        f"{report['ratio_to_dis']:.2f}x DIS = {report['ratio_to_fastmcd']:.2f}x fastMCD (which is ~{FASTMCD_DIS_RATIO}x DIS)",
+        "stages (median ms): " + ", ".join(f"{k} {v:.2f}" for k, v in report["stages_median_ms"].items()),
+        report["note"],
+    ]
+    return "\n".join(lines)
