@@ -1,0 +1,39 @@
+"""`motionscope bench`: the profile is timed next to DIS in the same run and reported as a ratio."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+
+from motionscope.cli.main import main
+from motionscope.synthetic import make_sequence
+
+
+def make_dataset(root, names=("a", "b"), n=6):
+    for k, name in enumerate(names):
+        folder = root / "JPEGImages" / "480p" / name
+        folder.mkdir(parents=True)
+        for i, f in enumerate(make_sequence(n, size=(160, 96), seed=k).frames):
+            cv2.imwrite(str(folder / f"{i:05d}.jpg"), f)
+    return root
+
+
+def test_bench_reports_ratio_to_dis_and_stage_medians(difference_profile, tmp_path, capsys):
+    root = make_dataset(tmp_path / "data")
+    assert main(["bench", "--data", str(root), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert [s["sequence"] for s in report["sequences"]] == ["a", "b"]
+    assert report["frames_timed"] == 2 * (6 - 2)
+    assert report["dis_median_ms"] > 0 and report["median_ms"] > 0
+    assert abs(report["ratio_to_dis"] - report["median_ms"] / report["dis_median_ms"]) < 0.01
+    assert abs(report["ratio_to_fastmcd"] - report["ratio_to_dis"] / 1.9) < 0.01
+    assert "difference" in report["stages_median_ms"]
+
+
+def test_bench_selects_sequences_and_rejects_unknown(difference_profile, tmp_path, capsys):
+    root = make_dataset(tmp_path / "data")
+    assert main(["bench", "--data", str(root), "--sequences", "b"]) == 0
+    assert "b " in capsys.readouterr().out
+    assert main(["bench", "--data", str(root), "--sequences", "zzz"]) != 0
+    assert "unknown sequence" in capsys.readouterr().err
