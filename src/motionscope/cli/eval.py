@@ -1,12 +1,76 @@
-"""`motionscope eval` (placeholder until implemented)."""
+"""``motionscope eval``: score a results folder against ground truth (figures defined in
+:mod:`motionscope.evaluate.score`)."""
 
-from ..errors import MotionscopeError
+from __future__ import annotations
+
+import json
+import sys
 
 
 def register(sub):
-    p = sub.add_parser("eval", help="(not implemented yet)")
+    p = sub.add_parser(
+        "eval",
+        help="score results (detections.jsonl and/or masks/*.png per sequence) against ground truth",
+        description=(
+            "Score a results folder DIR/<seq>/{detections.jsonl,masks/*.png} against DAVIS-layout masks "
+            "(ROOT/Annotations/480p/<seq>) or box files (ROOT/<seq>/groundtruth.txt): J (mask IoU), box "
+            "recall/precision/F1 at IoU >= 0.5 and class accuracy."
+        ),
+    )
+    p.add_argument("--gt", required=True, metavar="ROOT", help="ground-truth root folder")
+    p.add_argument("--pred", required=True, metavar="DIR", help="results folder, one sub-folder per sequence")
+    p.add_argument("--labels", metavar="FILE", help="labels.json (default: ROOT/labels.json if present)")
+    p.add_argument(
+        "--close",
+        type=int,
+        default=0,
+        metavar="PX",
+        help="close predicted masks with a PX-px ellipse before taking region boxes (default 0 = off)",
+    )
+    p.add_argument(
+        "--min-area",
+        type=float,
+        default=0.0,
+        metavar="FRAC",
+        help="drop mask regions smaller than FRAC of the frame area (default 0)",
+    )
+    p.add_argument(
+        "--warmup",
+        type=int,
+        default=2,
+        metavar="N",
+        help="frames 0..N-1 of each sequence are not scored (detector warm-up; default 2)",
+    )
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="count ground-truth sequences without predictions (J 0, all boxes missed)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.set_defaults(func=run)
 
 
-def run(args):
-    raise MotionscopeError("'eval' is not implemented yet")
+def run(args) -> int:
+    from ..evaluate.score import evaluate_run, format_report
+
+    report = evaluate_run(
+        args.gt,
+        args.pred,
+        labels=args.labels,
+        close_px=args.close,
+        min_area=args.min_area,
+        warmup=args.warmup,
+        strict=args.strict,
+    )
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=1))
+        if report.missing:
+            verb = "scored as empty" if args.strict else "not scored (use --strict to count them)"
+            print(
+                f"motionscope: warning: {len(report.missing)} ground-truth sequences have no predictions, "
+                f"{verb}: {', '.join(report.missing)}",
+                file=sys.stderr,
+            )
+    else:
+        print(format_report(report))
+    return 0

@@ -1,0 +1,212 @@
+"""Ground-truth readers: DAVIS-layout mask folders and per-sequence box files.
+
+Two layouts are recognised under a ground-truth root ``ROOT``:
+
+* **DAVIS**: ``ROOT/Annotations/480p/<seq>/%05d.png`` (or ``ROOT/Annotations/<seq>/*.png``), one mask per
+  frame, nonzero = object; ``ROOT/JPEGImages/480p/<seq>`` holds the frames but is not needed to score.
+  Frame ``k`` is the ``k``-th annotation file in name order (``00000.png`` = frame 0 in DAVIS).
+* **Box files**: ``ROOT/<seq>/groundtruth.txt`` (or ``groundtruth_rect.txt``), one line per frame, frame
+  ``k`` = line ``k + 1``. A line is ``x,y,w,h`` (top-left corner and size) or an 8-value polygon
+  ``x1,y1,...,x4,y4`` reduced to its bounding box; commas, tabs or spaces separate the values. A line of
+  NaN values, ``0,0,0,0``, zero width/height, or an empty line means "no object in this frame".
+
+Each sequence has at most one object per frame (the whole mask is one object).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+
+BOX_FILE_NAMES = ("groundtruth.txt", "groundtruth_rect.txt")
+_SPLIT = re.compile(r"[,\s;]+")
+
+
+def natural_key(name: str):
+    """Sort key that orders ``2.png`` before ``10.png`` (and zero-padded names as usual)."""
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
+
+
+def read_mask(path: Path, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """Read a mask PNG as bool (nonzero = object); :class:`InputError` if unreadable or of wrong size."""
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise InputError(f"cannot read mask image {path} (missing, unreadable or not an image)")
+    if shape is not None and img.shape[:2] != tuple(shape):
+        raise InputError(
+            f"mask {path} is {img.shape[1]}x{img.shape[0]}, but the ground truth is {shape[1]}x{shape[0]}"
+        )
+    return img != 0
+
+
+@dataclass
+class GTSequence:
+    """Ground truth of one sequence.
+
+    Attributes
+    ----------
+    name : str
+    kind : str
+        ``"mask"`` (DAVIS) or ``"box"`` (box file).
+    frame_names : list of str
+        Name of each frame (the annotation file's stem for DAVIS, ``%05d`` of the index for box files).
+    mask_paths : list of Path
+        DAVIS only: annotation PNG per frame.
+    boxes : list
+        Box files only: ``[x1, y1, x2, y2]`` (float, exclusive end) or ``None`` per frame.
+    source : Path
+        The annotation folder or box file.
+    """
+
+    name: str
+    kind: str
+    frame_names: list[str]
+    source: Path
+    mask_paths: list[Path] = field(default_factory=list)
+    boxes: list[np.ndarray | None] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.frame_names)
+
+    def mask(self, k: int, shape: tuple[int, int] | None = None) -> np.ndarray:
+        return read_mask(self.mask_paths[k], shape)
+
+
+def parse_box_line(line: str, where: str) -> np.ndarray | None:
+    """One box-file line -> ``[x1, y1, x2, y2]`` or ``None`` (no object)."""
+    text = line.strip()
+    if not text:
+        return None
+    parts = [p for p in _SPLIT.split(text) if p]
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise InputError(f"{where}: expected 4 (x,y,w,h) or 8 (polygon) numbers, got {text[:60]!r}") from None
+    if len(vals) not in (4, 8):
+        raise InputError(f"{where}: expected 4 (x,y,w,h) or 8 (polygon) numbers, got {len(vals)}")
+    if any(math.isnan(v) for v in vals):
+        return None
+    if any(math.isinf(v) for v in vals):
+        raise InputError(f"{where}: infinite coordinate")
+    if len(vals) == 4:
+        x, y, w, h = vals
+        if w <= 0 or h <= 0:
+            return None
+        return np.array([x, y, x + w, y + h], dtype=np.float64)
+    xs, ys = vals[0::2], vals[1::2]
+    box = np.array([min(xs), min(ys), max(xs), max(ys)], dtype=np.float64)
+    if box[2] <= box[0] or box[3] <= box[1]:
+        return None
+    return box
+
+
+def read_box_file(path: Path) -> list[np.ndarray | None]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a UTF-8 text file") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    return [parse_box_line(line, f"{path}:{n}") for n, line in enumerate(lines, 1)]
+
+
+def _davis_annotation_dir(root: Path) -> Path | None:
+    ann = root / "Annotations"
+    if not ann.is_dir():
+        return None
+    for res in ("480p", "Full-Resolution", "1080p"):
+        if (ann / res).is_dir():
+            return ann / res
+    return ann
+
+
+def load_ground_truth(root) -> dict[str, GTSequence]:
+    """Find every sequence under a ground-truth root; raises :class:`InputError` if there is none."""
+    root = Path(root)
+    if not root.exists():
+        raise InputError(f"ground-truth folder {root} does not exist")
+    if not root.is_dir():
+        raise InputError(f"ground truth {root} is not a folder")
+    seqs: dict[str, GTSequence] = {}
+    ann = _davis_annotation_dir(root)
+    if ann is not None:
+        for d in sorted(p for p in ann.iterdir() if p.is_dir()):
+            pngs = sorted(
+                (p for p in d.iterdir() if p.suffix.lower() == ".png"), key=lambda p: natural_key(p.name)
+            )
+            if pngs:
+                seqs[d.name] = GTSequence(
+                    name=d.name, kind="mask", frame_names=[p.stem for p in pngs], source=d, mask_paths=pngs
+                )
+    for d in sorted(p for p in root.iterdir() if p.is_dir()):
+        if d.name in seqs:
+            continue
+        for fname in BOX_FILE_NAMES:
+            f = d / fname
+            if f.is_file():
+                boxes = read_box_file(f)
+                seqs[d.name] = GTSequence(
+                    name=d.name,
+                    kind="box",
+                    frame_names=[f"{k:05d}" for k in range(len(boxes))],
+                    source=f,
+                    boxes=boxes,
+                )
+                break
+    if not seqs:
+        raise InputError(
+            f"no ground truth found in {root}: expected Annotations/480p/<seq>/*.png (DAVIS) "
+            f"or <seq>/groundtruth.txt (box files)"
+        )
+    return seqs
+
+
+def load_labels(path) -> dict[str, dict]:
+    """Read ``labels.json``: ``{seq: {"label": ..., "accept": [...], "setting": ...}}``.
+
+    Returns ``{seq: {"label": str, "accept": set of str, ...}}``; ``accept`` defaults to ``[label]``.
+    """
+    import json
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"labels file {path} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read labels file {path}: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"labels file {path} is not valid JSON: {exc}") from None
+    return normalise_labels(data, str(path))
+
+
+def normalise_labels(data, where: str = "labels") -> dict[str, dict]:
+    if not isinstance(data, dict):
+        raise InputError(f"{where}: expected an object {{sequence: {{label, accept}}}}")
+    out: dict[str, dict] = {}
+    for seq, entry in data.items():
+        if isinstance(entry, str):
+            entry = {"label": entry}
+        if not isinstance(entry, dict) or ("label" not in entry and "accept" not in entry):
+            raise InputError(f"{where}: entry for {seq!r} needs a 'label' or an 'accept' list")
+        accept = entry.get("accept")
+        if accept is None:
+            accept = [entry["label"]]
+        if isinstance(accept, str) or not isinstance(accept, (list, tuple)):
+            raise InputError(f"{where}: 'accept' for {seq!r} must be a list of labels")
+        out[str(seq)] = {
+            **entry,
+            "label": str(entry.get("label", accept[0] if accept else "")),
+            "accept": {str(a) for a in accept},
+        }
+    return out

@@ -1,0 +1,448 @@
+"""Scoring a results folder against ground truth: the figures reported by ``motionscope eval``.
+
+Definitions (these are the figures quoted in the README and in ``docs/evaluation.md``):
+
+Scored frames
+    Frames ``0 .. warmup-1`` of every sequence (default ``warmup = 2``: frames 0 and 1, while the
+    detector has no reference frame yet) are not scored, for any figure. Every other frame of the
+    ground truth is scored; predictions for frames the ground truth does not have are ignored. Frame
+    ``k`` is the ``k``-th annotation file (DAVIS) or line ``k + 1`` of the box file; a result line is
+    frame ``frame_index``; a predicted mask is ``masks/<frame name>.png`` (e.g. ``00005.png``; a file
+    whose numeric name equals the frame number also counts). Boxes are ``[x1, y1, x2, y2]`` pixels with
+    exclusive ends, so a mask's bounding box is ``[min x, min y, max x + 1, max y + 1]``.
+
+J (mask IoU)
+    For each scored frame whose ground-truth mask is nonempty, IoU = |G n P| / |G u P| between the
+    ground-truth mask G and the predicted mask P. P is ``masks/<frame>.png`` (nonzero = moving) when
+    that file exists, taken as is (the raw mask: ``--close`` and ``--min-area`` do not apply to J);
+    otherwise P is the box-filled mask of the frame's result boxes in ``detections.jsonl`` (pixels
+    ``round(x1) <= x < round(x2)``, ``round(y1) <= y < round(y2)``). A frame with neither has an empty
+    P (IoU 0). Frames with an empty ground-truth mask are skipped. Sequence J = mean IoU over its frames; overall
+    J = mean of the sequence Js (each sequence weighs the same). Box-file ground truth gives no J (null).
+
+Box recall / precision / F1 (IoU >= 0.5)
+    Ground-truth objects: one per scored frame with a nonempty mask, its box being the bounding box of
+    the whole mask (for box files: the line's box). Predicted boxes: the frame's result boxes from
+    ``detections.jsonl`` when there is one; otherwise (mask folder only) the bounding boxes of the
+    8-connected regions of the predicted mask after a morphological closing with a ``--close PX`` x PX
+    elliptical kernel (OpenCV ``MORPH_ELLIPSE``; 0 = none), dropping regions of fewer pixels than
+    ``--min-area FRAC`` x frame area. In each frame, boxes are matched one-to-one greedily, highest IoU
+    first, pairs with IoU >= 0.5 only: a matched pair is a true positive (TP), an unmatched prediction a
+    false positive (FP), an unmatched ground-truth box a false negative (FN). Predictions in scored
+    frames whose ground truth is empty are all FPs. TP, FP and FN are summed over all scored frames of
+    all scored sequences (micro-average): recall = TP / (TP + FN), precision = TP / (TP + FP),
+    F1 = 2 TP / (2 TP + FP + FN) (= harmonic mean of the two); a figure whose denominator is 0 is null.
+    Per-sequence figures use that sequence's sums.
+
+Class accuracy
+    Fraction of true-positive boxes whose ``label`` is in the sequence's accepted labels (``accept``
+    in ``labels.json``, ``{seq: {"label": ..., "accept": [...], "setting": ...}}``; ``ROOT/labels.json``
+    by default, ``--labels FILE`` overrides; ``accept`` defaults to ``[label]``). Only sequences with a
+    labels entry and labelled predictions (a results file; bare masks have no labels) count. A label
+    of ``unknown`` is wrong. Null when no TP qualifies.
+
+Sequences
+    Only sequences present in both the ground truth and the predictions are scored. Ground-truth
+    sequences without predictions are listed as missing; with ``--strict`` they are scored as empty
+    predictions (J 0, every ground-truth box a FN). Predicted sequences without ground truth are listed
+    and ignored.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError, OptionError
+from .groundtruth import GTSequence, load_ground_truth, load_labels, normalise_labels, read_mask
+from .metrics import boxes_from_mask, fill_boxes, mask_bbox, mask_iou, match_boxes
+from .predictions import PredSequence, load_predictions
+
+IOU_THRESHOLD = 0.5
+
+
+def _ratio(num: int, den: int) -> float | None:
+    return num / den if den > 0 else None
+
+
+def _rnd(v: float | None) -> float | None:
+    return None if v is None else round(float(v), 6)
+
+
+@dataclass
+class SequenceScore:
+    """Figures and counts of one sequence."""
+
+    name: str
+    gt_kind: str
+    pred_kind: str
+    frames: int = 0
+    frames_scored: int = 0
+    j_frames: int = 0
+    j_sum: float = 0.0
+    gt_boxes: int = 0
+    pred_boxes: int = 0
+    tp: int = 0
+    fp: int = 0
+    fn: int = 0
+    label_tp: int = 0
+    label_correct: int = 0
+    missing: bool = False
+
+    @property
+    def J(self) -> float | None:  # noqa: N802 - the figure's name
+        if self.gt_kind != "mask" or self.j_frames == 0:
+            return None
+        return self.j_sum / self.j_frames
+
+    @property
+    def box_recall(self) -> float | None:
+        return _ratio(self.tp, self.tp + self.fn)
+
+    @property
+    def box_precision(self) -> float | None:
+        return _ratio(self.tp, self.tp + self.fp)
+
+    @property
+    def box_f1(self) -> float | None:
+        return _ratio(2 * self.tp, 2 * self.tp + self.fp + self.fn)
+
+    @property
+    def class_accuracy(self) -> float | None:
+        return _ratio(self.label_correct, self.label_tp)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "J": _rnd(self.J),
+            "box_recall": _rnd(self.box_recall),
+            "box_precision": _rnd(self.box_precision),
+            "box_f1": _rnd(self.box_f1),
+            "class_accuracy": _rnd(self.class_accuracy),
+            "gt": self.gt_kind,
+            "pred": self.pred_kind,
+            "frames": self.frames,
+            "frames_scored": self.frames_scored,
+            "j_frames": self.j_frames,
+            "gt_boxes": self.gt_boxes,
+            "pred_boxes": self.pred_boxes,
+            "tp": self.tp,
+            "fp": self.fp,
+            "fn": self.fn,
+            "label_tp": self.label_tp,
+            "label_correct": self.label_correct,
+            "missing": self.missing,
+        }
+
+
+@dataclass
+class EvalReport:
+    """Result of :func:`evaluate_run`: per-sequence scores plus overall figures."""
+
+    sequences: list[SequenceScore]
+    settings: dict[str, Any] = field(default_factory=dict)
+    missing: list[str] = field(default_factory=list)
+    ignored: list[str] = field(default_factory=list)
+
+    @property
+    def J(self) -> float | None:  # noqa: N802
+        js = [s.J for s in self.sequences if s.J is not None]
+        return float(np.mean(js)) if js else None
+
+    def _sum(self, attr: str) -> int:
+        return int(sum(getattr(s, attr) for s in self.sequences))
+
+    @property
+    def tp(self) -> int:
+        return self._sum("tp")
+
+    @property
+    def fp(self) -> int:
+        return self._sum("fp")
+
+    @property
+    def fn(self) -> int:
+        return self._sum("fn")
+
+    @property
+    def box_recall(self) -> float | None:
+        return _ratio(self.tp, self.tp + self.fn)
+
+    @property
+    def box_precision(self) -> float | None:
+        return _ratio(self.tp, self.tp + self.fp)
+
+    @property
+    def box_f1(self) -> float | None:
+        return _ratio(2 * self.tp, 2 * self.tp + self.fp + self.fn)
+
+    @property
+    def class_accuracy(self) -> float | None:
+        return _ratio(self._sum("label_correct"), self._sum("label_tp"))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "J": _rnd(self.J),
+            "box_recall": _rnd(self.box_recall),
+            "box_precision": _rnd(self.box_precision),
+            "box_f1": _rnd(self.box_f1),
+            "class_accuracy": _rnd(self.class_accuracy),
+            "n_sequences": len(self.sequences),
+            "frames_scored": self._sum("frames_scored"),
+            "j_frames": self._sum("j_frames"),
+            "gt_boxes": self._sum("gt_boxes"),
+            "pred_boxes": self._sum("pred_boxes"),
+            "tp": self.tp,
+            "fp": self.fp,
+            "fn": self.fn,
+            "label_tp": self._sum("label_tp"),
+            "label_correct": self._sum("label_correct"),
+            "missing": list(self.missing),
+            "ignored": list(self.ignored),
+            "settings": dict(self.settings),
+            "sequences": [s.to_dict() for s in self.sequences],
+        }
+
+
+def score_sequence(
+    gt: GTSequence,
+    pred: PredSequence | None,
+    accept: set[str] | None = None,
+    close_px: int = 0,
+    min_area: float = 0.0,
+    warmup: int = 2,
+    thr: float = IOU_THRESHOLD,
+) -> SequenceScore:
+    """Score one sequence (``pred=None``: no predictions at all, as ``--strict`` counts a missing one)."""
+    sc = SequenceScore(name=gt.name, gt_kind=gt.kind, pred_kind=pred.kind if pred else "none", frames=len(gt))
+    sc.missing = pred is None
+    shape: tuple[int, int] | None = None
+    frames = pred.frames() if pred is not None else {}
+    use_masks = pred is not None and pred.masks_dir is not None
+    use_jsonl = pred is not None and pred.jsonl is not None
+    count_labels = accept is not None and use_jsonl
+    for k in range(max(0, warmup), len(gt)):
+        name = gt.frame_names[k]
+        g = None
+        if gt.kind == "mask":
+            g = gt.mask(k, shape)
+            if shape is None:
+                shape = g.shape
+                for fr in frames.values():
+                    if (fr.height, fr.width) != shape:
+                        raise InputError(
+                            f"{pred.jsonl}: frame {fr.frame_index} is {fr.width}x{fr.height}, but the ground "
+                            f"truth of {gt.name} is {shape[1]}x{shape[0]}"
+                        )
+            gbox = mask_bbox(g)
+        else:
+            gbox = gt.boxes[k]
+        gboxes = np.zeros((0, 4)) if gbox is None else gbox.reshape(1, 4)
+        # predicted mask (for J, and for boxes when there is no results file)
+        pmask = None
+        if use_masks:
+            p = pred.mask_path(name, k)
+            if p is not None:
+                pmask = read_mask(p, shape)
+        # predicted boxes
+        labels: list[str] = []
+        if use_jsonl:
+            pboxes, labels = pred.boxes(k)
+        elif pmask is not None:
+            pboxes = boxes_from_mask(pmask, close_px, min_area)
+        else:
+            pboxes = np.zeros((0, 4))
+        sc.frames_scored += 1
+        if g is not None and gbox is not None:
+            if pmask is None:
+                pmask = fill_boxes(pboxes, *g.shape) if use_jsonl and len(pboxes) else None
+            iou = mask_iou(g, pmask) if pmask is not None else 0.0
+            sc.j_sum += float(iou or 0.0)
+            sc.j_frames += 1
+        m = match_boxes(gboxes, pboxes, thr)
+        sc.gt_boxes += len(gboxes)
+        sc.pred_boxes += len(pboxes)
+        sc.tp += m.tp
+        sc.fp += m.fp
+        sc.fn += m.fn
+        if count_labels:
+            for _, pj, _ in m.pairs:
+                sc.label_tp += 1
+                sc.label_correct += int(labels[pj] in accept)
+    return sc
+
+
+def evaluate_run(
+    gt_root,
+    pred_dir,
+    labels=None,
+    close_px: int = 0,
+    min_area: float = 0.0,
+    warmup: int = 2,
+    strict: bool = False,
+    thr: float = IOU_THRESHOLD,
+    workers: int | None = None,
+) -> EvalReport:
+    """Score the results folder ``pred_dir`` against the ground truth under ``gt_root``.
+
+    ``labels`` is a path to a ``labels.json``, an already-loaded dict, or ``None`` (use
+    ``gt_root/labels.json`` if it exists). See the module docstring for the definitions.
+    Raises :class:`~motionscope.errors.InputError` / :class:`~motionscope.errors.OptionError`.
+    """
+    close_px = int(close_px)
+    min_area = float(min_area)
+    warmup = int(warmup)
+    if close_px < 0:
+        raise OptionError(f"--close must be >= 0 pixels, got {close_px}")
+    if not 0.0 <= min_area < 1.0:
+        raise OptionError(f"--min-area must be a fraction of the frame area in [0, 1), got {min_area}")
+    if warmup < 0:
+        raise OptionError(f"--warmup must be >= 0 frames, got {warmup}")
+    if not 0.0 < thr <= 1.0:
+        raise OptionError(f"IoU threshold must be in (0, 1], got {thr}")
+    gts = load_ground_truth(gt_root)
+    preds = load_predictions(pred_dir)
+    labels_source = None
+    if labels is None:
+        default = Path(gt_root) / "labels.json"
+        if default.is_file():
+            labels_source = str(default)
+            labels = load_labels(default)
+    elif isinstance(labels, dict):
+        labels_source = "<dict>"
+        labels = normalise_labels(labels)
+    else:
+        labels_source = str(labels)
+        labels = load_labels(labels)
+    labels = labels or {}
+
+    common = [s for s in gts if s in preds]
+    missing = [s for s in gts if s not in preds]
+    ignored = [s for s in preds if s not in gts]
+    if not common:
+        raise InputError(
+            f"no sequence of {pred_dir} is in the ground truth {gt_root} "
+            f"(ground truth has {', '.join(list(gts)[:5])}{', ...' if len(gts) > 5 else ''})"
+        )
+    todo = list(gts) if strict else common
+
+    def one(seq: str) -> SequenceScore:
+        entry = labels.get(seq)
+        return score_sequence(
+            gts[seq], preds.get(seq), entry["accept"] if entry else None, close_px, min_area, warmup, thr
+        )
+
+    n = workers if workers is not None else min(8, os.cpu_count() or 1, len(todo))
+    if n > 1:
+        with ThreadPoolExecutor(max_workers=n) as ex:
+            scores = list(ex.map(one, todo))
+    else:
+        scores = [one(s) for s in todo]
+    settings = {
+        "gt_root": str(gt_root),
+        "pred_dir": str(pred_dir),
+        "labels": labels_source,
+        "close_px": close_px,
+        "min_area": min_area,
+        "warmup": warmup,
+        "iou_threshold": thr,
+        "strict": bool(strict),
+    }
+    return EvalReport(sequences=scores, settings=settings, missing=missing, ignored=ignored)
+
+
+def _fmt(v: float | None, width: int = 6) -> str:
+    return f"{'-':>{width}}" if v is None else f"{v:>{width}.3f}"
+
+
+def warmup_note(warmup: int) -> str:
+    if warmup <= 0:
+        return "all frames scored (--warmup 0)"
+    frames = "frame 0" if warmup == 1 else f"frames 0-{warmup - 1}"
+    return f"{frames} of each sequence not scored (detector warm-up, --warmup {warmup})"
+
+
+def format_report(report: EvalReport) -> str:
+    """The human-readable table printed by ``motionscope eval``."""
+    st = report.settings
+    lines = []
+    w = max([len("sequence")] + [len(s.name) for s in report.sequences] + [len("overall")]) + 2
+    lines.append(
+        f"motionscope eval: {len(report.sequences)} sequences, gt {st.get('gt_root')}, pred {st.get('pred_dir')}"
+    )
+    notes = [
+        warmup_note(int(st.get("warmup", 2))),
+        f"boxes matched one-to-one at IoU >= {st.get('iou_threshold', 0.5):g}",
+    ]
+    if st.get("close_px") or st.get("min_area"):
+        notes.append(
+            f"mask regions: closed with a {st.get('close_px', 0)}-px ellipse, under {100 * st.get('min_area', 0):.2f}% "
+            f"of the frame dropped (boxes only; J uses the raw masks)"
+        )
+    lines.append("; ".join(notes))
+    lines.append(f"labels: {st.get('labels') or 'none'}")
+    header = (
+        f"{'sequence':<{w}}{'pred':>12}{'frames':>8}{'J':>7}{'TP':>6}{'FP':>6}{'FN':>6}"
+        f"{'recall':>8}{'prec':>7}{'F1':>7}{'class':>7}"
+    )
+    lines.append(header)
+    lines.append("-" * len(header))
+
+    def row(name, pred, frames, j, tp, fp, fn, r, p, f, c):
+        return (
+            f"{name:<{w}}{pred:>12}{frames:>8}{_fmt(j, 7)}{tp:>6}{fp:>6}{fn:>6}"
+            f"{_fmt(r, 8)}{_fmt(p, 7)}{_fmt(f, 7)}{_fmt(c, 7)}"
+        )
+
+    for s in report.sequences:
+        lines.append(
+            row(
+                s.name,
+                s.pred_kind,
+                s.frames_scored,
+                s.J,
+                s.tp,
+                s.fp,
+                s.fn,
+                s.box_recall,
+                s.box_precision,
+                s.box_f1,
+                s.class_accuracy,
+            )
+        )
+    lines.append("-" * len(header))
+    lines.append(
+        row(
+            "overall",
+            "",
+            sum(s.frames_scored for s in report.sequences),
+            report.J,
+            report.tp,
+            report.fp,
+            report.fn,
+            report.box_recall,
+            report.box_precision,
+            report.box_f1,
+            report.class_accuracy,
+        )
+    )
+    lines.append(
+        "J = mean over sequences of mean frame mask IoU; box figures micro-averaged over all scored frames"
+    )
+    if report.missing:
+        verb = "scored as empty (--strict)" if st.get("strict") else "not scored (use --strict to count them)"
+        lines.append(
+            f"warning: {len(report.missing)} ground-truth sequences have no predictions, {verb}: "
+            + ", ".join(report.missing)
+        )
+    if report.ignored:
+        lines.append(
+            f"note: {len(report.ignored)} predicted sequences have no ground truth, ignored: "
+            + ", ".join(report.ignored)
+        )
+    return "\n".join(lines)
