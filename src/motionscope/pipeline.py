@@ -105,9 +105,9 @@ class ProcessedFrame:
 def _make_recogniser(settings: PipelineSettings):
     if not settings.recognise or importlib.util.find_spec("motionscope.stages.recognition") is None:
         return None
-    from .stages.recognition import Recogniser
+    from .stages.recognition import Recogniser, RecogniserSettings
 
-    return Recogniser(models_dir=settings.models_dir)
+    return Recogniser(RecogniserSettings(models_dir=settings.models_dir))
 
 
 class Pipeline:
