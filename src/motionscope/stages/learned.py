@@ -1,0 +1,283 @@
+"""Optional learned evidence for recognition (thesis 3.9.1 and 4.3: a trained network in place of colours).
+
+The thesis retrained Inception with TensorFlow to recognise scene attributes (wall, ceiling, floor,
+grass, road, ...). Here two small pretrained models play that role, both optional and only used when a
+models folder is given:
+
+* :class:`FastestDetector` -- FastestDet (COCO-80 objects, ONNX, run with ``cv2.dnn``), whose classes
+  are mapped to person / vehicle / animal / other and matched to detection boxes
+  (:func:`box_evidence`); the case base takes the result as ``learned_<label>`` features.
+* :class:`AdeSceneParser` -- DeepLabv3 MobileNetV2 trained on ADE20K (tflite), whose 150 classes are
+  mapped to the scene-part ids of :mod:`.scene`. It needs the ``ai-edge-litert`` package; without it
+  :func:`load_scene_parser` raises a clear :class:`~motionscope.errors.InputError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+from .scene import CLASS_IDS
+
+COCO_TO_LABEL: dict[str, str] = {
+    "person": "person",
+    **{n: "vehicle" for n in ("bicycle", "car", "motorbike", "aeroplane", "bus", "train", "truck", "boat")},
+    **{
+        n: "animal"
+        for n in ("bird", "cat", "dog", "horse", "sheep", "cow", "elephant", "bear", "zebra", "giraffe")
+    },
+}
+
+#: ADE20K class name (first word of labels.txt) -> scene-part name.
+ADE_TO_PART: dict[str, str] = {
+    "sky": "sky",
+    "grass": "grass",
+    "field": "grass",
+    "tree": "tree",
+    "plant": "tree",
+    "palm": "tree",
+    "flower": "tree",
+    "road": "road",
+    "path": "road",
+    "dirt": "road",
+    "runway": "road",
+    "sidewalk": "pavement",
+    "building": "building",
+    "house": "building",
+    "skyscraper": "building",
+    "tower": "building",
+    "hovel": "building",
+    "bridge": "building",
+    "fence": "building",
+    "water": "water",
+    "sea": "water",
+    "river": "water",
+    "lake": "water",
+    "pool": "water",
+    "swimming": "water",
+    "waterfall": "water",
+    "fountain": "water",
+    "mountain": "mountain",
+    "hill": "mountain",
+    "rock": "mountain",
+    "person": "person",
+    "car": "vehicle",
+    "bus": "vehicle",
+    "truck": "vehicle",
+    "van": "vehicle",
+    "boat": "vehicle",
+    "ship": "vehicle",
+    "bicycle": "vehicle",
+    "minibike": "vehicle",
+    "airplane": "vehicle",
+    "animal": "animal",
+    "wall": "wall",
+    "ceiling": "ceiling",
+    "floor": "floor",
+    "rug": "floor",
+    "stairs": "floor",
+}
+
+#: ADE20K classes that only occur indoors (evidence for the setting).
+ADE_INDOOR = frozenset(
+    "wall floor ceiling bed cabinet table curtain chair painting sofa shelf mirror rug armchair desk "
+    "wardrobe lamp bathtub cushion bookcase book pillow toilet stove kitchen computer refrigerator "
+    "fireplace counter sink television chandelier towel blanket".split()
+)
+ADE_OUTDOOR = frozenset(
+    "building sky tree road grass sidewalk earth mountain plant car water house sea field fence rock "
+    "sand skyscraper path runway river bridge hill palm bus truck tower dirt land boat ship lake".split()
+)
+
+
+@dataclass(frozen=True)
+class LearnedBox:
+    """One object found by the learned detector (frame pixels)."""
+
+    box: tuple[float, float, float, float]
+    coco_name: str
+    label: str
+    score: float
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+def decode_fastestdet(
+    output: np.ndarray,
+    frame_size: tuple[int, int],
+    names: list[str],
+    threshold: float = 0.3,
+    nms_threshold: float = 0.45,
+) -> list[LearnedBox]:
+    """Decode a FastestDet ``1x85xGxG`` output into boxes, as the upstream runtime example does.
+
+    Channel 0 is the objectness and channels 5.. the class scores; the exported model has already
+    applied a sigmoid and a softmax to them (measured: values in [0, 1], classes summing to 1), so they
+    are used as they are. The score is ``obj**0.6 * cls**0.4``; box centre offsets go through tanh and
+    sizes through a sigmoid, relative to the grid; then non-maximum suppression per class.
+    """
+    fmap = np.asarray(output, np.float32).reshape(output.shape[-3], output.shape[-2], output.shape[-1])
+    _, gh, gw = fmap.shape
+    obj = fmap[0]
+    cls = fmap[5:]
+    cls_idx = cls.argmax(axis=0)
+    cls_score = cls.max(axis=0)
+    score = np.power(np.clip(obj, 0, 1), 0.6) * np.power(np.clip(cls_score, 0, 1), 0.4)
+    ys, xs = np.nonzero(score > threshold)
+    if ys.size == 0:
+        return []
+    width, height = frame_size
+    cx = (xs + np.tanh(fmap[1, ys, xs])) / gw
+    cy = (ys + np.tanh(fmap[2, ys, xs])) / gh
+    bw = _sigmoid(fmap[3, ys, xs])
+    bh = _sigmoid(fmap[4, ys, xs])
+    x1, y1 = (cx - bw / 2) * width, (cy - bh / 2) * height
+    boxes_xywh = np.stack([x1, y1, bw * width, bh * height], axis=1)
+    scores = score[ys, xs]
+    labels = cls_idx[ys, xs]
+    out: list[LearnedBox] = []
+    for c in np.unique(labels):
+        sel = np.flatnonzero(labels == c)
+        keep = cv2.dnn.NMSBoxes(boxes_xywh[sel].tolist(), scores[sel].tolist(), threshold, nms_threshold)
+        for k in np.asarray(keep).ravel():
+            i = sel[int(k)]
+            x, y, w, h = boxes_xywh[i]
+            name = names[int(c)] if int(c) < len(names) else str(int(c))
+            out.append(
+                LearnedBox(
+                    (float(max(x, 0)), float(max(y, 0)), float(min(x + w, width)), float(min(y + h, height))),
+                    name,
+                    COCO_TO_LABEL.get(name, "other"),
+                    float(scores[i]),
+                )
+            )
+    out.sort(key=lambda b: -b.score)
+    return out
+
+
+class FastestDetector:
+    """FastestDet COCO detector run through ``cv2.dnn`` (input 352x352 BGR in [0, 1])."""
+
+    input_size = 352
+
+    def __init__(self, model_dir: str | Path, threshold: float = 0.3) -> None:
+        model_dir = Path(model_dir)
+        onnx = model_dir / "FastestDet.onnx"
+        names = model_dir / "coco.names"
+        if not onnx.is_file() or not names.is_file():
+            raise InputError(f"{model_dir}: FastestDet.onnx and coco.names are needed for FastestDet")
+        try:
+            self.net = cv2.dnn.readNetFromONNX(str(onnx))
+        except cv2.error as exc:
+            raise InputError(f"cannot load {onnx}: {str(exc).strip().splitlines()[-1]}") from None
+        self.names = [n.strip() for n in names.read_text(encoding="utf-8").splitlines() if n.strip()]
+        self.threshold = threshold
+
+    def detect(self, bgr: np.ndarray) -> list[LearnedBox]:
+        """Objects in a BGR uint8 frame, in its pixels, best first."""
+        blob = cv2.resize(bgr, (self.input_size, self.input_size)).astype(np.float32) / 255.0
+        self.net.setInput(blob.transpose(2, 0, 1)[None])
+        out = self.net.forward()
+        return decode_fastestdet(out[0], (bgr.shape[1], bgr.shape[0]), self.names, self.threshold)
+
+
+def box_evidence(box, learned: list[LearnedBox], min_relative_area: float = 0.08) -> dict[str, float]:
+    """Score per label for a detection box from the learned boxes that overlap it.
+
+    A learned box supports its label with ``score * coverage * sqrt(size ratio)``: coverage is the
+    share of the learned box inside the detection box, and the size ratio (learned area over detection
+    area, capped at 1) favours a learned box that explains the whole detection over a small part of it
+    (a rider's torso inside a horse-and-rider box, a spurious small hit). Boxes smaller than
+    ``min_relative_area`` of the detection are ignored. Returns the best support per label.
+    """
+    x1, y1, x2, y2 = box
+    area = max((x2 - x1) * (y2 - y1), 1e-6)
+    evidence = {"person": 0.0, "vehicle": 0.0, "animal": 0.0, "other": 0.0}
+    for lb in learned:
+        bx1, by1, bx2, by2 = lb.box
+        barea = max((bx2 - bx1) * (by2 - by1), 1e-6)
+        inter = max(0.0, min(x2, bx2) - max(x1, bx1)) * max(0.0, min(y2, by2) - max(y1, by1))
+        if barea < min_relative_area * area or inter <= 0:
+            continue
+        support = lb.score * (inter / barea) * min(1.0, barea / area) ** 0.5
+        evidence[lb.label] = max(evidence[lb.label], support)
+    return evidence
+
+
+class AdeSceneParser:
+    """DeepLabv3-MobileNetV2 ADE20K scene parser (``ai-edge-litert``), mapped to scene-part ids."""
+
+    input_size = 513
+
+    def __init__(self, model_dir: str | Path, num_threads: int = 1) -> None:
+        model_dir = Path(model_dir)
+        model = model_dir / "deeplabv3_mobilenetv2_ade20k.tflite"
+        labels = model_dir / "labels.txt"
+        if not model.is_file() or not labels.is_file():
+            raise InputError(f"{model_dir}: deeplabv3_mobilenetv2_ade20k.tflite and labels.txt are needed")
+        try:
+            from ai_edge_litert.interpreter import Interpreter
+        except ImportError:
+            raise InputError(
+                "the ADE20K scene model needs the optional package ai-edge-litert (pip install ai-edge-litert)"
+            ) from None
+        self.interpreter = Interpreter(model_path=str(model), num_threads=num_threads)
+        self.interpreter.allocate_tensors()
+        self._in = self.interpreter.get_input_details()[0]["index"]
+        self._out = self.interpreter.get_output_details()[0]["index"]
+        names = ["other"]
+        for line in labels.read_text(encoding="utf-8").splitlines():
+            parts = line.split()
+            if len(parts) >= 2:
+                names.append(parts[1].lower())
+        self.ade_names = names
+        self.lut = np.array(
+            [
+                CLASS_IDS.get(ADE_TO_PART.get(n, ""), CLASS_IDS["other"] if k else 0)
+                for k, n in enumerate(names)
+            ],
+            np.uint8,
+        )
+        self.indoor_ids = np.array([k for k, n in enumerate(names) if n in ADE_INDOOR])
+        self.outdoor_ids = np.array([k for k, n in enumerate(names) if n in ADE_OUTDOOR])
+
+    def parse(self, bgr: np.ndarray) -> tuple[np.ndarray, str, float]:
+        """Scene-part map at the frame's size, and the setting with a confidence from class areas."""
+        h, w = bgr.shape[:2]
+        rgb = cv2.cvtColor(cv2.resize(bgr, (self.input_size, self.input_size)), cv2.COLOR_BGR2RGB)
+        x = (rgb.astype(np.float32) / 127.5 - 1.0)[None]
+        self.interpreter.set_tensor(self._in, x)
+        self.interpreter.invoke()
+        ade = self.interpreter.get_tensor(self._out)[0].argmax(axis=-1).astype(np.uint8)
+        counts = np.bincount(ade.ravel(), minlength=len(self.ade_names))
+        indoor = float(counts[self.indoor_ids].sum()) if self.indoor_ids.size else 0.0
+        outdoor = float(counts[self.outdoor_ids].sum()) if self.outdoor_ids.size else 0.0
+        total = max(indoor + outdoor, 1.0)
+        setting = "indoor" if indoor > outdoor else "outdoor"
+        confidence = max(indoor, outdoor) / total
+        part_map = cv2.resize(self.lut[ade], (w, h), interpolation=cv2.INTER_NEAREST)
+        return part_map, setting, float(max(confidence, 0.5))
+
+
+def load_object_detector(models_dir: str | Path | None) -> FastestDetector | None:
+    """FastestDet from ``models_dir/fastestdet`` (or ``models_dir`` itself); None without a folder."""
+    if models_dir is None:
+        return None
+    root = Path(models_dir)
+    sub = root / "fastestdet"
+    return FastestDetector(sub if sub.is_dir() else root)
+
+
+def load_scene_parser(models_dir: str | Path | None) -> AdeSceneParser | None:
+    """ADE20K parser from ``models_dir/deeplabv3-mnv2-ade20k`` (or ``models_dir``); None without a folder."""
+    if models_dir is None:
+        return None
+    root = Path(models_dir)
+    sub = root / "deeplabv3-mnv2-ade20k"
+    return AdeSceneParser(sub if sub.is_dir() else root)

@@ -1,0 +1,215 @@
+"""Case-based reasoning (thesis 3.9): loader, 'two or more conditions' semantics, expected rules firing."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from motionscope.errors import InputError
+from motionscope.results import CameraMotion, Detection
+from motionscope.stages.cases import (
+    TrackLabelSmoother,
+    context_features,
+    detection_features,
+    evaluate_cases,
+    load_case_base,
+    parse_case_base,
+)
+from motionscope.stages.scene import CLASS_IDS
+
+W, H = 400, 300
+
+
+@pytest.fixture(scope="module")
+def case_base():
+    return load_case_base()
+
+
+def _scene(top="sky", middle="building", bottom="road"):
+    m = np.zeros((H, W), np.uint8)
+    m[: H // 3] = CLASS_IDS[top]
+    m[H // 3 : 2 * H // 3] = CLASS_IDS[middle]
+    m[2 * H // 3 :] = CLASS_IDS[bottom]
+    return m
+
+
+def _decide(case_base, det, scene_map, setting="outdoor", others=None, camera=None, learned=None):
+    f = detection_features(
+        det, (W, H), camera or CameraMotion(shift=2.0), others, scene_map, setting, learned
+    )
+    return evaluate_cases(case_base, f), f
+
+
+def test_tall_narrow_on_road_is_person(case_base):
+    det = Detection(box=(180, 120, 215, 230))  # 35 x 110, feet on the road
+    decision, f = _decide(case_base, det, _scene())
+    assert f["aspect"] > 3 and f["under_road"] > 0.5
+    assert decision.label == "person"
+    assert "tall-narrow-shape" in decision.why
+
+
+def test_short_wide_on_road_is_vehicle(case_base):
+    det = Detection(box=(100, 170, 260, 230))  # 160 x 60
+    decision, _ = _decide(case_base, det, _scene(middle="road"))
+    assert decision.label == "vehicle"
+    assert "short-wide-shape" in decision.why and "wide-on-road" in decision.why
+
+
+def test_fast_wide_mover_among_slow_ones_is_vehicle(case_base):
+    car = Detection(box=(100, 150, 170, 200), motion=(12.0, 0.0))
+    walkers = [
+        Detection(box=(300, 120, 320, 180), motion=(1.0, 0.0)),
+        Detection(box=(20, 120, 40, 180), motion=(1.5, 0)),
+    ]
+    decision, f = _decide(case_base, car, _scene(bottom="grass"), others=[car, *walkers])
+    assert f["speed_vs_others"] > 2
+    assert decision.label == "vehicle" and "fast-wide-mover" in decision.why
+
+
+def test_small_object_on_water_is_animal(case_base):
+    det = Detection(box=(190, 200, 230, 230))  # 40 x 30 on water
+    decision, _ = _decide(case_base, det, _scene(top="tree", middle="water", bottom="water"))
+    assert decision.label == "animal" and "small-on-water" in decision.why
+
+
+def test_low_square_object_in_grass_is_animal(case_base):
+    det = Detection(box=(150, 150, 250, 230))
+    decision, _ = _decide(case_base, det, _scene(top="tree", middle="grass", bottom="grass"))
+    assert decision.label == "animal" and "low-among-greenery" in decision.why
+
+
+def test_small_object_in_sky_is_animal(case_base):
+    det = Detection(box=(200, 30, 230, 50))
+    decision, _ = _decide(case_base, det, _scene(top="sky", middle="sky"))
+    assert decision.label == "animal" and "small-in-sky" in decision.why
+
+
+def test_indoor_mover_is_person(case_base):
+    det = Detection(box=(150, 100, 250, 220))
+    decision, _ = _decide(case_base, det, _scene("ceiling", "wall", "floor"), setting="indoor")
+    assert decision.label == "person" and "indoor-mover" in decision.why
+
+
+def test_learned_evidence_dominates_when_present(case_base):
+    det = Detection(box=(180, 120, 215, 230))  # person-shaped
+    learned = {"person": 0.0, "vehicle": 0.0, "animal": 0.9, "other": 0.0}
+    decision, _ = _decide(case_base, det, _scene(), learned=learned)
+    assert decision.label == "animal" and "learned-animal" in decision.why
+
+
+def test_label_scores_are_normalised(case_base):
+    decision, _ = _decide(case_base, Detection(box=(10, 10, 50, 50)), _scene())
+    assert set(decision.scores) == {"person", "vehicle", "animal", "other"}
+    assert sum(decision.scores.values()) == pytest.approx(1.0)
+
+
+SEMANTICS = {
+    "labels": ["person", "vehicle", "animal", "other"],
+    "prior": {"other": 0.1},
+    "cases": [
+        {
+            "name": "two-of-three",
+            "conclusion": "person",
+            "conditions": [
+                {"feature": "a", "op": ">=", "value": 1},
+                {"feature": "b", "op": "<", "value": 0},
+                {"feature": "c", "op": "between", "value": [2, 3]},
+            ],
+        },
+        {
+            "name": "needs-learned",
+            "conclusion": "animal",
+            "requires": ["learned_animal"],
+            "min_satisfied": 1,
+            "conditions": [{"feature": "learned_animal", "op": ">", "value": 0.5}],
+        },
+    ],
+}
+
+
+def test_a_case_fires_only_when_two_or_more_conditions_hold():
+    cb = parse_case_base(SEMANTICS)
+    assert evaluate_cases(cb, {"a": 1, "b": 5, "c": 9}).label == "other"  # one of three
+    two = evaluate_cases(cb, {"a": 1, "b": -1, "c": 9})
+    assert two.label == "person" and two.fired == [("two-of-three", "person", pytest.approx(2 / 3))]
+    three = evaluate_cases(cb, {"a": 1, "b": -1, "c": 2.5})
+    assert three.fired[0][2] == pytest.approx(1.0)
+    assert evaluate_cases(cb, {"a": 1}).label == "other"  # missing features do not hold
+
+
+def test_required_features_gate_a_case():
+    cb = parse_case_base(SEMANTICS)
+    assert evaluate_cases(cb, {}).label == "other"
+    assert evaluate_cases(cb, {"learned_animal": 0.8}).label == "animal"
+
+
+@pytest.mark.parametrize(
+    "mutate",
+    [
+        lambda d: d.pop("cases"),
+        lambda d: d.update(cases=[]),
+        lambda d: d["cases"][0].update(conclusion="robot"),
+        lambda d: d["cases"][0]["conditions"][0].update(op="~"),
+        lambda d: d["cases"][0]["conditions"][0].update(value="big"),
+        lambda d: d["cases"][0]["conditions"][2].update(value=[1]),
+        lambda d: d["cases"][0].update(min_satisfied=4),
+        lambda d: d["cases"][0].pop("name"),
+        lambda d: d["cases"][0].update(conditions=[]),
+        lambda d: d.update(prior=[1, 2]),
+    ],
+)
+def test_loader_rejects_malformed_case_bases(tmp_path, mutate):
+    doc = json.loads(json.dumps(SEMANTICS))
+    mutate(doc)
+    p = tmp_path / "cb.json"
+    p.write_text(json.dumps(doc))
+    with pytest.raises(InputError):
+        load_case_base(p)
+
+
+def test_loader_rejects_non_json(tmp_path):
+    p = tmp_path / "cb.json"
+    p.write_text("cases: none")
+    with pytest.raises(InputError):
+        load_case_base(p)
+
+
+def test_context_features_under_and_around():
+    m = _scene(top="sky", middle="grass", bottom="road")
+    f = context_features(m, (180, 160, 220, 205))  # feet just past the grass/road edge at row 200
+    assert f["under_road"] > 0.5
+    assert f["around_grass"] > 0.4
+    f_scaled = context_features(m[::2, ::2], (180, 160, 220, 205), map_scale=(0.5, 0.5))
+    assert f_scaled["under_road"] == pytest.approx(f["under_road"], abs=0.15)
+
+
+def test_track_smoother_averages_per_track():
+    s = TrackLabelSmoother(window=3)
+    s.update(1, {"person": 1.0, "vehicle": 0.0})
+    s.update(1, {"person": 1.0, "vehicle": 0.0})
+    out = s.update(1, {"person": 0.0, "vehicle": 1.0})
+    assert out["person"] == pytest.approx(2 / 3) and max(out, key=out.get) == "person"
+    assert s.update(2, {"vehicle": 1.0}) == {"vehicle": 1.0}
+    assert s.update(None, {"animal": 1.0}) == {"animal": 1.0}
+    s.reset()
+    assert s.update(1, {"vehicle": 1.0}) == {"vehicle": 1.0}
+
+
+def test_unless_blocks_a_case():
+    doc = json.loads(json.dumps(SEMANTICS))
+    doc["cases"][0]["unless"] = [{"feature": "tall", "op": ">=", "value": 1}]
+    cb = parse_case_base(doc)
+    assert evaluate_cases(cb, {"a": 1, "b": -1}).label == "person"
+    assert evaluate_cases(cb, {"a": 1, "b": -1, "tall": 2}).label == "other"
+    doc["cases"][0]["unless"] = [{"feature": "tall", "op": "??", "value": 1}]
+    with pytest.raises(InputError):
+        parse_case_base(doc)
+
+
+def test_tall_box_is_not_a_learned_vehicle(case_base):
+    det = Detection(box=(180, 100, 215, 230))
+    learned = {"person": 0.5, "vehicle": 0.9, "animal": 0.0, "other": 0.0}
+    decision, _ = _decide(case_base, det, _scene(bottom="water"), learned=learned)
+    assert decision.label == "person" and "learned-vehicle" not in [f[0] for f in decision.fired]

@@ -1,0 +1,215 @@
+"""Recognition stage, scene CLI, figures and scene-part evaluation (thesis 3.8-3.9.1, 4.2-4.3)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from motionscope.cli.main import main
+from motionscope.evaluate.scene_parts import balanced_setting_accuracy, evaluate_scene_parts
+from motionscope.outputs.recognition_figures import render_recognition_panels, render_scene_legend
+from motionscope.results import CameraMotion, Detection, FrameResult
+from motionscope.stages.recognition import Recogniser, RecogniserSettings
+from motionscope.stages.scene import CLASS_IDS, recognise_scene
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _data_root() -> Path:
+    return Path(os.environ.get("MOTIONSCOPE_DATA") or REPO.parent / "shared" / "data")
+
+
+def _models_root() -> Path:
+    return REPO.parent / "shared" / "models"
+
+
+def _street(height=240, width=426, seed=0):
+    """Sky over buildings over road, with noise: an outdoor street."""
+    rng = np.random.default_rng(seed)
+    img = np.zeros((height, width, 3), np.float32)
+    img[: height // 3] = (235, 206, 135)  # BGR sky blue
+    img[height // 3 : 2 * height // 3] = (34, 139, 34)
+    img[2 * height // 3 :] = (112, 110, 110)
+    img += rng.normal(0, 2, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def test_recogniser_labels_detections_and_summarises_scene():
+    frame = _street()
+    rec = Recogniser(RecogniserSettings(scene_every_n_frames=3))
+    dets = [
+        Detection(box=(200, 120, 225, 200), track_id=1),  # tall narrow, feet on the road
+        Detection(box=(40, 170, 160, 215), track_id=2, motion=(9.0, 0.0)),  # wide on the road
+    ]
+    out, scene = rec.recognise(frame, dets, CameraMotion(shift=3.0))
+    assert [d.label for d in out] == ["person", "vehicle"]
+    assert all(d.why and d.label_scores for d in out)
+    assert dets[0].label == "unknown"  # inputs are not modified
+    assert scene["setting"] == "outdoor" and 0.5 <= scene["setting_confidence"] <= 1.0
+    assert scene["parts"]["sky"] > 0.25
+    json.dumps(FrameResult(0, "f", frame.shape[1], frame.shape[0], detections=out, scene=scene).to_dict())
+    assert rec.scene_map.shape == frame.shape[:2]
+
+
+def test_scene_is_cached_for_every_n_frames():
+    frame = _street()
+    rec = Recogniser(RecogniserSettings(scene_every_n_frames=3))
+    seen = []
+    for _ in range(7):
+        rec.recognise(frame, [], CameraMotion())
+        seen.append(id(rec.last_scene))
+    assert len(set(seen)) == 3  # recomputed on frames 0, 3 and 6
+    rec.reset()
+    assert rec.scene_map is None
+
+
+def test_track_history_smooths_a_flicker():
+    frame = _street()
+    rec = Recogniser(RecogniserSettings(smoothing_window=5))
+    person = Detection(box=(200, 120, 225, 200), track_id=7)
+    for _ in range(4):
+        rec.recognise(frame, [person], CameraMotion())
+    squat = Detection(box=(190, 160, 260, 215), track_id=7)  # one wide box in the same track
+    out, _ = rec.recognise(frame, [squat], CameraMotion())
+    assert out[0].label == "person" and "track history" in out[0].why
+
+
+def test_recogniser_is_cheap_without_models():
+    import time
+
+    cv2.setNumThreads(1)
+    frame = cv2.resize(_street(), (854, 480))
+    rec = Recogniser()
+    dets = [Detection(box=(400, 200, 440, 330), track_id=1)]
+    rec.recognise(frame, dets, CameraMotion())
+    start = time.perf_counter()
+    for _ in range(20):
+        rec.recognise(frame, dets, CameraMotion())
+    per_frame_ms = 1000 * (time.perf_counter() - start) / 20
+    assert per_frame_ms < 40  # generous bound for a shared 2-core machine; typically a few ms
+
+
+def test_figures_render():
+    frame = _street()
+    scene = recognise_scene(frame)
+    dets = [
+        Detection(
+            box=(200, 120, 225, 200),
+            label="person",
+            why="person: tall-narrow-shape",
+            label_scores={"person": 0.7},
+        )
+    ]
+    fig = render_recognition_panels(frame, scene.colour_masks, scene.map, scene.parts, dets, panel_width=200)
+    assert fig.dtype == np.uint8 and fig.ndim == 3 and fig.shape[1] == 800
+    legend = render_scene_legend(frame, scene.map, scene.setting, scene.setting_confidence)
+    assert legend.shape[0] >= frame.shape[0] and legend.shape[1] > frame.shape[1]
+
+
+def test_cli_scene_writes_maps_jsonl_and_legend(tmp_path, capsys):
+    src = tmp_path / "imgs"
+    src.mkdir()
+    cv2.imwrite(str(src / "b.png"), _street(120, 160))
+    cv2.imwrite(str(src / "a.jpg"), _street(90, 200, seed=1))
+    (src / "notes.txt").write_text("not an image")
+    out = tmp_path / "out"
+    assert main(["scene", str(src), "--out", str(out), "--legend"]) == 0
+    records = [json.loads(line) for line in (out / "scene.jsonl").read_text().splitlines()]
+    assert [r["name"] for r in records] == ["a", "b"]
+    assert all(set(r) == {"name", "setting", "setting_confidence", "parts"} for r in records)
+    m = cv2.imread(str(out / "scene" / "b.png"), cv2.IMREAD_UNCHANGED)
+    assert m.shape == (120, 160) and m.dtype == np.uint8 and (m[:30] == CLASS_IDS["sky"]).mean() > 0.9
+    assert (out / "legend" / "a.png").is_file()
+
+
+def test_cli_scene_bad_input_is_one_line_error(tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["scene", str(empty), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no images" in err[0]
+    assert main(["scene", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "x.jpg").write_bytes(b"not a jpeg")
+    assert main(["scene", str(broken), "--out", str(tmp_path / "o")]) == 2
+
+
+def test_evaluate_scene_parts_on_a_tiny_set(tmp_path):
+    root = tmp_path / "sp"
+    (root / "labels").mkdir(parents=True)
+    (root / "images").mkdir()
+    gt = np.zeros((20, 30), np.uint8)
+    gt[:10] = CLASS_IDS["sky"]
+    gt[10:] = CLASS_IDS["road"]
+    for name in ("x", "y"):
+        cv2.imwrite(str(root / "labels" / f"{name}.png"), gt)
+    index = {"classes": {}, "images": {"x": {"setting": "outdoor"}, "y": {"setting": "indoor"}}}
+    (root / "index.json").write_text(json.dumps(index))
+    pred = tmp_path / "pred"
+    (pred / "scene").mkdir(parents=True)
+    half = gt.copy()
+    half[:, :15][gt[:, :15] == CLASS_IDS["road"]] = CLASS_IDS["grass"]
+    cv2.imwrite(str(pred / "scene" / "x.png"), gt)
+    cv2.imwrite(str(pred / "scene" / "y.png"), half)
+    (pred / "scene.jsonl").write_text(
+        '{"name": "x", "setting": "outdoor"}\n{"name": "y", "setting": "outdoor"}\n'
+    )
+    res = evaluate_scene_parts(root, pred / "scene")
+    assert res["iou"]["sky"] == 1.0
+    assert res["iou"]["road"] == pytest.approx(300 / 400)
+    assert res["iou"]["grass"] == 0.0
+    assert res["setting"]["balanced_accuracy"] == pytest.approx(0.5)
+    assert res["images"] == 2 and res["missing"] == []
+
+
+def test_balanced_accuracy_ignores_unknown():
+    truth = {"a": "indoor", "b": "outdoor", "c": "unknown", "d": "outdoor"}
+    pred = {"a": "indoor", "b": "outdoor", "c": "indoor", "d": "indoor"}
+    assert balanced_setting_accuracy(truth, pred)["balanced_accuracy"] == pytest.approx(0.75)
+
+
+def test_bedroom_is_indoor_with_wall_above_floor():
+    frame_path = _data_root() / "indoor-video" / "bedroom" / "00000.jpg"
+    if not frame_path.is_file():
+        pytest.skip(f"real data not found at {frame_path} (set MOTIONSCOPE_DATA)")
+    result = recognise_scene(cv2.imread(str(frame_path)))
+    assert result.setting == "indoor"
+    rows = np.arange(result.map.shape[0])[:, None] * np.ones((1, result.map.shape[1]))
+    wall_y = rows[result.map == CLASS_IDS["wall"]].mean()
+    floor_y = rows[result.map == CLASS_IDS["floor"]].mean()
+    assert wall_y < floor_y
+
+
+def test_fastestdet_evidence_on_a_davis_frame():
+    models = _models_root()
+    frame_path = _data_root() / "davis2016-train" / "JPEGImages" / "480p" / "bus" / "00010.jpg"
+    if not (models / "fastestdet" / "FastestDet.onnx").is_file() or not frame_path.is_file():
+        pytest.skip("FastestDet model or DAVIS data not found")
+    mask = cv2.imread(str(frame_path).replace("JPEGImages", "Annotations").replace(".jpg", ".png"), 0)
+    ys, xs = np.nonzero(mask > 127)
+    box = (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
+    rec = Recogniser(RecogniserSettings(models_dir=str(models), use_scene_model=False))
+    out, _ = rec.recognise(cv2.imread(str(frame_path)), [Detection(box=box)], CameraMotion())
+    assert out[0].label == "vehicle" and "learned-vehicle" in out[0].why
+
+
+def test_scene_model_without_litert_is_a_clear_input_error():
+    import importlib.util
+
+    from motionscope.errors import InputError
+    from motionscope.stages.learned import load_scene_parser
+
+    models = _models_root()
+    if importlib.util.find_spec("ai_edge_litert") is not None:
+        pytest.skip("ai-edge-litert is installed here")
+    if not (models / "deeplabv3-mnv2-ade20k").is_dir():
+        pytest.skip("ADE20K model folder not found")
+    with pytest.raises(InputError, match="ai-edge-litert"):
+        load_scene_parser(models)
+    assert load_scene_parser(None) is None

@@ -1,0 +1,112 @@
+"""Scene parts and setting from colour rules (thesis 3.9, 4.2): synthetic images with known layouts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motionscope.stages.scene import (
+    CLASS_IDS,
+    SceneRules,
+    decide_setting,
+    indoor_layout,
+    part_shares,
+    recognise_scene,
+)
+
+
+def _bands(colours_rgb, height=120, width=160, noise=2.0, seed=0):
+    """Horizontal bands of the given RGB colours (equal heights), with a little sensor noise."""
+    rng = np.random.default_rng(seed)
+    img = np.zeros((height, width, 3), np.float32)
+    edges = np.linspace(0, height, len(colours_rgb) + 1).astype(int)
+    for (r, g, b), y0, y1 in zip(colours_rgb, edges[:-1], edges[1:], strict=True):
+        img[y0:y1] = (b, g, r)
+    img += rng.normal(0, noise, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _share(scene_map, rows, name):
+    return float((scene_map[rows] == CLASS_IDS[name]).mean())
+
+
+def test_sky_green_road_outdoor_layout():
+    img = _bands([(135, 206, 235), (34, 139, 34), (110, 110, 112)], height=180, width=240)
+    result = recognise_scene(img)
+    h = img.shape[0]
+    assert result.map.shape == img.shape[:2] and result.map.dtype == np.uint8
+    assert _share(result.map, slice(5, h // 3 - 5), "sky") > 0.95
+    assert _share(result.map, slice(h // 3 + 5, 2 * h // 3 - 5), "grass") > 0.95
+    assert _share(result.map, slice(2 * h // 3 + 5, h), "road") > 0.95
+    assert result.setting == "outdoor" and result.setting_confidence > 0.9
+    assert result.parts["sky"] == pytest.approx(1 / 3, abs=0.05)
+    assert result.parts["road"] == pytest.approx(1 / 3, abs=0.05)
+
+
+def test_map_is_upsampled_to_any_input_size():
+    img = _bands([(135, 206, 235), (34, 139, 34), (110, 110, 112)], height=480, width=854)
+    result = recognise_scene(img)
+    assert result.map.shape == (480, 854)
+    small = recognise_scene(img, full_size_map=False)
+    assert small.map.shape[1] == SceneRules().work_width
+
+
+def test_indoor_ceiling_wall_floor_from_top_to_bottom():
+    # white ceiling, warm beige wall, brown wooden floor
+    img = _bands([(250, 250, 250), (230, 205, 175), (230, 205, 175), (120, 75, 40)], height=160, width=200)
+    result = recognise_scene(img)
+    h = img.shape[0]
+    assert result.setting == "indoor"
+    assert _share(result.map, slice(2, h // 4 - 4), "ceiling") > 0.9
+    assert _share(result.map, slice(h // 4 + 4, 3 * h // 4 - 4), "wall") > 0.9
+    assert _share(result.map, slice(3 * h // 4 + 4, h - 2), "floor") > 0.9
+
+
+def test_missing_wall_is_filled_between_ceiling_and_floor():
+    h, w = 60, 80
+    rows = ((np.arange(h, dtype=np.float32) + 0.5) / h)[:, None] * np.ones((1, w), np.float32)
+    texture = np.zeros((h, w), np.float32)
+    texture[15:40] = 50.0  # the middle is all texture: no wall found by colour
+    out = indoor_layout(texture, rows, SceneRules())
+    assert (out[:15] == CLASS_IDS["ceiling"]).all()
+    assert (out[15:40] == CLASS_IDS["wall"]).all()
+    assert (out[40:] == CLASS_IDS["floor"]).all()
+
+
+def test_warm_bright_region_at_top_is_not_sky():
+    # a pink-white wall above a white bed: bright, smooth, touches the top, but warm-tinted
+    img = _bands([(240, 222, 222), (240, 222, 222), (205, 200, 195)], height=120, width=160)
+    result = recognise_scene(img)
+    assert "sky" not in result.parts
+    assert result.setting == "indoor"
+
+
+def test_setting_hint_overrides():
+    img = _bands([(135, 206, 235), (34, 139, 34), (110, 110, 112)])
+    result = recognise_scene(img, setting_hint="indoor")
+    assert result.setting == "indoor" and result.setting_confidence == 1.0
+    assert set(result.parts) <= {"wall", "ceiling", "floor", "other"}
+
+
+def test_decide_setting_confidence_grows_with_margin():
+    s1, c1 = decide_setting(0.16, 0.15)
+    s2, c2 = decide_setting(0.8, 0.15)
+    s3, _ = decide_setting(0.0, 0.15)
+    assert s1 == s2 == "outdoor" and s3 == "indoor"
+    assert 0.5 <= c1 < c2 <= 1.0
+
+
+def test_part_shares_ignore_unlabelled():
+    m = np.zeros((10, 10), np.uint8)
+    m[:5] = CLASS_IDS["sky"]
+    m[5:7] = CLASS_IDS["road"]
+    assert part_shares(m) == {"sky": 0.5, "road": 0.2}
+
+
+def test_summary_is_json_ready():
+    import json
+
+    img = _bands([(135, 206, 235), (34, 139, 34), (110, 110, 112)])
+    summary = recognise_scene(img).summary()
+    assert set(summary) == {"setting", "setting_confidence", "parts"}
+    json.dumps(summary)
