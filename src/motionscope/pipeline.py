@@ -144,6 +144,8 @@ class Pipeline:
         if self.settings.threads is not None:
             cv2.setNumThreads(self.settings.threads)
         self.detector.reset()
+        if self.recogniser is not None:
+            self.recogniser.reset()
         history: deque[FrameInput] = deque(maxlen=self.settings.pair_gap)
         first_size: tuple[int, int] | None = None
         proc_size: tuple[int, int] = (0, 0)
@@ -282,8 +284,8 @@ def detect_to_folder(
                 if smap.shape[:2] != (result.height, result.width):
                     smap = cv2.resize(smap, (result.width, result.height), interpolation=cv2.INTER_NEAREST)
                 write_png_atomic(scene_dir / f"{result.frame_name}.png", smap.astype(np.uint8))
-            if fig_dir is not None and step_result.output.figures:
-                _write_figures(fig_dir, step_result)
+            if fig_dir is not None:
+                _write_figures(fig_dir, step_result, pipeline.recogniser)
             if video is not None:
                 video.write(step_result.frame.image, result)
             progress.update(result.frame_index, len(result.detections), result.timings_ms["total"])
@@ -338,14 +340,22 @@ def _box_mask(result: FrameResult) -> np.ndarray:
     return mask
 
 
-def _write_figures(fig_dir: Path, step: ProcessedFrame) -> None:
-    figures = step.output.figures
+def _write_figures(fig_dir: Path, step: ProcessedFrame, recogniser) -> None:
+    """The method's figure panels for one frame: detection panels (thesis) and recognition panels."""
     name = step.result.frame_name
-    if importlib.util.find_spec("motionscope.outputs.figures") is not None and "thesis" in figures:
+    if "thesis" in step.output.figures:
         from .outputs.figures import render_thesis_panels
 
-        panel = render_thesis_panels(step.frame.image, figures["thesis"])
+        panel = render_thesis_panels(step.frame.image, step.output.figures["thesis"])
         write_png_atomic(fig_dir / f"{name}_detection.png", panel)
+    scene = getattr(recogniser, "last_scene", None)
+    if scene is not None:
+        from .outputs.recognition_figures import render_recognition_panels
+
+        panel = render_recognition_panels(
+            step.frame.image, scene.colour_masks, recogniser.scene_map, scene.parts, step.result.detections
+        )
+        write_png_atomic(fig_dir / f"{name}_recognition.png", panel)
 
 
 def _settings_dict(settings: PipelineSettings, start: int, end: int | None, step: int) -> dict[str, Any]:
