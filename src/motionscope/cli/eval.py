@@ -46,11 +46,40 @@ def register(sub):
         action="store_true",
         help="count ground-truth sequences without predictions (J 0, all boxes missed)",
     )
+    p.add_argument(
+        "--scene",
+        action="store_true",
+        help="score scene-part maps instead: ROOT = a scene-parts folder (images/, labels/, index.json), "
+        "DIR = the output of 'motionscope scene' (scene/<name>.png, scene.jsonl)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.set_defaults(func=run)
 
 
+def run_scene(args) -> int:
+    from pathlib import Path
+
+    from ..evaluate.scene_parts import evaluate_scene_parts
+
+    pred = Path(args.pred)
+    report = evaluate_scene_parts(args.gt, pred / "scene" if (pred / "scene").is_dir() else pred)
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return 0
+    print(f"motionscope eval --scene: {report['images']} images, gt {args.gt}, pred {args.pred}")
+    for part, iou in report["iou"].items():
+        print(f"  {part:<10} IoU {'-' if iou is None else f'{iou:.3f}'}")
+    print(f"  mean IoU {report['mean_iou']:.3f}")
+    setting = report.get("setting") or {}
+    if setting.get("balanced_accuracy") is not None:
+        recalls = ", ".join(f"{k} recall {v:.3f}" for k, v in setting["recall"].items())
+        print(f"  setting balanced accuracy {setting['balanced_accuracy']:.3f} ({recalls})")
+    return 0
+
+
 def run(args) -> int:
+    if args.scene:
+        return run_scene(args)
     from ..evaluate.score import evaluate_run, format_report
 
     report = evaluate_run(

@@ -1,0 +1,36 @@
+"""`motionscope scene` then `motionscope eval --scene` on a tiny hand-made scene-parts folder."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+
+from motionscope.cli.main import main
+
+
+def test_scene_then_eval_scene_scores_sky_and_road(tmp_path, capsys):
+    root = tmp_path / "parts"
+    (root / "images").mkdir(parents=True)
+    (root / "labels").mkdir()
+    img = np.zeros((90, 120, 3), np.uint8)
+    img[:45] = (235, 180, 120)  # sky blue (BGR)
+    img[45:] = (110, 110, 110)  # road gray
+    labels = np.zeros((90, 120), np.uint8)
+    labels[:45], labels[45:] = 1, 4
+    cv2.imwrite(str(root / "images" / "street.png"), img)
+    cv2.imwrite(str(root / "labels" / "street.png"), labels)
+    index = {
+        "classes": {"0": "unlabelled", "1": "sky", "4": "road"},
+        "images": {"street": {"setting": "outdoor"}},
+    }
+    (root / "index.json").write_text(json.dumps(index))
+    out = tmp_path / "pred"
+    assert main(["scene", str(root / "images"), "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["eval", "--scene", "--gt", str(root), "--pred", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["images"] == 1
+    assert report["iou"]["sky"] > 0.8 and report["iou"]["road"] > 0.5
+    assert report["setting"]["recall"]["outdoor"] == 1.0
