@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import importlib.util
 import platform
-import statistics
 import time
 from collections import deque
 from collections.abc import Iterator
@@ -222,6 +221,33 @@ def _camera_to_source(camera: CameraMotion, sx: float, sy: float) -> CameraMotio
     return scaled
 
 
+class MedianSample:
+    """Median of a stream of numbers in constant memory.
+
+    Exact while fewer than ``capacity`` values were added; beyond that, the median of a uniform
+    reservoir sample of them (so a live stream running for days keeps a fixed-size summary).
+    """
+
+    def __init__(self, capacity: int = 2048, seed: int = 0):
+        self.values = np.empty(capacity, np.float64)
+        self.count = 0
+        self._rng = np.random.default_rng(seed)
+
+    def add(self, value: float) -> None:
+        cap = len(self.values)
+        if self.count < cap:
+            self.values[self.count] = value
+        else:
+            j = int(self._rng.integers(0, self.count + 1))
+            if j < cap:
+                self.values[j] = value
+        self.count += 1
+
+    def median(self) -> float | None:
+        n = min(self.count, len(self.values))
+        return float(np.median(self.values[:n])) if n else None
+
+
 @dataclass
 class OutputOptions:
     """Which files ``detect`` writes besides ``detections.jsonl`` and ``summary.json``."""
@@ -257,8 +283,8 @@ def detect_to_folder(
     jsonl = JsonlWriter(out_dir / "detections.jsonl")
     video = VideoWriter(out_dir / "annotated.mp4", source.fps) if outputs.video else None
     progress = Progress(outputs.progress, total=source.expected_count())
-    per_frame_ms: list[float] = []
-    stage_ms: dict[str, list[float]] = {}
+    per_frame_ms = MedianSample()
+    stage_ms: dict[str, MedianSample] = {}
     frames = 0
     status = "done"
     error: BaseException | None = None
@@ -269,9 +295,9 @@ def detect_to_folder(
             jsonl.write(result)
             frames += 1
             if frames > 1:  # the first frame has no reference: its time is not representative
-                per_frame_ms.append(result.timings_ms["total"])
+                per_frame_ms.add(result.timings_ms["total"])
                 for k, v in result.timings_ms.items():
-                    stage_ms.setdefault(k, []).append(v)
+                    stage_ms.setdefault(k, MedianSample()).add(v)
             if mask_dir is not None:
                 mask = step_result.mask if step_result.mask is not None else _box_mask(result)
                 write_png_atomic(mask_dir / f"{result.frame_name}.png", mask)
@@ -306,7 +332,7 @@ def detect_to_folder(
         source.close()
         progress.close(status)
         wall = time.perf_counter() - t_start
-        median = statistics.median(per_frame_ms) if per_frame_ms else None
+        median = per_frame_ms.median()
         summary = {
             "version": __version__,
             "status": status,
@@ -315,9 +341,10 @@ def detect_to_folder(
             "settings": _settings_dict(settings, start, end, step),
             "frames": frames,
             "skipped_frames": list(source.skipped_frames),
+            "dropped_frames": getattr(source, "dropped_frames", 0),
             "warnings": list(source.warnings),
             "median_ms_per_frame": None if median is None else round(median, 3),
-            "stages_median_ms": {k: round(statistics.median(v), 3) for k, v in stage_ms.items()},
+            "stages_median_ms": {k: round(v.median(), 3) for k, v in stage_ms.items()},
             "fps": None if not median else round(1000.0 / median, 2),
             "wall_s": round(wall, 3),
             "machine": {

@@ -1,12 +1,85 @@
-"""`motionscope batch` (placeholder until implemented)."""
+"""``motionscope batch INPUTS... --out DIR``: detect on many inputs in parallel, resumably."""
 
-from ..errors import MotionscopeError
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..pipeline import OutputOptions
+from .common import add_pipeline_options, settings_from_args
 
 
-def register(sub):
-    p = sub.add_parser("batch", help="(not implemented yet)")
+def register(sub) -> None:
+    p = sub.add_parser(
+        "batch",
+        help="run detect on many inputs in parallel (process pool or Ray), resumable",
+        description=(
+            "Run 'motionscope detect' on every input, one results folder DIR/<input-stem>/ each, and keep "
+            "DIR/manifest.json (status, frames, error per input) up to date. Inputs already done in DIR "
+            "are skipped, unfinished ones are redone. See docs/batch.md."
+        ),
+    )
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="video files, image folders or glob patterns")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="batch output folder")
+    p.add_argument("--workers", type=int, default=1, metavar="N", help="parallel workers (default 1)")
+    p.add_argument("--engine", choices=["local", "ray"], default="local", help="process pool or Ray tasks")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start Ray here)")
+    p.add_argument(
+        "--max-retries", type=int, default=2, metavar="N", help="retries after a worker dies (default 2)"
+    )
+    r = p.add_argument_group("frame range (every input)")
+    r.add_argument("--start", type=int, default=0, help="first frame index (default 0)")
+    r.add_argument("--end", type=int, help="stop before this frame index")
+    r.add_argument("--step", type=int, default=1, help="process every k-th frame (default 1)")
+    add_pipeline_options(p)
+    o = p.add_argument_group("outputs (per input)")
+    o.add_argument("--masks", action="store_true", help="write <stem>/masks/<frame>.png")
+    o.add_argument("--video", action="store_true", help="write <stem>/annotated.mp4")
+    o.add_argument("--scene-maps", action="store_true", help="write <stem>/scene/<frame>.png")
+    o.add_argument("--quiet", action="store_true", help="no line per finished input")
     p.set_defaults(func=run)
 
 
-def run(args):
-    raise MotionscopeError("'batch' is not implemented yet")
+def run(args: argparse.Namespace) -> int:
+    from ..batch import BatchItem, BatchOptions, run_batch
+
+    options = BatchOptions(
+        settings=settings_from_args(args),
+        outputs=OutputOptions(
+            masks=args.masks, video=args.video, scene_maps=args.scene_maps, progress="quiet"
+        ),
+        start=args.start,
+        end=args.end,
+        step=args.step,
+    )
+    finished = 0
+
+    def report(item: BatchItem) -> None:
+        nonlocal finished
+        finished += 1
+        if args.quiet:
+            return
+        what = f"{item.frames} frames" + (f", {item.fps:.1f} fps" if item.fps else "")
+        if item.status != "done":
+            what = f"{item.status}: {item.error or 'no error message'}"
+        print(f"[{finished}] {item.folder}: {what}", file=sys.stderr)
+
+    result = run_batch(
+        args.inputs,
+        args.out,
+        options,
+        workers=args.workers,
+        engine=args.engine,
+        address=args.address,
+        max_retries=args.max_retries,
+        on_done=report,
+    )
+    skipped = sum(1 for i in result.items if i.skipped)
+    rate = result.throughput()
+    if not args.quiet:
+        line = f"{len(result.processed)} done, {skipped} already done, {len(result.failed)} failed"
+        if rate["videos_per_min"]:
+            line += f" ({rate['videos_per_min']:.1f} videos/min, {rate['frames_per_s']:.1f} frames/s)"
+        print(f"{line} -> {args.out}/manifest.json", file=sys.stderr)
+    return 1 if result.failed else 0

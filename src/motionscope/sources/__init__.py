@@ -7,7 +7,8 @@ from pathlib import Path
 from ..errors import InputError
 from .base import FrameSource, SourceFrame, to_bgr8
 from .images import IMAGE_SUFFIXES, ImageFilesSource, folder_source, glob_source, read_image
-from .video import LiveSource, VideoFileSource
+from .live import LiveSource
+from .video import VideoFileSource
 
 STREAM_SCHEMES = ("rtsp://", "rtsps://", "rtmp://", "http://", "https://", "udp://", "tcp://", "srt://")
 

@@ -1,8 +1,7 @@
-"""Video-file, camera and network-stream sources (OpenCV's VideoCapture, FFmpeg back end)."""
+"""Video-file source (OpenCV's VideoCapture, FFmpeg back end); cameras and streams are in :mod:`.live`."""
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -89,59 +88,3 @@ class VideoFileSource(FrameSource):
 
     def close(self) -> None:
         self._cap.release()
-
-
-class LiveSource(FrameSource):
-    """A camera index or a network stream (RTSP/HTTP/…); reconnects with back-off when the stream breaks."""
-
-    kind = "live"
-
-    def __init__(self, target: int | str, reconnect: int = 5, backoff_s: float = 0.5, **slicing):
-        super().__init__(**slicing)
-        self.target = target
-        self.reconnect = reconnect
-        self.backoff_s = backoff_s
-        self._cap = self._open()
-        if self._cap is None:
-            raise InputError(f"cannot open {'camera' if isinstance(target, int) else 'stream'} {target}")
-        fps = self._cap.get(cv2.CAP_PROP_FPS)
-        self.fps = float(fps) if fps and fps > 0 else None
-
-    def _open(self):
-        cap = (
-            cv2.VideoCapture(self.target)
-            if isinstance(self.target, int)
-            else cv2.VideoCapture(self.target, cv2.CAP_FFMPEG)
-        )
-        if not cap.isOpened():
-            cap.release()
-            return None
-        return cap
-
-    def _frames(self) -> Iterator[SourceFrame]:
-        index = 0
-        failures = 0
-        while True:
-            ok, image = self._cap.read() if self._cap is not None else (False, None)
-            if ok:
-                failures = 0
-                yield SourceFrame(index=index, name=frame_name(index), image=to_bgr8(image))
-                index += 1
-                continue
-            if failures >= self.reconnect:
-                if index:
-                    self.warn(f"{self.target}: stream ended after {index} frames")
-                return
-            delay = self.backoff_s * (2**failures)
-            failures += 1
-            self.warn(
-                f"{self.target}: stream broke, reconnecting in {delay:.1f} s ({failures}/{self.reconnect})"
-            )
-            time.sleep(delay)
-            if self._cap is not None:
-                self._cap.release()
-            self._cap = self._open()
-
-    def close(self) -> None:
-        if self._cap is not None:
-            self._cap.release()

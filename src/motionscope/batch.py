@@ -1,0 +1,473 @@
+"""Batch runs: one ``detect`` results folder per input, in parallel, resumable, with a manifest.
+
+Layout of ``OUT``::
+
+    OUT/manifest.json          status, frames and error per input; rewritten atomically after each input
+    OUT/<input-stem>/          what ``motionscope detect`` writes (detections.jsonl, summary.json, ...)
+    OUT/.<stem>.partial-*/     a folder being written; renamed to OUT/<stem>/ when its input finishes
+
+Every input runs through :func:`process_input`, the same function for both engines: ``local`` (a
+:class:`concurrent.futures.ProcessPoolExecutor`, one OpenCV thread per worker) and ``ray`` (Ray tasks,
+retried when a worker dies). An input whose ``OUT/<stem>/summary.json`` says ``"status": "done"`` is
+skipped on the next run; any other (error, interrupted, never finished) is redone from the start.
+Equal stems get ``-2``, ``-3``, ... in the order they first appear; the manifest remembers the
+assignment, so a later run with more inputs keeps every folder where it was.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import re
+import shutil
+import signal
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict, dataclass, field, replace
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import cv2
+
+from . import __version__
+from . import pipeline as _pipeline
+from .errors import MotionscopeError, OptionError
+from .outputs.writers import ensure_dir, write_json_atomic
+from .pipeline import OutputOptions, PipelineSettings, detect_to_folder
+
+MANIFEST = "manifest.json"
+ENGINES = ("local", "ray")
+STREAM_PREFIX = re.compile(r"^[a-z][a-z0-9+.-]*://", re.IGNORECASE)
+
+
+@dataclass
+class BatchOptions:
+    """What to run on every input: the detect settings, outputs and frame range."""
+
+    settings: PipelineSettings = field(default_factory=PipelineSettings)
+    outputs: OutputOptions = field(default_factory=lambda: OutputOptions(progress="quiet"))
+    start: int = 0
+    end: int | None = None
+    step: int = 1
+
+
+@dataclass
+class BatchItem:
+    """One input of a batch and how it went (one entry of ``manifest.json``)."""
+
+    input: str
+    folder: str
+    status: str = "pending"  # pending | done | error | interrupted
+    frames: int = 0
+    error: str | None = None
+    wall_s: float | None = None
+    fps: float | None = None
+    attempts: int = 0
+    skipped: bool = False  # done in an earlier run, not redone
+
+
+@dataclass
+class BatchResult:
+    """All items plus the totals of this run (skipped items do not count towards throughput)."""
+
+    items: list[BatchItem]
+    wall_s: float
+    engine: str
+    workers: int
+
+    @property
+    def processed(self) -> list[BatchItem]:
+        return [i for i in self.items if i.status == "done" and not i.skipped]
+
+    @property
+    def failed(self) -> list[BatchItem]:
+        return [i for i in self.items if i.status != "done"]
+
+    def throughput(self) -> dict[str, float | None]:
+        """Videos per minute and frames per second over this run's wall time."""
+        done = self.processed
+        frames = sum(i.frames for i in done)
+        if not done or self.wall_s <= 0:
+            return {"videos_per_min": None, "frames_per_s": None}
+        return {
+            "videos_per_min": round(len(done) * 60.0 / self.wall_s, 2),
+            "frames_per_s": round(frames / self.wall_s, 2),
+        }
+
+
+# -- folders and the manifest ----------------------------------------------------------------------
+
+
+def input_key(spec: str) -> str:
+    """The manifest key of an input: absolute path for files and patterns, the URL as is."""
+    return spec if STREAM_PREFIX.match(spec) else os.path.abspath(spec)
+
+
+def input_stem(spec: str) -> str:
+    """A folder name for an input: the file stem, folder name, or a cleaned-up URL / pattern."""
+    text = spec.rstrip("/\\")
+    if STREAM_PREFIX.match(text):
+        text = STREAM_PREFIX.sub("", text)
+    elif not any(ch in text for ch in "*?["):
+        text = Path(text).stem if Path(text).suffix else Path(text).name
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("._") or "input"
+    return stem[:80]
+
+
+def assign_folders(inputs: Sequence[str], previous: dict[str, str] | None = None) -> list[str]:
+    """One folder name per input: its stem, made unique with ``-2``, ``-3``... in input order.
+
+    ``previous`` (input key -> folder, from an earlier manifest) keeps earlier assignments.
+    """
+    previous = dict(previous or {})
+    keys = [input_key(s) for s in inputs]
+    used = {previous[k] for k in keys if k in previous}
+    folders: list[str] = []
+    for spec, key in zip(inputs, keys, strict=True):
+        if key in previous:
+            folders.append(previous[key])
+            continue
+        stem, name, n = input_stem(spec), input_stem(spec), 1
+        while name in used:
+            n += 1
+            name = f"{stem}-{n}"
+        used.add(name)
+        previous[key] = name
+        folders.append(name)
+    return folders
+
+
+def read_manifest(out_dir: Path) -> dict[str, Any] | None:
+    """The manifest of an earlier run, or ``None`` (missing or unreadable: then nothing is reused)."""
+    try:
+        data = json.loads((Path(out_dir) / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and isinstance(data.get("inputs"), list) else None
+
+
+def finished_summary(folder: Path) -> dict[str, Any] | None:
+    """``folder/summary.json`` when it says the run finished (status ``done``), else ``None``."""
+    try:
+        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return summary if isinstance(summary, dict) and summary.get("status") == "done" else None
+
+
+def write_manifest(out_dir: Path, result: BatchResult, options: BatchOptions) -> None:
+    counts: dict[str, int] = {}
+    for item in result.items:
+        counts[item.status] = counts.get(item.status, 0) + 1
+    settings = asdict(options.settings)
+    settings.update({"start": options.start, "end": options.end, "step": options.step})
+    write_json_atomic(
+        out_dir / MANIFEST,
+        {
+            "version": __version__,
+            "updated": datetime.now(UTC).isoformat(timespec="seconds"),
+            "engine": result.engine,
+            "workers": result.workers,
+            "settings": settings,
+            "counts": counts,
+            "wall_s": round(result.wall_s, 3),
+            "throughput": result.throughput(),
+            "inputs": [asdict(i) for i in result.items],
+        },
+    )
+
+
+# -- one input -------------------------------------------------------------------------------------
+
+
+def _move_into_place(tmp: Path, final: Path) -> None:
+    """Replace ``final`` by ``tmp`` (a rename; an old ``final`` is renamed away first, then removed)."""
+    old = None
+    if final.exists():
+        old = final.with_name(f".{final.name}.old-{uuid.uuid4().hex[:8]}")
+        os.replace(final, old)
+    os.replace(tmp, final)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def process_input(spec: str, out_dir: str, folder: str, options: BatchOptions) -> dict[str, Any]:
+    """Run detect on one input into ``out_dir/folder``, atomically; never raises for a bad input.
+
+    The results are written into a hidden temporary folder beside the final one and renamed into place
+    when the input finishes (also when it ends in an error: the folder then holds the frames done so
+    far and ``summary.json`` says ``error``). This is the per-video function of both engines.
+
+    Returns
+    -------
+    dict
+        ``status`` (done | error | interrupted), ``frames``, ``error``, ``wall_s``, ``fps``.
+    """
+    cv2.setNumThreads(1)  # one worker = one core: parallelism comes from the workers
+    root = Path(out_dir)
+    tmp = root / f".{folder}.partial-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    t0 = time.perf_counter()
+    outputs = replace(options.outputs, progress="quiet")
+    outcome: dict[str, Any] = {"status": "error", "frames": 0, "error": None, "fps": None}
+    try:
+        summary = detect_to_folder(
+            spec, tmp, options.settings, outputs, start=options.start, end=options.end, step=options.step
+        )
+        outcome.update(status="done", frames=summary["frames"], fps=summary.get("fps"))
+    except KeyboardInterrupt:
+        shutil.rmtree(tmp, ignore_errors=True)
+        return {**outcome, "status": "interrupted", "wall_s": round(time.perf_counter() - t0, 3)}
+    except MotionscopeError as exc:
+        outcome["error"] = str(exc)
+    except Exception as exc:  # noqa: BLE001 - one broken input must not end the batch
+        outcome["error"] = f"internal error: {type(exc).__name__}: {exc}"
+    if tmp.exists():
+        try:
+            summary = json.loads((tmp / "summary.json").read_text(encoding="utf-8"))
+            outcome["frames"] = summary.get("frames", outcome["frames"])
+        except (OSError, ValueError):
+            pass
+        _move_into_place(tmp, root / folder)
+    outcome["wall_s"] = round(time.perf_counter() - t0, 3)
+    return outcome
+
+
+def _worker_init() -> None:
+    cv2.setNumThreads(1)
+    # Ctrl-C is the main process's business: it stops the workers itself (see _stop_workers), so a
+    # worker never half-handles an interrupt and then picks up the next queued input.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(pool: ProcessPoolExecutor, out_dir: Path) -> None:
+    """Cancel queued inputs, end the worker processes now, and remove their half-written folders."""
+    # shutdown() forgets the processes, so take them first (Python >= 3.14 has terminate_workers()).
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:
+        terminate()
+    for process in processes:
+        process.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.join(timeout=5)
+    for partial in out_dir.glob(".*.partial-*"):
+        shutil.rmtree(partial, ignore_errors=True)
+
+
+def _default_context():
+    """The local engine's multiprocessing context: ``spawn``, everywhere.
+
+    Not ``fork`` (Linux's default before Python 3.14): a child forked after the parent has used
+    OpenCV's thread pool (any cv2.resize of a large image will do) hangs in its first OpenCV call.
+    """
+    return multiprocessing.get_context("spawn")
+
+
+# -- engines ---------------------------------------------------------------------------------------
+
+Update = Callable[[BatchItem], None]
+#: The per-input function's signature: (input, out_dir, folder, options) -> outcome dict.
+Process = Callable[[str, str, str, BatchOptions], dict[str, Any]]
+
+
+def _apply(item: BatchItem, outcome: dict[str, Any]) -> None:
+    item.status = outcome["status"]
+    item.frames = int(outcome.get("frames") or 0)
+    item.error = outcome.get("error")
+    item.wall_s = outcome.get("wall_s")
+    item.fps = outcome.get("fps")
+
+
+def _run_local(
+    todo: list[BatchItem], out_dir: Path, options: BatchOptions, workers: int, max_retries: int,
+    done_cb: Update, process: Process, mp_context=None,
+) -> None:  # fmt: skip
+    pending = list(todo)
+    while pending:
+        crashed: list[BatchItem] = []
+        pool = ProcessPoolExecutor(
+            max_workers=workers, initializer=_worker_init, mp_context=mp_context or _default_context()
+        )
+        futures: dict[Future, BatchItem] = {}
+        try:
+            for item in pending:
+                item.attempts += 1
+                futures[pool.submit(process, item.input, str(out_dir), item.folder, options)] = item
+            waiting = set(futures)
+            while waiting:
+                finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    item = futures[fut]
+                    try:
+                        _apply(item, fut.result())
+                    except BrokenProcessPool:
+                        # A worker died (crash, out of memory): every unfinished input of this pool
+                        # fails with it. Try those again in a fresh pool, up to max_retries times.
+                        crashed.append(item)
+                        continue
+                    done_cb(item)
+        except KeyboardInterrupt:
+            _stop_workers(pool, out_dir)
+            for item in pending:
+                if item.status == "pending":
+                    item.status = "interrupted"
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+        pending = []
+        for item in crashed:
+            if item.attempts > max_retries:
+                item.status, item.error = "error", f"worker process died ({item.attempts} attempt(s))"
+                done_cb(item)
+            else:
+                pending.append(item)
+
+
+def _run_ray(
+    todo: list[BatchItem], out_dir: Path, options: BatchOptions, workers: int, max_retries: int,
+    done_cb: Update, process: Process, address: str | None,
+) -> None:  # fmt: skip
+    try:
+        import ray
+    except ImportError:
+        raise OptionError("--engine ray needs Ray: pip install 'motionscope[ray]'") from None
+    started_here = not ray.is_initialized()
+    if started_here:
+        if address:
+            # A real cluster: OUT must be a folder every node can write (shared storage).
+            ray.init(address=address, logging_level="WARNING", log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, logging_level="WARNING", log_to_driver=False)
+    try:
+        task = ray.remote(num_cpus=1, max_retries=max_retries)(process)
+        refs = {}
+        for item in todo:
+            item.attempts += 1
+            refs[task.remote(item.input, str(out_dir), item.folder, options)] = item
+        waiting = list(refs)
+        while waiting:
+            finished, waiting = ray.wait(waiting, num_returns=1)
+            item = refs[finished[0]]
+            try:
+                _apply(item, ray.get(finished[0]))
+            except ray.exceptions.RayError as exc:
+                # Ray already retried a dead worker max_retries times.
+                item.status, item.error = "error", f"ray task failed: {type(exc).__name__}: {exc}"
+            done_cb(item)
+    except KeyboardInterrupt:
+        for item in todo:
+            if item.status == "pending":
+                item.status = "interrupted"
+        raise
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+def run_batch(
+    inputs: Sequence[str],
+    out_dir: Path,
+    options: BatchOptions | None = None,
+    *,
+    workers: int = 1,
+    engine: str = "local",
+    address: str | None = None,
+    max_retries: int = 2,
+    on_done: Update | None = None,
+    process: Process | None = None,
+    mp_context=None,
+) -> BatchResult:
+    """Run detect over ``inputs``, one results folder each under ``out_dir``.
+
+    Parameters
+    ----------
+    inputs : sequence of str
+        Video files, image folders or glob patterns (anything ``motionscope detect`` takes).
+    out_dir : Path
+        Batch folder: ``<stem>/`` per input plus ``manifest.json``.
+    options : BatchOptions
+        Detect settings shared by every input.
+    workers : int
+        Parallel processes (local) or Ray CPUs (ray, when it starts Ray itself).
+    engine : {"local", "ray"}
+    address : str or None
+        Ray cluster address (``ray://host:10001`` or ``auto``); ``None`` starts Ray on this machine.
+    max_retries : int
+        How often an input is tried again after its worker process died.
+    on_done : callable, optional
+        Called with each :class:`BatchItem` as it finishes (after the manifest is written).
+    process : callable, optional
+        The per-input function (default :func:`process_input`; tests wrap it to inject failures). It
+        must be picklable: a module-level function (local engine), or any function (Ray).
+    mp_context : multiprocessing context, optional
+        For the local engine (default ``spawn``; see :func:`_default_context`).
+
+    Returns
+    -------
+    BatchResult
+        Per-input outcome; the same is in ``out_dir/manifest.json``. Ctrl-C writes the manifest with
+        unfinished inputs marked ``interrupted`` and re-raises.
+    """
+    options = options or BatchOptions()
+    process = process or process_input  # looked up now, so tests can replace the module's function
+    options.settings.validate()
+    if engine not in ENGINES:
+        raise OptionError(f"unknown --engine {engine!r}; choose one of: {', '.join(ENGINES)}")
+    if workers < 1:
+        raise OptionError(f"--workers must be >= 1, got {workers}")
+    if max_retries < 0:
+        raise OptionError(f"--max-retries must be >= 0, got {max_retries}")
+    if not inputs:
+        raise OptionError("no inputs given")
+    if address and engine != "ray":
+        raise OptionError("--address is for --engine ray")
+    for spec in inputs:
+        if STREAM_PREFIX.match(spec) or spec.startswith("camera:"):
+            raise OptionError(f"batch takes recorded inputs, not live streams: {spec}")
+    # A bad profile or --set value fails here, once, not in every worker.
+    _pipeline.build_detector(options.settings.profile, options.settings.overrides)
+    out_dir = ensure_dir(Path(out_dir))
+    old = read_manifest(out_dir) or {}
+    previous = {
+        input_key(e["input"]): e["folder"] for e in old.get("inputs", []) if "input" in e and "folder" in e
+    }
+    seen: set[str] = set()
+    unique = [s for s in inputs if not (input_key(s) in seen or seen.add(input_key(s)))]
+    items = [
+        BatchItem(input=s, folder=f) for s, f in zip(unique, assign_folders(unique, previous), strict=True)
+    ]
+    for stale in out_dir.glob(".*.partial-*"):  # left by a run that was killed
+        shutil.rmtree(stale, ignore_errors=True)
+    todo = []
+    for item in items:
+        summary = finished_summary(out_dir / item.folder)
+        if summary is not None:
+            item.status, item.skipped, item.frames = "done", True, int(summary.get("frames") or 0)
+            item.fps, item.wall_s = summary.get("fps"), summary.get("wall_s")
+        else:
+            todo.append(item)
+    t0 = time.perf_counter()
+    result = BatchResult(items=items, wall_s=0.0, engine=engine, workers=workers)
+
+    def done(item: BatchItem) -> None:
+        result.wall_s = time.perf_counter() - t0
+        write_manifest(out_dir, result, options)
+        if on_done is not None:
+            on_done(item)
+
+    write_manifest(out_dir, result, options)
+    try:
+        if todo and engine == "local":
+            _run_local(todo, out_dir, options, workers, max_retries, done, process, mp_context)
+        elif todo:
+            _run_ray(todo, out_dir, options, workers, max_retries, done, process, address)
+    finally:
+        result.wall_s = time.perf_counter() - t0
+        write_manifest(out_dir, result, options)
+    return result

@@ -1,0 +1,210 @@
+"""``motionscope batch``: one folder per input, manifest, resume, worker crashes, and the Ray engine."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import multiprocessing
+import os
+from pathlib import Path
+
+import pytest
+
+from motionscope.batch import (
+    BatchOptions,
+    assign_folders,
+    input_stem,
+    process_input,
+    read_manifest,
+    run_batch,
+)
+from motionscope.cli.main import main
+from motionscope.errors import OptionError
+from motionscope.pipeline import PipelineSettings
+from motionscope.synthetic import make_sequence, write_video
+
+# Workers are spawned (see motionscope.batch._default_context): they start from a fresh interpreter, so
+# the stand-in detector is installed inside each worker by the per-input functions below.
+SPAWN = multiprocessing.get_context("spawn")
+
+
+def with_stand_in(spec: str, out_dir: str, folder: str, options: BatchOptions) -> dict:
+    """The real per-input function, with the fast stand-in detector installed in the worker."""
+    import motionscope.pipeline
+    from tests.conftest import DifferenceDetector
+
+    motionscope.pipeline.build_detector = lambda name, overrides=None: DifferenceDetector()
+    motionscope.pipeline._make_recogniser = lambda settings: None
+    return process_input(spec, out_dir, folder, options)
+
+
+@pytest.fixture
+def stand_in_workers(monkeypatch, difference_profile):
+    """Stand-in detector in this process (option checks) and in every worker (the runs)."""
+    monkeypatch.setattr("motionscope.batch.process_input", with_stand_in)
+
+
+@pytest.fixture
+def clips(tmp_path) -> list[Path]:
+    """Three 10-frame clips, two of them with the same stem, and one file that is not a video."""
+    paths = [tmp_path / "a" / "clip.avi", tmp_path / "b" / "clip.avi", tmp_path / "other.avi"]
+    for n, path in enumerate(paths):
+        path.parent.mkdir(exist_ok=True)
+        write_video(str(path), make_sequence(10, size=(96, 64), motion="pan", seed=n).frames)
+    broken = tmp_path / "broken.avi"
+    broken.write_bytes(b"this is not a video" * 10)
+    return [*paths, broken]
+
+
+def test_folder_names_are_stems_made_unique_and_stable():
+    assert assign_folders(["x/clip.mp4", "y/clip.mp4", "z/clip.avi", "w/other.mp4"]) == [
+        "clip", "clip-2", "clip-3", "other",
+    ]  # fmt: skip
+    # An earlier manifest keeps its assignment even when the order changes.
+    previous = {os.path.abspath("y/clip.mp4"): "clip", os.path.abspath("x/clip.mp4"): "clip-2"}
+    assert assign_folders(["x/clip.mp4", "y/clip.mp4", "v/clip.mp4"], previous) == [
+        "clip-2",
+        "clip",
+        "clip-3",
+    ]
+    assert input_stem("frames/seq01/") == "seq01"
+    assert input_stem("data/*.png") == "data_.png"
+    assert input_stem("../..") == "input"
+
+
+def test_batch_writes_one_folder_per_input_and_a_manifest(tmp_path, clips, stand_in_workers, capsys):
+    out = tmp_path / "out"
+    code = main(["batch", *map(str, clips), "--out", str(out), "--workers", "2", "--masks"])
+    assert code == 1  # the broken input failed, the others did not
+    manifest = read_manifest(out)
+    by_folder = {e["folder"]: e for e in manifest["inputs"]}
+    assert set(by_folder) == {"clip", "clip-2", "other", "broken"}
+    for name in ("clip", "clip-2", "other"):
+        assert by_folder[name]["status"] == "done" and by_folder[name]["frames"] == 10
+        summary = json.loads((out / name / "summary.json").read_text())
+        assert summary["status"] == "done" and summary["frames"] == 10
+        assert len((out / name / "detections.jsonl").read_text().splitlines()) == 10
+        assert len(list((out / name / "masks").glob("*.png"))) == 10
+    assert by_folder["broken"]["status"] == "error" and "cannot open video" in by_folder["broken"]["error"]
+    assert manifest["counts"] == {"done": 3, "error": 1}
+    assert manifest["workers"] == 2 and manifest["engine"] == "local"
+    assert not list(out.glob(".*"))  # no temporary folders left
+    err = capsys.readouterr().err
+    assert "3 done, 0 already done, 1 failed" in err
+
+
+def test_a_second_run_skips_done_inputs_and_redoes_unfinished_ones(tmp_path, clips, stand_in_workers):
+    out = tmp_path / "out"
+    good = [str(p) for p in clips[:3]]
+    run_batch(good, out, workers=2)
+    kept = (out / "clip" / "detections.jsonl").stat().st_mtime_ns
+    # "other" was interrupted last time: its summary says so, so it is redone.
+    summary_path = out / "other" / "summary.json"
+    summary_path.write_text(summary_path.read_text().replace('"status": "done"', '"status": "interrupted"'))
+    result = run_batch(good, out, workers=2)
+    status = {i.folder: (i.status, i.skipped) for i in result.items}
+    assert status == {"clip": ("done", True), "clip-2": ("done", True), "other": ("done", False)}
+    assert (out / "clip" / "detections.jsonl").stat().st_mtime_ns == kept
+    assert json.loads(summary_path.read_text())["status"] == "done"
+    assert read_manifest(out)["throughput"]["videos_per_min"] > 0
+
+
+def test_ctrl_c_stops_the_workers_and_a_rerun_finishes(tmp_path, clips, stand_in_workers):
+    out = tmp_path / "out"
+    good = [str(p) for p in clips[:3]]
+
+    def interrupt(item):  # Ctrl-C arrives in the main process as the first input finishes
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(good, out, workers=2, on_done=interrupt)
+    manifest = read_manifest(out)
+    assert manifest["counts"] == {"done": 1, "interrupted": 2}
+    assert not list(out.glob(".*.partial-*"))
+    result = run_batch(good, out, workers=2)
+    assert [i.status for i in result.items] == ["done"] * 3
+    assert sum(i.skipped for i in result.items) >= 1
+
+
+def crash_first_attempt(spec: str, out_dir: str, folder: str, options: BatchOptions) -> dict:
+    """The real per-input function, except that the worker dies the first time it sees each input."""
+    marker = Path(out_dir).parent / f"attempted-{folder}"
+    if not marker.exists():
+        marker.write_text("1")
+        os._exit(1)
+    return with_stand_in(spec, out_dir, folder, options)
+
+
+def crash_always(spec: str, out_dir: str, folder: str, options: BatchOptions) -> dict:
+    os._exit(1)
+
+
+def test_a_dead_worker_is_retried_in_a_fresh_pool(tmp_path, clips, stand_in_workers):
+    result = run_batch([str(clips[2])], tmp_path / "out", process=crash_first_attempt)
+    (item,) = result.items
+    assert (item.status, item.attempts, item.frames) == ("done", 2, 10)
+
+
+def test_a_worker_that_keeps_dying_is_an_error_after_max_retries(tmp_path, clips, stand_in_workers):
+    result = run_batch([str(clips[2])], tmp_path / "out", max_retries=1, process=crash_always)
+    (item,) = result.items
+    assert item.status == "error" and item.attempts == 2 and "worker process died" in item.error
+    assert read_manifest(tmp_path / "out")["counts"] == {"error": 1}
+
+
+def test_fork_is_not_used_for_workers():
+    # A forked child hangs in OpenCV once the parent has used OpenCV's thread pool.
+    from motionscope.batch import _default_context
+
+    assert _default_context().get_start_method() == "spawn"
+
+
+def test_bad_batch_options(tmp_path, clips):
+    with pytest.raises(OptionError, match="--workers"):
+        run_batch([str(clips[0])], tmp_path, workers=0)
+    with pytest.raises(OptionError, match="engine"):
+        run_batch([str(clips[0])], tmp_path, engine="spark")
+    with pytest.raises(OptionError, match="live streams"):
+        run_batch(["rtsp://127.0.0.1/x"], tmp_path)
+    with pytest.raises(OptionError, match="--address"):
+        run_batch([str(clips[0])], tmp_path, address="auto")
+    assert main(["batch", str(clips[0]), "--out", str(tmp_path), "--profile", "nope"]) == 2
+
+
+def _real_profile() -> str:
+    from motionscope.profiles import PROFILES
+
+    return next(p for p in ("default", "thesis") if importlib.util.find_spec(PROFILES[p]) is not None)
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("ray") is None, reason="ray not installed (pip install 'motionscope[ray]')"
+)
+def test_ray_engine_runs_the_same_function_and_retries_a_dead_worker(tmp_path, clips):
+    ray = pytest.importorskip("ray")
+    marker = tmp_path / "ray-attempts"
+
+    def crash_once(spec, out_dir, folder, options):
+        # Pickled by value into the Ray worker; the first attempt at clip-2 kills its worker process.
+        if folder == "clip-2" and not marker.exists():
+            marker.write_text("died once")
+            os._exit(1)
+        return process_input(spec, out_dir, folder, options)
+
+    options = BatchOptions(settings=PipelineSettings(profile=_real_profile(), recognise=False))
+    try:
+        result = run_batch(
+            [str(p) for p in clips[:2]], tmp_path / "out", options, workers=2, engine="ray",
+            max_retries=2, process=crash_once,
+        )  # fmt: skip
+    finally:
+        if ray.is_initialized():
+            ray.shutdown()
+    assert marker.exists()
+    assert [(i.folder, i.status, i.frames) for i in result.items] == [
+        ("clip", "done", 10),
+        ("clip-2", "done", 10),
+    ]
+    for name in ("clip", "clip-2"):
+        assert json.loads((tmp_path / "out" / name / "summary.json").read_text())["status"] == "done"
+    assert read_manifest(tmp_path / "out")["engine"] == "ray"

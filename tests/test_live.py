@@ -1,0 +1,245 @@
+"""Live streams: a local HTTP MJPEG server of our own (loopback only, bounded in frames and time).
+
+Each served frame carries its number as a row of black/white blocks, so the test can tell which frame
+it got and how far behind the server it is.
+"""
+
+from __future__ import annotations
+
+import http.server
+import threading
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from motionscope.pipeline import OutputOptions, PipelineSettings, detect_to_folder
+from motionscope.sources import LiveSource, open_source
+
+BITS = 12
+FRAME_SIZE = (160, 120)
+
+
+def stamp(index: int) -> np.ndarray:
+    """A 160x120 frame with ``index`` written as BITS blocks (white = 1) along the top."""
+    img = np.full((FRAME_SIZE[1], FRAME_SIZE[0], 3), 90, np.uint8)
+    for bit in range(BITS):
+        value = 255 if (index >> bit) & 1 else 0
+        img[0:20, bit * 13 : bit * 13 + 12] = value
+    # Something that moves, for a detector to find.
+    x = 10 + (3 * index) % 120
+    img[60:90, x : x + 20] = 230
+    return img
+
+
+def read_stamp(image: np.ndarray) -> int:
+    index = 0
+    for bit in range(BITS):
+        if image[4:16, bit * 13 + 2 : bit * 13 + 10].mean() > 128:
+            index |= 1 << bit
+    return index
+
+
+class MjpegServer:
+    """``multipart/x-mixed-replace`` JPEG stream on 127.0.0.1, ``fps`` frames a second.
+
+    Every connection gets frames numbered from ``first_index`` up; the server serves at most
+    ``max_frames`` frames per connection, answers only ``max_connections`` connections (later ones get
+    404) and stops by itself after ``max_seconds``.
+    """
+
+    def __init__(
+        self,
+        fps: float = 25.0,
+        max_frames: int = 100,
+        max_seconds: float = 10.0,
+        port: int = 0,
+        first_index: int = 0,
+        max_connections: int = 1,
+    ):
+        self.fps, self.max_frames, self.first_index = fps, max_frames, first_index
+        self.max_connections = max_connections
+        self.latest_sent = -1
+        self.connections = 0
+        server = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def log_message(self, *args):  # keep test output clean
+                pass
+
+            def do_GET(self):
+                server.connections += 1
+                if server.connections > server.max_connections:
+                    self.send_error(404)
+                    return
+                self.send_response(200)
+                self.send_header("Content-Type", "multipart/x-mixed-replace; boundary=frame")
+                self.end_headers()
+                t0 = time.perf_counter()
+                for k in range(server.max_frames):
+                    if server.stopping.is_set():
+                        return
+                    index = server.first_index + k
+                    data = cv2.imencode(".jpg", stamp(index))[1].tobytes()
+                    part = b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: %d\r\n\r\n" % len(data)
+                    try:
+                        self.wfile.write(part + data + b"\r\n")
+                        self.wfile.flush()
+                    except OSError:
+                        return
+                    server.latest_sent = index
+                    # Pace against the clock, not per frame, so the stream keeps its rate.
+                    delay = t0 + (k + 1) / server.fps - time.perf_counter()
+                    if delay > 0:
+                        time.sleep(delay)
+
+        self.stopping = threading.Event()
+        http.server.ThreadingHTTPServer.allow_reuse_address = True
+        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", port), Handler)
+        self.httpd.daemon_threads = True
+        self.port = self.httpd.server_address[1]
+        self.url = f"http://127.0.0.1:{self.port}/stream.mjpg"
+        self._thread = threading.Thread(
+            target=self.httpd.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True
+        )
+        self._timer = threading.Timer(max_seconds, self.stop)
+        self._timer.daemon = True
+
+    def __enter__(self):
+        self._thread.start()
+        self._timer.start()
+        return self
+
+    def stop(self) -> None:
+        self.stopping.set()
+        self._timer.cancel()
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+    def __exit__(self, *exc):
+        if not self.stopping.is_set():
+            self.stop()
+
+
+@pytest.fixture(autouse=True)
+def quick_reconnect(monkeypatch):
+    """Give up on a finished test stream after one quick retry instead of ~15 s of back-off."""
+    monkeypatch.setattr("motionscope.sources.live.DEFAULT_RECONNECT", 1)
+    monkeypatch.setattr("motionscope.sources.live.DEFAULT_BACKOFF_S", 0.05)
+
+
+def test_stamp_roundtrip_through_jpeg():
+    for index in (0, 1, 37, 1000, 4095):
+        decoded = cv2.imdecode(cv2.imencode(".jpg", stamp(index))[1], cv2.IMREAD_COLOR)
+        assert read_stamp(decoded) == index
+
+
+def test_frames_arrive_in_order_from_an_http_mjpeg_stream():
+    with MjpegServer(fps=50, max_frames=30, max_seconds=8) as server:
+        source = open_source(server.url)
+        assert isinstance(source, LiveSource)
+        stamps = [read_stamp(f.image) for f in source]
+        source.close()
+    assert len(stamps) >= 25  # a fast consumer gets (almost) every frame
+    assert stamps == sorted(stamps)
+    assert stamps[-1] == 29
+    assert source.dropped_frames == 30 - len(stamps)
+
+
+def test_slow_consumer_drops_frames_instead_of_lagging():
+    with MjpegServer(fps=50, max_frames=400, max_seconds=8) as server:
+        source = LiveSource(server.url, reconnect=0)
+        lags = []
+        for n, frame in enumerate(source):
+            time.sleep(0.1)  # the "pipeline" runs at 10 fps, the stream at 50 fps
+            lags.append(server.latest_sent - read_stamp(frame.image))
+            if n == 14:
+                break
+        source.close()
+    # Without dropping, the lag would grow by ~4 frames per frame taken (~60 by the end).
+    assert max(lags[5:]) <= 12, lags
+    assert source.dropped_frames >= 30
+    assert any("dropped" in w for w in source.warnings)
+    assert not source._thread.is_alive()
+
+
+def test_queueing_every_frame_lags_behind_a_slow_consumer():
+    # The control for the test above: with drop_frames=False nothing is dropped and the lag grows.
+    with MjpegServer(fps=50, max_frames=400, max_seconds=8) as server:
+        source = LiveSource(server.url, reconnect=0, drop_frames=False)
+        lags = []
+        for n, frame in enumerate(source):
+            time.sleep(0.1)
+            lags.append(server.latest_sent - read_stamp(frame.image))
+            if n == 14:
+                break
+        source.close()
+    assert source.dropped_frames == 0
+    assert lags[-1] > 30, lags
+
+
+def test_stream_restart_is_reconnected():
+    first = MjpegServer(fps=50, max_frames=10, max_seconds=8)
+    with first:
+        source = LiveSource(first.url, reconnect=4, backoff_s=0.2)
+        frames = iter(source)
+        got = [read_stamp(next(frames).image)]
+        while got[-1] < 9:
+            got.append(read_stamp(next(frames).image))
+    # The first server is gone; a new one comes up on the same port a moment later.
+    time.sleep(0.3)
+    with MjpegServer(fps=50, max_frames=10, max_seconds=8, port=first.port, first_index=1000) as second:
+        got.append(read_stamp(next(frames).image))
+        source.close()
+    assert got[-1] >= 1000
+    assert source.reconnects >= 1
+    assert second.connections >= 1
+    assert any("reconnecting" in w for w in source.warnings)
+
+
+def test_close_stops_the_reader_thread_while_the_stream_still_runs():
+    with MjpegServer(fps=25, max_frames=500, max_seconds=8) as server:
+        source = LiveSource(server.url)
+        frames = iter(source)
+        next(frames)
+        t0 = time.perf_counter()
+        source.close()
+        assert time.perf_counter() - t0 < 3
+        assert not source._thread.is_alive()
+        assert list(frames) == []
+
+
+def test_ctrl_c_flushes_results_and_stops_the_reader(tmp_path: Path, difference_profile, monkeypatch):
+    # Ctrl-C arrives while the pipeline handles frame 5: the run keeps what it has and says so.
+    import motionscope.pipeline as pipeline_module
+
+    real_run = pipeline_module.Pipeline.run
+    opened = []
+
+    def run_then_interrupt(self, source):
+        opened.append(source)
+        for n, step in enumerate(real_run(self, source)):
+            if n == 5:
+                raise KeyboardInterrupt
+            yield step
+
+    monkeypatch.setattr(pipeline_module.Pipeline, "run", run_then_interrupt)
+    with MjpegServer(fps=50, max_frames=500, max_seconds=8) as server:
+        with pytest.raises(KeyboardInterrupt):
+            detect_to_folder(server.url, tmp_path, PipelineSettings(), OutputOptions(progress="quiet"))
+    summary = (tmp_path / "summary.json").read_text()
+    assert '"status": "interrupted"' in summary
+    assert len((tmp_path / "detections.jsonl").read_text().splitlines()) == 5
+    assert not opened[0]._thread.is_alive()
+
+
+def test_detect_cli_reads_a_stream(tmp_path: Path, difference_profile):
+    from motionscope.cli.main import main
+
+    with MjpegServer(fps=50, max_frames=20, max_seconds=8) as server:
+        code = main(["detect", server.url, "--out", str(tmp_path), "--quiet"])
+    assert code == 0
+    lines = (tmp_path / "detections.jsonl").read_text().splitlines()
+    assert len(lines) >= 10
