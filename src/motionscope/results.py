@@ -128,7 +128,7 @@ class Detection:
             )
         except InputError:
             raise
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
             raise InputError(f"malformed detection: {exc!s}") from None
 
 
@@ -195,7 +195,7 @@ class CameraMotion:
             )
         except InputError:
             raise
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise InputError(f"malformed camera motion: {exc!s}") from None
 
 
@@ -244,14 +244,14 @@ class FrameResult:
             )
         except InputError:
             raise
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
             raise InputError(f"malformed frame result: missing or bad field {exc!s}") from None
 
     @classmethod
     def from_json(cls, line: str) -> FrameResult:
         try:
             d = json.loads(line)
-        except (json.JSONDecodeError, RecursionError) as exc:
+        except (ValueError, RecursionError) as exc:  # JSONDecodeError, over-long integers, deep nesting
             raise InputError(f"not valid JSON: {exc!s}") from None
         return cls.from_dict(d)
 

@@ -185,7 +185,7 @@ def load_labels(path) -> dict[str, dict]:
         raise InputError(f"labels file {path} does not exist") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read labels file {path}: {exc}") from None
-    except json.JSONDecodeError as exc:
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, over-long integers, deep nesting
         raise InputError(f"labels file {path} is not valid JSON: {exc}") from None
     return normalise_labels(data, str(path))
 
@@ -201,6 +201,8 @@ def normalise_labels(data, where: str = "labels") -> dict[str, dict]:
             raise InputError(f"{where}: entry for {seq!r} needs a 'label' or an 'accept' list")
         accept = entry.get("accept")
         if accept is None:
+            if "label" not in entry:
+                raise InputError(f"{where}: entry for {seq!r} has 'accept': null and no 'label'")
             accept = [entry["label"]]
         if isinstance(accept, str) or not isinstance(accept, (list, tuple)):
             raise InputError(f"{where}: 'accept' for {seq!r} must be a list of labels")

@@ -77,8 +77,9 @@ class LiveSource(FrameSource):
         True (default): keep only the newest frame, dropping older unprocessed ones, so results stay
         current. False: queue every frame (memory grows if the pipeline is slower than the stream;
         meant for recorded streams whose every frame matters).
-    start, end, step : int
-        Slicing on the stream's frame index (applied by the reader, before dropping).
+    **slicing
+        ``start``, ``end``, ``step``: slicing on the stream's frame index (applied by the reader,
+        before dropping).
 
     Attributes
     ----------

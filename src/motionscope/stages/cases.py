@@ -193,7 +193,7 @@ def load_case_base(path: str | Path | None = None) -> CaseBase:
         doc = json.loads(target.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read case base {target}: {exc}") from None
-    except json.JSONDecodeError as exc:
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, over-long integers, deep nesting
         raise InputError(f"{target}: not valid JSON: {exc}") from None
     return parse_case_base(doc, str(target) if path is not None else "case_base.json")
 

@@ -139,7 +139,7 @@ def load_colour_thresholds(path: str | Path | None = None) -> ColourThresholds:
         raise InputError(f"cannot read colour thresholds {path}: {exc}") from None
     try:
         doc = json.loads(text)
-    except json.JSONDecodeError as exc:
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, over-long integers, deep nesting
         raise InputError(f"{source}: not valid JSON: {exc}") from None
     return parse_colour_thresholds(doc, source)
 

@@ -1,0 +1,254 @@
+"""The Python API: run a profile over a source and get :class:`FrameResult` objects back, lazily.
+
+Examples
+--------
+>>> import motionscope as ms
+>>> for result in ms.detect("clip.mp4", profile="default", max_side=640):   # doctest: +SKIP
+...     print(result.frame_index, [d.label for d in result.detections])
+>>> results = ms.read_results("out/")                                      # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError, OptionError
+from .pipeline import Pipeline, PipelineSettings
+from .results import FrameResult, read_jsonl
+from .sources import FrameSource, SourceFrame, open_source, to_bgr8
+
+#: Keyword options of :func:`detect` that set :class:`~motionscope.pipeline.PipelineSettings` fields.
+SETTING_OPTIONS: tuple[str, ...] = tuple(
+    f.name for f in dataclasses.fields(PipelineSettings) if f.name != "profile"
+)
+
+Source = str | int | Path | FrameSource | Iterable[np.ndarray]
+
+
+class ArraySource(FrameSource):
+    """Frames from in-memory images (any iterable of arrays), named by their zero-padded index.
+
+    Parameters
+    ----------
+    images : iterable of ndarray
+        Images in any layout :func:`~motionscope.sources.to_bgr8` accepts (gray, BGR, BGRA, 16-bit,
+        float); read lazily, so a generator works.
+    start, end, step : int
+        Frame slicing, as for :func:`~motionscope.sources.open_source`.
+    """
+
+    kind = "arrays"
+
+    def __init__(self, images: Iterable[np.ndarray], start: int = 0, end: int | None = None, step: int = 1):
+        super().__init__(start=start, end=end, step=step)
+        self._images = images
+
+    def total_frames(self) -> int | None:
+        return len(self._images) if hasattr(self._images, "__len__") else None  # type: ignore[arg-type]
+
+    def _frames(self) -> Iterator[SourceFrame]:
+        for index, image in enumerate(self._images):
+            if not isinstance(image, np.ndarray):
+                raise InputError(f"frame {index} is a {type(image).__name__}, not a NumPy image array")
+            yield SourceFrame(index=index, name=f"{index:05d}", image=to_bgr8(image))
+
+
+def settings_from_options(profile: str = "default", **options: Any) -> PipelineSettings:
+    """Build validated :class:`PipelineSettings` from keyword options.
+
+    Parameters
+    ----------
+    profile : str
+        Profile name.
+    **options
+        Any :data:`SETTING_OPTIONS` field (``overrides``, ``pair_gap``, ``resize``, ``max_side``,
+        ``threads``, ``recognise``, ``models_dir``, ``figures``).
+
+    Raises
+    ------
+    OptionError
+        For an unknown option or a value out of range.
+    """
+    unknown = sorted(set(options) - set(SETTING_OPTIONS))
+    if unknown:
+        raise OptionError(
+            f"unknown option(s) {', '.join(unknown)}; known: start, end, step, {', '.join(SETTING_OPTIONS)}"
+        )
+    if "overrides" in options:
+        options["overrides"] = dict(options["overrides"] or {})
+    if options.get("resize") is not None:
+        options["resize"] = tuple(options["resize"])
+    settings = PipelineSettings(profile=profile, **options)
+    settings.validate()
+    return settings
+
+
+def as_source(source: Source, *, start: int = 0, end: int | None = None, step: int = 1) -> FrameSource:
+    """Open ``source`` as a :class:`~motionscope.sources.FrameSource`.
+
+    Parameters
+    ----------
+    source : str, int, Path, FrameSource or iterable of ndarray
+        Anything :func:`~motionscope.sources.open_source` accepts (video, folder, glob, ``camera:N``,
+        URL, camera index), an already opened source (returned as is; slicing must then be left at the
+        defaults), or in-memory images.
+    start, end, step : int
+        Frame slicing.
+
+    Raises
+    ------
+    InputError
+        When the source cannot be opened.
+    OptionError
+        When slicing is given for an already opened source.
+    """
+    if isinstance(source, FrameSource):
+        if (start, end, step) != (0, None, 1):
+            raise OptionError("start/end/step apply when opening a source; slice the FrameSource instead")
+        return source
+    if isinstance(source, (str, int, Path)):
+        return open_source(source, start=start, end=end, step=step)
+    single_image = isinstance(source, np.ndarray) and (
+        source.ndim == 2 or (source.ndim == 3 and source.shape[2] in (1, 3, 4))
+    )
+    if single_image:
+        raise InputError("a single image has no motion; give a sequence of at least two frames")
+    if isinstance(source, Iterable):
+        return ArraySource(source, start=start, end=end, step=step)
+    raise InputError(f"cannot read frames from a {type(source).__name__}")
+
+
+class ResultStream(Iterator[FrameResult]):
+    """Iterator over the :class:`FrameResult` of each frame; closes its source when exhausted.
+
+    Use it as a context manager (or call :meth:`close`) to release a video or camera early.
+
+    Attributes
+    ----------
+    pipeline : Pipeline
+        The pipeline producing the results (its ``detector`` and ``settings`` can be inspected).
+    source : FrameSource
+        The frame source being read.
+    """
+
+    def __init__(self, pipeline: Pipeline, source: FrameSource):
+        self.pipeline = pipeline
+        self.source = source
+        self._steps = pipeline.run(source)
+        self._closed = False
+
+    def __iter__(self) -> ResultStream:
+        return self
+
+    def __next__(self) -> FrameResult:
+        if self._closed:
+            raise StopIteration
+        try:
+            return next(self._steps).result
+        except BaseException:  # StopIteration, a bad frame or Ctrl-C: release the source either way
+            self.close()
+            raise
+
+    def close(self) -> None:
+        """Stop reading and release the source (idempotent)."""
+        if not self._closed:
+            self._closed = True
+            self._steps.close()
+            self.source.close()
+
+    def __enter__(self) -> ResultStream:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def detect(
+    source: Source,
+    profile: str = "default",
+    *,
+    start: int = 0,
+    end: int | None = None,
+    step: int = 1,
+    **options: Any,
+) -> ResultStream:
+    """Detect moving objects in ``source``, yielding one :class:`FrameResult` per frame, lazily.
+
+    Options are checked and the source is opened when this is called (so mistakes raise at once);
+    frames are read and processed only as the results are consumed. The first frame has no
+    reference frame and so no detections. Boxes are in source-frame pixels.
+
+    Parameters
+    ----------
+    source : str, int, Path, FrameSource or iterable of ndarray
+        Video file, image folder, glob pattern, ``camera:N``, stream URL, camera index, an opened
+        :class:`~motionscope.sources.FrameSource`, or in-memory images (BGR, gray, ...).
+    profile : str
+        Detection profile (``default`` or ``thesis``).
+    start, end, step : int
+        Process frames ``start, start+step, ...`` before ``end``.
+    **options
+        :class:`~motionscope.pipeline.PipelineSettings` fields: ``overrides`` (dict of profile
+        settings, as ``--set``), ``pair_gap``, ``resize`` (``(w, h)``), ``max_side``, ``threads``,
+        ``recognise``, ``models_dir``, ``figures``.
+
+    Returns
+    -------
+    ResultStream
+        An iterator of :class:`FrameResult`; also a context manager that closes the source.
+
+    Raises
+    ------
+    OptionError
+        For an unknown option, profile or setting value.
+    InputError
+        When the source cannot be opened (bad frames raise it while iterating).
+
+    Examples
+    --------
+    >>> import motionscope as ms
+    >>> with ms.detect("clip.mp4", max_side=640, overrides={"min_area": "40"}) as results:  # doctest: +SKIP
+    ...     moving = [r for r in results if r.detections]
+    """
+    pipeline = Pipeline(settings_from_options(profile, **options))
+    return ResultStream(pipeline, as_source(source, start=start, end=end, step=step))
+
+
+def detect_with(
+    pipeline: Pipeline, source: Source, *, start: int = 0, end: int | None = None, step: int = 1
+) -> ResultStream:
+    """Like :func:`detect` but with a pipeline built once and reused over several sources.
+
+    The pipeline's detector is reset at the start of each source, so sources do not share state.
+    """
+    return ResultStream(pipeline, as_source(source, start=start, end=end, step=step))
+
+
+def read_results(path: str | Path) -> list[FrameResult]:
+    """Read the results written by ``motionscope detect``.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``detections.jsonl`` file or the folder holding one.
+
+    Returns
+    -------
+    list of FrameResult
+
+    Raises
+    ------
+    InputError
+        When the file is missing or a line is malformed (the message names the line).
+    """
+    target = Path(path)
+    if target.is_dir():
+        target = target / "detections.jsonl"
+    if not target.is_file():
+        raise InputError(f"results not found: {target}")
+    return read_jsonl(target)

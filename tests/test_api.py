@@ -1,0 +1,168 @@
+"""The Python API: ``import motionscope as ms``, ``ms.detect``, ``ms.read_results`` and lazy exports."""
+
+from __future__ import annotations
+
+import importlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import motionscope as ms
+from motionscope import api
+from motionscope.errors import InputError, OptionError
+from motionscope.pipeline import OutputOptions, PipelineSettings, detect_to_folder
+from motionscope.results import FrameResult
+from motionscope.sources import FrameSource, SourceFrame
+
+
+def test_import_is_cheap_and_loads_no_opencv():
+    code = "import sys, motionscope; print('cv2' in sys.modules, 'motionscope.pipeline' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_lazy_names_are_the_real_objects():
+    from motionscope import pipeline, results
+
+    assert ms.Pipeline is pipeline.Pipeline
+    assert ms.PipelineSettings is pipeline.PipelineSettings
+    assert ms.FrameResult is results.FrameResult
+    assert ms.detect is api.detect and ms.read_results is api.read_results
+    assert "detect" in dir(ms) and "cluster_points" in dir(ms)
+    with pytest.raises(AttributeError, match="no attribute 'no_such_thing'"):
+        _ = ms.no_such_thing
+
+
+@pytest.mark.parametrize("name", sorted(ms._STAGE_EXPORTS))
+def test_stage_exports_resolve_to_their_module(name):
+    module_name = ms._STAGE_EXPORTS[name]
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        pytest.skip(f"{module_name} is not importable yet: {exc}")
+    assert getattr(ms, name) is getattr(module, name)
+
+
+def test_detect_yields_results_lazily(difference_profile, image_folder):
+    stream = ms.detect(str(image_folder), profile="default")
+    detector = difference_profile[0]
+    assert detector.calls == []  # nothing is read until the first result is asked for
+    first = next(stream)
+    assert isinstance(first, FrameResult) and first.frame_index == 0 and first.detections == []
+    assert len(detector.calls) == 1
+    rest = list(stream)
+    assert [r.frame_index for r in rest] == [1, 2, 3, 4, 5]
+    assert [r.frame_name for r in rest] == [f"img_{i}" for i in range(1, 6)]
+    # the square moves 4 px right per frame: the changed pixels are at its two vertical edges
+    for r in rest:
+        assert r.detections, f"no detection in frame {r.frame_index}"
+        for d in r.detections:
+            assert 20 <= d.box[1] and d.box[3] <= 40
+    assert list(stream) == []  # exhausted stays exhausted
+
+
+def test_detect_options_reach_the_pipeline(difference_profile, image_folder):
+    stream = ms.detect(image_folder, max_side=48, pair_gap=2, start=1, end=6, step=2)
+    assert stream.pipeline.settings.max_side == 48 and stream.pipeline.settings.pair_gap == 2
+    results = list(stream)
+    assert [r.frame_index for r in results] == [1, 3, 5]
+    # processed at 48x32, reported in source pixels
+    assert {(r.width, r.height) for r in results} == {(96, 64)}
+    assert difference_profile[0].calls == [(1, None), (3, None), (5, 1)]
+    assert all(d.box[2] <= 96 and d.box[3] <= 64 for r in results for d in r.detections)
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"pair_gapp": 2}, "unknown option"),
+        ({"pair_gap": 0}, "pair-gap"),
+        ({"max_side": 8}, "max-side"),
+        ({"resize": (64, 48), "max_side": 100}, "not both"),
+    ],
+)
+def test_bad_options_raise_option_error_at_call_time(difference_profile, image_folder, options, message):
+    with pytest.raises(OptionError, match=message):
+        ms.detect(image_folder, **options)
+
+
+def test_unknown_profile_and_missing_input(difference_profile, tmp_path):
+    with pytest.raises(OptionError, match="unknown profile"):
+        ms.detect(tmp_path, profile="nope")
+    with pytest.raises(InputError, match="not found"):
+        ms.detect(tmp_path / "missing.mp4")
+
+
+def test_detect_on_arrays(difference_profile, static_square_frames):
+    gray = [f[:, :, 0] for f in static_square_frames]  # grayscale input is converted, not rejected
+    results = list(ms.detect(iter(gray), recognise=False))
+    assert [r.frame_name for r in results] == [f"{i:05d}" for i in range(6)]
+    assert all(r.detections for r in results[1:])
+    stack = np.stack(static_square_frames)  # an (N, H, W, 3) array is N frames
+    assert len(list(ms.detect(stack, end=3))) == 3
+    with pytest.raises(InputError, match="single image"):
+        ms.detect(static_square_frames[0])
+    with pytest.raises(InputError, match="not a NumPy image"):
+        list(ms.detect([static_square_frames[0], "frame.png"]))
+
+
+class _CountingSource(FrameSource):
+    def __init__(self, frames):
+        super().__init__()
+        self.frames, self.closed = frames, 0
+
+    def _frames(self):
+        for i, f in enumerate(self.frames):
+            yield SourceFrame(i, f"f{i}", f)
+
+    def close(self):
+        self.closed += 1
+
+
+def test_stream_closes_its_source(difference_profile, static_square_frames):
+    source = _CountingSource(static_square_frames)
+    with ms.detect(source) as stream:
+        next(stream)
+    assert source.closed == 1
+    stream.close()  # idempotent
+    assert source.closed == 1
+    source = _CountingSource(static_square_frames)
+    assert len(list(ms.detect(source))) == 6 and source.closed == 1  # closed when exhausted
+    with pytest.raises(OptionError, match="start/end/step"):
+        ms.detect(_CountingSource(static_square_frames), start=2)
+
+
+def test_detect_with_reuses_one_pipeline(difference_profile, static_square_frames):
+    pipe = ms.Pipeline(PipelineSettings(recognise=False))
+    a = list(api.detect_with(pipe, static_square_frames))
+    b = list(api.detect_with(pipe, static_square_frames))
+    assert len(difference_profile) == 1  # one detector, reset between sources
+    assert [r.to_dict()["detections"] for r in a] == [r.to_dict()["detections"] for r in b]
+
+
+def test_read_results_matches_detect(difference_profile, image_folder, tmp_path):
+    out = tmp_path / "out"
+    detect_to_folder(str(image_folder), out, PipelineSettings(), OutputOptions(progress="quiet"))
+    from_file = ms.read_results(out)
+    assert ms.read_results(out / "detections.jsonl") == from_file
+    live = list(ms.detect(image_folder))
+    strip = [{k: v for k, v in r.to_dict().items() if k != "timings_ms"} for r in live]
+    assert [{k: v for k, v in r.to_dict().items() if k != "timings_ms"} for r in from_file] == strip
+    with pytest.raises(InputError, match="results not found"):
+        ms.read_results(tmp_path / "empty")
+
+
+@pytest.mark.parametrize("profile", ["default", "thesis"])
+def test_real_profiles_through_the_api(profile):
+    """Smoke test of the real detectors through ms.detect on a small synthetic panning clip."""
+    from motionscope.synthetic import make_sequence
+
+    seq = make_sequence(6, size=(160, 120), motion="pan", seed=3)
+    results = list(ms.detect(seq.frames, profile=profile, recognise=False))
+    assert [r.frame_index for r in results] == list(range(6))
+    assert {(r.width, r.height) for r in results} == {(160, 120)}
+    found = [d for r in results for d in r.detections]
+    assert found, f"the {profile} profile found nothing on the synthetic clip"
+    assert all(0 <= d.box[0] < d.box[2] <= 160 and 0 <= d.box[1] < d.box[3] <= 120 for d in found)
