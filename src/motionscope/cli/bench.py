@@ -11,6 +11,8 @@ import json
 import os
 from pathlib import Path
 
+import cv2
+
 from ..bench.speed import bench_profile, format_report
 from ..errors import OptionError
 from .common import add_pipeline_options, settings_from_args
@@ -41,6 +43,17 @@ def register(sub) -> None:
     p.add_argument("--sequences", help="comma-separated sequence names (default all)")
     p.add_argument("--max-frames", type=int, help="frames per sequence (default all)")
     p.add_argument("--pairs", type=int, default=10, help="thesis tables: frame pairs to use (default 10)")
+    p.add_argument(
+        "--heavy-pairs",
+        type=int,
+        default=2,
+        help="thesis tables: pairs for the slow full-search flow methods of Table 3-3 (default 2)",
+    )
+    p.add_argument(
+        "--speed",
+        action="store_true",
+        help="thesis: also time the whole thesis profile per 640x360 pair (window and full search)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_pipeline_options(p)
     p.set_defaults(func=run)
@@ -51,10 +64,20 @@ def run(args: argparse.Namespace) -> int:
     if args.max_frames is not None and args.max_frames < 3:
         raise OptionError("--max-frames must be >= 3")
     if args.what == "thesis":
-        from ..bench.thesis_tables import format_tables, thesis_tables
+        from ..bench.thesis_tables import format_speed, format_tables, thesis_profile_speed, thesis_tables
 
-        tables = thesis_tables(root, pairs=args.pairs)
-        print(json.dumps(tables, indent=2) if args.json else format_tables(tables))
+        if args.pairs < 1 or args.heavy_pairs < 1:
+            raise OptionError("--pairs and --heavy-pairs must be >= 1")
+        cv2.setNumThreads(1)
+        tables = thesis_tables(root, pairs=args.pairs, heavy_pairs=min(args.heavy_pairs, args.pairs))
+        speed = thesis_profile_speed(root) if args.speed else None
+        if args.json:
+            print(json.dumps({"tables": tables, "speed": speed}, indent=2))
+        else:
+            print(format_tables(tables))
+            if speed is not None:
+                print()
+                print(format_speed(speed))
         return 0
     settings = settings_from_args(args)
     seqs = [s.strip() for s in args.sequences.split(",")] if args.sequences else None
