@@ -444,7 +444,6 @@ if not BASELINE.is_dir():
     BASELINE = DATA.parent / "baselines" / "fastmcd" / "davis2016-train"
 
 
-@pytest.mark.slow
 @pytest.mark.skipif(
     not ((DATA / "davis2016-train" / "Annotations").is_dir() and BASELINE.is_dir()),
     reason="DAVIS 2016 train data or the FastMCD baseline outputs are not present",
