@@ -1,0 +1,582 @@
+"""The ``default`` detector: dense flow, homography ego-motion, residual evidence, colour fill, tracking.
+
+Per frame (a working size of ``work_width`` px, the mask is upsampled at the end):
+
+1. contrast: dark frames are equalised (thesis 3.1, :func:`motionscope.stages.contrast.auto_contrast`);
+2. flow: DIS optical flow current -> reference at ``flow_width`` (finer than the working size), after
+   pre-warping the reference with the predicted camera motion (:mod:`motionscope.stages.ego_motion`);
+3. camera: robust homography fitted to grid samples of the flow, last frame's objects left out;
+   ``reliable`` is False when too few samples agree or the matrix is implausible;
+4. evidence: residual flow / background noise -> probability, weighted by texture (flow is
+   meaningless in flat areas) and by whether the flow explains the pixel better than the camera;
+   a second, long baseline (``long_gap`` frames back, homography chained from the one-frame fits)
+   makes slow objects stand out; the result is accumulated over frames, carried along the flow
+   (:mod:`motionscope.stages.motion_segmentation`);
+5. mask: thresholded evidence, cleaned, split into regions (nearby blobs merged); an object-vs-
+   surroundings colour model re-decides the pixels around each region (fills the object, removes the
+   flow's halo) and tightens the boxes;
+6. tracking: regions -> boxes with ``track_id`` (:mod:`motionscope.stages.tracking`); boxes on one
+   tracked object are merged, a track is reported once it has been seen ``min_hits`` times.
+
+Online: the output for frame ``t`` depends only on frames up to ``t``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..results import CameraMotion, Detection
+from ..stages import ego_motion, motion_segmentation, tracking
+from .base import DetectorOutput, FrameInput
+
+try:  # written by another helper; the detector works without it.
+    from ..stages.contrast import auto_contrast
+except ImportError:  # pragma: no cover - only while that module is missing
+    auto_contrast = None
+
+
+@dataclass
+class DefaultSettings:
+    """Settings of the default detector (every field can be set with ``--set key=value``).
+
+    Attributes
+    ----------
+    work_width : int
+        Width of the internal working image, px (height keeps the aspect ratio); frames narrower are
+        used as they are.
+    flow_width : int
+        Width the short-baseline optical flow is computed at (finer than the working size gives
+        sharper object boundaries); below 1.4x the working width the flow uses the working size.
+    flow_preset : str
+        DIS preset: ultrafast, fast or medium.
+    flow_preset_coarse : str
+        DIS preset of the short-baseline flow when the frame is too small for a flow at least 1.4x
+        finer than the working size: the better preset makes up for the missing resolution.
+    aux_flow_preset : str
+        DIS preset of the long-baseline flow.
+    long_flow_fine : bool
+        Compute the long-baseline flow at ``flow_width`` too (else at the working size: cheaper; slow
+        objects do not need sharp boundaries to be found).
+    back_flow_preset : str
+        DIS preset of the backward flow of the occlusion check.
+    camera_method : str
+        Robust homography estimator: ransac, magsac or lmeds.
+    camera_threshold : float
+        Inlier threshold of the homography fit, working px.
+    sample_step : int
+        Grid spacing of flow samples for the fit, working px.
+    min_inlier_ratio : float
+        Below this inlier fraction the camera fit is unreliable.
+    noise_floor : float
+        Smallest background flow noise (working px) residuals are divided by.
+    z_low, z_high : float
+        Normalised residual mapped to foreground probability 0 and 1.
+    evidence_keep : float
+        Weight of the warped previous evidence in the temporal accumulation.
+    unreliable_trust : float
+        Weight of the new evidence when the camera fit is unreliable (relative to a good fit).
+    mask_threshold : float
+        Evidence above which a pixel is foreground.
+    colour_fill : bool
+        Re-decide pixels around each region with an object-vs-surroundings colour model.
+    colour_weight : float
+        Weight of the colour posterior against motion evidence in the fill.
+    colour_bins : int
+        Histogram bins per channel of the colour model.
+    min_area_frac : float
+        Smallest region, as a fraction of the working frame area.
+    merge_frac : float
+        Blobs closer than this fraction of the frame diagonal are merged into one object.
+    min_hits : int
+        A track is reported once it has been matched in this many frames.
+    max_misses : int
+        Frames a track survives without a match.
+    contrast : bool
+        Equalise dark frames before the flow.
+    guided_radius, guided_eps : int, float
+        Guided filter (gray frame as guide) snapping evidence to image edges; radius 0 turns it off.
+    texture_contrast : float
+        Local RMS gradient (gray levels/px) at which flow is fully trusted; 0 trusts flow everywhere.
+    photometric : bool
+        Weigh evidence by whether the flow explains the pixel better than the camera does.
+    occlusion_check : bool
+        Forward-backward flow check on the short baseline: uncovered background (a trail behind
+        moving objects) is not evidence.
+    flow_error_scale : float
+        Gray-level error of the flow warp that halves the evidence (uncovered background has no
+        match); 0 = off.
+    long_gap : int
+        Frames back of a second, long-baseline flow that makes slow objects stand out (0 = off).
+    prewarp : bool
+        Warp the reference by the predicted camera motion before the flow (flat regions then follow
+        the camera instead of a neighbouring object).
+    tighten_boxes : bool
+        Shrink each motion box to the colour-refined mask inside it (removes the flow's halo).
+    carry_along_flow : bool
+        Carry the previous evidence along the dense flow (with the objects) rather than with the
+        camera only (which leaves a trail behind moving objects).
+    second_plane : bool
+        Also explain the background with a second homography (parallax of a ground plane) when one
+        spans the frame width.
+    long_gate_low, long_gate_high : float
+        Short-baseline normalised residual over which the long-baseline evidence is let through (0 to 1).
+    """
+
+    work_width: int = 256
+    flow_width: int = 427
+    flow_preset: str = "ultrafast"
+    flow_preset_coarse: str = "fast"
+    aux_flow_preset: str = "ultrafast"
+    long_flow_fine: bool = False
+    back_flow_preset: str = "fast"
+    camera_method: str = "ransac"
+    camera_threshold: float = 1.0
+    sample_step: int = 8
+    min_inlier_ratio: float = 0.3
+    noise_floor: float = 0.25
+    z_low: float = 2.0
+    z_high: float = 6.0
+    evidence_keep: float = 0.5
+    unreliable_trust: float = 0.3
+    mask_threshold: float = 0.35
+    colour_fill: bool = True
+    colour_weight: float = 0.5
+    colour_bins: int = 12
+    min_area_frac: float = 0.002
+    merge_frac: float = 0.04
+    min_hits: int = 2
+    max_misses: int = 5
+    contrast: bool = True
+    guided_radius: int = 0
+    guided_eps: float = 0.01
+    texture_contrast: float = 6.0
+    photometric: bool = True
+    occlusion_check: bool = False
+    flow_error_scale: float = 0.0
+    long_gap: int = 3
+    prewarp: bool = True
+    tighten_boxes: bool = True
+    carry_along_flow: bool = True
+    second_plane: bool = False
+    long_gate_low: float = 1.0
+    long_gate_high: float = 3.0
+
+
+def _shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Downscale to ``size`` (w, h): exact halvings by pixel averaging (OpenCV's fast path), then linear.
+
+    A direct area resize by a non-integer factor costs ~10x more and the remaining factor (< 2) is
+    small enough for linear interpolation not to alias noticeably.
+    """
+    h, w = image.shape[:2]
+    while w >= 2 * size[0] and h >= 2 * size[1]:
+        w, h = w // 2, h // 2
+        image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
+    if (w, h) != tuple(size):
+        image = cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
+    return image
+
+
+class DefaultDetector:
+    """Online moving-object detector for moving cameras (see module docstring).
+
+    Parameters
+    ----------
+    settings : DefaultSettings
+    """
+
+    name = "default"
+
+    def __init__(self, settings: DefaultSettings | None = None) -> None:
+        self.settings = settings or DefaultSettings()
+        s = self.settings
+        for key in ("flow_preset", "flow_preset_coarse", "aux_flow_preset", "back_flow_preset"):
+            if getattr(s, key) not in ego_motion.DIS_PRESETS:
+                raise ValueError(f"{key} must be one of {sorted(ego_motion.DIS_PRESETS)}")
+        if s.camera_method not in ego_motion.HOMOGRAPHY_METHODS:
+            raise ValueError(f"camera_method must be one of {sorted(ego_motion.HOMOGRAPHY_METHODS)}")
+        self._flow = ego_motion.DenseFlow(s.flow_preset)
+        # Used when the frame is too small for a finer flow size (see ``flow_preset_coarse``).
+        self._flow_coarse = ego_motion.DenseFlow(s.flow_preset_coarse)
+        self._flow_long = ego_motion.DenseFlow(s.aux_flow_preset)
+        # The backward flow only has to say where a round trip fails: the cheapest preset does.
+        self._flow_back = ego_motion.DenseFlow(s.back_flow_preset)
+        self._evidence = motion_segmentation.EvidenceAccumulator(keep=s.evidence_keep)
+        self._tracker = tracking.BoxTracker(max_misses=s.max_misses)
+        self._cache: dict[int, np.ndarray] = {}
+        self._flow_cache: dict[int, np.ndarray] = {}
+        self._transforms: dict[int, tuple[int, np.ndarray]] = {}
+        self._last_mask: np.ndarray | None = None
+        self._texture: tuple[np.ndarray, np.ndarray] | None = None
+        self._consistency: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget evidence, tracks and cached frames."""
+        self._evidence.reset()
+        self._tracker.reset()
+        self._cache = {}
+        self._flow_cache = {}
+        self._transforms = {}
+        self._last_mask = None
+        self._texture = None
+
+    # -- helpers -------------------------------------------------------------------------------------
+
+    def _working_size(self, shape: tuple[int, int]) -> tuple[int, int]:
+        h, w = shape
+        ww = min(w, int(self.settings.work_width))
+        return ww, max(8, int(round(h * ww / w)))
+
+    def _small_gray(
+        self, frame: FrameInput, size: tuple[int, int], bgr_small: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Working-size (contrast-corrected) gray frame, cached by index so each frame is shrunk once."""
+        cached = self._cache.get(frame.index)
+        if cached is not None and cached.shape[::-1] == size:
+            return cached
+        if bgr_small is not None:
+            small = cv2.cvtColor(bgr_small, cv2.COLOR_BGR2GRAY)  # cheaper than shrinking the gray again
+        else:
+            small = _shrink(frame.gray, size)
+        if self.settings.contrast and auto_contrast is not None:
+            small = auto_contrast(small).image
+        self._cache[frame.index] = small
+        # Keep only a few frames: the reference is at most pair_gap frames back.
+        for old in sorted(self._cache)[: -(max(self.settings.long_gap, 1) + 2)]:
+            del self._cache[old]
+        return small
+
+    def _flow_size(self, shape: tuple[int, int], work: tuple[int, int]) -> tuple[int, int] | None:
+        """Size the flow is computed at, or ``None`` when it is the working size."""
+        h, w = shape
+        fw = min(w, int(self.settings.flow_width))
+        if fw < 1.4 * work[0]:
+            return None  # a marginally finer flow is not worth a second image pyramid
+        return fw, max(8, int(round(h * fw / w)))
+
+    def _flow_gray(
+        self, frame_index: int, gray: np.ndarray | None, size: tuple[int, int]
+    ) -> np.ndarray | None:
+        """Flow-size (contrast-corrected) gray frame, cached by index like :meth:`_small_gray`."""
+        cached = self._flow_cache.get(frame_index)
+        if cached is not None and cached.shape[::-1] == size:
+            return cached
+        if gray is None:
+            return None
+        small = _shrink(gray, size)
+        if self.settings.contrast and auto_contrast is not None:
+            small = auto_contrast(small).image
+        self._flow_cache[frame_index] = small
+        for old in sorted(self._flow_cache)[: -(max(self.settings.long_gap, 1) + 2)]:
+            del self._flow_cache[old]
+        return small
+
+    def _long_reference(self, current_index: int, reference_index: int) -> tuple[int, np.ndarray] | None:
+        """Cached working frame ``long_gap`` frames before the current one (the oldest kept if fewer)."""
+        gap = self.settings.long_gap
+        if gap <= 0:
+            return None
+        older = [i for i in self._cache if i < reference_index and i >= current_index - gap]
+        return (min(older), self._cache[min(older)]) if older else None
+
+    def _chain(self, start: int, end: int) -> np.ndarray | None:
+        """Camera homography from frame ``start`` to ``end`` composed from stored one-frame transforms."""
+        total = np.eye(3)
+        for index in range(start + 1, end + 1):
+            step = self._transforms.get(index)
+            if step is None or step[0] != 1:
+                return None
+            total = step[1] @ total
+        return total / total[2, 2]
+
+    def _baseline(
+        self,
+        flow_engine: ego_motion.DenseFlow,
+        cur_small: np.ndarray,
+        ref_small: np.ndarray,
+        predicted: np.ndarray | None,
+        background: np.ndarray | None,
+        timings: dict[str, float],
+        suffix: str,
+        flow_pair: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[ego_motion.CameraFit, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Flow, camera fit, residual, probability and the pre-warp used, for one frame pair.
+
+        When a camera motion is ``predicted`` the reference is first warped by it, so the flow only has
+        to find the small correction: in flat regions DIS then falls back to "moves with the camera"
+        instead of copying a neighbouring object's motion. The returned fit's transform is the full
+        reference -> current homography.
+        """
+        s = self.settings
+        t0 = time.perf_counter()
+        wh, ww = cur_small.shape
+        valid = None
+        if predicted is not None and s.prewarp:
+            ref_used = cv2.warpPerspective(
+                ref_small, predicted, (ww, wh), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+            )
+            # Pixels the reference never saw (new border content) cannot be judged.
+            corners = np.array([[[0, 0]], [[ww, 0]], [[ww, wh]], [[0, wh]]], np.float64)
+            projected = cv2.perspectiveTransform(corners, predicted).reshape(-1, 2)
+            valid_u8 = np.zeros((wh, ww), np.uint8)
+            cv2.fillConvexPoly(valid_u8, np.round(projected).astype(np.int32), 1)
+            valid = valid_u8.view(bool)
+        else:
+            ref_used, predicted = ref_small, np.eye(3)
+        if flow_pair is None:
+            flow = flow_engine.compute(cur_small, ref_used)
+        else:
+            # Flow at a finer size (sharper object boundaries), everything else at the working size.
+            cur_fine, ref_fine = flow_pair
+            fh, fw = cur_fine.shape
+            fx, fy = fw / ww, fh / wh
+            if not np.allclose(predicted, np.eye(3)):
+                ref_fine = cv2.warpPerspective(
+                    ref_fine,
+                    ego_motion.scale_transform(predicted, fx, fy),
+                    (fw, fh),
+                    flags=cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_REPLICATE,
+                )
+            fine = flow_engine.compute(cur_fine, ref_fine)
+            flow = cv2.resize(fine, (ww, wh), interpolation=cv2.INTER_LINEAR)
+            flow[..., 0] *= np.float32(1.0 / fx)
+            flow[..., 1] *= np.float32(1.0 / fy)
+        t1 = time.perf_counter()
+        fit = ego_motion.fit_camera_homography(
+            # The long baseline only corrects a chained prediction: half as many samples suffice.
+            flow,
+            step=s.sample_step * (2 if suffix else 1),
+            method=s.camera_method,
+            threshold=s.camera_threshold,
+            min_inlier_ratio=s.min_inlier_ratio,
+            weights=background,
+            min_inliers=20 if suffix else 40,
+        )
+        planes = [fit.transform]
+        if s.second_plane:
+            second = ego_motion.fit_second_plane(fit, cur_small.shape, threshold=s.camera_threshold)
+            if second is not None:
+                planes.append(second.transform)
+        residual = ego_motion.residual_flow_planes(flow, planes)
+        t2 = time.perf_counter()
+        probability = motion_segmentation.motion_probability(
+            residual, fit.residual_scale, noise_floor=s.noise_floor, low=s.z_low, high=s.z_high
+        )
+        if s.texture_contrast > 0:
+            if self._texture is None or self._texture[0] is not cur_small:
+                # Depends on the current frame only: computed once for both baselines.
+                confidence = motion_segmentation.texture_confidence(
+                    cur_small, full_contrast=s.texture_contrast
+                )
+                self._texture = (cur_small, confidence)
+            probability *= self._texture[1]
+        if s.photometric and not suffix:
+            # Short baseline only; the long one is gated by the short one's (supported) residual.
+            photometric = motion_segmentation.photometric_support(
+                cur_small, ref_used, flow, residual, flow_error_scale=s.flow_error_scale
+            )
+            probability *= photometric
+            self._consistency = photometric if self._consistency is None else self._consistency * photometric
+        if s.occlusion_check and not suffix:
+            # Short baseline only: the long one is gated by the short residual already.
+            backward = self._flow_back.compute(ref_used, cur_small)
+            consistency = ego_motion.flow_consistency(flow, backward)
+            probability *= consistency
+            self._consistency = consistency if self._consistency is None else self._consistency * consistency
+        if valid is not None:
+            probability[~valid] = 0.0
+        full = fit.transform @ predicted
+        fit.transform = full / full[2, 2]
+        t3 = time.perf_counter()
+        timings["flow" + suffix] = (t1 - t0) * 1000
+        timings["camera" + suffix] = (t2 - t1) * 1000
+        timings["evidence" + suffix] = (t3 - t2) * 1000
+        return fit, residual, probability, flow, predicted
+
+    # -- main ------------------------------------------------------------------------------------------
+
+    def process(self, current: FrameInput, reference: FrameInput | None) -> DetectorOutput:
+        """Detect moving objects in ``current`` given the ``reference`` frame (see the Detector protocol)."""
+        s = self.settings
+        timings: dict[str, float] = {}
+        h, w = current.gray.shape
+        size = self._working_size((h, w))
+        ww, wh = size
+        sx, sy = w / ww, h / wh
+        t0 = time.perf_counter()
+        bgr_small = _shrink(current.bgr, size) if s.colour_fill else None
+        cur_small = self._small_gray(current, size, bgr_small)
+        if reference is None:
+            flow_size = self._flow_size((h, w), size)
+            if flow_size is not None:
+                self._flow_gray(current.index, current.gray, flow_size)
+            timings["resize"] = (time.perf_counter() - t0) * 1000
+            return DetectorOutput(mask=np.zeros((h, w), np.uint8), timings_ms=timings)
+        ref_small = self._small_gray(reference, size)
+        flow_size = self._flow_size((h, w), size)
+        flow_pair = None
+        if flow_size is not None:
+            cur_fine = self._flow_gray(current.index, current.gray, flow_size)
+            ref_fine = self._flow_gray(reference.index, reference.gray, flow_size)
+            flow_pair = (cur_fine, ref_fine)
+        timings["resize"] = (time.perf_counter() - t0) * 1000
+
+        background = None
+        if self._last_mask is not None and self._last_mask.shape == (wh, ww):
+            # Last frame's objects (grown for their motion) are left out of the camera fit.
+            background = cv2.dilate(self._last_mask.view(np.uint8), np.ones((9, 9), np.uint8)) == 0
+        self._consistency = None
+        gap = current.index - reference.index
+        previous = self._transforms.get(reference.index)
+        # Constant camera velocity: this pair's motion is predicted by the last pair's (same gap only).
+        predicted = previous[1] if previous is not None and previous[0] == gap else None
+        fit, residual, probability, flow, prewarp = self._baseline(
+            self._flow if flow_pair is not None else self._flow_coarse,
+            cur_small,
+            ref_small,
+            predicted,
+            background,
+            timings,
+            "",
+            flow_pair,
+        )
+        self._transforms[current.index] = (gap, fit.transform)
+        for old in sorted(self._transforms)[: -(max(s.long_gap, 1) + 2)]:
+            del self._transforms[old]
+        long_ref = self._long_reference(current.index, reference.index)
+        if long_ref is not None:
+            long_index, long_small = long_ref
+            fit_long, _, probability_long, _, _ = self._baseline(
+                self._flow_long,
+                cur_small,
+                long_small,
+                self._chain(long_index, current.index),
+                background,
+                timings,
+                "_long",
+                None
+                if flow_pair is None or not s.long_flow_fine
+                else (flow_pair[0], self._flow_gray(long_index, None, flow_size)),
+            )
+            if fit_long.reliable or not fit.reliable:
+                # Slow objects only stand out over the long baseline, fast ones over the short one. The
+                # long one is believed only where the short residual is at least mildly unusual: that
+                # keeps out the trail a fast object leaves over several frames.
+                plausible = motion_segmentation.motion_probability(
+                    residual,
+                    fit.residual_scale,
+                    noise_floor=s.noise_floor,
+                    low=s.long_gate_low,
+                    high=s.long_gate_high,
+                )
+                if self._consistency is not None:
+                    # The short baseline's occlusion and photometric checks apply to the long one too.
+                    plausible *= self._consistency
+                np.maximum(probability, probability_long * plausible, out=probability)
+        t3 = time.perf_counter()
+        trust = 1.0 if fit.reliable else s.unreliable_trust
+        if s.carry_along_flow:
+            evidence = self._evidence.update(probability, prewarp, trust=trust, flow=flow)
+        else:
+            evidence = self._evidence.update(probability, fit.transform, trust=trust)
+        evidence_map = evidence
+        if s.guided_radius > 0:
+            # Snap the blurry evidence to image edges before thresholding.
+            evidence_map = motion_segmentation.guided_filter(
+                cur_small, evidence, s.guided_radius, s.guided_eps
+            )
+        motion_mask = evidence_map > s.mask_threshold
+        motion_mask = cv2.morphologyEx(motion_mask.view(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        motion_mask = cv2.morphologyEx(motion_mask, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)).view(bool)
+        min_area = max(4, int(s.min_area_frac * ww * wh))
+        merge_radius = max(1, int(s.merge_frac * np.hypot(ww, wh)))
+        # Boxes come from the motion mask alone: the colour fill makes masks fuller but its stray
+        # pixels would stretch boxes.
+        regions, labels = motion_segmentation.extract_regions(motion_mask, evidence, min_area, merge_radius)
+        mask_small = labels > 0
+        if s.colour_fill and regions:
+            mask_small = motion_segmentation.colour_refine(
+                bgr_small, evidence_map, labels, regions, bins=s.colour_bins, weight=s.colour_weight
+            )
+            mask_small = cv2.morphologyEx(
+                mask_small.view(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)
+            ).view(bool)
+            if s.tighten_boxes:
+                regions = [motion_segmentation.tighten_region(r, mask_small) for r in regions]
+        self._last_mask = mask_small
+        t4 = time.perf_counter()
+        timings["segmentation"] = (t4 - t3) * 1000
+
+        detections = self._track(regions, labels, residual, fit.transform, sx, sy)
+        t5 = time.perf_counter()
+        timings["tracking"] = (t5 - t4) * 1000
+
+        mask = cv2.resize(mask_small.view(np.uint8) * np.uint8(255), (w, h), interpolation=cv2.INTER_LINEAR)
+        mask = cv2.threshold(mask, 127, 255, cv2.THRESH_BINARY)[1]
+        shift, angle, direction = ego_motion.summarise_transform(fit.transform, (wh, ww), scale=(sx + sy) / 2)
+        camera = CameraMotion(
+            shift=shift,
+            angle=angle,
+            direction=direction,
+            transform=ego_motion.scale_transform(fit.transform, sx, sy).tolist(),
+            model="homography",
+            inliers=fit.inliers,
+            reliable=fit.reliable,
+            diagnostics={
+                "samples": fit.samples,
+                "inlier_ratio": round(fit.inlier_ratio, 4),
+                "noise_px": round(fit.residual_scale * (sx + sy) / 2, 4),
+                "working_size": [ww, wh],
+            },
+        )
+        timings["upsample"] = (time.perf_counter() - t5) * 1000
+        return DetectorOutput(detections=detections, camera=camera, mask=mask, timings_ms=timings)
+
+    def _track(
+        self,
+        regions: list[motion_segmentation.Region],
+        labels: np.ndarray,
+        residual: np.ndarray,
+        transform: np.ndarray,
+        sx: float,
+        sy: float,
+    ) -> list[Detection]:
+        """Merge regions on one tracked object, update the tracker, build confirmed detections."""
+        if regions:
+            boxes = np.array([r.box for r in regions], np.float64)
+            groups = tracking.group_boxes_by_prediction(boxes, self._tracker.predict(transform))
+        else:
+            boxes, groups = np.zeros((0, 4)), []
+        merged = tracking.merge_boxes(boxes, groups)
+        areas = np.array([sum(regions[i].area for i in g) for g in groups], np.float64)
+        scores = np.array([sum(regions[i].score * regions[i].area for i in g) for g in groups]) / np.maximum(
+            areas, 1
+        )
+        ids = self._tracker.update(merged, scores, transform)
+        detections: list[Detection] = []
+        for group, box, score, area, track_id in zip(groups, merged, scores, areas, ids, strict=True):
+            track = self._tracker.track(track_id)
+            if track is None or track.hits < self.settings.min_hits:
+                continue
+            # Mean residual over the group's pixels, read inside the merged box only.
+            x1, y1, x2, y2 = (int(v) for v in box)
+            members = np.isin(labels[y1:y2, x1:x2], [regions[i].label for i in group])
+            px = max(int(members.sum()), 1)
+            # Residual points back to where the pixel came from: the own motion is its negative.
+            own = -residual[y1:y2, x1:x2][members].sum(axis=0) / px
+            detections.append(
+                Detection(
+                    box=(box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy),
+                    score=float(np.clip(score, 0.0, 1.0)),
+                    motion=(float(own[0] * sx), float(own[1] * sy)),
+                    points=int(round(area * sx * sy)),
+                    track_id=int(track_id),
+                    why=f"moves unlike the camera over {track.hits} frames",
+                )
+            )
+        return detections

@@ -1,0 +1,61 @@
+"""The ``default`` profile: the best online moving-camera detector we have on a CPU.
+
+Dense DIS optical flow at a reduced working size, a robust homography camera model (pan, tilt,
+rotation, zoom, shake), residual motion normalised by the background's own flow noise, temporal
+evidence accumulated in camera-compensated coordinates over a short and a long baseline, a mask filled
+out from that evidence, and a short-term tracker giving ``track_id``s. See ``docs/default_profile.md``.
+"""
+
+from __future__ import annotations
+
+from ..detectors.default import DefaultDetector, DefaultSettings
+from ..errors import OptionError
+from ._overrides import apply_overrides
+
+DESCRIPTION = (
+    "dense flow + robust homography ego-motion, residual-motion evidence accumulated over frames, "
+    "mask and tracked boxes (online, CPU, real-time)"
+)
+
+#: The settings dataclass of this profile (every field can be given with ``--set key=value``).
+Settings = DefaultSettings
+
+
+def _validate(settings: Settings) -> None:
+    """Reject settings the detector cannot run with, as one-line :class:`OptionError`s."""
+    from ..stages.ego_motion import DIS_PRESETS, HOMOGRAPHY_METHODS
+
+    if settings.work_width < 32:
+        raise OptionError(f"--set work_width: must be at least 32, got {settings.work_width}")
+    for key in ("flow_preset", "flow_preset_coarse", "aux_flow_preset", "back_flow_preset"):
+        if getattr(settings, key) not in DIS_PRESETS:
+            raise OptionError(f"--set {key}: choose one of {', '.join(sorted(DIS_PRESETS))}")
+    if settings.camera_method not in HOMOGRAPHY_METHODS:
+        raise OptionError(f"--set camera_method: choose one of {', '.join(sorted(HOMOGRAPHY_METHODS))}")
+    if not 0.0 <= settings.evidence_keep < 1.0:
+        raise OptionError(f"--set evidence_keep: must be in [0, 1), got {settings.evidence_keep}")
+    if settings.z_high <= settings.z_low or settings.long_gate_high <= settings.long_gate_low:
+        raise OptionError("--set z_high/long_gate_high must be greater than z_low/long_gate_low")
+    if settings.sample_step < 1 or settings.camera_threshold <= 0:
+        raise OptionError("--set sample_step must be >= 1 and camera_threshold > 0")
+    if settings.long_gap < 0 or settings.min_hits < 1 or settings.max_misses < 0:
+        raise OptionError("--set long_gap and max_misses must be >= 0, min_hits >= 1")
+    if settings.colour_bins < 2 or settings.colour_bins > 32:
+        raise OptionError(f"--set colour_bins: must be in 2..32, got {settings.colour_bins}")
+
+
+def build(overrides: dict[str, str]) -> DefaultDetector:
+    """Return a fresh default detector with ``overrides`` (``--set key=value``) applied.
+
+    Parameters
+    ----------
+    overrides : dict
+        Setting name -> value string; unknown names and bad values raise :class:`OptionError`.
+
+    Returns
+    -------
+    DefaultDetector
+    """
+    settings = apply_overrides(Settings(), overrides)
+    _validate(settings)
+    return DefaultDetector(settings)

@@ -1,0 +1,465 @@
+"""Motion segmentation: residual motion -> foreground evidence -> object mask and regions.
+
+Relates to thesis Sections 3.6 (elimination of outliers: keep what moves unlike the camera) and 3.7
+(clustering: group what remains into objects), and goes beyond them. Instead of thresholding sparse point
+displacements against one camera shift, every pixel's residual flow (after the homography camera model)
+is divided by the background's robust flow noise, turned into a foreground probability, and accumulated
+over a few frames in the current frame's coordinates (the previous evidence is warped with the camera
+homography, so only frames up to the current one are used). The thresholded evidence is then filled out
+with the object's colours (a foreground/background colour model learnt from the frame itself) so the
+mask covers the object rather than only its fastest-moving parts, and split into connected regions;
+regions close to each other are merged, as the thesis's radius-adaptive clustering does for points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+def motion_probability(
+    residual: np.ndarray,
+    noise_scale: float,
+    noise_floor: float = 0.25,
+    low: float = 2.0,
+    high: float = 5.0,
+) -> np.ndarray:
+    """Per-pixel probability that the residual motion is not background noise.
+
+    Parameters
+    ----------
+    residual : ndarray
+        ``(H, W, 2)`` residual flow, px.
+    noise_scale : float
+        Robust standard deviation of the background residual, px.
+    noise_floor : float
+        Smallest noise scale used (flow quantisation never lets it reach zero).
+    low, high : float
+        Normalised residual (in noise standard deviations) mapping to probability 0 and 1; linear between.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` float32 in [0, 1].
+    """
+    sigma = max(float(noise_scale), noise_floor)
+    magnitude = cv2.magnitude(residual[..., 0], residual[..., 1])
+    normalised = magnitude * np.float32(1.0 / sigma)
+    return np.clip((normalised - low) * np.float32(1.0 / (high - low)), 0.0, 1.0)
+
+
+def texture_confidence(gray: np.ndarray, window: int = 7, full_contrast: float = 6.0) -> np.ndarray:
+    """How far optical flow can be trusted at each pixel, from local gradient energy.
+
+    Flow in flat regions (sky, calm water, blank walls) is interpolated from the surroundings, so its
+    residual is weak evidence either way. Confidence rises linearly with the local RMS gradient.
+
+    Parameters
+    ----------
+    gray : ndarray
+        ``(H, W)`` uint8 frame at working size.
+    window : int
+        Side of the box window over which the gradient energy is averaged, px.
+    full_contrast : float
+        Local RMS gradient (gray levels per pixel) at and above which confidence is 1.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` float32 in [0, 1].
+    """
+    g = gray.astype(np.float32)
+    # Sobel 3x3 has gain 8 relative to a unit-step difference per pixel... 4 per axis after /2 smoothing.
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
+    energy = cv2.boxFilter(gx * gx + gy * gy, -1, (window, window))
+    rms = np.sqrt(energy) * np.float32(0.25)
+    return np.minimum(rms * np.float32(1.0 / full_contrast), 1.0)
+
+
+def photometric_support(
+    current_gray: np.ndarray,
+    reference_gray: np.ndarray,
+    flow: np.ndarray,
+    residual: np.ndarray,
+    window: int = 5,
+    noise: float = 3.0,
+    flow_error_scale: float = 0.0,
+) -> np.ndarray:
+    """Per-pixel factor in [0, 1]: is the pixel better explained by its own flow than by the camera?
+
+    Dense flow smears an object's motion into a halo of background around it. There the camera
+    explains the image (the reference warped by the homography matches the current frame) while the
+    smeared flow does not; on a textured object it is the other way round. Comparing the two local
+    photometric errors removes the halo and the "ghost" the object leaves where it was. In flat regions
+    both errors are small and the factor is neutral (0.5).
+
+    Parameters
+    ----------
+    current_gray, reference_gray : ndarray
+        ``(H, W)`` uint8 frames at working size.
+    flow : ndarray
+        ``(H, W, 2)`` current->reference flow.
+    residual : ndarray
+        ``(H, W, 2)`` residual flow; ``flow - residual`` is the camera-only flow.
+    window : int
+        Box window for the local mean absolute errors, px.
+    noise : float
+        Gray-level error treated as sensor noise (keeps flat regions neutral).
+    flow_error_scale : float
+        Mean gray-level error of the flow warp at which the factor is halved again: pixels that no
+        flow explains (the background an object has just uncovered) are not object. 0 turns it off.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` float32: ~1 where the flow explains the pixel and the camera does not, ~0 for the
+        opposite, 0.5 when neither is distinguishable.
+    """
+    h, w = current_gray.shape
+    xs = np.arange(w, dtype=np.float32)[None, :]
+    ys = np.arange(h, dtype=np.float32)[:, None]
+    cur = current_gray.astype(np.float32)
+    by_flow = cv2.remap(
+        reference_gray,
+        xs + flow[..., 0],
+        ys + flow[..., 1],
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    ).astype(np.float32)
+    camera_flow = flow - residual
+    by_camera = cv2.remap(
+        reference_gray,
+        xs + camera_flow[..., 0],
+        ys + camera_flow[..., 1],
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    ).astype(np.float32)
+    err_flow = cv2.boxFilter(np.abs(cur - by_flow), -1, (window, window))
+    err_camera = cv2.boxFilter(np.abs(cur - by_camera), -1, (window, window))
+    contrast = (err_camera - err_flow) / (err_camera + err_flow + np.float32(noise))
+    support = np.clip(np.float32(0.5) + contrast, 0.0, 1.0)
+    if flow_error_scale > 0:
+        ratio = err_flow * np.float32(1.0 / flow_error_scale)
+        support /= np.float32(1.0) + ratio * ratio
+    return support
+
+
+class EvidenceAccumulator:
+    """Temporal foreground evidence kept in the current frame's coordinates.
+
+    Each frame, the previous evidence map is carried into the current frame and blended with the new
+    per-frame probability: ``E_t = keep * carry(E_{t-1}) + (1 - keep) * p_t``. It is carried along the
+    dense flow when one is given (so an object's evidence moves *with the object* and leaves no trail
+    behind it), otherwise by the camera homography. This averages out flow noise, and an object that
+    stops keeps some evidence for a few frames.
+
+    Parameters
+    ----------
+    keep : float
+        Weight of the carried previous evidence, in [0, 1).
+    """
+
+    def __init__(self, keep: float = 0.5) -> None:
+        if not 0.0 <= keep < 1.0:
+            raise ValueError(f"keep must be in [0, 1), got {keep}")
+        self.keep = keep
+        self._evidence: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget all evidence (new source)."""
+        self._evidence = None
+
+    @property
+    def evidence(self) -> np.ndarray | None:
+        """The latest ``(H, W)`` float32 evidence map, or ``None`` before the first update."""
+        return self._evidence
+
+    def update(
+        self,
+        probability: np.ndarray,
+        transform: np.ndarray,
+        trust: float = 1.0,
+        flow: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Blend a new probability map into the carried previous evidence.
+
+        Parameters
+        ----------
+        probability : ndarray
+            ``(H, W)`` float32 per-frame foreground probability.
+        transform : ndarray
+            ``(3, 3)`` homography applied to the previous evidence first: the whole reference ->
+            current camera motion without ``flow``, or the part the flow was computed after (the
+            pre-warp) with it.
+        trust : float
+            In [0, 1]: how much the new map is believed (low when the camera fit is unreliable, because
+            then the residual is mostly model error).
+        flow : ndarray, optional
+            ``(H, W, 2)`` current -> (pre-warped) reference flow to carry the evidence along.
+
+        Returns
+        -------
+        ndarray
+            The updated evidence map.
+        """
+        h, w = probability.shape
+        if self._evidence is None or self._evidence.shape != (h, w):
+            self._evidence = probability * np.float32(trust)
+            return self._evidence
+        carried = self._evidence
+        if not np.allclose(transform, np.eye(3)):
+            carried = cv2.warpPerspective(
+                carried,
+                np.asarray(transform, np.float64),
+                (w, h),
+                flags=cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0.0,
+            )
+        if flow is not None:
+            xs = np.arange(w, dtype=np.float32)[None, :]
+            ys = np.arange(h, dtype=np.float32)[:, None]
+            carried = cv2.remap(
+                carried,
+                xs + flow[..., 0],
+                ys + flow[..., 1],
+                cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0.0,
+            )
+        new_weight = (1.0 - self.keep) * trust
+        # Untrusted frames mostly carry the old evidence forward instead of diluting it.
+        self._evidence = carried * np.float32(1.0 - new_weight) + probability * np.float32(new_weight)
+        return self._evidence
+
+
+def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int = 6, eps: float = 0.01) -> np.ndarray:
+    """Edge-preserving smoothing of ``source`` following the edges of a gray ``guide`` (He et al. 2010).
+
+    Used to snap the blurry flow-based evidence to the object's image edges: inside a window the output
+    is a linear function of the guide's intensity, so it changes where the image changes.
+
+    Parameters
+    ----------
+    guide : ndarray
+        ``(H, W)`` uint8 or float image.
+    source : ndarray
+        ``(H, W)`` float32 map to filter (evidence in [0, 1]).
+    radius : int
+        Window radius, px.
+    eps : float
+        Regularisation on the guide's local variance (guide scaled to [0, 1]); larger = smoother.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` float32 filtered map.
+    """
+    size = (2 * radius + 1, 2 * radius + 1)
+    i = (
+        guide.astype(np.float32) * np.float32(1.0 / 255.0)
+        if guide.dtype == np.uint8
+        else guide.astype(np.float32)
+    )
+    p = source.astype(np.float32, copy=False)
+    mean_i = cv2.boxFilter(i, -1, size)
+    mean_p = cv2.boxFilter(p, -1, size)
+    cov_ip = cv2.boxFilter(i * p, -1, size) - mean_i * mean_p
+    var_i = cv2.boxFilter(i * i, -1, size) - mean_i * mean_i
+    a = cov_ip / (var_i + np.float32(eps))
+    b = mean_p - a * mean_i
+    return cv2.boxFilter(a, -1, size) * i + cv2.boxFilter(b, -1, size)
+
+
+def colour_refine(
+    bgr: np.ndarray,
+    evidence: np.ndarray,
+    labels: np.ndarray,
+    regions: list[Region],
+    bins: int = 12,
+    margin: float = 0.4,
+    weight: float = 0.5,
+    sure_fg: float = 0.6,
+    sure_bg: float = 0.1,
+) -> np.ndarray:
+    """Re-decide the pixels around each region with a colour model of object vs surroundings.
+
+    For each region, colour histograms are learnt from its confident pixels (evidence above
+    ``sure_fg``) and from the confident background (evidence below ``sure_bg``) inside the region's box
+    grown by ``margin``. Every pixel of that grown box is then foreground when
+    ``weight * P(object | colour) + (1 - weight) * evidence > 0.5``: object-coloured pixels the motion
+    missed are added, and background-coloured ones the blurry flow spilled onto are removed.
+
+    Parameters
+    ----------
+    bgr : ndarray
+        ``(H, W, 3)`` uint8 frame at working size.
+    evidence : ndarray
+        ``(H, W)`` float32 motion evidence in [0, 1].
+    labels : ndarray
+        ``(H, W)`` int label image from :func:`extract_regions` (0 = background).
+    regions : list of Region
+        The regions of ``labels``.
+    bins : int
+        Histogram bins per colour channel.
+    margin : float
+        Box growth as a fraction of the box size.
+    weight : float
+        Weight of the colour posterior, in [0, 1].
+    sure_fg, sure_bg : float
+        Evidence levels of the pixels that train the object and background colour models.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` bool refined mask.
+    """
+    out = labels > 0
+    h, w = out.shape
+    n_codes = bins**3
+    for region in regions:
+        x, y, x2, y2 = region.box
+        bw, bh = x2 - x, y2 - y
+        gx, gy = int(bw * margin) + 2, int(bh * margin) + 2
+        x1, y1, x2, y2 = max(0, x - gx), max(0, y - gy), min(w, x2 + gx), min(h, y2 + gy)
+        # Quantise only the region's neighbourhood.
+        q = (bgr[y1:y2, x1:x2].astype(np.uint16) * bins) >> 8
+        roi_codes = (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
+        roi_ev = evidence[y1:y2, x1:x2]
+        roi_labels = labels[y1:y2, x1:x2]
+        fg = (roi_ev > sure_fg) & (roi_labels == region.label)
+        bg = roi_ev < sure_bg
+        if fg.sum() < 10 or bg.sum() < 10:
+            continue
+        fg_hist = np.bincount(roi_codes[fg], minlength=n_codes).astype(np.float32)
+        bg_hist = np.bincount(roi_codes[bg], minlength=n_codes).astype(np.float32)
+        # Densities (each normalised to its class) with a small prior so unseen colours stay undecided.
+        fg_hist = (fg_hist + 0.1) / (fg_hist.sum() + 0.1 * n_codes)
+        bg_hist = (bg_hist + 0.1) / (bg_hist.sum() + 0.1 * n_codes)
+        posterior = (fg_hist / (fg_hist + bg_hist))[roi_codes]
+        decided = weight * posterior + (1.0 - weight) * roi_ev > 0.5
+        # Only this region's neighbourhood is re-decided; other regions' pixels are left as they are.
+        others = (roi_labels > 0) & (roi_labels != region.label)
+        out[y1:y2, x1:x2] = np.where(others, out[y1:y2, x1:x2], decided)
+    return out
+
+
+@dataclass
+class Region:
+    """One connected foreground region (possibly several merged blobs) at working size.
+
+    Attributes
+    ----------
+    box : tuple of int
+        ``(x1, y1, x2, y2)`` with x2/y2 exclusive.
+    area : int
+        Foreground pixels in the region.
+    score : float
+        Mean evidence over the region's pixels.
+    label : int
+        Label value of the region in the label image returned with it.
+    """
+
+    box: tuple[int, int, int, int]
+    area: int
+    score: float
+    label: int
+
+
+def extract_regions(
+    mask: np.ndarray,
+    evidence: np.ndarray,
+    min_area: int,
+    merge_radius: int,
+) -> tuple[list[Region], np.ndarray]:
+    """Group mask pixels into regions, merging blobs closer than ``merge_radius``.
+
+    Parameters
+    ----------
+    mask : ndarray
+        ``(H, W)`` bool foreground mask.
+    evidence : ndarray
+        ``(H, W)`` float32 evidence map (for region scores).
+    min_area : int
+        Regions with fewer foreground pixels are dropped.
+    merge_radius : int
+        Blobs whose gap is under this many pixels become one region (parts of one object).
+
+    Returns
+    -------
+    regions : list of Region
+        Largest first.
+    labels : ndarray
+        ``(H, W)`` int32 label image (0 = background; pixels of dropped regions are 0).
+    """
+    mask_u8 = mask.view(np.uint8) if mask.dtype == bool else (mask > 0).astype(np.uint8)
+    count, blob_labels, stats, _ = cv2.connectedComponentsWithStats(mask_u8, connectivity=8)
+    if count <= 1:
+        return [], np.zeros(mask.shape, np.int32)
+    group_labels = None
+    if merge_radius > 0:
+        # A rectangular dilation is separable (fast); proximity in a box sense is enough for merging.
+        k = 2 * merge_radius + 1
+        grouped = cv2.dilate(mask_u8, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+        _, group_labels = cv2.connectedComponents(grouped, connectivity=8)
+    # Per blob, work inside its stats box only (few blobs, small boxes: cheaper than whole-frame passes).
+    groups: dict[int, list[int]] = {}
+    blob_sum = np.zeros(count)
+    for blob in range(1, count):
+        x, y, bw, bh, area = (int(v) for v in stats[blob])
+        inside = blob_labels[y : y + bh, x : x + bw] == blob
+        blob_sum[blob] = float(evidence[y : y + bh, x : x + bw][inside].sum())
+        if group_labels is None:
+            group = blob
+        else:
+            # Every blob lies inside exactly one group: read it at any of the blob's pixels.
+            iy, ix = np.unravel_index(int(np.argmax(inside)), inside.shape)
+            group = int(group_labels[y + iy, x + ix])
+        groups.setdefault(group, []).append(blob)
+    regions: list[Region] = []
+    keep_lut = np.zeros(count, np.int32)
+    for group, blobs in groups.items():
+        area = int(stats[blobs, cv2.CC_STAT_AREA].sum())
+        if area < min_area:
+            continue
+        x1 = int(stats[blobs, cv2.CC_STAT_LEFT].min())
+        y1 = int(stats[blobs, cv2.CC_STAT_TOP].min())
+        x2 = int((stats[blobs, cv2.CC_STAT_LEFT] + stats[blobs, cv2.CC_STAT_WIDTH]).max())
+        y2 = int((stats[blobs, cv2.CC_STAT_TOP] + stats[blobs, cv2.CC_STAT_HEIGHT]).max())
+        regions.append(
+            Region(box=(x1, y1, x2, y2), area=area, score=float(blob_sum[blobs].sum() / area), label=group)
+        )
+        keep_lut[blobs] = group
+    labels = keep_lut[blob_labels]
+    regions.sort(key=lambda r: r.area, reverse=True)
+    return regions, labels
+
+
+def tighten_region(region: Region, mask: np.ndarray, min_fraction: float = 0.3) -> Region:
+    """Shrink a region's box to the bounding box of ``mask`` pixels inside it (never grow it).
+
+    Parameters
+    ----------
+    region : Region
+        Region from :func:`extract_regions` (its box comes from the blurry motion mask).
+    mask : ndarray
+        ``(H, W)`` bool refined mask (e.g. from :func:`colour_refine`).
+    min_fraction : float
+        The box is kept as it is when fewer than this fraction of the region's area remain in it.
+
+    Returns
+    -------
+    Region
+        A region with the tightened box (area and score unchanged).
+    """
+    x1, y1, x2, y2 = region.box
+    inside = mask[y1:y2, x1:x2]
+    if inside.sum() < min_fraction * region.area:
+        return region
+    rows = np.flatnonzero(inside.any(axis=1))
+    cols = np.flatnonzero(inside.any(axis=0))
+    box = (x1 + int(cols[0]), y1 + int(rows[0]), x1 + int(cols[-1]) + 1, y1 + int(rows[-1]) + 1)
+    return Region(box=box, area=region.area, score=region.score, label=region.label)

@@ -1,0 +1,221 @@
+"""Tests of the default detector and its stages on synthetic sequences with known answers."""
+
+from __future__ import annotations
+
+import glob
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from motionscope.detectors.base import FrameInput
+from motionscope.detectors.default import DefaultDetector, DefaultSettings
+from motionscope.errors import OptionError
+from motionscope.profiles import build_detector
+from motionscope.stages import ego_motion, motion_segmentation
+from motionscope.stages.tracking import box_iou
+from motionscope.synthetic import SyntheticObject, make_sequence
+
+N_FRAMES = 12
+WARM_UP = 4
+
+
+def _frames(seq):
+    return [FrameInput(i, f, cv2.cvtColor(f, cv2.COLOR_BGR2GRAY)) for i, f in enumerate(seq.frames)]
+
+
+def _run(seq, settings: DefaultSettings | None = None):
+    detector = DefaultDetector(settings)
+    outputs, previous = [], None
+    for frame in _frames(seq):
+        outputs.append(detector.process(frame, previous))
+        previous = frame
+    return outputs
+
+
+@pytest.mark.parametrize("motion", ["pan", "rotate", "zoom", "static", "shake"])
+def test_object_found_with_no_false_boxes(motion):
+    seq = make_sequence(N_FRAMES, size=(480, 270), motion=motion, seed=3)
+    outputs = _run(seq)
+    assert outputs[0].detections == []
+    for t in range(WARM_UP, N_FRAMES):
+        gt = np.array(seq.boxes[t], float)
+        boxes = np.array([d.box for d in outputs[t].detections], float).reshape(-1, 4)
+        assert len(boxes) >= 1, f"frame {t}: object missed"
+        iou = box_iou(gt, boxes)
+        assert iou.max() >= 0.7, f"frame {t}: best box IoU {iou.max():.2f}"
+        # Every box lies on the object: none on the (static or camera-moving) background.
+        assert (iou.max(axis=0) > 0.3).all(), f"frame {t}: false box {boxes[iou.max(axis=0) <= 0.3]}"
+        assert outputs[t].camera.reliable
+        assert outputs[t].camera.model == "homography"
+
+
+def test_mask_covers_the_object():
+    seq = make_sequence(N_FRAMES, size=(320, 240), motion="pan", seed=5)
+    outputs = _run(seq)
+    for t in range(WARM_UP, N_FRAMES):
+        mask = outputs[t].mask
+        assert mask.shape == (240, 320) and mask.dtype == np.uint8
+        gt = seq.masks[t] > 0
+        pred = mask > 0
+        iou = (gt & pred).sum() / (gt | pred).sum()
+        assert iou >= 0.6, f"frame {t}: mask IoU {iou:.2f}"
+
+
+def test_camera_transform_matches_the_true_pan():
+    seq = make_sequence(8, size=(320, 240), motion="pan", seed=1, speed=4.0)
+    outputs = _run(seq)
+    for t in range(1, 8):
+        true = seq.transforms[t] @ np.linalg.inv(seq.transforms[t - 1])
+        got = np.asarray(outputs[t].camera.transform)
+        pts = np.array([[[40.0, 40.0]], [[280.0, 200.0]], [[160.0, 120.0]]])
+        err = np.abs(cv2.perspectiveTransform(pts, got) - cv2.perspectiveTransform(pts, true)).max()
+        assert err < 0.6, f"frame {t}: camera transform off by {err:.2f} px"
+        assert outputs[t].camera.shift == pytest.approx(np.hypot(4.0, 1.2), abs=0.5)
+
+
+def test_two_objects_two_tracks_with_stable_ids():
+    objects = [
+        SyntheticObject(centre=(70, 70), size=(50, 40), velocity=(3.0, 0.0)),
+        # The camera pans content by (-3, -0.9) px/frame: this one moves (+3, -1.6) relative to it.
+        SyntheticObject(centre=(240, 170), size=(50, 40), velocity=(0.0, -2.5), shape="rectangle"),
+    ]
+    seq = make_sequence(N_FRAMES, size=(320, 240), motion="pan", objects=objects, seed=2)
+    outputs = _run(seq)
+    ids_per_object: list[set[int]] = [set(), set()]
+    for t in range(WARM_UP, N_FRAMES):
+        gt = np.array(seq.boxes[t], float)
+        boxes = np.array([d.box for d in outputs[t].detections], float).reshape(-1, 4)
+        iou = box_iou(gt, boxes)
+        assert iou.shape[1] == 2, f"frame {t}: {iou.shape[1]} boxes for 2 objects"
+        for k in range(2):
+            assert iou[k].max() >= 0.5  # this test is about identities; box accuracy is tested above
+            ids_per_object[k].add(outputs[t].detections[int(iou[k].argmax())].track_id)
+    assert len(ids_per_object[0]) == 1 and len(ids_per_object[1]) == 1
+    assert ids_per_object[0] != ids_per_object[1]
+
+
+def test_object_motion_is_camera_compensated():
+    # Object moves +3.5 px/frame in x while the camera pans: reported motion is the object's own.
+    seq = make_sequence(N_FRAMES, size=(320, 240), motion="pan", seed=4)
+    outputs = _run(seq)
+    dx = [d.motion[0] for o in outputs[WARM_UP:] for d in o.detections]
+    assert dx and np.median(dx) > 1.5
+
+
+def test_dark_frames_still_detected():
+    seq = make_sequence(N_FRAMES, size=(320, 240), motion="pan", seed=6)
+    seq.frames = [(f * 0.25).astype(np.uint8) for f in seq.frames]
+    outputs = _run(seq)
+    hits = sum(
+        1
+        for t in range(WARM_UP, N_FRAMES)
+        if outputs[t].detections
+        and box_iou(np.array(seq.boxes[t], float), np.array([d.box for d in outputs[t].detections])).max()
+        >= 0.5
+    )
+    assert hits >= N_FRAMES - WARM_UP - 2
+
+
+def test_reset_restarts_state():
+    seq = make_sequence(6, size=(160, 120), motion="pan", seed=0)
+    detector = DefaultDetector()
+    frames = _frames(seq)
+    for a, b in zip(frames[1:], frames[:-1], strict=True):
+        detector.process(a, b)
+    detector.reset()
+    assert detector.process(frames[0], None).detections == []
+
+
+def test_timings_and_output_types():
+    seq = make_sequence(4, size=(160, 120), motion="zoom", seed=0)
+    outputs = _run(seq)
+    out = outputs[-1]
+    assert {"flow", "camera", "segmentation", "tracking"} <= set(out.timings_ms)
+    assert np.asarray(out.camera.transform).shape == (3, 3)
+    assert set(np.unique(out.mask)) <= {0, 255}
+
+
+def test_homography_fit_recovers_rotation_and_flags_garbage():
+    h, w = 120, 160
+    true = cv2.getRotationMatrix2D((80, 60), 2.0, 1.01)
+    true = np.vstack([true, [0, 0, 1]])
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
+    inv = np.linalg.inv(true)
+    den = inv[2, 0] * xs + inv[2, 1] * ys + inv[2, 2]
+    flow = np.stack(
+        [
+            (inv[0, 0] * xs + inv[0, 1] * ys + inv[0, 2]) / den - xs,
+            (inv[1, 0] * xs + inv[1, 1] * ys + inv[1, 2]) / den - ys,
+        ],
+        axis=2,
+    ).astype(np.float32)
+    fit = ego_motion.fit_camera_homography(flow, step=6)
+    assert fit.reliable and fit.inlier_ratio > 0.95
+    assert np.allclose(fit.transform, true, atol=1e-3)
+    residual = ego_motion.residual_flow(flow, fit.transform)
+    assert np.abs(residual).max() < 0.05
+    noise = np.random.default_rng(0).normal(0, 8, flow.shape).astype(np.float32)
+    assert not ego_motion.fit_camera_homography(noise, step=6).reliable
+
+
+def test_motion_probability_is_normalised_by_noise():
+    residual = np.zeros((10, 10, 2), np.float32)
+    residual[0, 0] = (3.0, 4.0)  # length 5
+    p = motion_segmentation.motion_probability(residual, noise_scale=1.0, low=2.0, high=6.0)
+    assert p[0, 0] == pytest.approx(0.75)
+    assert p[5, 5] == 0.0
+    # The same residual is unremarkable where the background itself is noisy.
+    assert motion_segmentation.motion_probability(residual, noise_scale=5.0)[0, 0] == 0.0
+
+
+def test_regions_merge_nearby_blobs():
+    mask = np.zeros((50, 80), bool)
+    mask[10:20, 10:20] = True
+    mask[10:20, 23:30] = True  # 3 px gap: same object
+    mask[40:48, 70:78] = True  # far away: another
+    regions, labels = motion_segmentation.extract_regions(
+        mask, mask.astype(np.float32), min_area=5, merge_radius=2
+    )
+    assert sorted(r.box for r in regions) == [(10, 10, 30, 20), (70, 40, 78, 48)]
+    assert regions[0].area == 170 and regions[0].score == pytest.approx(1.0)
+    assert set(np.unique(labels)) == {0, regions[0].label, regions[1].label}
+
+
+def test_profile_builds_and_rejects_bad_settings():
+    detector = build_detector("default", {"work_width": "200", "long_gap": "0"})
+    assert detector.settings.work_width == 200 and detector.settings.long_gap == 0
+    with pytest.raises(OptionError):
+        build_detector("default", {"no_such_setting": "1"})
+    with pytest.raises(OptionError):
+        build_detector("default", {"flow_preset": "slowest"})
+    with pytest.raises(OptionError):
+        build_detector("default", {"evidence_keep": "1.5"})
+
+
+def _data_dir() -> Path | None:
+    env = os.environ.get("MOTIONSCOPE_DATA")
+    root = Path(env) if env else Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+    d = root / "davis2016-train"
+    return d if d.is_dir() else None
+
+
+def test_real_sequence_detects_the_bus():
+    data = _data_dir()
+    if data is None:
+        pytest.skip("DAVIS data not found (set MOTIONSCOPE_DATA or provide ../shared/data)")
+    files = sorted(glob.glob(str(data / "JPEGImages" / "480p" / "bus" / "*.jpg")))[:12]
+    detector = DefaultDetector()
+    previous, ious = None, []
+    for i, f in enumerate(files):
+        bgr = cv2.imread(f)
+        frame = FrameInput(i, bgr, cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+        out = detector.process(frame, previous)
+        previous = frame
+        if i >= 4:
+            gt = cv2.imread(f.replace("JPEGImages", "Annotations").replace(".jpg", ".png"), 0) > 0
+            pred = out.mask > 0
+            ious.append((gt & pred).sum() / max((gt | pred).sum(), 1))
+    assert np.mean(ious) > 0.5
