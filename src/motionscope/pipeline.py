@@ -24,7 +24,7 @@ from .detectors.base import DetectorOutput, FrameInput
 from .errors import InputError, MotionscopeError, OptionError
 from .outputs.progress import Progress
 from .outputs.writers import JsonlWriter, VideoWriter, ensure_dir, write_json_atomic, write_png_atomic
-from .profiles import build_detector
+from .profiles import build_detector, has_setting
 from .results import CameraMotion, FrameResult
 from .sources import FrameSource, SourceFrame, open_source
 
@@ -123,8 +123,8 @@ class Pipeline:
         self.settings = settings or PipelineSettings()
         self.settings.validate()
         overrides = dict(self.settings.overrides)
-        if self.settings.figures:
-            overrides.setdefault("figures", True)
+        if self.settings.figures and has_setting(self.settings.profile, "figures"):
+            overrides.setdefault("figures", True)  # the profile can draw its own panels
         self.detector = build_detector(self.settings.profile, overrides)
         self.recogniser = _make_recogniser(self.settings)
 

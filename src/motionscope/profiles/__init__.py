@@ -1,11 +1,13 @@
 """Profiles: which detector, which stages, in what order, with which settings.
 
-Each profile is a module here exposing ``DESCRIPTION`` and ``build(overrides: dict[str, str]) -> Detector``.
+Each profile is a module here exposing ``DESCRIPTION``, ``Settings`` (its settings dataclass) and
+``build(overrides: dict[str, str]) -> Detector``.
 ``overrides`` come from ``--set key=value`` on the command line; the profile validates them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 
 from ..errors import OptionError
@@ -32,3 +34,11 @@ def describe(name: str) -> str:
     if name not in PROFILES:
         raise OptionError(f"unknown profile {name!r}; choose one of: {', '.join(profile_names())}")
     return importlib.import_module(PROFILES[name]).DESCRIPTION
+
+
+def has_setting(name: str, key: str) -> bool:
+    """Whether profile ``name``'s settings have a field ``key`` (e.g. ``figures``)."""
+    if name not in PROFILES:
+        raise OptionError(f"unknown profile {name!r}; choose one of: {', '.join(profile_names())}")
+    settings = importlib.import_module(PROFILES[name]).Settings
+    return key in {f.name for f in dataclasses.fields(settings)}

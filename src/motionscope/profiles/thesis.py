@@ -13,6 +13,10 @@ DESCRIPTION = (
 )
 
 
+#: The settings dataclass: its fields are the keys ``--set`` accepts.
+Settings = ThesisSettings
+
+
 def build(overrides: dict[str, str]) -> ThesisDetector:
     """Build the thesis detector with ``--set key=value`` overrides applied (unknown keys are errors)."""
     return ThesisDetector(apply_overrides(ThesisSettings(), overrides))

@@ -1,0 +1,59 @@
+"""Real profiles through `motionscope detect`: figures, scene maps and the result schema."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import jsonschema
+import pytest
+
+from motionscope.cli.main import main
+from motionscope.synthetic import make_sequence
+
+from .test_results import schema
+
+
+@pytest.fixture
+def pan_folder(tmp_path):
+    folder = tmp_path / "clip"
+    folder.mkdir()
+    for i, f in enumerate(make_sequence(6, size=(320, 180), motion="pan", seed=5).frames):
+        cv2.imwrite(str(folder / f"{i:05d}.png"), f)
+    return folder
+
+
+@pytest.mark.parametrize(
+    "profile, panels", [("thesis", {"detection", "recognition"}), ("default", {"recognition"})]
+)
+def test_figures_scene_maps_and_schema(pan_folder, tmp_path, capsys, profile, panels):
+    out, figs = tmp_path / "run", tmp_path / "figs"
+    args = [
+        "detect",
+        str(pan_folder),
+        "--out",
+        str(out),
+        "--profile",
+        profile,
+        "--figures",
+        str(figs),
+        "--scene-maps",
+        "--quiet",
+    ]
+    if profile == "thesis":
+        args += [
+            "--set",
+            "keypoint_threshold=10",
+        ]  # synthetic textures are soft: the thesis's SURF threshold finds few points
+    assert main(args) == 0, capsys.readouterr().err
+    kinds = {p.stem.split("_", 1)[1] for p in figs.glob("*.png")}
+    assert kinds == panels
+    assert len(list(figs.glob("*_recognition.png"))) == 5  # every frame with a reference frame
+    scene = cv2.imread(str(out / "scene" / "00003.png"), cv2.IMREAD_UNCHANGED)
+    assert scene.shape == (180, 320) and scene.max() <= 15
+    s = schema()
+    lines = (out / "detections.jsonl").read_text().splitlines()
+    assert len(lines) == 6
+    for line in lines:
+        jsonschema.validate(json.loads(line), s)
+    assert json.loads(lines[-1])["scene"]["setting"] in ("indoor", "outdoor")
