@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..pipeline import OutputOptions
-from .common import add_pipeline_options, settings_from_args
+from .common import add_frame_range_options, add_pipeline_options, settings_from_args
 
 
 def register(sub) -> None:
@@ -28,10 +28,7 @@ def register(sub) -> None:
     p.add_argument(
         "--max-retries", type=int, default=2, metavar="N", help="retries after a worker dies (default 2)"
     )
-    r = p.add_argument_group("frame range (every input)")
-    r.add_argument("--start", type=int, default=0, help="first frame index (default 0)")
-    r.add_argument("--end", type=int, help="stop before this frame index")
-    r.add_argument("--step", type=int, default=1, help="process every k-th frame (default 1)")
+    add_frame_range_options(p, "frame range (every input)")
     add_pipeline_options(p)
     o = p.add_argument_group("outputs (per input)")
     o.add_argument("--masks", action="store_true", help="write <stem>/masks/<frame>.png")

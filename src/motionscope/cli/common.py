@@ -30,6 +30,13 @@ def parse_overrides(pairs: list[str] | None) -> dict[str, str]:
     return out
 
 
+def add_frame_range_options(p: argparse.ArgumentParser, title: str = "frame range") -> None:
+    r = p.add_argument_group(title)
+    r.add_argument("--start", type=int, default=0, help="first frame index (default 0)")
+    r.add_argument("--end", type=int, help="stop before this frame index")
+    r.add_argument("--step", type=int, default=1, help="process every k-th frame (default 1)")
+
+
 def add_pipeline_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("processing")
     g.add_argument(

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..errors import OptionError
 from ..pipeline import OutputOptions, detect_to_folder
-from .common import add_pipeline_options, settings_from_args
+from .common import add_frame_range_options, add_pipeline_options, settings_from_args
 
 
 def register(sub) -> None:
@@ -21,10 +21,7 @@ def register(sub) -> None:
     p.add_argument("input", nargs="?", help="video file, image folder, glob pattern, camera:N or stream URL")
     p.add_argument("--camera", type=int, metavar="N", help="read from camera number N instead of INPUT")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
-    r = p.add_argument_group("frame range")
-    r.add_argument("--start", type=int, default=0, help="first frame index (default 0)")
-    r.add_argument("--end", type=int, help="stop before this frame index")
-    r.add_argument("--step", type=int, default=1, help="process every k-th frame (default 1)")
+    add_frame_range_options(p)
     add_pipeline_options(p)
     o = p.add_argument_group("outputs")
     o.add_argument("--masks", action="store_true", help="write DIR/masks/<frame>.png (255 = moving)")

@@ -74,8 +74,28 @@ def _rnd(v: float | None) -> float | None:
     return None if v is None else round(float(v), 6)
 
 
+class BoxFigures:
+    """Box recall, precision and F1 from ``tp``, ``fp`` and ``fn`` counts (micro-averaged when summed)."""
+
+    tp: int
+    fp: int
+    fn: int
+
+    @property
+    def box_recall(self) -> float | None:
+        return _ratio(self.tp, self.tp + self.fn)
+
+    @property
+    def box_precision(self) -> float | None:
+        return _ratio(self.tp, self.tp + self.fp)
+
+    @property
+    def box_f1(self) -> float | None:
+        return _ratio(2 * self.tp, 2 * self.tp + self.fp + self.fn)
+
+
 @dataclass
-class SequenceScore:
+class SequenceScore(BoxFigures):
     """Figures and counts of one sequence."""
 
     name: str
@@ -99,18 +119,6 @@ class SequenceScore:
         if self.gt_kind != "mask" or self.j_frames == 0:
             return None
         return self.j_sum / self.j_frames
-
-    @property
-    def box_recall(self) -> float | None:
-        return _ratio(self.tp, self.tp + self.fn)
-
-    @property
-    def box_precision(self) -> float | None:
-        return _ratio(self.tp, self.tp + self.fp)
-
-    @property
-    def box_f1(self) -> float | None:
-        return _ratio(2 * self.tp, 2 * self.tp + self.fp + self.fn)
 
     @property
     def class_accuracy(self) -> float | None:
@@ -141,7 +149,7 @@ class SequenceScore:
 
 
 @dataclass
-class EvalReport:
+class EvalReport(BoxFigures):
     """Result of :func:`evaluate_run`: per-sequence scores plus overall figures."""
 
     sequences: list[SequenceScore]
@@ -168,18 +176,6 @@ class EvalReport:
     @property
     def fn(self) -> int:
         return self._sum("fn")
-
-    @property
-    def box_recall(self) -> float | None:
-        return _ratio(self.tp, self.tp + self.fn)
-
-    @property
-    def box_precision(self) -> float | None:
-        return _ratio(self.tp, self.tp + self.fp)
-
-    @property
-    def box_f1(self) -> float | None:
-        return _ratio(2 * self.tp, 2 * self.tp + self.fp + self.fn)
 
     @property
     def class_accuracy(self) -> float | None:
