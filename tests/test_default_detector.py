@@ -83,7 +83,9 @@ def test_two_objects_two_tracks_with_stable_ids():
         SyntheticObject(centre=(240, 170), size=(50, 40), velocity=(0.0, -2.5), shape="rectangle"),
     ]
     seq = make_sequence(N_FRAMES, size=(320, 240), motion="pan", objects=objects, seed=2)
-    outputs = _run(seq)
+    # The flat rectangle's mean evidence (~0.5) is under the default report gate (min_track_score):
+    # this test is about identities, so every track is reported.
+    outputs = _run(seq, DefaultSettings(min_track_score=0.0))
     ids_per_object: list[set[int]] = [set(), set()]
     for t in range(WARM_UP, N_FRAMES):
         gt = np.array(seq.boxes[t], float)
@@ -182,6 +184,38 @@ def test_regions_merge_nearby_blobs():
     assert sorted(r.box for r in regions) == [(10, 10, 30, 20), (70, 40, 78, 48)]
     assert regions[0].area == 170 and regions[0].score == pytest.approx(1.0)
     assert set(np.unique(labels)) == {0, regions[0].label, regions[1].label}
+
+
+def test_core_region_drops_the_weak_rim_but_keeps_part_of_it():
+    evidence = np.zeros((40, 60), np.float32)
+    evidence[10:30, 10:50] = 0.4  # weak rim (e.g. ground parallax next to the object)
+    evidence[10:30, 10:30] = 0.9  # confidently moving object
+    mask = evidence > 0.35
+    region = motion_segmentation.Region(box=(10, 10, 50, 30), area=int(mask.sum()), score=0.6, label=1)
+    core = motion_segmentation.core_region(region, mask, evidence, level=0.7, rim_weight=0.25)
+    assert core.box == (10, 10, 35, 30)
+    # No confident core: the box is left as it is.
+    weak = motion_segmentation.core_region(region, mask, evidence * 0.5, level=0.7)
+    assert weak.box == region.box
+
+
+def test_colour_refine_threshold_trims_ambiguous_pixels():
+    bgr = np.full((40, 40, 3), 100, np.uint8)
+    bgr[12:28, 12:28] = (20, 200, 20)  # object colour
+    bgr[28:32, 12:28] = (200, 20, 20)  # a colour neither model has seen: an undecided posterior
+    evidence = np.zeros((40, 40), np.float32)
+    evidence[12:28, 12:28] = 0.9
+    evidence[28:32, 12:28] = 0.33  # middling evidence, e.g. the flow's blurry rim
+    labels = (evidence > 0.3).astype(np.int32)
+    region = motion_segmentation.Region(box=(12, 12, 28, 32), area=int(labels.sum()), score=0.8, label=1)
+    loose = motion_segmentation.colour_refine(bgr, evidence, labels, [region], threshold=0.5)
+    strict = motion_segmentation.colour_refine(bgr, evidence, labels, [region], threshold=0.55)
+    assert loose[12:28, 12:28].all() and strict[12:28, 12:28].all()  # the object stays
+    # The rim's blend of colour and evidence lies between the two thresholds.
+    rim = motion_segmentation.colour_blend(bgr, evidence, labels, [region])[28:32, 12:28]
+    assert (rim > 0.5).all() and (rim <= 0.55).all()
+    assert loose[28:32, 12:28].all() and not strict[28:32, 12:28].any()
+    assert not (strict & ~loose).any()
 
 
 def test_profile_builds_and_rejects_bad_settings():

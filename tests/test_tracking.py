@@ -94,3 +94,12 @@ def test_parts_inside_a_predicted_box_are_grouped_and_merged():
     assert sorted(map(sorted, groups)) == [[0, 1], [2]]
     merged = merge_boxes(boxes, [[0, 1]])
     assert merged.tolist() == [[10, 10, 50, 45]]
+
+
+def test_mean_score_is_a_running_mean_of_matched_scores():
+    tracker = BoxTracker(score_smoothing=0.5)
+    box = np.array([[10.0, 10.0, 50.0, 50.0]])
+    tracker.update(box, np.array([0.8]))
+    assert tracker.tracks[0].mean_score == pytest.approx(0.8)
+    tracker.update(box, np.array([0.4]))
+    assert tracker.tracks[0].mean_score == pytest.approx(0.6)

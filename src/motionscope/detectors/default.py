@@ -14,9 +14,12 @@ Per frame (a working size of ``work_width`` px, the mask is upsampled at the end
    (:mod:`motionscope.stages.motion_segmentation`);
 5. mask: thresholded evidence, cleaned, split into regions (nearby blobs merged); an object-vs-
    surroundings colour model re-decides the pixels around each region (fills the object, removes the
-   flow's halo) and tightens the boxes;
+   flow's halo) and tightens the boxes; each box is then shrunk towards the region's confidently moving
+   core (evidence >= ``core_level``), and the reported mask (decided at the stricter
+   ``colour_threshold``) is clipped to the boxes;
 6. tracking: regions -> boxes with ``track_id`` (:mod:`motionscope.stages.tracking`); boxes on one
-   tracked object are merged, a track is reported once it has been seen ``min_hits`` times.
+   tracked object are merged, a track is reported once it has been seen ``min_hits`` times and only
+   while its running mean evidence is at least ``min_track_score``.
 
 Online: the output for frame ``t`` depends only on frames up to ``t``.
 """
@@ -87,10 +90,17 @@ class DefaultSettings:
         Weight of the colour posterior against motion evidence in the fill.
     colour_bins : int
         Histogram bins per channel of the colour model.
+    colour_threshold : float
+        Level the blend of colour posterior and evidence must exceed for a pixel to be in the
+        reported mask (the boxes and the camera fit's exclusion use 0.5).
     min_area_frac : float
         Smallest region, as a fraction of the working frame area.
     merge_frac : float
         Blobs closer than this fraction of the frame diagonal are merged into one object.
+    min_track_score : float
+        A track is reported only while the running mean of its regions' mean evidence is at least
+        this: background noise (parallax, water, flow errors) that passes the mask threshold (0.35)
+        rarely stays well above it, real objects do.
     min_hits : int
         A track is reported once it has been matched in this many frames.
     max_misses : int
@@ -116,6 +126,13 @@ class DefaultSettings:
         the camera instead of a neighbouring object).
     tighten_boxes : bool
         Shrink each motion box to the colour-refined mask inside it (removes the flow's halo).
+    core_level : float
+        Boxes are shrunk to the mask pixels with at least this accumulated evidence (the object's
+        confidently moving core; the weaker rim is smeared flow, ground parallax, splashes); 0 = off.
+    core_rim_weight : float
+        How far (fraction) each side of the core's box is moved back towards the full region's box.
+    clip_mask_to_boxes : bool
+        Leave mask pixels outside every region's (shrunk) box out of the reported mask.
     carry_along_flow : bool
         Carry the previous evidence along the dense flow (with the objects) rather than with the
         camera only (which leaves a trail behind moving objects).
@@ -146,9 +163,11 @@ class DefaultSettings:
     colour_fill: bool = True
     colour_weight: float = 0.5
     colour_bins: int = 12
+    colour_threshold: float = 0.55
     min_area_frac: float = 0.002
     merge_frac: float = 0.04
     min_hits: int = 2
+    min_track_score: float = 0.55
     max_misses: int = 5
     contrast: bool = True
     guided_radius: int = 0
@@ -160,6 +179,9 @@ class DefaultSettings:
     long_gap: int = 3
     prewarp: bool = True
     tighten_boxes: bool = True
+    core_level: float = 0.7
+    core_rim_weight: float = 0.4
+    clip_mask_to_boxes: bool = True
     carry_along_flow: bool = True
     second_plane: bool = False
     long_gate_low: float = 1.0
@@ -499,16 +521,42 @@ class DefaultDetector:
         # pixels would stretch boxes.
         regions, labels = motion_segmentation.extract_regions(motion_mask, evidence, min_area, merge_radius)
         mask_small = labels > 0
+        mask_out = None
         if s.colour_fill and regions:
-            mask_small = motion_segmentation.colour_refine(
+            colour_score = motion_segmentation.colour_blend(
                 bgr_small, evidence_map, labels, regions, bins=s.colour_bins, weight=s.colour_weight
             )
-            mask_small = cv2.morphologyEx(
-                mask_small.view(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)
-            ).view(bool)
+            opening = np.ones((3, 3), np.uint8)
+            mask_small = cv2.morphologyEx((colour_score > 0.5).view(np.uint8), cv2.MORPH_OPEN, opening).view(
+                bool
+            )
+            if s.colour_threshold != 0.5:
+                # The reported mask is decided more strictly than the mask the boxes come from: the
+                # stricter level trims the flow's blurry rim off the mask but would split boxes.
+                mask_out = cv2.morphologyEx(
+                    (colour_score > s.colour_threshold).view(np.uint8), cv2.MORPH_OPEN, opening
+                ).view(bool)
             if s.tighten_boxes:
                 regions = [motion_segmentation.tighten_region(r, mask_small) for r in regions]
+        if s.core_level > 0:
+            regions = [
+                motion_segmentation.core_region(
+                    r, mask_small, evidence, level=s.core_level, rim_weight=s.core_rim_weight
+                )
+                for r in regions
+            ]
         self._last_mask = mask_small
+        if mask_out is not None:
+            mask_small = mask_out
+        if s.clip_mask_to_boxes and regions:
+            # The reported mask agrees with the boxes: the rim the boxes were shrunk off (smeared flow,
+            # ground parallax, splashes) is left out of it too. The camera fit still excludes the
+            # whole unclipped mask next frame.
+            inside_boxes = np.zeros_like(mask_small)
+            for r in regions:
+                x1, y1, x2, y2 = r.box
+                inside_boxes[y1:y2, x1:x2] = True
+            mask_small = mask_small & inside_boxes
         t4 = time.perf_counter()
         timings["segmentation"] = (t4 - t3) * 1000
 
@@ -561,7 +609,11 @@ class DefaultDetector:
         detections: list[Detection] = []
         for group, box, score, area, track_id in zip(groups, merged, scores, areas, ids, strict=True):
             track = self._tracker.track(track_id)
-            if track is None or track.hits < self.settings.min_hits:
+            if (
+                track is None
+                or track.hits < self.settings.min_hits
+                or track.mean_score < self.settings.min_track_score
+            ):
                 continue
             # Mean residual over the group's pixels, read inside the merged box only.
             x1, y1, x2, y2 = (int(v) for v in box)

@@ -274,7 +274,7 @@ def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int = 6, eps: f
     return cv2.boxFilter(a, -1, size) * i + cv2.boxFilter(b, -1, size)
 
 
-def colour_refine(
+def colour_blend(
     bgr: np.ndarray,
     evidence: np.ndarray,
     labels: np.ndarray,
@@ -285,13 +285,12 @@ def colour_refine(
     sure_fg: float = 0.6,
     sure_bg: float = 0.1,
 ) -> np.ndarray:
-    """Re-decide the pixels around each region with a colour model of object vs surroundings.
+    """Object score of the pixels around each region from a colour model of object vs surroundings.
 
     For each region, colour histograms are learnt from its confident pixels (evidence above
     ``sure_fg``) and from the confident background (evidence below ``sure_bg``) inside the region's box
-    grown by ``margin``. Every pixel of that grown box is then foreground when
-    ``weight * P(object | colour) + (1 - weight) * evidence > 0.5``: object-coloured pixels the motion
-    missed are added, and background-coloured ones the blurry flow spilled onto are removed.
+    grown by ``margin``. Every pixel of that grown box is then scored
+    ``weight * P(object | colour) + (1 - weight) * evidence`` (see :func:`colour_refine`).
 
     Parameters
     ----------
@@ -315,9 +314,10 @@ def colour_refine(
     Returns
     -------
     ndarray
-        ``(H, W)`` bool refined mask.
+        ``(H, W)`` float32 score: the blend where a region's neighbourhood was re-decided, else 1 on
+        ``labels`` pixels and 0 elsewhere.
     """
-    out = labels > 0
+    out = (labels > 0).astype(np.float32)
     h, w = out.shape
     n_codes = bins**3
     for region in regions:
@@ -340,11 +340,48 @@ def colour_refine(
         fg_hist = (fg_hist + 0.1) / (fg_hist.sum() + 0.1 * n_codes)
         bg_hist = (bg_hist + 0.1) / (bg_hist.sum() + 0.1 * n_codes)
         posterior = (fg_hist / (fg_hist + bg_hist))[roi_codes]
-        decided = weight * posterior + (1.0 - weight) * roi_ev > 0.5
+        decided = weight * posterior + (1.0 - weight) * roi_ev
         # Only this region's neighbourhood is re-decided; other regions' pixels are left as they are.
         others = (roi_labels > 0) & (roi_labels != region.label)
         out[y1:y2, x1:x2] = np.where(others, out[y1:y2, x1:x2], decided)
     return out
+
+
+def colour_refine(
+    bgr: np.ndarray,
+    evidence: np.ndarray,
+    labels: np.ndarray,
+    regions: list[Region],
+    bins: int = 12,
+    margin: float = 0.4,
+    weight: float = 0.5,
+    sure_fg: float = 0.6,
+    sure_bg: float = 0.1,
+    threshold: float = 0.5,
+) -> np.ndarray:
+    """Re-decide the pixels around each region with a colour model of object vs surroundings.
+
+    For each region, colour histograms are learnt from its confident pixels (evidence above
+    ``sure_fg``) and from the confident background (evidence below ``sure_bg``) inside the region's box
+    grown by ``margin``. Every pixel of that grown box is then foreground when
+    ``weight * P(object | colour) + (1 - weight) * evidence > threshold``: object-coloured pixels the
+    motion missed are added, and background-coloured ones the blurry flow spilled onto are removed.
+    The parameters are those of :func:`colour_blend`, plus
+
+    Parameters
+    ----------
+    threshold : float
+        Decision level of the blended colour posterior and evidence; above 0.5 a pixel whose colour
+        is ambiguous (posterior ~0.5) needs more than middling evidence, which keeps the blurry rim
+        of the flow out of the mask.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` bool refined mask.
+    """
+    score = colour_blend(bgr, evidence, labels, regions, bins, margin, weight, sure_fg, sure_bg)
+    return score > threshold
 
 
 @dataclass
@@ -462,4 +499,53 @@ def tighten_region(region: Region, mask: np.ndarray, min_fraction: float = 0.3) 
     rows = np.flatnonzero(inside.any(axis=1))
     cols = np.flatnonzero(inside.any(axis=0))
     box = (x1 + int(cols[0]), y1 + int(rows[0]), x1 + int(cols[-1]) + 1, y1 + int(rows[-1]) + 1)
+    return Region(box=box, area=region.area, score=region.score, label=region.label)
+
+
+def core_region(
+    region: Region,
+    mask: np.ndarray,
+    evidence: np.ndarray,
+    level: float = 0.7,
+    min_fraction: float = 0.3,
+    rim_weight: float = 0.4,
+) -> Region:
+    """Shrink a region's box to its confidently moving core: mask pixels with evidence >= ``level``.
+
+    The region's outline comes from evidence above the (low) mask threshold, which also takes in the
+    rim of weaker motion next to an object: flow smeared onto the background, parallax of the ground
+    the object stands on, splashes and dust it throws up. That rim stretches the box well beyond the
+    object; the pixels the evidence is sure of are mostly the object itself.
+
+    Parameters
+    ----------
+    region : Region
+        Region from :func:`extract_regions` (possibly tightened by :func:`tighten_region`).
+    mask : ndarray
+        ``(H, W)`` bool object mask (e.g. the colour-refined mask).
+    evidence : ndarray
+        ``(H, W)`` float32 accumulated motion evidence in [0, 1].
+    level : float
+        Evidence at and above which a pixel belongs to the core.
+    min_fraction : float
+        The box is kept as it is when the core has fewer than this fraction of the region's area (a
+        weak object has no reliable core).
+    rim_weight : float
+        The box's sides are placed this fraction of the way from the core's box back to the region's
+        box: a flat or slowly moving part of an object can have evidence below ``level`` too.
+
+    Returns
+    -------
+    Region
+        A region with the core's box (area, score and label unchanged).
+    """
+    x1, y1, x2, y2 = region.box
+    core = (evidence[y1:y2, x1:x2] >= level) & mask[y1:y2, x1:x2]
+    if core.sum() < min_fraction * region.area:
+        return region
+    rows = np.flatnonzero(core.any(axis=1))
+    cols = np.flatnonzero(core.any(axis=0))
+    core_box = np.array([x1 + cols[0], y1 + rows[0], x1 + cols[-1] + 1, y1 + rows[-1] + 1], np.float64)
+    blended = core_box + rim_weight * (np.array(region.box, np.float64) - core_box)
+    box = tuple(int(v) for v in np.round(blended))
     return Region(box=box, area=region.area, score=region.score, label=region.label)

@@ -88,6 +88,10 @@ class Track:
         Consecutive frames without a match.
     score : float
         Score of the last matched detection.
+    mean_score : float
+        Running mean of the matched detections' scores (exponential, see
+        ``BoxTracker.score_smoothing``): how far the track stands out from background noise over time,
+        less jumpy than one frame's score.
     """
 
     track_id: int
@@ -96,6 +100,7 @@ class Track:
     hits: int = 1
     misses: int = 0
     score: float = 0.0
+    mean_score: float = 0.0
 
     @property
     def centre(self) -> np.ndarray:
@@ -116,6 +121,8 @@ class BoxTracker:
         A track is dropped after this many consecutive frames without a match.
     velocity_smoothing : float
         Weight of the previous velocity when updating it, in [0, 1).
+    score_smoothing : float
+        Weight of the previous ``mean_score`` when a new score is matched, in [0, 1).
     """
 
     def __init__(
@@ -124,11 +131,13 @@ class BoxTracker:
         max_centre_distance: float = 0.6,
         max_misses: int = 5,
         velocity_smoothing: float = 0.6,
+        score_smoothing: float = 0.5,
     ) -> None:
         self.min_iou = min_iou
         self.max_centre_distance = max_centre_distance
         self.max_misses = max_misses
         self.velocity_smoothing = velocity_smoothing
+        self.score_smoothing = score_smoothing
         self.tracks: list[Track] = []
         self._next_id = 1
 
@@ -209,6 +218,8 @@ class BoxTracker:
                 track.hits += 1
                 track.misses = 0
                 track.score = float(scores[c])
+                b = self.score_smoothing
+                track.mean_score = b * track.mean_score + (1.0 - b) * track.score
                 ids[c] = track.track_id
                 matched_tracks.add(r)
         for r, track in enumerate(self.tracks):
@@ -218,7 +229,10 @@ class BoxTracker:
         self.tracks = [tr for tr in self.tracks if tr.misses <= self.max_misses]
         for c in range(len(boxes)):
             if ids[c] == 0:
-                self.tracks.append(Track(track_id=self._next_id, box=boxes[c].copy(), score=float(scores[c])))
+                score = float(scores[c])
+                self.tracks.append(
+                    Track(track_id=self._next_id, box=boxes[c].copy(), score=score, mean_score=score)
+                )
                 ids[c] = self._next_id
                 self._next_id += 1
         return ids
