@@ -161,11 +161,13 @@ class Pipeline:
                     "all frames of one input must have the same size (results up to here are kept)"
                 )
             t0 = time.perf_counter()
-            bgr = (
-                frame.image
-                if proc_size == (w, h)
-                else cv2.resize(frame.image, proc_size, interpolation=cv2.INTER_AREA)
-            )
+            if proc_size == (w, h):
+                bgr = frame.image
+            else:
+                # INTER_AREA averages properly for large reductions but is slow at odd ratios (~3 ms for
+                # 854->640); bilinear does not alias to speak of down to half size.
+                interp = cv2.INTER_AREA if proc_size[0] <= w / 2 else cv2.INTER_LINEAR
+                bgr = cv2.resize(frame.image, proc_size, interpolation=interp)
             current = FrameInput(index=frame.index, bgr=bgr, gray=cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
             prepare_ms = (time.perf_counter() - t0) * 1000
             reference = history[0] if len(history) == history.maxlen else None
