@@ -213,3 +213,15 @@ def test_tall_box_is_not_a_learned_vehicle(case_base):
     learned = {"person": 0.5, "vehicle": 0.9, "animal": 0.0, "other": 0.0}
     decision, _ = _decide(case_base, det, _scene(bottom="water"), learned=learned)
     assert decision.label == "person" and "learned-vehicle" not in [f[0] for f in decision.fired]
+
+
+def test_wide_object_in_greenery_off_road_is_animal_not_vehicle(case_base):
+    # A duck-shaped box (wide, 0.45 high per unit width) on weedy water that the colour rules call
+    # grass: shape alone says vehicle, but vehicles keep to roads.
+    det = Detection(box=(150, 160, 250, 205))
+    decision, f = _decide(case_base, det, _scene(top="tree", middle="grass", bottom="grass"))
+    assert f["around_green"] >= 0.45 and f["under_road"] < 0.1
+    assert decision.label == "animal" and "wide-in-greenery-off-road" in decision.why
+    # The same box on a road stays a vehicle.
+    on_road, _ = _decide(case_base, det, _scene(top="sky", middle="road", bottom="road"))
+    assert on_road.label == "vehicle"

@@ -15,7 +15,7 @@ from motionscope.evaluate.scene_parts import balanced_setting_accuracy, evaluate
 from motionscope.outputs.recognition_figures import render_recognition_panels, render_scene_legend
 from motionscope.results import CameraMotion, Detection, FrameResult
 from motionscope.stages.recognition import Recogniser, RecogniserSettings
-from motionscope.stages.scene import CLASS_IDS, recognise_scene
+from motionscope.stages.scene import CLASS_IDS, part_shares, recognise_scene
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -168,6 +168,26 @@ def test_evaluate_scene_parts_on_a_tiny_set(tmp_path):
     assert res["images"] == 2 and res["missing"] == []
 
 
+def test_setting_is_also_reported_without_the_suspect_indoor_labels(tmp_path):
+    root = tmp_path / "sp"
+    (root / "labels").mkdir(parents=True)
+    pred = tmp_path / "pred"
+    (pred / "scene").mkdir(parents=True)
+    gt = np.full((8, 8), CLASS_IDS["sky"], np.uint8)
+    truth = {"x": "outdoor", "y": "indoor", "msrc_14_6_s": "indoor"}  # the last is a garden bench
+    said = {"x": "outdoor", "y": "indoor", "msrc_14_6_s": "outdoor"}
+    for name in truth:
+        cv2.imwrite(str(root / "labels" / f"{name}.png"), gt)
+        cv2.imwrite(str(pred / "scene" / f"{name}.png"), gt)
+    (root / "index.json").write_text(json.dumps({"images": {n: {"setting": s} for n, s in truth.items()}}))
+    (pred / "scene.jsonl").write_text(
+        "".join(json.dumps({"name": n, "setting": s}) + "\n" for n, s in said.items())
+    )
+    res = evaluate_scene_parts(root, pred / "scene")
+    assert res["setting"]["balanced_accuracy"] == pytest.approx(0.75)  # labels used as given
+    assert res["setting_without_suspect"]["balanced_accuracy"] == pytest.approx(1.0)
+
+
 def test_balanced_accuracy_ignores_unknown():
     truth = {"a": "indoor", "b": "outdoor", "c": "unknown", "d": "outdoor"}
     pred = {"a": "indoor", "b": "outdoor", "c": "indoor", "d": "indoor"}
@@ -213,3 +233,59 @@ def test_scene_model_without_litert_is_a_clear_input_error():
     with pytest.raises(InputError, match="ai-edge-litert"):
         load_scene_parser(models)
     assert load_scene_parser(None) is None
+
+
+def test_sky_blobs_inside_a_tree_crown_become_tree_but_open_sky_stays():
+    from motionscope.stages.learned import sky_holes_to_tree
+
+    m = np.full((100, 100), CLASS_IDS["sky"], np.uint8)
+    m[30:70, 20:80] = CLASS_IDS["tree"]
+    m[45:50, 40:45] = CLASS_IDS["sky"]  # sky seen through the leaves
+    m[80:100, :] = CLASS_IDS["road"]
+    m[90:94, 10:14] = CLASS_IDS["sky"]  # a sky-coloured blob on the road is not in a crown
+    out = sky_holes_to_tree(m)
+    assert (out[45:50, 40:45] == CLASS_IDS["tree"]).all()
+    assert (out[:30] == CLASS_IDS["sky"]).all()  # open sky touching the top is left alone
+    assert (out[90:94, 10:14] == CLASS_IDS["sky"]).all()
+
+
+def test_ade_outdoor_overrides_turn_street_walls_into_building():
+    from motionscope.stages.learned import ADE_OUTDOOR_OVERRIDES, ADE_TO_PART, ade_lookup_table
+
+    names = ["other", "wall", "floor", "fence", "sky", "flower"]
+    indoor = ade_lookup_table(names, ADE_TO_PART)
+    outdoor = ade_lookup_table(names, {**ADE_TO_PART, **ADE_OUTDOOR_OVERRIDES})
+    assert [int(v) for v in indoor] == [0, CLASS_IDS["wall"], CLASS_IDS["floor"], 12, CLASS_IDS["sky"], 12]
+    assert outdoor[1] == CLASS_IDS["building"] and outdoor[2] == CLASS_IDS["road"]
+    assert outdoor[3] == CLASS_IDS["other"]  # a fence is not a building
+
+
+def test_ade_parser_keeps_the_aspect_ratio_and_maps_a_real_image():
+    import importlib.util
+
+    from motionscope.stages.learned import load_scene_parser
+
+    models = _models_root()
+    image = _data_root() / "scene-parts" / "images" / "camvid_0001TP_006690.jpg"
+    if importlib.util.find_spec("ai_edge_litert") is None:
+        pytest.skip("ai-edge-litert is not installed (optional extra scene-model)")
+    if not (models / "deeplabv3-mnv2-ade20k").is_dir() or not image.is_file():
+        pytest.skip("ADE20K model folder or scene-parts data not found")
+    parser = load_scene_parser(models)
+    bgr = cv2.imread(str(image))
+    ade = parser.classes(bgr)
+    assert ade.shape == (385, 513)  # 480x360 scaled to 513 on the long side, padding cropped off
+    part_map, setting, confidence = parser.parse(bgr)
+    assert part_map.shape == bgr.shape[:2] and setting == "outdoor" and confidence > 0.5
+    truth = cv2.imread(str(image).replace("images", "labels").replace(".jpg", ".png"), cv2.IMREAD_UNCHANGED)
+    labelled = truth > 0
+    assert (part_map[labelled] == truth[labelled]).mean() > 0.7  # most labelled pixels agree
+    assert {"sky", "road", "building", "vehicle"} <= set(part_shares(part_map))
+
+
+def test_combined_setting_is_indoor_when_either_source_says_so():
+    from motionscope.stages.learned import combine_settings
+
+    assert combine_settings(("outdoor", 0.9), ("outdoor", 0.7)) == ("outdoor", pytest.approx(0.8))
+    assert combine_settings(("outdoor", 0.9), ("indoor", 0.6)) == ("indoor", pytest.approx(0.6))
+    assert combine_settings(("indoor", 0.8), ("indoor", 0.6)) == ("indoor", pytest.approx(0.7))

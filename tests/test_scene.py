@@ -12,6 +12,7 @@ from motionscope.stages.scene import (
     indoor_layout,
     part_shares,
     recognise_scene,
+    vertical_edge_share,
 )
 
 
@@ -110,3 +111,36 @@ def test_summary_is_json_ready():
     summary = recognise_scene(img).summary()
     assert set(summary) == {"setting", "setting_confidence", "parts"}
     json.dumps(summary)
+
+
+def test_vertical_edge_share_sees_upright_stripes_not_level_ones():
+    stripes = np.zeros((90, 160), np.uint8)
+    stripes[:, ::8] = 220  # one-pixel upright lines every 8 px, like book spines
+    level = np.zeros((90, 160), np.uint8)
+    level[::8] = 220
+    assert vertical_edge_share(stripes) > 0.2
+    assert vertical_edge_share(level) == 0.0
+    assert vertical_edge_share(np.full((90, 160), 128, np.uint8)) == 0.0
+
+
+def test_many_vertical_edges_tip_a_borderline_scene_indoors():
+    # A wall of upright shelves: strong vertical edges and nothing sky-like; the same colours without
+    # the edges, and evidence just over the threshold, stay outdoors.
+    from motionscope.stages.scene import outdoor_evidence
+
+    plain = outdoor_evidence(0.0, 0.3, 0.0, 0.0, 0.1)
+    shelves = outdoor_evidence(0.0, 0.3, 0.0, 0.0, 0.1, vertical_edges=0.25)
+    assert plain > SceneRules().indoor_threshold > shelves
+    assert outdoor_evidence(0.0, 0.3, 0.0, 0.0, 0.1, vertical_edges=0.1) == plain  # below the floor
+
+
+def test_blue_sky_with_some_warm_lit_cloud_stays_sky():
+    # Top: blue sky with every third row a faintly warm (sunlit) cloud tint, over 10% of the region;
+    # the warm-share test alone would call it a wall, but its mean CIELab b* is clearly blue.
+    img = _bands([(120, 170, 235), (120, 170, 235), (34, 139, 34), (110, 110, 112)], height=160, width=160)
+    img[0:80:3] = (226, 232, 238)  # BGR: slightly warm white (R > B), saturation just over 10/255
+    result = recognise_scene(img)
+    assert result.parts.get("sky", 0) > 0.3
+    assert result.setting == "outdoor"
+    strict = recognise_scene(img, rules=SceneRules(sky_blue_max_b=-100.0))  # exception off
+    assert strict.parts.get("sky", 0) < 0.05

@@ -21,6 +21,10 @@ from ..errors import InputError
 from ..stages.scene import SCENE_CLASSES
 
 MEAN_IOU_PARTS = ("sky", "grass", "tree", "road", "building", "water")
+#: Images labelled ``indoor`` that are visibly outdoors (MSRC class 14: garden benches on grass or earth
+#: and metal cafe chairs on paving). They stay labelled as they are; results are also reported without
+#: them (``setting_without_suspect``) so the effect of the doubtful labels is visible.
+SUSPECT_INDOOR_LABELS = ("msrc_14_12_s", "msrc_14_14_s", "msrc_14_23_s", "msrc_14_27_s", "msrc_14_6_s")
 
 
 def default_scene_parts_root() -> Path:
@@ -99,7 +103,8 @@ def evaluate_scene_parts(
     -------
     dict
         ``iou`` (per part), ``mean_iou`` (over :data:`MEAN_IOU_PARTS`), ``setting`` (balanced accuracy
-        and recalls), ``images`` (count scored), ``missing`` (predictions absent) and ``ms_per_image``.
+        and recalls), ``setting_without_suspect`` (the same without :data:`SUSPECT_INDOOR_LABELS`),
+        ``images`` (count scored), ``missing`` (predictions absent) and ``ms_per_image``.
     """
     root = Path(root) if root is not None else default_scene_parts_root()
     if pred_dir is None:
@@ -132,12 +137,16 @@ def evaluate_scene_parts(
     iou = confusion_iou(confusion)
     chosen = [iou[p] for p in MEAN_IOU_PARTS if iou.get(p) is not None]
     truth = {n: str(v.get("setting", "unknown")) for n, v in index["images"].items()}
-    setting = balanced_setting_accuracy(truth, _read_settings(pred_dir))
+    predicted_settings = _read_settings(pred_dir)
+    setting = balanced_setting_accuracy(truth, predicted_settings)
+    trusted = {n: s for n, s in truth.items() if n not in SUSPECT_INDOOR_LABELS}
+    setting_trusted = balanced_setting_accuracy(trusted, predicted_settings)
     return {
         "iou": iou,
         "mean_iou": float(np.mean(chosen)) if chosen else None,
         "mean_iou_parts": list(MEAN_IOU_PARTS),
         "setting": setting,
+        "setting_without_suspect": setting_trusted,
         "images": scored,
         "missing": missing,
         "ms_per_image": None if seconds_per_image is None else round(1000 * seconds_per_image, 2),

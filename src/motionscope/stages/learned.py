@@ -40,7 +40,6 @@ ADE_TO_PART: dict[str, str] = {
     "tree": "tree",
     "plant": "tree",
     "palm": "tree",
-    "flower": "tree",
     "road": "road",
     "path": "road",
     "dirt": "road",
@@ -52,7 +51,6 @@ ADE_TO_PART: dict[str, str] = {
     "tower": "building",
     "hovel": "building",
     "bridge": "building",
-    "fence": "building",
     "water": "water",
     "sea": "water",
     "river": "water",
@@ -80,6 +78,25 @@ ADE_TO_PART: dict[str, str] = {
     "floor": "floor",
     "rug": "floor",
     "stairs": "floor",
+}
+
+#: Outdoors the indoor-looking ADE classes are parts of the street: a "wall", "door", "windowpane",
+#: "awning" or shop front ("trade name") belongs to a building, and a "floor", bare "earth", "sand"
+#: or "land" is the ground one drives or walks on. Checked on every 6th scene-parts image (the even
+#: half of the every-3rd subset): the ground truth under ADE "wall" is 54 % building, under "door"
+#: 69 %, "awning" 81 %, "trade" 93 %; under "floor" 47 % road and 25 % pavement, under "earth" 81 %
+#: road or pavement. ("fence" and "flower" are left as ``other``: 71 % and 86 % of their pixels are
+#: labelled other, and neither is a building or a tree.)
+ADE_OUTDOOR_OVERRIDES: dict[str, str] = {
+    "wall": "building",
+    "door": "building",
+    "windowpane": "building",
+    "awning": "building",
+    "trade": "building",
+    "floor": "road",
+    "earth": "road",
+    "sand": "road",
+    "land": "road",
 }
 
 #: ADE20K classes that only occur indoors (evidence for the setting).
@@ -211,7 +228,15 @@ def box_evidence(box, learned: list[LearnedBox], min_relative_area: float = 0.08
 
 
 class AdeSceneParser:
-    """DeepLabv3-MobileNetV2 ADE20K scene parser (``ai-edge-litert``), mapped to scene-part ids."""
+    """DeepLabv3-MobileNetV2 ADE20K scene parser (``ai-edge-litert``), mapped to scene-part ids.
+
+    The frame is scaled to fit 513 px on its long side with its aspect ratio kept, and the rest of the
+    square input is padded with mid-gray (0 after the model's [-1, 1] scaling). Squashing a 4:3 frame
+    into the square input instead cost 0.05 mean IoU on the scene-parts images (docs/recognition.md).
+    The 150 classes are mapped with :data:`ADE_TO_PART`, and, when the scene is judged outdoors, with
+    :data:`ADE_OUTDOOR_OVERRIDES` on top; small sky blobs inside tree crowns become tree
+    (:func:`sky_holes_to_tree`).
+    """
 
     input_size = 513
 
@@ -237,32 +262,94 @@ class AdeSceneParser:
             if len(parts) >= 2:
                 names.append(parts[1].lower())
         self.ade_names = names
-        self.lut = np.array(
-            [
-                CLASS_IDS.get(ADE_TO_PART.get(n, ""), CLASS_IDS["other"] if k else 0)
-                for k, n in enumerate(names)
-            ],
-            np.uint8,
-        )
+        self.lut = ade_lookup_table(names, ADE_TO_PART)
+        self.outdoor_lut = ade_lookup_table(names, {**ADE_TO_PART, **ADE_OUTDOOR_OVERRIDES})
         self.indoor_ids = np.array([k for k, n in enumerate(names) if n in ADE_INDOOR])
         self.outdoor_ids = np.array([k for k, n in enumerate(names) if n in ADE_OUTDOOR])
 
-    def parse(self, bgr: np.ndarray) -> tuple[np.ndarray, str, float]:
-        """Scene-part map at the frame's size, and the setting with a confidence from class areas."""
+    def classes(self, bgr: np.ndarray) -> np.ndarray:
+        """ADE20K class index (0-150) per pixel at model resolution, aspect ratio of ``bgr`` kept."""
         h, w = bgr.shape[:2]
-        rgb = cv2.cvtColor(cv2.resize(bgr, (self.input_size, self.input_size)), cv2.COLOR_BGR2RGB)
-        x = (rgb.astype(np.float32) / 127.5 - 1.0)[None]
+        scale = self.input_size / max(h, w)
+        nh, nw = max(1, round(h * scale)), max(1, round(w * scale))
+        x = np.zeros((1, self.input_size, self.input_size, 3), np.float32)
+        rgb = cv2.cvtColor(cv2.resize(bgr, (nw, nh), interpolation=cv2.INTER_LINEAR), cv2.COLOR_BGR2RGB)
+        x[0, :nh, :nw] = rgb.astype(np.float32) / 127.5 - 1.0
         self.interpreter.set_tensor(self._in, x)
         self.interpreter.invoke()
-        ade = self.interpreter.get_tensor(self._out)[0].argmax(axis=-1).astype(np.uint8)
+        return self.interpreter.get_tensor(self._out)[0, :nh, :nw].argmax(axis=-1).astype(np.uint8)
+
+    def setting(self, ade: np.ndarray) -> tuple[str, float]:
+        """Indoor/outdoor and a confidence from the pixel areas of indoor-only and outdoor-only classes."""
         counts = np.bincount(ade.ravel(), minlength=len(self.ade_names))
         indoor = float(counts[self.indoor_ids].sum()) if self.indoor_ids.size else 0.0
         outdoor = float(counts[self.outdoor_ids].sum()) if self.outdoor_ids.size else 0.0
         total = max(indoor + outdoor, 1.0)
         setting = "indoor" if indoor > outdoor else "outdoor"
-        confidence = max(indoor, outdoor) / total
-        part_map = cv2.resize(self.lut[ade], (w, h), interpolation=cv2.INTER_NEAREST)
-        return part_map, setting, float(max(confidence, 0.5))
+        return setting, float(max(max(indoor, outdoor) / total, 0.5))
+
+    def parse(self, bgr: np.ndarray) -> tuple[np.ndarray, str, float]:
+        """Scene-part map at the frame's size, and the setting with a confidence.
+
+        The ambiguous classes (wall, floor, ...) are mapped by the model's own setting (class areas).
+        The setting reported is indoor when either the class areas or the colour rules
+        (:func:`~motionscope.stages.scene.recognise_scene`, a few ms) say indoor: on the scene-parts
+        images the model misses bookshelves (seen as "building" and "box") and the colour rules miss
+        faces in front of coloured walls, while both rarely call an outdoor image indoor.
+        """
+        from .scene import recognise_scene
+
+        h, w = bgr.shape[:2]
+        ade = self.classes(bgr)
+        model_setting, model_confidence = self.setting(ade)
+        lut = self.outdoor_lut if model_setting == "outdoor" else self.lut
+        part_map = sky_holes_to_tree(lut[ade])
+        colour = recognise_scene(bgr, full_size_map=False, all_colours=False)
+        setting, confidence = combine_settings(
+            (model_setting, model_confidence), (colour.setting, colour.setting_confidence)
+        )
+        return cv2.resize(part_map, (w, h), interpolation=cv2.INTER_NEAREST), setting, confidence
+
+
+def combine_settings(*votes: tuple[str, float]) -> tuple[str, float]:
+    """Indoor when any vote says indoor; the confidence is the mean over the votes that agree with it."""
+    setting = "indoor" if any(s == "indoor" for s, _ in votes) else "outdoor"
+    agreeing = [c for s, c in votes if s == setting]
+    return setting, float(sum(agreeing) / len(agreeing))
+
+
+def ade_lookup_table(ade_names: list[str], mapping: dict[str, str]) -> np.ndarray:
+    """uint8 table: ADE class index -> scene-part id (unmapped classes -> ``other``, index 0 -> 0)."""
+    return np.array(
+        [CLASS_IDS.get(mapping.get(n, ""), CLASS_IDS["other"] if k else 0) for k, n in enumerate(ade_names)],
+        np.uint8,
+    )
+
+
+def sky_holes_to_tree(part_map: np.ndarray, max_area: float = 0.02) -> np.ndarray:
+    """Relabel small ``sky`` blobs below the top edge and mostly ringed by ``tree`` as tree.
+
+    The scene model labels the sky seen through a canopy as sky; the scene-parts ground truth (and the
+    thesis's notion of a tree as one part of the scene) counts the whole crown as tree. ``max_area`` is
+    a share of the image.
+    """
+    h, w = part_map.shape
+    sky = (part_map == CLASS_IDS["sky"]).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(sky, connectivity=8)
+    out = part_map.copy()
+    tree = CLASS_IDS["tree"]
+    kernel = np.ones((5, 5), np.uint8)
+    for k in range(1, n):
+        x, y, bw, bh, area = stats[k]
+        if area >= max_area * h * w or y <= 0.02 * h:
+            continue
+        # Look only at the blob's neighbourhood (a padded box), not the whole map.
+        y0, y1, x0, x1 = max(y - 3, 0), min(y + bh + 3, h), max(x - 3, 0), min(x + bw + 3, w)
+        blob = labels[y0:y1, x0:x1] == k
+        ring = (cv2.dilate(blob.astype(np.uint8), kernel) > 0) & ~blob
+        if ring.any() and (part_map[y0:y1, x0:x1][ring] == tree).mean() > 0.5:
+            out[y0:y1, x0:x1][blob] = tree
+    return out
 
 
 def load_object_detector(models_dir: str | Path | None) -> FastestDetector | None:

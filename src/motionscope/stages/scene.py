@@ -82,6 +82,7 @@ class SceneRules:
     sky_top_rows: float = 0.12  # a sky region must reach into this top band
     sky_max_row: float = 0.50
     sky_max_warm_share: float = 0.10
+    sky_blue_max_b: float = -6.0  # a warm-flagged region this blue (mean CIELab b*) is still sky
     ground_row: float = 0.45  # water lies below this row
     grass_texture_max: float = 22.0
     grass_min_saturation: int = 60
@@ -99,6 +100,8 @@ class SceneRules:
     setting_green_weight: float = 1.0
     setting_brown_weight: float = 1.0
     indoor_wall_max_texture: float = 14.0
+    setting_vertical_edge_floor: float = 0.12  # above the outdoor 90th percentile (0.09-0.10)
+    setting_vertical_edge_weight: float = 2.0
 
 
 @dataclass
@@ -148,6 +151,22 @@ def texture_map(value: np.ndarray) -> np.ndarray:
     return cv2.blur((np.abs(gx) + np.abs(gy)) * 0.125, (5, 5))
 
 
+def vertical_edge_share(gray: np.ndarray, min_gradient: float = 60.0, max_angle_deg: float = 10.0) -> float:
+    """Share of pixels on a strong, near-vertical edge (gradient within ``max_angle_deg`` of horizontal).
+
+    Shelves, door frames, furniture and book spines fill indoor frames with straight vertical edges;
+    at 160 px wide outdoor street and nature frames have few (scene-parts outdoor images: 90th
+    percentile 0.10 for CamVid, 0.09 for MSRC; bookshelves 0.15-0.41). ``min_gradient`` is in raw
+    3x3 Sobel units of an 8-bit image.
+    """
+    g = gray.astype(np.float32)
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
+    strong = gx * gx + gy * gy > min_gradient * min_gradient
+    vertical = np.abs(gy) <= np.abs(gx) * np.tan(np.radians(max_angle_deg))
+    return float((strong & vertical).mean())
+
+
 def _components_touching_top(mask: np.ndarray, top_rows: int) -> np.ndarray:
     """Keep the 8-connected components of ``mask`` that reach into the first ``top_rows`` rows."""
     if not mask.any():
@@ -171,6 +190,17 @@ def _split_by_share(mask: np.ndarray, flag: np.ndarray, max_share: float) -> tup
     keep[0] = False
     kept = keep[labels]
     return kept, mask & ~kept
+
+
+def _blue_components(mask: np.ndarray, bgr: np.ndarray, max_b: float) -> np.ndarray:
+    """The 8-connected components of ``mask`` whose mean CIELab b* (centred on 0) is <= ``max_b``."""
+    n, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    b_star = cv2.cvtColor(bgr, cv2.COLOR_BGR2LAB)[..., 2].astype(np.float64) - 128.0
+    area = np.bincount(labels.ravel(), minlength=n)
+    b_sum = np.bincount(labels.ravel(), weights=b_star.ravel(), minlength=n)
+    keep = b_sum <= max_b * np.maximum(area, 1)
+    keep[0] = False
+    return keep[labels]
 
 
 def _components_touching_bottom(mask: np.ndarray, bottom_rows: int) -> np.ndarray:
@@ -204,11 +234,16 @@ def outdoor_evidence(
     green_weight: float = 1.0,
     brown_weight: float = 1.0,
     warm_surface: float = 0.0,
+    vertical_edges: float = 0.0,
+    vertical_edge_floor: float = 0.12,
+    vertical_edge_weight: float = 2.0,
 ) -> float:
     """Evidence that a scene is outdoors, from area shares (0-1 each).
 
-    Sky, greenery, road and water speak for outdoors; brown (wood, warm indoor light) and bright smooth
-    warm-tinted surfaces at the top (walls, ceilings) against it.
+    Sky, greenery, road and water speak for outdoors; brown (wood, warm indoor light), bright smooth
+    warm-tinted surfaces at the top (walls, ceilings) and a density of straight vertical edges above
+    what outdoor frames show (``vertical_edges`` over ``vertical_edge_floor``, see
+    :func:`vertical_edge_share`) against it.
     Weights were fitted for balanced indoor/outdoor accuracy on the scene-parts images whose setting is
     known (see docs/recognition.md).
     """
@@ -216,6 +251,7 @@ def outdoor_evidence(
         min(1.0, 1.6 * sky + green_weight * green + 0.8 * road + 1.0 * water)
         - brown_weight * brown
         - 1.5 * warm_surface
+        - vertical_edge_weight * max(0.0, vertical_edges - vertical_edge_floor)
     )
 
 
@@ -227,9 +263,18 @@ def decide_setting(evidence: float, threshold: float) -> tuple[str, float]:
 
 
 def _outdoor_layout(
-    masks: dict[str, np.ndarray], hsv: np.ndarray, texture: np.ndarray, rows: np.ndarray, rules: SceneRules
+    masks: dict[str, np.ndarray],
+    hsv: np.ndarray,
+    texture: np.ndarray,
+    rows: np.ndarray,
+    rules: SceneRules,
+    bgr: np.ndarray | None = None,
 ):
-    """Label sky, grass, tree, road, water and building pixels; returns the map and the raw shares."""
+    """Label sky, grass, tree, road, water and building pixels; returns the map and the raw shares.
+
+    ``bgr`` (the working-size image) lets a clearly blue region keep its sky label even when a few of
+    its pixels look warm (clouds lit by a low sun); without it only the warm-share test applies.
+    """
     smooth = texture < rules.smooth_max
     h, w = smooth.shape
     out = np.zeros((h, w), np.uint8)
@@ -244,6 +289,12 @@ def _outdoor_layout(
     # 16-21% for the bedroom wall).
     warm = ((hue <= 30) | (hue >= 140)) & (sat >= 10)
     sky, warm_surface = _split_by_share(sky, warm, r.sky_max_warm_share)
+    if bgr is not None and warm_surface.any():
+        # A wall or ceiling is neutral to warm; a region whose mean CIELab b* is clearly blue is sky
+        # with some warm-lit clouds (msrc_20_21: b* -12.6; the bedroom wall: b* -1.1).
+        blue_sky = _blue_components(warm_surface, bgr, r.sky_blue_max_b)
+        sky |= blue_sky
+        warm_surface &= ~blue_sky
     # Dull textured green: shaded or distant foliage has little saturation but keeps a green hue.
     dull_foliage = (
         (hue >= 25)
@@ -426,7 +477,7 @@ def recognise_scene(
     hsv = to_hsv(small)
     texture = texture_map(hsv[..., 2])
     rows = ((np.arange(h, dtype=np.float32) + 0.5) / h)[:, None] * np.ones((1, w), np.float32)
-    outdoor_map, shares = _outdoor_layout(masks, hsv, texture, rows, rules)
+    outdoor_map, shares = _outdoor_layout(masks, hsv, texture, rows, rules, small)
     brown = float((masks["brown"] > 0).mean()) if "brown" in masks else 0.0
     evidence = outdoor_evidence(
         shares["sky"],
@@ -437,6 +488,9 @@ def recognise_scene(
         rules.setting_green_weight,
         rules.setting_brown_weight,
         shares["warm_surface"],
+        vertical_edge_share(hsv[..., 2]),
+        rules.setting_vertical_edge_floor,
+        rules.setting_vertical_edge_weight,
     )
     if setting_hint in ("indoor", "outdoor"):
         setting, confidence = setting_hint, 1.0

@@ -1,0 +1,240 @@
+"""Object-class accuracy on DAVIS ground-truth boxes (measures thesis 3.9-3.9.1 / 4.3 recognition).
+
+The recogniser is given, on every ``step``-th annotated frame, one detection whose box is the bounding
+box of the ground-truth mask, and no motion (speed features are 0). Its label counts as correct when it
+is in the sequence's ``accept`` set of ``labels.json``. This isolates the labelling (scene context,
+case base, optional learned evidence) from detection quality.
+
+Run it with ``python -m motionscope.evaluate.classes [--models DIR] [--data DIR] [--step N]``; it prints
+per-sequence and overall accuracy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+
+from ..errors import InputError
+from ..results import CameraMotion, Detection
+from .groundtruth import load_labels
+from .metrics import mask_bbox
+
+
+def default_davis_root() -> Path:
+    """``$MOTIONSCOPE_DATA/davis2016-train`` or ``<repo>/../shared/data/davis2016-train``."""
+    env = os.environ.get("MOTIONSCOPE_DATA")
+    if env:
+        return Path(env) / "davis2016-train"
+    return Path(__file__).resolve().parents[3].parent / "shared" / "data" / "davis2016-train"
+
+
+@dataclass
+class SequenceClassScore:
+    """Labelling result of one sequence.
+
+    Attributes
+    ----------
+    name : str
+    accept : tuple of str
+        Labels counted correct.
+    correct : int
+        Frames whose label is in ``accept``.
+    frames : int
+        Frames scored.
+    predicted : dict
+        How often each label was given.
+    """
+
+    name: str
+    accept: tuple[str, ...]
+    correct: int = 0
+    frames: int = 0
+    predicted: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def accuracy(self) -> float | None:
+        """Share of frames labelled correctly (None when no frame was scored)."""
+        return self.correct / self.frames if self.frames else None
+
+
+@dataclass
+class ClassAccuracy:
+    """Object-class accuracy over sequences.
+
+    Attributes
+    ----------
+    sequences : list of SequenceClassScore
+    step : int
+        Every ``step``-th annotated frame was scored.
+    models_dir : str or None
+        Models folder used (None: colour rules and case base only).
+    """
+
+    sequences: list[SequenceClassScore]
+    step: int
+    models_dir: str | None = None
+
+    @property
+    def correct(self) -> int:
+        return sum(s.correct for s in self.sequences)
+
+    @property
+    def frames(self) -> int:
+        return sum(s.frames for s in self.sequences)
+
+    @property
+    def accuracy(self) -> float | None:
+        """Frames correct / frames scored, pooled over all sequences."""
+        return self.correct / self.frames if self.frames else None
+
+    @property
+    def mean_sequence_accuracy(self) -> float | None:
+        """Mean of the per-sequence accuracies (each sequence weighs the same)."""
+        scores = [s.accuracy for s in self.sequences if s.accuracy is not None]
+        return sum(scores) / len(scores) if scores else None
+
+    def subset(self, names: Sequence[str]) -> ClassAccuracy:
+        """The same result restricted to the named sequences (for held-out reporting)."""
+        wanted = set(names)
+        return ClassAccuracy([s for s in self.sequences if s.name in wanted], self.step, self.models_dir)
+
+
+def _annotated_frames(root: Path, sequence: str) -> list[tuple[Path, Path]]:
+    """(image, annotation) pairs of a DAVIS sequence, in frame order; InputError if the folder is missing."""
+    ann_dir = root / "Annotations" / "480p" / sequence
+    img_dir = root / "JPEGImages" / "480p" / sequence
+    if not ann_dir.is_dir() or not img_dir.is_dir():
+        raise InputError(f"sequence {sequence}: {img_dir} or {ann_dir} does not exist")
+    pairs = []
+    for ann in sorted(ann_dir.glob("*.png")):
+        img = img_dir / f"{ann.stem}.jpg"
+        if img.is_file():
+            pairs.append((img, ann))
+    return pairs
+
+
+def default_recogniser_factory(models_dir: str | None) -> Callable[[], object]:
+    """A factory of fresh recognisers that look at the scene on every frame and do not smooth labels.
+
+    Smoothing is off so that every scored frame is an independent decision.
+    """
+    from ..stages.recognition import Recogniser, RecogniserSettings
+
+    settings = RecogniserSettings(models_dir=models_dir, scene_every_n_frames=1, smoothing_window=1)
+
+    def make():
+        return Recogniser(settings)
+
+    return make
+
+
+def evaluate_object_classes(
+    root: str | Path | None = None,
+    models_dir: str | Path | None = None,
+    step: int = 5,
+    sequences: Sequence[str] | None = None,
+    recogniser_factory: Callable[[], object] | None = None,
+) -> ClassAccuracy:
+    """Label the ground-truth box of every ``step``-th frame and score it against ``labels.json``.
+
+    Parameters
+    ----------
+    root : path, optional
+        DAVIS folder with ``JPEGImages/480p``, ``Annotations/480p`` and ``labels.json``; default
+        :func:`default_davis_root`.
+    models_dir : path, optional
+        Models folder for learned evidence (FastestDet); None = heuristics alone.
+    step : int
+        Score frames 0, step, 2*step, ... of each sequence.
+    sequences : sequence of str, optional
+        Sequences to score (default: all of ``labels.json``, in name order).
+    recogniser_factory : callable, optional
+        Returns a fresh object with ``recognise(frame, detections, camera)`` per sequence (default:
+        :func:`default_recogniser_factory`).
+
+    Returns
+    -------
+    ClassAccuracy
+    """
+    if step < 1:
+        raise InputError(f"step must be >= 1, got {step}")
+    root = Path(root) if root is not None else default_davis_root()
+    labels = load_labels(root / "labels.json")
+    names = sorted(labels) if sequences is None else list(sequences)
+    unknown = [n for n in names if n not in labels]
+    if unknown:
+        raise InputError(f"sequences not in {root / 'labels.json'}: {', '.join(unknown)}")
+    models = str(models_dir) if models_dir is not None else None
+    factory = recogniser_factory or default_recogniser_factory(models)
+    results = []
+    for name in names:
+        accept = tuple(sorted(labels[name]["accept"]))
+        score = SequenceClassScore(name, accept)
+        recogniser = factory()
+        for img_path, ann_path in _annotated_frames(root, name)[::step]:
+            frame = cv2.imread(str(img_path), cv2.IMREAD_COLOR)
+            mask = cv2.imread(str(ann_path), cv2.IMREAD_GRAYSCALE)
+            if frame is None or mask is None:
+                raise InputError(f"cannot read {img_path} or {ann_path}")
+            box = mask_bbox(mask)
+            if box is None:  # the object is out of view in this frame: nothing to label
+                continue
+            detection = Detection(box=tuple(float(v) for v in box))
+            labelled, _ = recogniser.recognise(frame, [detection], CameraMotion())
+            label = labelled[0].label
+            score.frames += 1
+            score.correct += label in accept
+            score.predicted[label] = score.predicted.get(label, 0) + 1
+        results.append(score)
+    return ClassAccuracy(results, step, models)
+
+
+def format_class_report(result: ClassAccuracy) -> str:
+    """Per-sequence and overall accuracy as aligned text lines."""
+    source = f"models {result.models_dir}" if result.models_dir else "heuristics alone"
+    lines = [f"object classes on ground-truth boxes, every {result.step}th frame, {source}"]
+    for s in result.sequences:
+        given = ", ".join(f"{k} {v}" for k, v in sorted(s.predicted.items(), key=lambda kv: -kv[1]))
+        acc = "  n/a" if s.accuracy is None else f"{s.accuracy:5.3f}"
+        lines.append(
+            f"  {s.name:18s} {s.correct:3d}/{s.frames:<3d} {acc}  accept {'|'.join(s.accept)}  given {given}"
+        )
+    overall = "n/a" if result.accuracy is None else f"{result.accuracy:.3f}"
+    mean = "n/a" if result.mean_sequence_accuracy is None else f"{result.mean_sequence_accuracy:.3f}"
+    lines.append(f"  overall {result.correct}/{result.frames} = {overall}; mean per sequence {mean}")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m motionscope.evaluate.classes``."""
+    parser = argparse.ArgumentParser(
+        prog="python -m motionscope.evaluate.classes",
+        description="Object-class accuracy of the recogniser on DAVIS ground-truth boxes.",
+    )
+    parser.add_argument("--models", metavar="DIR", help="models folder (adds FastestDet evidence)")
+    parser.add_argument("--data", metavar="DIR", help="DAVIS folder (default: the shared data)")
+    parser.add_argument("--step", type=int, default=5, help="score every Nth frame (default 5)")
+    parser.add_argument("--sequences", metavar="A,B", help="comma-separated sequences (default: all)")
+    args = parser.parse_args(argv)
+    try:
+        result = evaluate_object_classes(
+            args.data,
+            args.models,
+            args.step,
+            args.sequences.split(",") if args.sequences else None,
+        )
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(format_class_report(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

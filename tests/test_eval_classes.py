@@ -1,0 +1,107 @@
+"""Object-class accuracy on ground-truth boxes (motionscope.evaluate.classes; thesis 3.9-3.9.1, 4.3)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from motionscope.errors import InputError
+from motionscope.evaluate.classes import evaluate_object_classes, format_class_report, main
+
+from .conftest import require_data
+
+
+def _write_davis(root, sequences):
+    """A tiny DAVIS-like folder: per sequence, frames with a white box annotation at a known place."""
+    labels = {}
+    for name, (label, accept, frames) in sequences.items():
+        img_dir = root / "JPEGImages" / "480p" / name
+        ann_dir = root / "Annotations" / "480p" / name
+        img_dir.mkdir(parents=True)
+        ann_dir.mkdir(parents=True)
+        for k in range(frames):
+            frame = np.full((48, 64, 3), 90, np.uint8)
+            mask = np.zeros((48, 64), np.uint8)
+            if not (name == "gap" and k == 1):  # frame 1 of "gap" has the object out of view
+                mask[10:30, 20 + k : 30 + k] = 255
+            cv2.imwrite(str(img_dir / f"{k:05d}.jpg"), frame)
+            cv2.imwrite(str(ann_dir / f"{k:05d}.png"), mask)
+        labels[name] = {"label": label, "accept": accept, "setting": "outdoor"}
+    (root / "labels.json").write_text(json.dumps(labels), encoding="utf-8")
+
+
+class _ByWidth:
+    """Stand-in recogniser: 'person' for boxes narrower than 10.5 px, else 'vehicle'; records boxes."""
+
+    def __init__(self, seen):
+        self.seen = seen
+
+    def recognise(self, frame, detections, camera):
+        det = detections[0]
+        self.seen.append(det.box)
+        width = det.box[2] - det.box[0]
+        return [dataclasses.replace(det, label="person" if width < 10.5 else "vehicle")], {}
+
+
+def test_counts_accepted_labels_per_sequence_and_overall(tmp_path):
+    _write_davis(
+        tmp_path,
+        {
+            "walker": ("person", ["person"], 4),
+            "rider": ("vehicle", ["vehicle", "person"], 4),
+            "car": ("vehicle", ["vehicle"], 2),
+        },
+    )
+    seen = []
+    result = evaluate_object_classes(tmp_path, step=1, recogniser_factory=lambda: _ByWidth(seen))
+    by_name = {s.name: s for s in result.sequences}
+    # Every box is 10 px wide (exclusive end), so the stand-in says "person" everywhere.
+    assert (by_name["walker"].correct, by_name["walker"].frames) == (4, 4)
+    assert (by_name["rider"].correct, by_name["rider"].frames) == (4, 4)  # person is accepted too
+    assert (by_name["car"].correct, by_name["car"].frames) == (0, 2)
+    assert result.correct == 8 and result.frames == 10
+    assert result.accuracy == pytest.approx(0.8)
+    assert result.mean_sequence_accuracy == pytest.approx((1 + 1 + 0) / 3)
+    assert seen[0] == (20.0, 10.0, 30.0, 30.0)  # the ground-truth mask's bounding box, exclusive end
+    held_out = result.subset(["walker", "car"])
+    assert held_out.correct == 4 and held_out.frames == 6
+    report = format_class_report(result)
+    assert "car" in report and "overall 8/10 = 0.800" in report
+
+
+def test_step_and_empty_masks(tmp_path):
+    _write_davis(tmp_path, {"gap": ("person", ["person"], 5)})
+    result = evaluate_object_classes(tmp_path, step=1, recogniser_factory=lambda: _ByWidth([]))
+    assert result.frames == 4  # the frame with no object is not scored
+    result = evaluate_object_classes(tmp_path, step=2, recogniser_factory=lambda: _ByWidth([]))
+    assert result.frames == 3  # frames 0, 2, 4
+
+
+def test_bad_inputs_raise_input_error(tmp_path):
+    with pytest.raises(InputError):
+        evaluate_object_classes(tmp_path)  # no labels.json
+    _write_davis(tmp_path, {"walker": ("person", ["person"], 2)})
+    with pytest.raises(InputError):
+        evaluate_object_classes(tmp_path, sequences=["nope"])
+    with pytest.raises(InputError):
+        evaluate_object_classes(tmp_path, step=0)
+    assert main(["--data", str(tmp_path), "--sequences", "nope"]) == 2
+
+
+def test_real_recogniser_on_synthetic_folder_runs_end_to_end(tmp_path, capsys):
+    _write_davis(tmp_path, {"walker": ("person", ["person"], 3)})
+    assert main(["--data", str(tmp_path), "--step", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "walker" in out and "overall" in out and "/3 =" in out
+
+
+def test_real_davis_subset_heuristics():
+    root = require_data("davis2016-train", "labels.json").parent
+    result = evaluate_object_classes(root, step=10, sequences=["bus", "surf"])
+    # Large bus on the road and a surfer on water: both are easy cases for the case base.
+    assert result.frames >= 12
+    assert result.accuracy is not None and result.accuracy >= 0.8
