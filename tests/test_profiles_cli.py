@@ -57,3 +57,13 @@ def test_figures_scene_maps_and_schema(pan_folder, tmp_path, capsys, profile, pa
     for line in lines:
         jsonschema.validate(json.loads(line), s)
     assert json.loads(lines[-1])["scene"]["setting"] in ("indoor", "outdoor")
+
+
+def test_demo_makes_a_clip_and_finds_its_objects(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path / "demo"), "--frames", "16", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert (tmp_path / "demo" / "demo.avi").is_file() and (
+        tmp_path / "demo" / "results" / "annotated.mp4"
+    ).is_file()
+    found = float(out.split("objects found (IoU>=0.5) in ")[1].split("%")[0])
+    assert found >= 70, out

@@ -35,14 +35,15 @@ def register(sub) -> None:
 
 
 def demo_objects(width: int, height: int) -> list[SyntheticObject]:
+    """Two objects that move against the panning background (one moving with it would be invisible)."""
     return [
         SyntheticObject(
             centre=(width * 0.2, height * 0.62), size=(width * 0.10, height * 0.28), velocity=(4.0, 0.0)
         ),
         SyntheticObject(
-            centre=(width * 0.85, height * 0.3),
+            centre=(width * 0.6, height * 0.3),
             size=(width * 0.16, height * 0.12),
-            velocity=(-3.0, 0.5),
+            velocity=(2.0, 0.8),
             shape="rect",
         ),
     ]
