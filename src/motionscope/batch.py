@@ -343,7 +343,14 @@ def _run_ray(
             # A real cluster: OUT must be a folder every node can write (shared storage).
             ray.init(address=address, logging_level="WARNING", log_to_driver=False)
         else:
-            ray.init(num_cpus=workers, include_dashboard=False, logging_level="WARNING", log_to_driver=False)
+            # Local run: keep every Ray service on loopback (no traffic to this machine's other addresses).
+            ray.init(
+                num_cpus=workers,
+                include_dashboard=False,
+                logging_level="WARNING",
+                log_to_driver=False,
+                _node_ip_address="127.0.0.1",
+            )
     try:
         task = ray.remote(num_cpus=1, max_retries=max_retries)(process)
         refs = {}
