@@ -7,7 +7,6 @@ Detectors and stages never read files or parse options.
 
 from __future__ import annotations
 
-import importlib.util
 import platform
 import time
 from collections import deque
@@ -30,16 +29,6 @@ from .sources import FrameSource, SourceFrame, open_source
 
 #: Frames larger than this on their longer side are processed scaled down unless the user chose a size.
 AUTO_MAX_SIDE = 1920
-
-DIRECTIONS = ["right", "down-right", "down", "down-left", "left", "up-left", "up", "up-right"]
-
-
-def direction_word(dx: float, dy: float, still_px: float = 0.5) -> str:
-    """Compass word for an image displacement (y down); ``none`` below ``still_px``."""
-    if np.hypot(dx, dy) < still_px:
-        return "none"
-    sector = int(np.round(np.degrees(np.arctan2(dy, dx)) / 45.0)) % 8
-    return DIRECTIONS[sector]
 
 
 @dataclass
@@ -102,7 +91,7 @@ class ProcessedFrame:
 
 
 def _make_recogniser(settings: PipelineSettings):
-    if not settings.recognise or importlib.util.find_spec("motionscope.stages.recognition") is None:
+    if not settings.recognise:
         return None
     from .stages.recognition import Recogniser, RecogniserSettings
 

@@ -84,9 +84,6 @@ class FrameSource:
     #: frames per second when known (videos, streams), else None
     fps: float | None = None
 
-    def __len__(self) -> int:  # pragma: no cover - overridden where known
-        raise TypeError("length unknown")
-
     def expected_count(self) -> int | None:
         """Number of frames this source will yield after slicing, if known."""
         total = self.total_frames()
