@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..boxes import pairwise_iou
 from ..outputs.writers import ensure_dir
 from ..pipeline import OutputOptions, PipelineSettings, detect_to_folder
 from ..results import read_jsonl
@@ -49,14 +50,6 @@ def demo_objects(width: int, height: int) -> list[SyntheticObject]:
     ]
 
 
-def _iou(a, b) -> float:
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
 def run(args: argparse.Namespace) -> int:
     out = ensure_dir(args.out)
     width, height = 480, 270
@@ -79,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     ious = []
     for res in results[2:]:
         for gt in seq.boxes[res.frame_index]:
-            best = max((_iou(gt, d.box) for d in res.detections), default=0.0)
+            best = float(pairwise_iou([gt], [d.box for d in res.detections]).max(initial=0.0))
             ious.append(best)
     mean_iou = float(np.mean(ious)) if ious else 0.0
     found = float(np.mean([v >= 0.5 for v in ious])) if ious else 0.0

@@ -13,6 +13,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from ..boxes import as_boxes, pairwise_iou
+
 __all__ = [
     "Match",
     "box_iou",
@@ -41,28 +43,9 @@ def mask_iou(gt: np.ndarray, pred: np.ndarray) -> float | None:
     return int(np.count_nonzero(g & p)) / union
 
 
-def _as_boxes(boxes) -> np.ndarray:
-    a = np.asarray(boxes, dtype=np.float64)
-    if a.size == 0:
-        return np.zeros((0, 4), dtype=np.float64)
-    return a.reshape(-1, 4)
-
-
 def box_iou_matrix(a, b) -> np.ndarray:
     """IoU of every box in ``a`` (N, 4) with every box in ``b`` (M, 4): an (N, M) array."""
-    a = _as_boxes(a)
-    b = _as_boxes(b)
-    if len(a) == 0 or len(b) == 0:
-        return np.zeros((len(a), len(b)), dtype=np.float64)
-    ix = np.clip(np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0]), 0, None)
-    iy = np.clip(np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1]), 0, None)
-    inter = ix * iy
-    area_a = np.clip(a[:, 2] - a[:, 0], 0, None) * np.clip(a[:, 3] - a[:, 1], 0, None)
-    area_b = np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None)
-    union = area_a[:, None] + area_b[None, :] - inter
-    with np.errstate(divide="ignore", invalid="ignore"):
-        iou = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
-    return iou
+    return pairwise_iou(a, b)
 
 
 def box_iou(a, b) -> float:
@@ -111,8 +94,8 @@ def match_boxes(gt_boxes, pred_boxes, thr: float = 0.5) -> Match:
     then lower pred index first); a pair is kept when neither box has been used yet. Kept pairs are true
     positives, unused predictions false positives, unused ground-truth boxes false negatives.
     """
-    g = _as_boxes(gt_boxes)
-    p = _as_boxes(pred_boxes)
+    g = as_boxes(gt_boxes)
+    p = as_boxes(pred_boxes)
     m = Match(n_gt=len(g), n_pred=len(p))
     if len(g) == 0 or len(p) == 0:
         return m
@@ -249,7 +232,7 @@ def fill_boxes(boxes, height: int, width: int) -> np.ndarray:
     the frame.
     """
     out = np.zeros((int(height), int(width)), dtype=bool)
-    for x1, y1, x2, y2 in _as_boxes(boxes):
+    for x1, y1, x2, y2 in as_boxes(boxes):
         a = min(max(int(round(x1)), 0), width)
         b = min(max(int(round(x2)), 0), width)
         c = min(max(int(round(y1)), 0), height)

@@ -14,43 +14,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from ..boxes import pairwise_containment, pairwise_iou
+
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pairwise IoU of two sets of ``(x1, y1, x2, y2)`` boxes.
-
-    Parameters
-    ----------
-    a : ndarray
-        ``(N, 4)`` boxes.
-    b : ndarray
-        ``(M, 4)`` boxes.
-
-    Returns
-    -------
-    ndarray
-        ``(N, M)`` IoU values in [0, 1].
-    """
-    a = np.asarray(a, np.float64).reshape(-1, 4)
-    b = np.asarray(b, np.float64).reshape(-1, 4)
-    ix = np.clip(np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0]), 0, None)
-    iy = np.clip(np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1]), 0, None)
-    inter = ix * iy
-    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    union = area_a[:, None] + area_b[None, :] - inter
-    return np.where(union > 0, inter / np.maximum(union, 1e-9), 0.0)
+    """Pairwise IoU of ``(N, 4)`` and ``(M, 4)`` boxes ``(x1, y1, x2, y2)``: an ``(N, M)`` array in [0, 1]."""
+    return pairwise_iou(a, b)
 
 
 def box_containment(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pairwise intersection over the *smaller* box's area (1 when one box lies inside the other)."""
-    a = np.asarray(a, np.float64).reshape(-1, 4)
-    b = np.asarray(b, np.float64).reshape(-1, 4)
-    ix = np.clip(np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0]), 0, None)
-    iy = np.clip(np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1]), 0, None)
-    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    smaller = np.minimum(area_a[:, None], area_b[None, :])
-    return np.where(smaller > 0, ix * iy / np.maximum(smaller, 1e-9), 0.0)
+    return pairwise_containment(a, b)
 
 
 def merge_boxes(boxes: np.ndarray, groups: list[list[int]]) -> np.ndarray:

@@ -1,0 +1,38 @@
+"""Box geometry shared by the tracker, the evaluation and the demo: boxes are ``[x1, y1, x2, y2]``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def as_boxes(boxes) -> np.ndarray:
+    """Any sequence of boxes as an ``(N, 4)`` float64 array (``(0, 4)`` when empty)."""
+    a = np.asarray(boxes, dtype=np.float64)
+    return np.zeros((0, 4), np.float64) if a.size == 0 else a.reshape(-1, 4)
+
+
+def intersections_and_areas(a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pairwise intersection areas ``(N, M)`` of boxes ``a`` and ``b``, and each set's areas.
+
+    Degenerate boxes (x2 < x1 or y2 < y1) have area 0.
+    """
+    a, b = as_boxes(a), as_boxes(b)
+    ix = np.clip(np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0]), 0, None)
+    iy = np.clip(np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1]), 0, None)
+    area_a = np.clip(a[:, 2] - a[:, 0], 0, None) * np.clip(a[:, 3] - a[:, 1], 0, None)
+    area_b = np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None)
+    return ix * iy, area_a, area_b
+
+
+def pairwise_iou(a, b) -> np.ndarray:
+    """IoU of every box in ``a`` with every box in ``b``: an ``(N, M)`` array in [0, 1]."""
+    inter, area_a, area_b = intersections_and_areas(a, b)
+    union = area_a[:, None] + area_b[None, :] - inter
+    return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
+
+
+def pairwise_containment(a, b) -> np.ndarray:
+    """Intersection over the smaller box's area (1 when one box lies inside the other): ``(N, M)``."""
+    inter, area_a, area_b = intersections_and_areas(a, b)
+    smaller = np.minimum(area_a[:, None], area_b[None, :])
+    return np.where(smaller > 0, inter / np.where(smaller > 0, smaller, 1.0), 0.0)
