@@ -12,11 +12,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import cv2
-
 from ..errors import InputError, OptionError, OutputError
-
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
+from ..outputs.writers import ensure_dir, write_png_atomic
+from ..sources import ImageFilesSource, open_source
 
 
 def register(sub) -> None:
@@ -35,18 +33,13 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def list_images(path: Path) -> list[Path]:
-    """Image files of a folder sorted by name, or the single image ``path``; InputError when none."""
-    if path.is_file():
-        if path.suffix.lower() not in IMAGE_SUFFIXES:
-            raise InputError(f"{path}: not an image file ({', '.join(IMAGE_SUFFIXES)})")
-        return [path]
-    if not path.is_dir():
-        raise InputError(f"{path}: no such file or folder")
-    images = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
-    if not images:
-        raise InputError(f"{path}: no images found ({', '.join(IMAGE_SUFFIXES)})")
-    return images
+def image_source(path: Path) -> ImageFilesSource:
+    """The images of a folder (natural name order) or one image; InputError for anything else."""
+    source = open_source(path)
+    if not isinstance(source, ImageFilesSource):
+        source.close()
+        raise InputError(f"{path}: not an image or a folder of images")
+    return source
 
 
 def run(args) -> int:
@@ -56,22 +49,19 @@ def run(args) -> int:
 
     if args.width < 16:
         raise OptionError("--width must be at least 16")
-    images = list_images(Path(args.input))
+    images = image_source(Path(args.input))
     parser = load_scene_parser(args.models) if args.models else None
     out = Path(args.out)
+    scene_dir = ensure_dir(out / "scene")
+    legend_dir = ensure_dir(out / "legend") if args.legend else None
     try:
-        (out / "scene").mkdir(parents=True, exist_ok=True)
-        if args.legend:
-            (out / "legend").mkdir(parents=True, exist_ok=True)
         jsonl = open(out / "scene.jsonl", "w", encoding="utf-8")
     except OSError as exc:
         raise OutputError(f"cannot write to {out}: {exc.strerror or exc}") from None
     rules = SceneRules(work_width=args.width)
     with jsonl:
-        for path in images:
-            bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-            if bgr is None:
-                raise InputError(f"{path}: cannot decode image")
+        for frame in images:
+            bgr = frame.image
             if parser is not None:
                 scene_map, setting, confidence = parser.parse(bgr)
                 parts = part_shares(scene_map)
@@ -83,13 +73,12 @@ def run(args) -> int:
                     result.setting_confidence,
                     result.parts,
                 )
-            name = path.stem
-            if not cv2.imwrite(str(out / "scene" / f"{name}.png"), scene_map):
-                raise OutputError(f"cannot write {out / 'scene' / (name + '.png')}")
-            if args.legend and not cv2.imwrite(
-                str(out / "legend" / f"{name}.png"), render_scene_legend(bgr, scene_map, setting, confidence)
-            ):
-                raise OutputError(f"cannot write {out / 'legend' / (name + '.png')}")
+            name = frame.name
+            write_png_atomic(scene_dir / f"{name}.png", scene_map)
+            if legend_dir is not None:
+                write_png_atomic(
+                    legend_dir / f"{name}.png", render_scene_legend(bgr, scene_map, setting, confidence)
+                )
             record = {
                 "name": name,
                 "setting": setting,
@@ -97,5 +86,5 @@ def run(args) -> int:
                 "parts": {k: round(float(v), 4) for k, v in parts.items()},
             }
             jsonl.write(json.dumps(record) + "\n")
-    print(f"scene: {len(images)} image(s) -> {out}")
+    print(f"scene: {len(images.files)} image(s) -> {out}")
     return 0
