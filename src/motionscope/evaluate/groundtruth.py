@@ -176,18 +176,9 @@ def load_labels(path) -> dict[str, dict]:
 
     Returns ``{seq: {"label": str, "accept": set of str, ...}}``; ``accept`` defaults to ``[label]``.
     """
-    import json
+    from ..jsonio import read_json_file
 
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"labels file {path} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read labels file {path}: {exc}") from None
-    except (ValueError, RecursionError) as exc:  # JSONDecodeError, over-long integers, deep nesting
-        raise InputError(f"labels file {path} is not valid JSON: {exc}") from None
-    return normalise_labels(data, str(path))
+    return normalise_labels(read_json_file(path, "labels file"), str(path))
 
 
 def normalise_labels(data, where: str = "labels") -> dict[str, dict]:

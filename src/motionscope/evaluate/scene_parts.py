@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..jsonio import read_json_file
 from ..stages.scene import SCENE_CLASSES
 
 MEAN_IOU_PARTS = ("sky", "grass", "tree", "road", "building", "water")
@@ -37,10 +38,7 @@ def default_scene_parts_root() -> Path:
 
 def load_index(root: Path) -> dict:
     """Read ``index.json`` of a scene-parts folder; raises InputError when missing or malformed."""
-    try:
-        doc = json.loads((root / "index.json").read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"cannot read {root / 'index.json'}: {exc}") from None
+    doc = read_json_file(root / "index.json", "scene-parts index")
     if not isinstance(doc, dict) or not isinstance(doc.get("images"), dict):
         raise InputError(f"{root / 'index.json'}: expected an object with an 'images' object")
     return doc
@@ -57,7 +55,7 @@ def _read_settings(pred_dir: Path) -> dict[str, str]:
         try:
             rec = json.loads(line)
             out[str(rec["name"])] = str(rec["setting"])
-        except (json.JSONDecodeError, KeyError, TypeError):
+        except (ValueError, RecursionError, KeyError, TypeError):  # ValueError covers JSONDecodeError
             raise InputError(f"{jsonl}:{n}: not a scene record") from None
     return out
 

@@ -28,7 +28,6 @@ import base64
 import html
 import importlib.util
 import io
-import json
 import statistics
 from collections import Counter
 from dataclasses import dataclass, field, replace
@@ -39,6 +38,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError, OptionError, OutputError
+from ..jsonio import read_json_file
 from ..results import FrameResult, read_jsonl
 from .annotate import annotate_frame
 
@@ -86,14 +86,7 @@ class ReportData:
 
 
 def _read_json(path: Path, what: str) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{what} not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read {what} {path}: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{what} {path} is not valid JSON: {exc}") from None
+    data = read_json_file(path, what)
     if not isinstance(data, dict):
         raise InputError(f"{what} {path} must hold a JSON object")
     return data

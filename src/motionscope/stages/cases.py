@@ -14,7 +14,6 @@ ids (:class:`TrackLabelSmoother`).
 
 from __future__ import annotations
 
-import json
 import math
 from collections import defaultdict, deque
 from dataclasses import dataclass, field
@@ -23,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..jsonio import read_json_file
 from ..results import CameraMotion, Detection
 from .scene import CLASS_IDS, SCENE_CLASSES
 
@@ -189,12 +189,7 @@ def parse_case_base(doc: object, source: str = "case base") -> CaseBase:
 def load_case_base(path: str | Path | None = None) -> CaseBase:
     """Load a case base (default: the packaged ``data/case_base.json``); InputError when malformed."""
     target = Path(path) if path is not None else DATA_DIR / "case_base.json"
-    try:
-        doc = json.loads(target.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read case base {target}: {exc}") from None
-    except (ValueError, RecursionError) as exc:  # JSONDecodeError, over-long integers, deep nesting
-        raise InputError(f"{target}: not valid JSON: {exc}") from None
+    doc = read_json_file(target, "case base")
     return parse_case_base(doc, str(target) if path is not None else "case_base.json")
 
 

@@ -15,7 +15,6 @@ evident intent.
 from __future__ import annotations
 
 import functools
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..jsonio import read_json_file
 
 #: Folder of the packaged data files.
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
@@ -128,20 +128,9 @@ def load_colour_thresholds(path: str | Path | None = None) -> ColourThresholds:
     InputError
         When the file cannot be read, is not JSON, or a colour entry is malformed.
     """
-    try:
-        if path is None:
-            text = (DATA_DIR / "colour_thresholds.json").read_text(encoding="utf-8")
-            source = "colour_thresholds.json"
-        else:
-            text = Path(path).read_text(encoding="utf-8")
-            source = str(path)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read colour thresholds {path}: {exc}") from None
-    try:
-        doc = json.loads(text)
-    except (ValueError, RecursionError) as exc:  # JSONDecodeError, over-long integers, deep nesting
-        raise InputError(f"{source}: not valid JSON: {exc}") from None
-    return parse_colour_thresholds(doc, source)
+    target = DATA_DIR / "colour_thresholds.json" if path is None else Path(path)
+    doc = read_json_file(target, "colour thresholds")
+    return parse_colour_thresholds(doc, "colour_thresholds.json" if path is None else str(path))
 
 
 @functools.lru_cache(maxsize=256)

@@ -1,0 +1,33 @@
+"""Reading user-editable JSON files (labels, thresholds, case base, indexes, summaries) with one-line errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError
+
+
+def parse_json_text(text: str, where: str) -> Any:
+    """``json.loads`` that raises :class:`InputError` naming ``where`` for any malformed text.
+
+    ``json.loads`` raises more than ``JSONDecodeError``: a plain ``ValueError`` for integers past
+    Python's digit limit and ``RecursionError`` for deep nesting; all become InputError.
+    """
+    try:
+        return json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise InputError(f"{where} is not valid JSON: {exc}") from None
+
+
+def read_json_file(path: str | Path, what: str) -> Any:
+    """Read and parse a JSON file; ``what`` names it in the error (e.g. ``"labels file"``)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{what} not found: {path}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read {what} {path}: {exc}") from None
+    return parse_json_text(text, f"{what} {path}")
