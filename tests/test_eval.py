@@ -421,7 +421,14 @@ def test_bad_inputs_give_one_line(tmp_path, capsys):
     (tmp_path / "labels.json").write_text("[1, 2")
     _one_line_error(capsys, "--gt", gt, "--pred", pred, "--labels", tmp_path / "labels.json", contains="JSON")
     _one_line_error(
-        capsys, "--gt", gt, "--pred", pred, "--labels", tmp_path / "nolabels.json", contains="labels file not found"
+        capsys,
+        "--gt",
+        gt,
+        "--pred",
+        pred,
+        "--labels",
+        tmp_path / "nolabels.json",
+        contains="labels file not found",
     )
     _one_line_error(capsys, "--gt", gt, "--pred", pred, "--min-area", "1.5", contains="--min-area")
     _one_line_error(capsys, "--gt", gt, "--pred", pred, "--close", "-1", contains="--close")
