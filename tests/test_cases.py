@@ -225,3 +225,18 @@ def test_wide_object_in_greenery_off_road_is_animal_not_vehicle(case_base):
     # The same box on a road stays a vehicle.
     on_road, _ = _decide(case_base, det, _scene(top="sky", middle="road", bottom="road"))
     assert on_road.label == "vehicle"
+
+
+def test_large_squat_fast_mover_is_not_an_animal(case_base):
+    # A big, roughly square box away from roads (a player or rider filmed close, or a grazing animal):
+    # standing still or walking it reads as an animal; crossing the image fast it does not.
+    det = Detection(box=(120, 90, 270, 240))  # 150 x 150, 19 % of the frame
+    scene = _scene(top="sky", middle="building", bottom="building")
+    slow, f = _decide(case_base, det, scene)
+    assert f["speed_pct"] == 0 and f["around_road"] < 0.3
+    assert slow.label == "animal" and "large-squat-off-road" in slow.why
+    fast_det = Detection(box=det.box, motion=(6.0, 0.0))  # 6 px/frame = 1.2 % of the 500 px diagonal
+    fast, f = _decide(case_base, fast_det, scene)
+    assert f["speed_pct"] >= 1.0
+    assert "large-squat-off-road" not in [name for name, _, _ in fast.fired]
+    assert fast.label != "animal"

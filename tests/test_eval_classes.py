@@ -10,7 +10,12 @@ import numpy as np
 import pytest
 
 from motionscope.errors import InputError
-from motionscope.evaluate.classes import evaluate_object_classes, format_class_report, main
+from motionscope.evaluate.classes import (
+    evaluate_object_classes,
+    format_class_report,
+    ground_truth_motion,
+    main,
+)
 
 from .conftest import require_data
 
@@ -105,3 +110,55 @@ def test_real_davis_subset_heuristics():
     # Large bus on the road and a surfer on water: both are easy cases for the case base.
     assert result.frames >= 12
     assert result.accuracy is not None and result.accuracy >= 0.8
+
+
+def _textured(shape, seed):
+    rng = np.random.default_rng(seed)
+    return cv2.GaussianBlur(rng.integers(0, 255, shape, dtype=np.uint8), (0, 0), 2.0)
+
+
+def test_ground_truth_motion_is_the_objects_flow_minus_the_backgrounds():
+    # A textured background panning 3 px right and a textured square moving 8 px left on it: the own
+    # motion is -11 px in x and the camera shift 3 px. The dense flow blurs the object's border into
+    # the background, so its mean comes out some 10 % short.
+    bg0 = _textured((240, 320), 1)
+    obj = _textured((100, 100), 2)
+    frame0 = bg0.copy()
+    frame1 = np.roll(bg0, 3, axis=1).copy()
+    frame0[70:170, 110:210] = obj
+    frame1[70:170, 102:202] = obj
+    mask = np.zeros((240, 320), np.uint8)
+    mask[70:170, 110:210] = 255
+    to_bgr = lambda g: cv2.cvtColor(g, cv2.COLOR_GRAY2BGR)  # noqa: E731
+    (dx, dy), shift = ground_truth_motion(to_bgr(frame0), to_bgr(frame1), mask)
+    assert shift == pytest.approx(3.0, abs=0.5)
+    assert dx == pytest.approx(-11.0, abs=2.0) and abs(dy) < 1.0
+    # Read backwards from the next frame (the last frame of a sequence) it is the same motion.
+    mask1 = np.zeros_like(mask)
+    mask1[70:170, 102:202] = 255
+    (bdx, _), bshift = ground_truth_motion(to_bgr(frame1), to_bgr(frame0), mask1, forward=False)
+    assert bdx == pytest.approx(-11.0, abs=2.0) and bshift == pytest.approx(3.0, abs=0.5)
+
+
+class _Speeds:
+    """Stand-in recogniser that records the motion and camera shift it is given."""
+
+    def __init__(self, seen):
+        self.seen = seen
+
+    def recognise(self, frame, detections, camera):
+        self.seen.append((detections[0].motion, camera.shift))
+        return [dataclasses.replace(detections[0], label="person")], {}
+
+
+def test_motion_option_passes_measured_motion_to_the_recogniser(tmp_path):
+    # The test folder's object moves 1 px right per frame on a flat background.
+    _write_davis(tmp_path, {"walker": ("person", ["person"], 3)})
+    seen = []
+    evaluate_object_classes(tmp_path, step=1, recogniser_factory=lambda: _Speeds(seen))
+    assert seen == [((0.0, 0.0), 0.0)] * 3  # without the option: no motion, as before
+    seen.clear()
+    result = evaluate_object_classes(tmp_path, step=1, recogniser_factory=lambda: _Speeds(seen), motion=True)
+    assert len(seen) == 3 and result.motion
+    assert all(np.isfinite(m).all() and np.isfinite(s) for m, s in seen)
+    assert "with ground-truth motion" in format_class_report(result)

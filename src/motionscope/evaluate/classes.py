@@ -1,12 +1,14 @@
 """Object-class accuracy on DAVIS ground-truth boxes (measures thesis 3.9-3.9.1 / 4.3 recognition).
 
 The recogniser is given, on every ``step``-th annotated frame, one detection whose box is the bounding
-box of the ground-truth mask, and no motion (speed features are 0). Its label counts as correct when it
-is in the sequence's ``accept`` set of ``labels.json``. This isolates the labelling (scene context,
-case base, optional learned evidence) from detection quality.
+box of the ground-truth mask. By default it has no motion (speed features are 0); with ``motion=True``
+it carries the motion a detector would report for that object (:func:`ground_truth_motion`: the mean
+dense flow of the mask's pixels minus the background's, with the background's as the camera shift).
+Its label counts as correct when it is in the sequence's ``accept`` set of ``labels.json``. This
+isolates the labelling (scene context, case base, optional learned evidence) from detection quality.
 
-Run it with ``python -m motionscope.evaluate.classes [--models DIR] [--data DIR] [--step N]``; it prints
-per-sequence and overall accuracy.
+Run it with ``python -m motionscope.evaluate.classes [--models DIR] [--data DIR] [--step N] [--motion]``;
+it prints per-sequence and overall accuracy.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 from ..errors import InputError
 from ..results import CameraMotion, Detection
@@ -74,11 +77,14 @@ class ClassAccuracy:
         Every ``step``-th annotated frame was scored.
     models_dir : str or None
         Models folder used (None: colour rules and case base only).
+    motion : bool
+        Whether the boxes carried ground-truth motion.
     """
 
     sequences: list[SequenceClassScore]
     step: int
     models_dir: str | None = None
+    motion: bool = False
 
     @property
     def correct(self) -> int:
@@ -102,7 +108,9 @@ class ClassAccuracy:
     def subset(self, names: Sequence[str]) -> ClassAccuracy:
         """The same result restricted to the named sequences (for held-out reporting)."""
         wanted = set(names)
-        return ClassAccuracy([s for s in self.sequences if s.name in wanted], self.step, self.models_dir)
+        return ClassAccuracy(
+            [s for s in self.sequences if s.name in wanted], self.step, self.models_dir, self.motion
+        )
 
 
 def _annotated_frames(root: Path, sequence: str) -> list[tuple[Path, Path]]:
@@ -117,6 +125,60 @@ def _annotated_frames(root: Path, sequence: str) -> list[tuple[Path, Path]]:
         if img.is_file():
             pairs.append((img, ann))
     return pairs
+
+
+#: Working scale of the dense flow in :func:`ground_truth_motion` (half size: 427x240 for DAVIS 480p).
+MOTION_FLOW_SCALE = 0.5
+
+
+def ground_truth_motion(
+    frame_bgr: np.ndarray, other_bgr: np.ndarray, mask: np.ndarray, forward: bool = True
+) -> tuple[tuple[float, float], float]:
+    """Own motion of a ground-truth object and the camera shift, as a detector would measure them.
+
+    Dense Farneback flow from ``frame_bgr`` to ``other_bgr`` (the next frame, or the previous one with
+    ``forward=False``) at :data:`MOTION_FLOW_SCALE`. The camera's motion is the median flow outside the
+    mask's box grown by a quarter of its size on each side (the background); the object's own motion is
+    the mean flow of the mask's pixels minus it, as the default detector reports the mean residual flow
+    of its segmented pixels.
+
+    Parameters
+    ----------
+    frame_bgr, other_bgr : ndarray
+        The frame of the mask and a neighbouring frame of the same size.
+    mask : ndarray
+        Nonzero on the object in ``frame_bgr``.
+    forward : bool
+        False when ``other_bgr`` is the previous frame (the flow is then negated).
+
+    Returns
+    -------
+    motion : tuple of float
+        ``(dx, dy)`` own motion in source pixels per frame.
+    camera_shift : float
+        Length of the background's motion in source pixels per frame.
+    """
+    s = MOTION_FLOW_SCALE
+    a, b = (
+        cv2.resize(cv2.cvtColor(im, cv2.COLOR_BGR2GRAY), None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+        for im in (frame_bgr, other_bgr)
+    )
+    flow = cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 3, 15, 3, 5, 1.2, 0)
+    if not forward:
+        flow = -flow
+    obj = cv2.resize((mask != 0).astype(np.uint8), (a.shape[1], a.shape[0]), interpolation=cv2.INTER_NEAREST)
+    obj = obj.astype(bool)
+    box = mask_bbox(obj)
+    if box is None:
+        return (0.0, 0.0), 0.0
+    x1, y1, x2, y2 = (int(v) for v in box)
+    gx, gy = (x2 - x1) // 4, (y2 - y1) // 4
+    background = np.ones(obj.shape, bool)
+    background[max(0, y1 - gy) : y2 + gy, max(0, x1 - gx) : x2 + gx] = False
+    # With the object filling the frame there is no background left: take the camera as still.
+    camera = np.median(flow[background], axis=0) if background.any() else np.zeros(2)
+    own = (flow[obj].mean(axis=0) - camera) / s
+    return (float(own[0]), float(own[1])), float(np.hypot(*camera)) / s
 
 
 def default_recogniser_factory(models_dir: str | None) -> Callable[[], object]:
@@ -140,6 +202,7 @@ def evaluate_object_classes(
     step: int = 5,
     sequences: Sequence[str] | None = None,
     recogniser_factory: Callable[[], object] | None = None,
+    motion: bool = False,
 ) -> ClassAccuracy:
     """Label the ground-truth box of every ``step``-th frame and score it against ``labels.json``.
 
@@ -157,6 +220,10 @@ def evaluate_object_classes(
     recogniser_factory : callable, optional
         Returns a fresh object with ``recognise(frame, detections, camera)`` per sequence (default:
         :func:`default_recogniser_factory`).
+    motion : bool
+        Give each box the own motion and camera shift of :func:`ground_truth_motion` (flow to the next
+        annotated frame, or from the previous one on the last), so that the motion cases can fire;
+        False: no motion, as before.
 
     Returns
     -------
@@ -177,7 +244,9 @@ def evaluate_object_classes(
         accept = tuple(sorted(labels[name]["accept"]))
         score = SequenceClassScore(name, accept)
         recogniser = factory()
-        for img_path, ann_path in _annotated_frames(root, name)[::step]:
+        pairs = _annotated_frames(root, name)
+        for index in range(0, len(pairs), step):
+            img_path, ann_path = pairs[index]
             frame = cv2.imread(str(img_path), cv2.IMREAD_COLOR)
             mask = cv2.imread(str(ann_path), cv2.IMREAD_GRAYSCALE)
             if frame is None or mask is None:
@@ -185,19 +254,30 @@ def evaluate_object_classes(
             box = mask_bbox(mask)
             if box is None:  # the object is out of view in this frame: nothing to label
                 continue
-            detection = Detection(box=tuple(float(v) for v in box))
-            labelled, _ = recogniser.recognise(frame, [detection], CameraMotion())
+            own, camera = (0.0, 0.0), CameraMotion()
+            if motion and len(pairs) > 1:
+                forward = index + 1 < len(pairs)
+                other_path = pairs[index + 1 if forward else index - 1][0]
+                other = cv2.imread(str(other_path), cv2.IMREAD_COLOR)
+                if other is None or other.shape != frame.shape:
+                    raise InputError(f"cannot read {other_path} or its size differs from {img_path}")
+                own, shift = ground_truth_motion(frame, other, mask, forward)
+                camera = CameraMotion(shift=shift)
+            detection = Detection(box=tuple(float(v) for v in box), motion=own)
+            labelled, _ = recogniser.recognise(frame, [detection], camera)
             label = labelled[0].label
             score.frames += 1
             score.correct += label in accept
             score.predicted[label] = score.predicted.get(label, 0) + 1
         results.append(score)
-    return ClassAccuracy(results, step, models)
+    return ClassAccuracy(results, step, models, motion)
 
 
 def format_class_report(result: ClassAccuracy) -> str:
     """Per-sequence and overall accuracy as aligned text lines."""
     source = f"models {result.models_dir}" if result.models_dir else "heuristics alone"
+    if result.motion:
+        source += ", with ground-truth motion"
     lines = [f"object classes on ground-truth boxes, every {result.step}th frame, {source}"]
     for s in result.sequences:
         given = ", ".join(f"{k} {v}" for k, v in sorted(s.predicted.items(), key=lambda kv: -kv[1]))
@@ -221,6 +301,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--data", metavar="DIR", help="DAVIS folder (default: the shared data)")
     parser.add_argument("--step", type=int, default=5, help="score every Nth frame (default 5)")
     parser.add_argument("--sequences", metavar="A,B", help="comma-separated sequences (default: all)")
+    parser.add_argument(
+        "--motion",
+        action="store_true",
+        help="give each box the own motion measured with dense flow (default: no motion)",
+    )
     args = parser.parse_args(argv)
     try:
         result = evaluate_object_classes(
@@ -228,6 +313,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.models,
             args.step,
             args.sequences.split(",") if args.sequences else None,
+            motion=args.motion,
         )
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
