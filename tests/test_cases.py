@@ -10,6 +10,7 @@ import pytest
 from motionscope.errors import InputError
 from motionscope.results import CameraMotion, Detection
 from motionscope.stages.cases import (
+    TrackAspectHistory,
     TrackLabelSmoother,
     context_features,
     detection_features,
@@ -240,3 +241,42 @@ def test_large_squat_fast_mover_is_not_an_animal(case_base):
     assert f["speed_pct"] >= 1.0
     assert "large-squat-off-road" not in [name for name, _, _ in fast.fired]
     assert fast.label != "animal"
+
+
+def test_track_aspect_history_is_a_median_per_track():
+    h = TrackAspectHistory(window=3, max_tracks=2)
+    assert h.update(None, 2.0) is None  # no track id, no history
+    assert h.update(1, 0.5) == 0.5
+    assert h.update(1, 0.7) == pytest.approx(0.6)
+    assert h.update(1, 3.0) == pytest.approx(0.7)  # one tall frame does not move the median far
+    assert h.update(1, 3.0) == pytest.approx(3.0)  # the first 0.5 has left the 3-frame window
+    assert h.update(2, 1.0) == 1.0
+    h.update(3, 1.0)  # a third track: the oldest (1) is forgotten
+    assert h.update(1, 0.8) == pytest.approx(0.8)
+    h.reset()
+    assert h.update(2, 0.4) == 0.4
+
+
+def test_low_shape_over_the_track_off_road_is_animal(case_base):
+    # A box that is near square in this frame (a duck turning, a dog looking up) but wide over its
+    # track, on grass and buildings, not on a road.
+    det = Detection(box=(150, 150, 210, 210))  # 60 x 60, 3 % of the frame
+    scene = _scene(top="building", middle="building", bottom="grass")
+
+    def decide(track_aspect, setting="outdoor", scene_map=scene, motion=(0.0, 0.0)):
+        d = Detection(box=det.box, motion=motion)
+        f = detection_features(
+            d, (W, H), CameraMotion(shift=2.0), None, scene_map, setting, None, track_aspect
+        )
+        return evaluate_cases(case_base, f)
+
+    fired = lambda decision: [name for name, _, _ in decision.fired]  # noqa: E731
+    wide_track = decide(0.75)
+    assert "low-over-track-off-road" in fired(wide_track) and wide_track.label == "animal"
+    assert "low-over-track-off-road" not in fired(decide(None))  # no track: the case needs one
+    assert "low-over-track-off-road" not in fired(decide(1.3))  # tall over the track: a person
+    assert "low-over-track-off-road" not in fired(decide(0.45))  # long like a car or boat
+    assert "low-over-track-off-road" not in fired(decide(0.75, setting="indoor"))
+    on_road = _scene(top="building", middle="road", bottom="road")
+    assert "low-over-track-off-road" not in fired(decide(0.75, scene_map=on_road))
+    assert "low-over-track-off-road" not in fired(decide(0.75, motion=(6.0, 0.0)))  # fast: a rider

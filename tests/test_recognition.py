@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -14,6 +15,7 @@ from motionscope.cli.main import main
 from motionscope.evaluate.scene_parts import balanced_setting_accuracy, evaluate_scene_parts
 from motionscope.outputs.recognition_figures import render_recognition_panels, render_scene_legend
 from motionscope.results import CameraMotion, Detection, FrameResult
+from motionscope.stages.cases import parse_case_base
 from motionscope.stages.recognition import Recogniser, RecogniserSettings
 from motionscope.stages.scene import CLASS_IDS, part_shares, recognise_scene
 
@@ -289,3 +291,40 @@ def test_combined_setting_is_indoor_when_either_source_says_so():
     assert combine_settings(("outdoor", 0.9), ("outdoor", 0.7)) == ("outdoor", pytest.approx(0.8))
     assert combine_settings(("outdoor", 0.9), ("indoor", 0.6)) == ("indoor", pytest.approx(0.6))
     assert combine_settings(("indoor", 0.8), ("indoor", 0.6)) == ("indoor", pytest.approx(0.7))
+
+
+def test_recogniser_gives_cases_the_aspect_over_the_track():
+    # A one-case base that names an object "animal" when its box is wide over the track.
+    case_base = parse_case_base(
+        {
+            "labels": ["person", "animal"],
+            "prior": {"person": 0.5, "animal": 0.0},
+            "cases": [
+                {
+                    "name": "wide-over-track",
+                    "conclusion": "animal",
+                    "requires": ["track_aspect"],
+                    "min_satisfied": 1,
+                    "conditions": [{"feature": "track_aspect", "op": "<=", "value": 0.9}],
+                }
+            ],
+        }
+    )
+    frame = _street()
+    wide = Detection(box=(100, 150, 200, 200), track_id=3)  # aspect 0.5
+    tall = Detection(box=(100, 100, 150, 200), track_id=3)  # aspect 2
+    rec = Recogniser(RecogniserSettings(smoothing_window=1, shape_window=5), case_base=case_base)
+    for _ in range(3):
+        rec.recognise(frame, [wide], CameraMotion())
+    out, _ = rec.recognise(frame, [tall], CameraMotion())
+    assert out[0].label == "animal"  # median of 0.5, 0.5, 0.5, 2
+    untracked, _ = rec.recognise(frame, [dataclasses.replace(tall, track_id=None)], CameraMotion())
+    assert untracked[0].label == "person"  # no track, no track shape
+    rec.reset()
+    out, _ = rec.recognise(frame, [tall], CameraMotion())
+    assert out[0].label == "person"  # history forgotten between sources
+    one_frame = Recogniser(RecogniserSettings(smoothing_window=1, shape_window=1), case_base=case_base)
+    for _ in range(3):
+        one_frame.recognise(frame, [wide], CameraMotion())
+    out, _ = one_frame.recognise(frame, [tall], CameraMotion())
+    assert out[0].label == "person"

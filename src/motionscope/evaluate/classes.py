@@ -181,14 +181,19 @@ def ground_truth_motion(
     return (float(own[0]), float(own[1])), float(np.hypot(*camera)) / s
 
 
-def default_recogniser_factory(models_dir: str | None) -> Callable[[], object]:
+def default_recogniser_factory(models_dir: str | None, step: int = 1) -> Callable[[], object]:
     """A factory of fresh recognisers that look at the scene on every frame and do not smooth labels.
 
-    Smoothing is off so that every scored frame is an independent decision.
+    Smoothing is off so that every scored frame is a decision of its own. The box shape over the
+    track (``track_aspect``) covers the same stretch of video as in the pipeline: the default
+    ``shape_window`` frames, of which the recogniser sees every ``step``-th.
     """
     from ..stages.recognition import Recogniser, RecogniserSettings
 
-    settings = RecogniserSettings(models_dir=models_dir, scene_every_n_frames=1, smoothing_window=1)
+    window = max(1, round(RecogniserSettings.shape_window / max(step, 1)))
+    settings = RecogniserSettings(
+        models_dir=models_dir, scene_every_n_frames=1, smoothing_window=1, shape_window=window
+    )
 
     def make():
         return Recogniser(settings)
@@ -238,7 +243,7 @@ def evaluate_object_classes(
     if unknown:
         raise InputError(f"sequences not in {root / 'labels.json'}: {', '.join(unknown)}")
     models = str(models_dir) if models_dir is not None else None
-    factory = recogniser_factory or default_recogniser_factory(models)
+    factory = recogniser_factory or default_recogniser_factory(models, step)
     results = []
     for name in names:
         accept = tuple(sorted(labels[name]["accept"]))
@@ -263,7 +268,8 @@ def evaluate_object_classes(
                     raise InputError(f"cannot read {other_path} or its size differs from {img_path}")
                 own, shift = ground_truth_motion(frame, other, mask, forward)
                 camera = CameraMotion(shift=shift)
-            detection = Detection(box=tuple(float(v) for v in box), motion=own)
+            # The sequence's one annotated object is one track.
+            detection = Detection(box=tuple(float(v) for v in box), motion=own, track_id=1)
             labelled, _ = recogniser.recognise(frame, [detection], camera)
             label = labelled[0].label
             score.frames += 1

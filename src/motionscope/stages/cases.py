@@ -281,6 +281,7 @@ def detection_features(
     scene_map: np.ndarray | None = None,
     setting: str | None = None,
     learned: dict[str, float] | None = None,
+    track_aspect: float | None = None,
 ) -> dict[str, float]:
     """The features the case base refers to, for one detection.
 
@@ -300,6 +301,9 @@ def detection_features(
         ``indoor`` or ``outdoor``.
     learned : dict, optional
         ``label -> score`` from a learned detector (features ``learned_<label>``).
+    track_aspect : float, optional
+        Median box aspect over the detection's track (:class:`TrackAspectHistory`); the feature is
+        absent without it.
     """
     width, height = frame_size
     diag = math.hypot(width, height)
@@ -324,9 +328,38 @@ def detection_features(
     if scene_map is not None:
         mh, mw = scene_map.shape[:2]
         f.update(context_features(scene_map, detection.box, (mw / max(width, 1), mh / max(height, 1))))
+    if track_aspect is not None:
+        f["track_aspect"] = float(track_aspect)
     for label, score in (learned or {}).items():
         f[f"learned_{label}"] = float(score)
     return f
+
+
+class TrackAspectHistory:
+    """Median box aspect (height / width) over the last ``window`` frames of each track id.
+
+    One frame can catch a person squat (arms out, bending, swinging a racket) or a duck turned
+    end-on; over a second of its track the shape is more telling than in any one frame. Detections
+    without a track id have no history (None). Old tracks are forgotten after ``max_tracks`` ids.
+    """
+
+    def __init__(self, window: int = 25, max_tracks: int = 1000) -> None:
+        self.window = max(int(window), 1)
+        self.max_tracks = int(max_tracks)
+        self._history: dict[int, deque] = defaultdict(lambda: deque(maxlen=self.window))
+
+    def reset(self) -> None:
+        self._history.clear()
+
+    def update(self, track_id: int | None, aspect: float) -> float | None:
+        """Record ``aspect`` for ``track_id`` and return the median over its window (None: no id)."""
+        if track_id is None:
+            return None
+        if track_id not in self._history and len(self._history) >= self.max_tracks:
+            self._history.pop(next(iter(self._history)))
+        hist = self._history[track_id]
+        hist.append(float(aspect))
+        return float(np.median(hist))
 
 
 class TrackLabelSmoother:

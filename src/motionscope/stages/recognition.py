@@ -14,7 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..results import CameraMotion, Detection
-from .cases import CaseBase, TrackLabelSmoother, detection_features, evaluate_cases, load_case_base
+from .cases import (
+    CaseBase,
+    TrackAspectHistory,
+    TrackLabelSmoother,
+    detection_features,
+    evaluate_cases,
+    load_case_base,
+)
 from .colour import ColourThresholds, load_colour_thresholds
 from .learned import box_evidence, load_object_detector, load_scene_parser
 from .scene import SceneResult, SceneRules, part_shares, recognise_scene, upsample_map
@@ -38,6 +45,9 @@ class RecogniserSettings:
         Use the ADE20K parser for the scene (needs ``ai-edge-litert``; ~0.2-1 s per frame).
     smoothing_window : int
         Frames over which label scores are averaged per track id (1 = off).
+    shape_window : int
+        Frames over which the box aspect's median is taken per track id (feature ``track_aspect``;
+        1 = this frame's aspect).
     """
 
     models_dir: str | None = None
@@ -46,6 +56,7 @@ class RecogniserSettings:
     use_object_model: bool = True
     use_scene_model: bool = False
     smoothing_window: int = 15
+    shape_window: int = 25
 
 
 class Recogniser:
@@ -84,6 +95,7 @@ class Recogniser:
         )
         self.scene_model = load_scene_parser(s.models_dir) if s.models_dir and s.use_scene_model else None
         self.smoother = TrackLabelSmoother(s.smoothing_window)
+        self.aspects = TrackAspectHistory(s.shape_window)
         self.last_scene: SceneResult | None = None
         self._frame_shape: tuple[int, int] | None = None
         self._full_map: np.ndarray | None = None
@@ -99,8 +111,9 @@ class Recogniser:
         return self._full_map
 
     def reset(self) -> None:
-        """Forget the cached scene and the per-track label history (between sources)."""
+        """Forget the cached scene and the per-track label and shape history (between sources)."""
         self.smoother.reset()
+        self.aspects.reset()
         self.last_scene = None
         self._frame_shape = None
         self._full_map = None
@@ -148,7 +161,10 @@ class Recogniser:
         out = []
         for det in detections:
             evidence = box_evidence(det.box, learned) if learned is not None else None
-            features = detection_features(det, size, camera, detections, context_map, scene.setting, evidence)
+            track_aspect = self.aspects.update(det.track_id, det.height / max(det.width, 1e-6))
+            features = detection_features(
+                det, size, camera, detections, context_map, scene.setting, evidence, track_aspect
+            )
             decision = evaluate_cases(self.case_base, features)
             scores = self.smoother.update(det.track_id, decision.scores)
             label = max(scores, key=scores.get) if scores else decision.label
