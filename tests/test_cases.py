@@ -280,3 +280,21 @@ def test_low_shape_over_the_track_off_road_is_animal(case_base):
     on_road = _scene(top="building", middle="road", bottom="road")
     assert "low-over-track-off-road" not in fired(decide(0.75, scene_map=on_road))
     assert "low-over-track-off-road" not in fired(decide(0.75, motion=(6.0, 0.0)))  # fast: a rider
+
+
+def test_tall_over_the_track_is_person_even_in_a_squat_frame(case_base):
+    # A player caught squat (racket swing) on a court the colour rules cannot name: one frame's shape
+    # reads as a large squat animal, the track's shape says person.
+    det = Detection(box=(120, 90, 270, 240))  # 150 x 150
+    scene = _scene(top="sky", middle="building", bottom="building")
+    f = detection_features(det, (W, H), CameraMotion(), None, scene, "outdoor", None, 1.5)
+    decision = evaluate_cases(case_base, f)
+    assert decision.label == "person" and "tall-over-track" in decision.why
+    no_track = evaluate_cases(
+        case_base, detection_features(det, (W, H), CameraMotion(), None, scene, "outdoor")
+    )
+    assert no_track.label == "animal"
+    # A long, low box in this frame is not made a person by its track.
+    flat = Detection(box=(100, 180, 300, 230))  # aspect 0.25
+    f = detection_features(flat, (W, H), CameraMotion(), None, scene, "outdoor", None, 1.5)
+    assert "tall-over-track" not in [name for name, _, _ in evaluate_cases(case_base, f).fired]

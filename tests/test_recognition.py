@@ -72,7 +72,8 @@ def test_scene_is_cached_for_every_n_frames():
 
 def test_track_history_smooths_a_flicker():
     frame = _street()
-    rec = Recogniser(RecogniserSettings(smoothing_window=5))
+    # shape_window=1: the track's shape alone would already call the squat box a person.
+    rec = Recogniser(RecogniserSettings(smoothing_window=5, shape_window=1))
     person = Detection(box=(200, 120, 225, 200), track_id=7)
     for _ in range(4):
         rec.recognise(frame, [person], CameraMotion())
@@ -328,3 +329,16 @@ def test_recogniser_gives_cases_the_aspect_over_the_track():
         one_frame.recognise(frame, [wide], CameraMotion())
     out, _ = one_frame.recognise(frame, [tall], CameraMotion())
     assert out[0].label == "person"
+
+
+def test_track_shape_keeps_a_person_in_a_squat_frame():
+    frame = _street()
+    rec = Recogniser(RecogniserSettings(smoothing_window=1))  # no label smoothing: shape history only
+    person = Detection(box=(200, 120, 225, 200), track_id=7)
+    for _ in range(4):
+        rec.recognise(frame, [person], CameraMotion())
+    squat = Detection(box=(190, 160, 260, 215), track_id=7)
+    out, _ = rec.recognise(frame, [squat], CameraMotion())
+    assert out[0].label == "person" and "tall-over-track" in out[0].why
+    alone, _ = Recogniser(RecogniserSettings(smoothing_window=1)).recognise(frame, [squat], CameraMotion())
+    assert alone[0].label != "person"  # the same box without its track

@@ -8,8 +8,9 @@ their conditions that hold, to their conclusion's score; the scores are normalis
 ``label_scores`` and the best label wins. ``why`` names the cases that fired for it.
 
 The cases live in ``data/case_base.json`` (format documented in ``docs/recognition.md``); this module
-computes the features the conditions refer to, evaluates the case base, and smooths labels over track
-ids (:class:`TrackLabelSmoother`).
+computes the features the conditions refer to, evaluates the case base, keeps the box shape over track
+ids (:class:`TrackAspectHistory`, feature ``track_aspect``) and smooths labels over them
+(:class:`TrackLabelSmoother`).
 """
 
 from __future__ import annotations
