@@ -99,8 +99,12 @@ class DefaultSettings:
         Blobs closer than this fraction of the frame diagonal are merged into one object.
     min_track_score : float
         A track is reported only while the running mean of its regions' mean evidence is at least
-        this: background noise (parallax, water, flow errors) that passes the mask threshold (0.35)
+        this (plus the background term below): background noise (parallax, water, flow errors) that passes the mask threshold (0.35)
         rarely stays well above it, real objects do.
+    track_score_background : float
+        The report gate is ``min_track_score`` plus this times the mean evidence outside every region
+        of the frame: where the background is noisy (water, parallax) a track must stand out further
+        from it, on a clean background weaker tracks are kept; 0 = a fixed gate.
     min_hits : int
         A track is reported once it has been matched in this many frames.
     max_misses : int
@@ -141,6 +145,11 @@ class DefaultSettings:
         spans the frame width.
     long_gate_low, long_gate_high : float
         Short-baseline normalised residual over which the long-baseline evidence is let through (0 to 1).
+    long_ratio_low, long_ratio_high : float
+        The long-baseline evidence is also let through (0 to 1) where the short residual is this
+        fraction of the long one scaled down by the gap ratio: a slow object moving steadily (ratio
+        ~1) whose short residual is below the absolute gate, but not the trail a fast object leaves
+        (short residual ~0 there); ``long_ratio_high`` 0 = off.
     """
 
     work_width: int = 256
@@ -167,7 +176,8 @@ class DefaultSettings:
     min_area_frac: float = 0.002
     merge_frac: float = 0.04
     min_hits: int = 2
-    min_track_score: float = 0.55
+    min_track_score: float = 0.45
+    track_score_background: float = 2.0
     max_misses: int = 5
     contrast: bool = True
     guided_radius: int = 0
@@ -186,6 +196,8 @@ class DefaultSettings:
     second_plane: bool = False
     long_gate_low: float = 1.0
     long_gate_high: float = 3.0
+    long_ratio_low: float = 0.3
+    long_ratio_high: float = 0.6
 
 
 def _shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -473,7 +485,7 @@ class DefaultDetector:
         long_ref = self._long_reference(current.index, reference.index)
         if long_ref is not None:
             long_index, long_small = long_ref
-            fit_long, _, probability_long, _, _ = self._baseline(
+            fit_long, residual_long, probability_long, _, _ = self._baseline(
                 self._flow_long,
                 cur_small,
                 long_small,
@@ -496,6 +508,21 @@ class DefaultDetector:
                     low=s.long_gate_low,
                     high=s.long_gate_high,
                 )
+                if s.long_ratio_high > 0:
+                    # A slow object's short residual is too small for the absolute gate, but it is
+                    # the long one scaled by the gap ratio (constant velocity); on a trail the long
+                    # residual is large and the short one only noise.
+                    np.maximum(
+                        plausible,
+                        motion_segmentation.velocity_consistency(
+                            residual,
+                            residual_long,
+                            gap / (current.index - long_index),
+                            low=s.long_ratio_low,
+                            high=s.long_ratio_high,
+                        ),
+                        out=plausible,
+                    )
                 if self._consistency is not None:
                     # The short baseline's occlusion and photometric checks apply to the long one too.
                     plausible *= self._consistency
@@ -560,7 +587,7 @@ class DefaultDetector:
         t4 = time.perf_counter()
         timings["segmentation"] = (t4 - t3) * 1000
 
-        detections = self._track(regions, labels, residual, fit.transform, sx, sy)
+        detections = self._track(regions, labels, residual, fit.transform, sx, sy, evidence)
         t5 = time.perf_counter()
         timings["tracking"] = (t5 - t4) * 1000
 
@@ -593,6 +620,7 @@ class DefaultDetector:
         transform: np.ndarray,
         sx: float,
         sy: float,
+        evidence: np.ndarray,
     ) -> list[Detection]:
         """Merge regions on one tracked object, update the tracker, build confirmed detections."""
         if regions:
@@ -606,14 +634,21 @@ class DefaultDetector:
             areas, 1
         )
         ids = self._tracker.update(merged, scores, transform)
+        gate = self.settings.min_track_score
+        if self.settings.track_score_background > 0:
+            # The gate rises with the evidence outside every region: where the camera model explains
+            # the background poorly (water, parallax, flow errors), stray evidence is common and a
+            # track has to stand out further from it; on a clean background a weak but steadily
+            # moving object is kept. Region scores are mean evidence, so sum minus theirs is the rest.
+            inside = float(sum(r.area for r in regions))
+            outside = evidence.size - inside
+            if outside > 0:
+                rest = float(evidence.sum()) - sum(r.score * r.area for r in regions)
+                gate += self.settings.track_score_background * max(rest, 0.0) / outside
         detections: list[Detection] = []
         for group, box, score, area, track_id in zip(groups, merged, scores, areas, ids, strict=True):
             track = self._tracker.track(track_id)
-            if (
-                track is None
-                or track.hits < self.settings.min_hits
-                or track.mean_score < self.settings.min_track_score
-            ):
+            if track is None or track.hits < self.settings.min_hits or track.mean_score < gate:
                 continue
             # Mean residual over the group's pixels, read inside the merged box only.
             x1, y1, x2, y2 = (int(v) for v in box)

@@ -50,6 +50,44 @@ def motion_probability(
     return np.clip((normalised - low) * np.float32(1.0 / (high - low)), 0.0, 1.0)
 
 
+def velocity_consistency(
+    short_residual: np.ndarray,
+    long_residual: np.ndarray,
+    gap_ratio: float,
+    low: float = 0.3,
+    high: float = 0.6,
+    min_expected: float = 0.05,
+) -> np.ndarray:
+    """Per-pixel factor in [0, 1]: is the short residual what the long one predicts at constant velocity?
+
+    An object moving steadily has a short-baseline residual of ``gap_ratio`` times its long-baseline
+    residual. The trail it leaves behind (background it covered over the long baseline but not over
+    the short one) has a large long residual and a short residual of noise only. The factor ramps
+    linearly from 0 to 1 as ``|short| / (gap_ratio * |long|)`` goes from ``low`` to ``high``.
+
+    Parameters
+    ----------
+    short_residual, long_residual : ndarray
+        ``(H, W, 2)`` residual flows of the short and the long baseline, px.
+    gap_ratio : float
+        Short gap over long gap (frames), in (0, 1].
+    low, high : float
+        Ratio of observed to expected short residual mapping to 0 and 1.
+    min_expected : float
+        Smallest expected short residual, px (avoids dividing by zero where the long one vanishes;
+        there the long evidence is zero anyway).
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` float32 in [0, 1].
+    """
+    short = cv2.magnitude(short_residual[..., 0], short_residual[..., 1])
+    expected = cv2.magnitude(long_residual[..., 0], long_residual[..., 1]) * np.float32(gap_ratio)
+    ratio = short / np.maximum(expected, np.float32(min_expected))
+    return np.clip((ratio - np.float32(low)) * np.float32(1.0 / (high - low)), 0.0, 1.0)
+
+
 def texture_confidence(gray: np.ndarray, window: int = 7, full_contrast: float = 6.0) -> np.ndarray:
     """How far optical flow can be trusted at each pixel, from local gradient energy.
 
