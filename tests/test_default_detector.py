@@ -173,6 +173,66 @@ def test_motion_probability_is_normalised_by_noise():
     assert motion_segmentation.motion_probability(residual, noise_scale=5.0)[0, 0] == 0.0
 
 
+def test_velocity_consistency_passes_steady_motion_not_trails():
+    short = np.zeros((4, 4, 2), np.float32)
+    long = np.zeros((4, 4, 2), np.float32)
+    long[0, 0] = (3.0, 0.0)  # steady object: 1 px/frame over a 3-frame long baseline...
+    short[0, 0] = (1.0, 0.0)  # ...and 1 px over the short one
+    long[1, 1] = (0.0, 6.0)  # trail of a fast object: large long residual, short one noise only
+    short[1, 1] = (0.0, 0.1)
+    long[2, 2] = (3.0, 0.0)  # half the expected short residual: halfway up the ramp
+    short[2, 2] = (0.45, 0.0)
+    gate = motion_segmentation.velocity_consistency(short, long, 1 / 3, low=0.3, high=0.6)
+    assert gate.dtype == np.float32 and gate.shape == (4, 4)
+    assert gate[0, 0] == pytest.approx(1.0)
+    assert gate[1, 1] == 0.0
+    assert gate[2, 2] == pytest.approx(0.5, abs=1e-5)
+    # Where neither baseline moves, the ratio is of noise to a floor: nothing is let through.
+    assert gate[3, 3] == 0.0
+
+
+def test_slow_object_on_a_still_camera_found_by_the_long_baseline():
+    # 1.8 px/frame (1.44 at the working size): too little for the short baseline's absolute gate,
+    # plain over the long one (3 frames), and steady, so the velocity-consistency gate lets it through.
+    objects = [SyntheticObject(centre=(120, 120), size=(60, 50), velocity=(1.8, 0.0))]
+    seq = make_sequence(16, size=(320, 240), motion="static", objects=objects, seed=7)
+
+    def found(settings):
+        outputs = _run(seq, settings)
+        count = 0
+        for t in range(WARM_UP, 16):
+            boxes = np.array([d.box for d in outputs[t].detections], float).reshape(-1, 4)
+            if len(boxes):
+                iou = box_iou(np.array(seq.boxes[t], float), boxes)
+                assert (iou.max(axis=0) > 0.3).all(), f"frame {t}: false box"
+                count += int(iou.max() >= 0.5)
+        return count
+
+    assert found(DefaultSettings()) >= 7
+    assert found(DefaultSettings(long_ratio_high=0.0)) <= 4
+
+
+def test_track_gate_rises_with_background_evidence():
+    # One region of mean evidence 0.5, seen twice (min_hits 2): reported over a clean background,
+    # held back where the rest of the frame carries evidence 0.1 (gate 0.45 + 2 * 0.1 = 0.65).
+    labels = np.zeros((60, 80), np.int32)
+    labels[20:40, 20:40] = 1
+    region = motion_segmentation.Region(box=(20, 20, 40, 40), area=400, score=0.5, label=1)
+    residual = np.zeros((60, 80, 2), np.float32)
+    for background, reported in ((0.0, True), (0.1, False)):
+        evidence = np.full((60, 80), background, np.float32)
+        evidence[labels > 0] = 0.5
+        detector = DefaultDetector()
+        for _ in range(2):
+            detections = detector._track([region], labels, residual, np.eye(3), 1.0, 1.0, evidence)
+        assert bool(detections) == reported, f"background {background}"
+    # A fixed gate (track_score_background 0) reports it over the noisy background too.
+    detector = DefaultDetector(DefaultSettings(track_score_background=0.0))
+    for _ in range(2):
+        detections = detector._track([region], labels, residual, np.eye(3), 1.0, 1.0, evidence)
+    assert len(detections) == 1
+
+
 def test_regions_merge_nearby_blobs():
     mask = np.zeros((50, 80), bool)
     mask[10:20, 10:20] = True

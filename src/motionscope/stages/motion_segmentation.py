@@ -83,9 +83,12 @@ def velocity_consistency(
         ``(H, W)`` float32 in [0, 1].
     """
     short = cv2.magnitude(short_residual[..., 0], short_residual[..., 1])
-    expected = cv2.magnitude(long_residual[..., 0], long_residual[..., 1]) * np.float32(gap_ratio)
-    ratio = short / np.maximum(expected, np.float32(min_expected))
-    return np.clip((ratio - np.float32(low)) * np.float32(1.0 / (high - low)), 0.0, 1.0)
+    long = cv2.magnitude(long_residual[..., 0], long_residual[..., 1])
+    np.maximum(long, np.float32(min_expected / gap_ratio), out=long)
+    # ratio = short / (gap_ratio * long), mapped linearly from [low, high] to [0, 1] in one pass.
+    ramp = cv2.divide(short, long, scale=1.0 / (gap_ratio * (high - low)))
+    ramp -= np.float32(low / (high - low))
+    return np.clip(ramp, 0.0, 1.0, out=ramp)
 
 
 def texture_confidence(gray: np.ndarray, window: int = 7, full_contrast: float = 6.0) -> np.ndarray:
