@@ -173,22 +173,34 @@ def test_motion_probability_is_normalised_by_noise():
     assert motion_segmentation.motion_probability(residual, noise_scale=5.0)[0, 0] == 0.0
 
 
-def test_velocity_consistency_passes_steady_motion_not_trails():
-    short = np.zeros((4, 4, 2), np.float32)
-    long = np.zeros((4, 4, 2), np.float32)
-    long[0, 0] = (3.0, 0.0)  # steady object: 1 px/frame over a 3-frame long baseline...
-    short[0, 0] = (1.0, 0.0)  # ...and 1 px over the short one
+def test_long_baseline_gate_passes_steady_motion_not_trails():
+    short = np.zeros((5, 5, 2), np.float32)
+    long = np.zeros((5, 5, 2), np.float32)
+    long[0, 0] = (3.0, 0.0)  # steady slow object: 1 px/frame over a 3-frame long baseline...
+    short[0, 0] = (1.0, 0.0)  # ...and 1 px over the short one, under the absolute test (2 px)
     long[1, 1] = (0.0, 6.0)  # trail of a fast object: large long residual, short one noise only
     short[1, 1] = (0.0, 0.1)
-    long[2, 2] = (3.0, 0.0)  # half the expected short residual: halfway up the ramp
+    long[2, 2] = (3.0, 0.0)  # half the expected short residual: halfway up the ratio ramp
     short[2, 2] = (0.45, 0.0)
-    gate = motion_segmentation.velocity_consistency(short, long, 1 / 3, low=0.3, high=0.6)
-    assert gate.dtype == np.float32 and gate.shape == (4, 4)
-    assert gate[0, 0] == pytest.approx(1.0)
-    assert gate[1, 1] == 0.0
-    assert gate[2, 2] == pytest.approx(0.5, abs=1e-5)
-    # Where neither baseline moves, the ratio is of noise to a floor: nothing is let through.
-    assert gate[3, 3] == 0.0
+    long[3, 3] = (0.0, 30.0)  # fast, unsteady: passes the absolute test (4 sigma) alone
+    short[3, 3] = (4.0, 0.0)
+
+    def gate(ratio_high):
+        return motion_segmentation.long_baseline_gate(
+            short, long, 1.0, 1 / 3, low=2.0, high=6.0, ratio_low=0.3, ratio_high=ratio_high
+        )
+
+    steady = gate(0.6)
+    assert steady.dtype == np.float32 and steady.shape == (5, 5)
+    assert steady[0, 0] == pytest.approx(1.0)
+    assert steady[1, 1] == 0.0
+    assert steady[2, 2] == pytest.approx(0.5, abs=1e-5)
+    assert steady[3, 3] == pytest.approx(0.5)
+    # Where neither baseline moves, nothing is let through.
+    assert steady[4, 4] == 0.0
+    # Without the ratio test only the absolute one is left: the slow object is shut out.
+    absolute = gate(0.0)
+    assert absolute[0, 0] == 0.0 and absolute[3, 3] == pytest.approx(0.5)
 
 
 def test_slow_object_on_a_still_camera_found_by_the_long_baseline():

@@ -499,30 +499,20 @@ class DefaultDetector:
             )
             if fit_long.reliable or not fit.reliable:
                 # Slow objects only stand out over the long baseline, fast ones over the short one. The
-                # long one is believed only where the short residual is at least mildly unusual: that
-                # keeps out the trail a fast object leaves over several frames.
-                plausible = motion_segmentation.motion_probability(
+                # long one is believed only where the short residual is at least mildly unusual, or
+                # is what the long one predicts at constant velocity (a slow object's is too small
+                # for the first test): that keeps out the trail a fast object leaves over several
+                # frames, where the short residual is noise only.
+                plausible = motion_segmentation.long_baseline_gate(
                     residual,
-                    fit.residual_scale,
-                    noise_floor=s.noise_floor,
+                    residual_long,
+                    max(fit.residual_scale, s.noise_floor),
+                    gap / (current.index - long_index),
                     low=s.long_gate_low,
                     high=s.long_gate_high,
+                    ratio_low=s.long_ratio_low,
+                    ratio_high=s.long_ratio_high,
                 )
-                if s.long_ratio_high > 0:
-                    # A slow object's short residual is too small for the absolute gate, but it is
-                    # the long one scaled by the gap ratio (constant velocity); on a trail the long
-                    # residual is large and the short one only noise.
-                    np.maximum(
-                        plausible,
-                        motion_segmentation.velocity_consistency(
-                            residual,
-                            residual_long,
-                            gap / (current.index - long_index),
-                            low=s.long_ratio_low,
-                            high=s.long_ratio_high,
-                        ),
-                        out=plausible,
-                    )
                 if self._consistency is not None:
                     # The short baseline's occlusion and photometric checks apply to the long one too.
                     plausible *= self._consistency
@@ -652,7 +642,12 @@ class DefaultDetector:
                 continue
             # Mean residual over the group's pixels, read inside the merged box only.
             x1, y1, x2, y2 = (int(v) for v in box)
-            members = np.isin(labels[y1:y2, x1:x2], [regions[i].label for i in group])
+            inside = labels[y1:y2, x1:x2]
+            # One region per group is the usual case: a comparison is ~10x cheaper than np.isin.
+            if len(group) == 1:
+                members = inside == regions[group[0]].label
+            else:
+                members = np.isin(inside, [regions[i].label for i in group])
             px = max(int(members.sum()), 1)
             # Residual points back to where the pixel came from: the own motion is its negative.
             own = -residual[y1:y2, x1:x2][members].sum(axis=0) / px

@@ -50,32 +50,43 @@ def motion_probability(
     return np.clip((normalised - low) * np.float32(1.0 / (high - low)), 0.0, 1.0)
 
 
-def velocity_consistency(
+def long_baseline_gate(
     short_residual: np.ndarray,
     long_residual: np.ndarray,
+    noise_scale: float,
     gap_ratio: float,
-    low: float = 0.3,
-    high: float = 0.6,
+    low: float = 1.0,
+    high: float = 3.0,
+    ratio_low: float = 0.3,
+    ratio_high: float = 0.6,
     min_expected: float = 0.05,
 ) -> np.ndarray:
-    """Per-pixel factor in [0, 1]: is the short residual what the long one predicts at constant velocity?
+    """Per-pixel factor in [0, 1]: where may the long-baseline evidence be believed?
 
-    An object moving steadily has a short-baseline residual of ``gap_ratio`` times its long-baseline
-    residual. The trail it leaves behind (background it covered over the long baseline but not over
-    the short one) has a large long residual and a short residual of noise only. The factor ramps
-    linearly from 0 to 1 as ``|short| / (gap_ratio * |long|)`` goes from ``low`` to ``high``.
+    Over a long baseline a fast object leaves a trail: background it covered some frames ago but not
+    in the last one has a large long residual and a short residual of noise only. The long evidence
+    is therefore let through where the short residual is either unusual itself (a ramp from ``low``
+    to ``high`` noise standard deviations) or what the long one predicts at constant velocity: a
+    slow object moving steadily has a short residual of ``gap_ratio`` times its long one, too small
+    for the first test. The second ramp goes from 0 to 1 as ``|short| / (gap_ratio * |long|)`` goes
+    from ``ratio_low`` to ``ratio_high``; the factor is the larger of the two.
 
     Parameters
     ----------
     short_residual, long_residual : ndarray
         ``(H, W, 2)`` residual flows of the short and the long baseline, px.
+    noise_scale : float
+        Noise standard deviation of the short residual, px (already floored by the caller).
     gap_ratio : float
         Short gap over long gap (frames), in (0, 1].
     low, high : float
-        Ratio of observed to expected short residual mapping to 0 and 1.
+        Normalised short residual mapping to 0 and 1 in the first test.
+    ratio_low, ratio_high : float
+        Ratio of observed to expected short residual mapping to 0 and 1; ``ratio_high`` <= 0 turns
+        the second test off.
     min_expected : float
-        Smallest expected short residual, px (avoids dividing by zero where the long one vanishes;
-        there the long evidence is zero anyway).
+        Smallest expected short residual, px (where the long one vanishes the long evidence is zero
+        anyway; this only avoids dividing by zero).
 
     Returns
     -------
@@ -83,12 +94,18 @@ def velocity_consistency(
         ``(H, W)`` float32 in [0, 1].
     """
     short = cv2.magnitude(short_residual[..., 0], short_residual[..., 1])
-    long = cv2.magnitude(long_residual[..., 0], long_residual[..., 1])
-    np.maximum(long, np.float32(min_expected / gap_ratio), out=long)
-    # ratio = short / (gap_ratio * long), mapped linearly from [low, high] to [0, 1] in one pass.
-    ramp = cv2.divide(short, long, scale=1.0 / (gap_ratio * (high - low)))
-    ramp -= np.float32(low / (high - low))
-    return np.clip(ramp, 0.0, 1.0, out=ramp)
+    scale = 1.0 / (high - low)
+    gate = short * np.float32(scale / noise_scale)
+    gate -= np.float32(low * scale)
+    if ratio_high > 0:
+        long = cv2.magnitude(long_residual[..., 0], long_residual[..., 1])
+        np.maximum(long, np.float32(min_expected / gap_ratio), out=long)
+        ratio_scale = 1.0 / (ratio_high - ratio_low)
+        # ratio = short / (gap_ratio * long), mapped linearly from [ratio_low, ratio_high] in one pass.
+        steady = cv2.divide(short, long, scale=ratio_scale / gap_ratio)
+        steady -= np.float32(ratio_low * ratio_scale)
+        np.maximum(gate, steady, out=gate)
+    return np.clip(gate, 0.0, 1.0, out=gate)
 
 
 def texture_confidence(gray: np.ndarray, window: int = 7, full_contrast: float = 6.0) -> np.ndarray:
