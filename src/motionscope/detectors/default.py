@@ -10,8 +10,9 @@ Per frame (a working size of ``work_width`` px, the mask is upsampled at the end
 4. evidence: residual flow / background noise -> probability, weighted by texture (flow is
    meaningless in flat areas) and by whether the flow explains the pixel better than the camera;
    a second, long baseline (``long_gap`` frames back, homography chained from the one-frame fits)
-   makes slow objects stand out; the result is accumulated over frames, carried along the flow
-   (:mod:`motionscope.stages.motion_segmentation`);
+   makes slow objects stand out (believed where the short residual is unusual too, or is what the
+   long one predicts at constant velocity, so fast objects leave no trail); the result is
+   accumulated over frames, carried along the flow (:mod:`motionscope.stages.motion_segmentation`);
 5. mask: thresholded evidence, cleaned, split into regions (nearby blobs merged); an object-vs-
    surroundings colour model re-decides the pixels around each region (fills the object, removes the
    flow's halo) and tightens the boxes; each box is then shrunk towards the region's confidently moving
@@ -19,7 +20,8 @@ Per frame (a working size of ``work_width`` px, the mask is upsampled at the end
    ``colour_threshold``) is clipped to the boxes;
 6. tracking: regions -> boxes with ``track_id`` (:mod:`motionscope.stages.tracking`); boxes on one
    tracked object are merged, a track is reported once it has been seen ``min_hits`` times and only
-   while its running mean evidence is at least ``min_track_score``.
+   while its running mean evidence is at least ``min_track_score`` plus ``track_score_background``
+   times the frame's mean evidence outside all regions (the gate rises on a noisy background).
 
 Online: the output for frame ``t`` depends only on frames up to ``t``.
 """
@@ -99,8 +101,8 @@ class DefaultSettings:
         Blobs closer than this fraction of the frame diagonal are merged into one object.
     min_track_score : float
         A track is reported only while the running mean of its regions' mean evidence is at least
-        this (plus the background term below): background noise (parallax, water, flow errors) that passes the mask threshold (0.35)
-        rarely stays well above it, real objects do.
+        this (plus the background term below): background noise (parallax, water, flow errors) that
+        passes the mask threshold (0.35) rarely stays well above it, real objects do.
     track_score_background : float
         The report gate is ``min_track_score`` plus this times the mean evidence outside every region
         of the frame: where the background is noisy (water, parallax) a track must stand out further
@@ -630,8 +632,8 @@ class DefaultDetector:
             # the background poorly (water, parallax, flow errors), stray evidence is common and a
             # track has to stand out further from it; on a clean background a weak but steadily
             # moving object is kept. Region scores are mean evidence, so sum minus theirs is the rest.
-            inside = float(sum(r.area for r in regions))
-            outside = evidence.size - inside
+            covered = float(sum(r.area for r in regions))
+            outside = evidence.size - covered
             if outside > 0:
                 rest = float(evidence.sum()) - sum(r.score * r.area for r in regions)
                 gate += self.settings.track_score_background * max(rest, 0.0) / outside
