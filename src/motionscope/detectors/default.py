@@ -15,8 +15,10 @@ Per frame (a working size of ``work_width`` px, the mask is upsampled at the end
 5. mask: thresholded evidence, cleaned, split into regions (nearby blobs merged); an object-vs-
    surroundings colour model re-decides the pixels around each region (fills the object, removes the
    flow's halo) and tightens the boxes; each box is then shrunk towards the region's confidently moving
-   core (evidence >= ``core_level``), and the reported mask (decided at the stricter
-   ``colour_threshold``) is clipped to the boxes;
+   core (evidence >= ``core_level``); the reported mask is the colour-filled score re-decided inside
+   the boxes by a second colour model learnt from that score (``mask_hug``: it takes the background
+   right next to the object into the background model, so the flow's halo drops out), interpolated
+   to full size and thresholded there at ``hug_threshold``;
 6. tracking: regions -> boxes with ``track_id`` (:mod:`motionscope.stages.tracking`); boxes on one
    tracked object are merged, a track is reported once it has been seen ``min_hits`` times and only
    while its running mean evidence is at least ``min_track_score``.
@@ -141,6 +143,23 @@ class DefaultSettings:
         spans the frame width.
     long_gate_low, long_gate_high : float
         Short-baseline normalised residual over which the long-baseline evidence is let through (0 to 1).
+    mask_hug : bool
+        Make the reported mask hug the object (:func:`~motionscope.stages.motion_segmentation.hug_score`):
+        the colour-filled score is re-decided by a second colour model learnt from the score itself
+        (the background next to the object included), lightly blurred, interpolated to full size and
+        only then thresholded at ``hug_threshold``. Needs ``colour_fill``; the mask is then always
+        confined to the boxes.
+    hug_weight : float
+        Weight of the second colour model's posterior against the colour-filled score.
+    hug_bins : int
+        Histogram bins per channel of the second colour model (finer than ``colour_bins``: it is
+        trained on many more object pixels).
+    hug_radius : int
+        Radius of the refinement's Gaussian blur, working px (0 = no blur).
+    hug_threshold : float
+        Level the refined, interpolated score must exceed for a pixel to be in the reported mask
+        (stricter than ``colour_threshold``: the second colour model fills the object's inside, so a
+        higher level only trims its rim).
     """
 
     work_width: int = 256
@@ -186,6 +205,11 @@ class DefaultSettings:
     second_plane: bool = False
     long_gate_low: float = 1.0
     long_gate_high: float = 3.0
+    mask_hug: bool = True
+    hug_weight: float = 0.5
+    hug_bins: int = 16
+    hug_radius: int = 3
+    hug_threshold: float = 0.65
 
 
 def _shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -522,6 +546,7 @@ class DefaultDetector:
         regions, labels = motion_segmentation.extract_regions(motion_mask, evidence, min_area, merge_radius)
         mask_small = labels > 0
         mask_out = None
+        colour_score = None
         if s.colour_fill and regions:
             colour_score = motion_segmentation.colour_blend(
                 bgr_small, evidence_map, labels, regions, bins=s.colour_bins, weight=s.colour_weight
@@ -530,7 +555,7 @@ class DefaultDetector:
             mask_small = cv2.morphologyEx((colour_score > 0.5).view(np.uint8), cv2.MORPH_OPEN, opening).view(
                 bool
             )
-            if s.colour_threshold != 0.5:
+            if s.colour_threshold != 0.5 and not s.mask_hug:
                 # The reported mask is decided more strictly than the mask the boxes come from: the
                 # stricter level trims the flow's blurry rim off the mask but would split boxes.
                 mask_out = cv2.morphologyEx(
@@ -546,9 +571,19 @@ class DefaultDetector:
                 for r in regions
             ]
         self._last_mask = mask_small
+        hugged = None
+        if s.mask_hug and colour_score is not None:
+            hugged = motion_segmentation.hug_score(
+                bgr_small,
+                colour_score,
+                [r.box for r in regions],
+                bins=s.hug_bins,
+                weight=s.hug_weight,
+                radius=s.hug_radius,
+            )
         if mask_out is not None:
             mask_small = mask_out
-        if s.clip_mask_to_boxes and regions:
+        if s.clip_mask_to_boxes and regions and hugged is None:
             # The reported mask agrees with the boxes: the rim the boxes were shrunk off (smeared flow,
             # ground parallax, splashes) is left out of it too. The camera fit still excludes the
             # whole unclipped mask next frame.
@@ -564,8 +599,13 @@ class DefaultDetector:
         t5 = time.perf_counter()
         timings["tracking"] = (t5 - t4) * 1000
 
-        mask = cv2.resize(mask_small.view(np.uint8) * np.uint8(255), (w, h), interpolation=cv2.INTER_LINEAR)
-        mask = cv2.threshold(mask, 127, 255, cv2.THRESH_BINARY)[1]
+        if hugged is not None:
+            mask = motion_segmentation.upsample_threshold(hugged, (w, h), s.hug_threshold)
+        else:
+            mask = cv2.resize(
+                mask_small.view(np.uint8) * np.uint8(255), (w, h), interpolation=cv2.INTER_LINEAR
+            )
+            mask = cv2.threshold(mask, 127, 255, cv2.THRESH_BINARY)[1]
         shift, angle, direction = ego_motion.summarise_transform(fit.transform, (wh, ww), scale=(sx + sy) / 2)
         camera = CameraMotion(
             shift=shift,

@@ -384,6 +384,111 @@ def colour_refine(
     return score > threshold
 
 
+def hug_score(
+    bgr: np.ndarray,
+    score: np.ndarray,
+    boxes: list[tuple[int, int, int, int]],
+    bins: int = 16,
+    margin: float = 0.2,
+    weight: float = 0.5,
+    fg_level: float = 0.55,
+    bg_level: float = 0.3,
+    radius: int = 3,
+) -> np.ndarray:
+    """Make an object score hug the object with a second colour model learnt from the score itself.
+
+    The score of :func:`colour_blend` still takes in a rim of background around the object, because
+    its colour model learns the object from the motion evidence, which the flow smears over that rim.
+    Here the object's colours are learnt from the pixels the score already calls object (above
+    ``fg_level``, inside the box) and the background's from what it rejects (below ``bg_level``) and
+    from the box's immediate surroundings, so the background colours right next to the object are in
+    the background model. The blend ``weight * P(object | colour) + (1 - weight) * score`` follows
+    the object's colour edges pixel by pixel; a small Gaussian blur then removes the isolated pixels
+    whose colour happens to match the other side (a guided filter did only marginally better at
+    several times the cost).
+
+    Parameters
+    ----------
+    bgr : ndarray
+        ``(H, W, 3)`` uint8 frame at working size.
+    score : ndarray
+        ``(H, W)`` float32 object score in [0, 1] (e.g. from :func:`colour_blend`).
+    boxes : list of tuple of int
+        ``(x1, y1, x2, y2)`` object boxes (x2/y2 exclusive); the result is 0 outside them.
+    bins : int
+        Histogram bins per colour channel.
+    margin : float
+        Each box is grown by this fraction of its size for the background model.
+    weight : float
+        Weight of the colour posterior against ``score``, in [0, 1].
+    fg_level, bg_level : float
+        Score levels above / below which a pixel trains the object / background colour model.
+    radius : int
+        Radius of the Gaussian blur (kernel side ``2 * radius + 1``), px; 0 = no blur.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` float32 refined score, 0 outside ``boxes`` (the highest where boxes overlap).
+    """
+    h, w = score.shape
+    out = np.zeros((h, w), np.float32)
+    n_codes = bins**3
+    for x, y, x2, y2 in boxes:
+        gx, gy = int((x2 - x) * margin) + 2, int((y2 - y) * margin) + 2
+        x1, y1, x3, y3 = max(0, x - gx), max(0, y - gy), min(w, x2 + gx), min(h, y2 + gy)
+        roi = score[y1:y3, x1:x3]
+        inside = np.zeros(roi.shape, bool)
+        inside[y - y1 : y2 - y1, x - x1 : x2 - x1] = True
+        fg = (roi > fg_level) & inside
+        bg = (roi < bg_level) | ~inside
+        # The models learn from the grown box; only the box and the blur's reach are re-decided.
+        rx1, ry1 = max(x1, x - radius), max(y1, y - radius)
+        rx2, ry2 = min(x3, x2 + radius), min(y3, y2 + radius)
+        refined = score[ry1:ry2, rx1:rx2]
+        if fg.sum() >= 10 and bg.sum() >= 10:
+            q = (bgr[y1:y3, x1:x3].astype(np.uint16) * bins) >> 8
+            codes = (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
+            fg_hist = np.bincount(codes[fg], minlength=n_codes).astype(np.float32)
+            bg_hist = np.bincount(codes[bg], minlength=n_codes).astype(np.float32)
+            # Class densities with a small prior, as in colour_blend.
+            fg_hist = (fg_hist + 0.1) / (fg_hist.sum() + 0.1 * n_codes)
+            bg_hist = (bg_hist + 0.1) / (bg_hist.sum() + 0.1 * n_codes)
+            posterior = (fg_hist / (fg_hist + bg_hist))[codes[ry1 - y1 : ry2 - y1, rx1 - x1 : rx2 - x1]]
+            refined = np.float32(weight) * posterior + np.float32(1.0 - weight) * refined
+        if radius > 0:
+            side = 2 * radius + 1
+            refined = cv2.GaussianBlur(refined.astype(np.float32), (side, side), 0)
+        box_out = out[y:y2, x:x2]
+        np.maximum(box_out, refined[y - ry1 : y2 - ry1, x - rx1 : x2 - rx1], out=box_out)
+    return out
+
+
+def upsample_threshold(score: np.ndarray, size: tuple[int, int], threshold: float) -> np.ndarray:
+    """Full-size binary mask from a working-size soft score: interpolate the score, then threshold it.
+
+    Thresholding after the (bilinear) interpolation puts the mask's outline between working pixels,
+    where the score crosses the level, instead of on the blocky grid of an upsampled binary mask; it
+    costs no more (OpenCV resizes float32 maps about as fast as uint8 ones).
+
+    Parameters
+    ----------
+    score : ndarray
+        ``(h, w)`` float32 score at working size.
+    size : tuple of int
+        ``(W, H)`` of the output mask.
+    threshold : float
+        Level the interpolated score must exceed.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` uint8 mask, 255 = object.
+    """
+    big = cv2.resize(score.astype(np.float32, copy=False), size, interpolation=cv2.INTER_LINEAR)
+    return cv2.compare(big, float(threshold), cv2.CMP_GT)
+
+
 @dataclass
 class Region:
     """One connected foreground region (possibly several merged blobs) at working size.

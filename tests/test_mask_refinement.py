@@ -1,0 +1,105 @@
+"""Mask refinement of the default profile: the reported mask must hug the object, not its flow halo."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from motionscope.detectors.base import FrameInput
+from motionscope.detectors.default import DefaultDetector, DefaultSettings
+from motionscope.stages import motion_segmentation
+from motionscope.synthetic import make_sequence
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    return float((a & b).sum() / max((a | b).sum(), 1))
+
+
+def _scene(seed: int = 0):
+    """Working-size frame: mixed-colour background, a red ellipse, and a score with a wide halo.
+
+    The score imitates the colour-filled score the detector hands over: high on the object, still
+    above the old reporting level on a 5 px rim of background around it (the flow's halo).
+    """
+    rng = np.random.default_rng(seed)
+    h, w = 144, 256
+    palette = np.array([[40, 140, 60], [200, 200, 200], [90, 90, 90], [30, 60, 160]], np.uint8)
+    blocks = rng.integers(0, len(palette), (h // 4 + 1, w // 4 + 1))
+    bgr = np.repeat(np.repeat(palette[blocks], 4, axis=0), 4, axis=1)[:h, :w].copy()
+    obj = np.zeros((h, w), np.uint8)
+    cv2.ellipse(obj, (120, 70), (30, 40), 0, 0, 360, 1, -1)
+    obj = obj.astype(bool)
+    bgr[obj] = (30, 30, 220)
+    bgr = np.clip(bgr.astype(np.int16) + rng.normal(0, 4, bgr.shape), 0, 255).astype(np.uint8)
+    halo = cv2.dilate(obj.view(np.uint8), np.ones((11, 11), np.uint8)).astype(bool)
+    score = np.where(obj, 0.9, np.where(halo, 0.7, 0.05)).astype(np.float32)
+    ys, xs = np.nonzero(halo)
+    box = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
+    return bgr, score, obj, box
+
+
+def test_hug_score_removes_the_halo_and_keeps_the_object():
+    bgr, score, obj, box = _scene()
+    before = score > 0.55
+    assert _iou(before, obj) < 0.75  # the halo makes the unrefined mask much too big
+    refined = motion_segmentation.hug_score(bgr, score, [box])
+    after = refined > 0.65
+    assert _iou(after, obj) > 0.9
+    # Recall is kept: nearly all of the object survives.
+    assert (after & obj).sum() >= 0.95 * obj.sum()
+
+
+def test_hug_score_is_zero_outside_the_boxes():
+    bgr, score, obj, box = _scene(1)
+    score[:10, :10] = 1.0  # confident pixels outside every box are not reported
+    refined = motion_segmentation.hug_score(bgr, score, [box])
+    inside = np.zeros(score.shape, bool)
+    x1, y1, x2, y2 = box
+    inside[y1:y2, x1:x2] = True
+    assert refined.dtype == np.float32
+    assert (refined[~inside] == 0).all()
+    assert refined[inside].max() > 0.65
+    assert not motion_segmentation.hug_score(bgr, score, []).any()
+
+
+def test_hug_score_without_enough_training_pixels_only_blurs():
+    bgr, score, obj, box = _scene(2)
+    flat = np.full(score.shape, 0.4, np.float32)  # no pixel confident either way: no colour model
+    refined = motion_segmentation.hug_score(bgr, flat, [box], radius=2)
+    x1, y1, x2, y2 = box
+    np.testing.assert_allclose(refined[y1:y2, x1:x2], 0.4, atol=1e-5)
+
+
+def test_upsample_threshold_gives_a_smooth_full_size_outline():
+    # A disc rendered finely, and its working-size coverage (the soft score a detector would have).
+    big = np.zeros((480, 854), np.uint8)
+    cv2.circle(big, (400, 240), 100, 1, -1)
+    small = cv2.resize(big.astype(np.float32), (256, 144), interpolation=cv2.INTER_AREA)
+    mask = motion_segmentation.upsample_threshold(small, (854, 480), 0.5)
+    assert mask.shape == (480, 854) and mask.dtype == np.uint8
+    assert set(np.unique(mask)) <= {0, 255}
+    blocky = cv2.resize((small > 0.5).view(np.uint8), (854, 480), interpolation=cv2.INTER_NEAREST)
+    truth = big > 0
+    assert _iou(mask > 0, truth) > 0.98
+    assert _iou(mask > 0, truth) > _iou(blocky > 0, truth)
+    # The level is the score's: a higher one gives a smaller mask.
+    assert (motion_segmentation.upsample_threshold(small, (854, 480), 0.9) > 0).sum() < (mask > 0).sum()
+
+
+def _mask_ious(settings: DefaultSettings) -> list[float]:
+    seq = make_sequence(12, size=(480, 270), motion="pan", seed=5)
+    detector, previous, ious = DefaultDetector(settings), None, []
+    for i, image in enumerate(seq.frames):
+        frame = FrameInput(i, image, cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+        out = detector.process(frame, previous)
+        previous = frame
+        if i >= 4:
+            ious.append(_iou(out.mask > 0, seq.masks[i] > 0))
+    return ious
+
+
+def test_detector_mask_hugs_the_synthetic_object():
+    hugged = _mask_ious(DefaultSettings())
+    plain = _mask_ious(DefaultSettings(mask_hug=False))
+    assert min(hugged) > 0.85
+    assert np.mean(hugged) > np.mean(plain)
