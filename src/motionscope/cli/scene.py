@@ -29,6 +29,11 @@ def register(sub) -> None:
     p.add_argument(
         "--models", metavar="DIR", help="models folder: use the ADE20K scene model (needs ai-edge-litert)"
     )
+    p.add_argument(
+        "--model-alone",
+        action="store_true",
+        help="with --models: the model's map without the colour rules' texture check (for comparison)",
+    )
     p.add_argument("--width", type=int, default=160, help="working width of the colour rules (default 160)")
     p.set_defaults(func=run)
 
@@ -50,7 +55,7 @@ def run(args) -> int:
     if args.width < 16:
         raise OptionError("--width must be at least 16")
     images = image_source(Path(args.input))
-    parser = load_scene_parser(args.models) if args.models else None
+    parser = load_scene_parser(args.models, args.model_alone) if args.models else None
     out = Path(args.out)
     scene_dir = ensure_dir(out / "scene")
     legend_dir = ensure_dir(out / "legend") if args.legend else None

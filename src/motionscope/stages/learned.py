@@ -227,6 +227,25 @@ def box_evidence(box, learned: list[LearnedBox], min_relative_area: float = 0.08
     return evidence
 
 
+@dataclass(frozen=True)
+class SceneFusion:
+    """Limits of the combination of the scene model with the colour rules' image measures.
+
+    The model reads the sky seen through a tree crown as sky; the scene-parts ground truth (and the
+    thesis's notion of a tree as one part of the scene) counts the whole crown as tree. Open sky is
+    smooth, while a crown against the sky is full of leaf edges, so model sky that is textured, where
+    the model itself gives tree some probability, is tree (:func:`textured_sky_to_tree`).
+
+    ``sky_tree_texture`` is in :func:`~motionscope.stages.scene.texture_map` units at the colour
+    rules' working width (160 px); ``sky_tree_min_probability`` is the model's summed softmax
+    probability of the ADE classes that map to tree. Both were chosen on the even-numbered
+    scene-parts images (docs/recognition.md).
+    """
+
+    sky_tree_texture: float = 14.0
+    sky_tree_min_probability: float = 0.05
+
+
 class AdeSceneParser:
     """DeepLabv3-MobileNetV2 ADE20K scene parser (``ai-edge-litert``), mapped to scene-part ids.
 
@@ -240,8 +259,11 @@ class AdeSceneParser:
 
     input_size = 513
 
-    def __init__(self, model_dir: str | Path, num_threads: int = 1) -> None:
+    def __init__(
+        self, model_dir: str | Path, num_threads: int = 1, fusion: SceneFusion | None = SceneFusion()
+    ) -> None:
         model_dir = Path(model_dir)
+        self.fusion = fusion
         model = model_dir / "deeplabv3_mobilenetv2_ade20k.tflite"
         labels = model_dir / "labels.txt"
         if not model.is_file() or not labels.is_file():
@@ -267,8 +289,8 @@ class AdeSceneParser:
         self.indoor_ids = np.array([k for k, n in enumerate(names) if n in ADE_INDOOR])
         self.outdoor_ids = np.array([k for k, n in enumerate(names) if n in ADE_OUTDOOR])
 
-    def classes(self, bgr: np.ndarray) -> np.ndarray:
-        """ADE20K class index (0-150) per pixel at model resolution, aspect ratio of ``bgr`` kept."""
+    def logits(self, bgr: np.ndarray) -> np.ndarray:
+        """The model's 151 class logits per pixel at model resolution, aspect ratio of ``bgr`` kept."""
         h, w = bgr.shape[:2]
         scale = self.input_size / max(h, w)
         nh, nw = max(1, round(h * scale)), max(1, round(w * scale))
@@ -277,7 +299,11 @@ class AdeSceneParser:
         x[0, :nh, :nw] = rgb.astype(np.float32) / 127.5 - 1.0
         self.interpreter.set_tensor(self._in, x)
         self.interpreter.invoke()
-        return self.interpreter.get_tensor(self._out)[0, :nh, :nw].argmax(axis=-1).astype(np.uint8)
+        return self.interpreter.get_tensor(self._out)[0, :nh, :nw]
+
+    def classes(self, bgr: np.ndarray) -> np.ndarray:
+        """ADE20K class index (0-150) per pixel at model resolution, aspect ratio of ``bgr`` kept."""
+        return self.logits(bgr).argmax(axis=-1).astype(np.uint8)
 
     def setting(self, ade: np.ndarray) -> tuple[str, float]:
         """Indoor/outdoor and a confidence from the pixel areas of indoor-only and outdoor-only classes."""
@@ -300,7 +326,8 @@ class AdeSceneParser:
         from .scene import recognise_scene
 
         h, w = bgr.shape[:2]
-        ade = self.classes(bgr)
+        logits = self.logits(bgr)
+        ade = logits.argmax(axis=-1).astype(np.uint8)
         model_setting, model_confidence = self.setting(ade)
         lut = self.outdoor_lut if model_setting == "outdoor" else self.lut
         part_map = sky_holes_to_tree(lut[ade])
@@ -308,7 +335,60 @@ class AdeSceneParser:
         setting, confidence = combine_settings(
             (model_setting, model_confidence), (colour.setting, colour.setting_confidence)
         )
-        return cv2.resize(part_map, (w, h), interpolation=cv2.INTER_NEAREST), setting, confidence
+        part_map = cv2.resize(part_map, (w, h), interpolation=cv2.INTER_NEAREST)
+        if self.fusion is not None:
+            tree = part_probability(logits, lut, CLASS_IDS["tree"], (h, w))
+            part_map = textured_sky_to_tree(part_map, colour.texture, tree, self.fusion)
+        return part_map, setting, confidence
+
+
+def part_probability(logits: np.ndarray, lut: np.ndarray, part_id: int, shape: tuple[int, int]) -> np.ndarray:
+    """Model probability of one scene part (softmax summed over its ADE classes) at ``shape`` = (H, W).
+
+    The model's output is its own 129x129 map scaled up 4x (align-corners bilinear), so every 4th
+    row and column holds the network's logits themselves: the softmax runs on those (1/16 of the
+    work) and the probability is scaled to the frame with linear interpolation.
+    """
+    grid = logits[::4, ::4].astype(np.float32)
+    e = np.exp(grid - grid.max(axis=-1, keepdims=True))
+    prob = e[..., lut == part_id].sum(axis=-1) / e.sum(axis=-1)
+    return cv2.resize(prob.astype(np.float32), (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR)
+
+
+def textured_sky_to_tree(
+    part_map: np.ndarray, texture: np.ndarray, tree_probability: np.ndarray, fusion: SceneFusion | None = None
+) -> np.ndarray:
+    """Relabel ``sky`` pixels that are textured and where the model gives tree some probability as tree.
+
+    Parameters
+    ----------
+    part_map : ndarray
+        ``(H, W)`` uint8 scene-part ids from the model.
+    texture : ndarray
+        The colour rules' texture measure (:func:`~motionscope.stages.scene.texture_map`) at any size;
+        it is scaled to ``(H, W)`` linearly.
+    tree_probability : ndarray
+        ``(H, W)`` model probability of tree (:func:`part_probability`).
+    fusion : SceneFusion, optional
+        The two limits (defaults documented on :class:`SceneFusion`).
+
+    Returns
+    -------
+    ndarray
+        A copy of ``part_map`` with those pixels set to tree.
+    """
+    fusion = fusion or SceneFusion()
+    h, w = part_map.shape
+    if texture.shape != (h, w):
+        texture = cv2.resize(texture.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+    move = (
+        (part_map == CLASS_IDS["sky"])
+        & (texture > fusion.sky_tree_texture)
+        & (tree_probability > fusion.sky_tree_min_probability)
+    )
+    out = part_map.copy()
+    out[move] = CLASS_IDS["tree"]
+    return out
 
 
 def combine_settings(*votes: tuple[str, float]) -> tuple[str, float]:
@@ -361,10 +441,14 @@ def load_object_detector(models_dir: str | Path | None) -> FastestDetector | Non
     return FastestDetector(sub if sub.is_dir() else root)
 
 
-def load_scene_parser(models_dir: str | Path | None) -> AdeSceneParser | None:
-    """ADE20K parser from ``models_dir/deeplabv3-mnv2-ade20k`` (or ``models_dir``); None without a folder."""
+def load_scene_parser(models_dir: str | Path | None, model_alone: bool = False) -> AdeSceneParser | None:
+    """ADE20K parser from ``models_dir/deeplabv3-mnv2-ade20k`` (or ``models_dir``); None without a folder.
+
+    ``model_alone`` leaves out the combination with the colour rules' texture (:class:`SceneFusion`),
+    so the model's own map can be measured.
+    """
     if models_dir is None:
         return None
     root = Path(models_dir)
     sub = root / "deeplabv3-mnv2-ade20k"
-    return AdeSceneParser(sub if sub.is_dir() else root)
+    return AdeSceneParser(sub if sub.is_dir() else root, fusion=None if model_alone else SceneFusion())

@@ -36,6 +36,8 @@ class RecogniserSettings:
         Use FastestDet evidence when ``models_dir`` has it.
     use_scene_model : bool
         Use the ADE20K parser for the scene (needs ``ai-edge-litert``; ~0.2-1 s per frame).
+    scene_model_alone : bool
+        With the scene model, leave out its combination with the colour rules' texture (for comparison).
     smoothing_window : int
         Frames over which label scores are averaged per track id (1 = off).
     """
@@ -45,6 +47,7 @@ class RecogniserSettings:
     scene_width: int = 160
     use_object_model: bool = True
     use_scene_model: bool = False
+    scene_model_alone: bool = False
     smoothing_window: int = 15
 
 
@@ -82,7 +85,11 @@ class Recogniser:
         self.object_model = (
             load_object_detector(s.models_dir) if s.models_dir and s.use_object_model else None
         )
-        self.scene_model = load_scene_parser(s.models_dir) if s.models_dir and s.use_scene_model else None
+        self.scene_model = (
+            load_scene_parser(s.models_dir, s.scene_model_alone)
+            if s.models_dir and s.use_scene_model
+            else None
+        )
         self.smoother = TrackLabelSmoother(s.smoothing_window)
         self.last_scene: SceneResult | None = None
         self._frame_shape: tuple[int, int] | None = None

@@ -124,6 +124,9 @@ class SceneResult:
         The colour masks at working resolution (uint8, 255 = colour), for figures.
     work_map : ndarray or None
         The class map at working resolution (cheaper for per-box context look-ups).
+    texture : ndarray or None
+        The texture measure (:func:`texture_map`) at working resolution, for the combination with a
+        scene model (:func:`~motionscope.stages.learned.textured_sky_to_tree`).
     """
 
     map: np.ndarray
@@ -133,6 +136,7 @@ class SceneResult:
     colour_shares: dict[str, float] = field(default_factory=dict)
     colour_masks: dict[str, np.ndarray] = field(default_factory=dict)
     work_map: np.ndarray | None = None
+    texture: np.ndarray | None = None
 
     def summary(self) -> dict:
         """JSON-able summary: setting, confidence and part shares (rounded)."""
@@ -507,6 +511,7 @@ def recognise_scene(
         colour_shares={k: float((v > 0).mean()) for k, v in masks.items()},
         colour_masks=masks,
         work_map=small_map,
+        texture=texture,
     )
 
 
