@@ -254,7 +254,9 @@ class AdeSceneParser:
     into the square input instead cost 0.05 mean IoU on the scene-parts images (docs/recognition.md).
     The 150 classes are mapped with :data:`ADE_TO_PART`, and, when the scene is judged outdoors, with
     :data:`ADE_OUTDOOR_OVERRIDES` on top; small sky blobs inside tree crowns become tree
-    (:func:`sky_holes_to_tree`).
+    (:func:`sky_holes_to_tree`). With ``fusion`` (default :class:`SceneFusion`) the map is combined
+    with the colour rules' texture: textured model sky where the model gives tree some probability
+    becomes tree (:func:`textured_sky_to_tree`); ``fusion=None`` keeps the model's own map.
     """
 
     input_size = 513
