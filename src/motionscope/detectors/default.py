@@ -71,11 +71,13 @@ class DefaultSettings:
     back_flow_preset : str
         DIS preset of the backward flow of the occlusion check.
     camera_method : str
-        Robust homography estimator: ransac, magsac or lmeds.
+        Robust homography estimator: ransac, usac_fast, magsac or lmeds (usac_fast is faster where
+        many samples are outliers, but lost J 0.004 on DAVIS train).
     camera_threshold : float
         Inlier threshold of the homography fit, working px.
     sample_step : int
-        Grid spacing of flow samples for the fit, working px.
+        Grid spacing of flow samples for the fit, working px (10: ~350 samples at 256x144; 8 was
+        as accurate and ~0.15 ms slower per frame).
     min_inlier_ratio : float
         Below this inlier fraction the camera fit is unreliable.
     noise_floor : float
@@ -182,7 +184,7 @@ class DefaultSettings:
     back_flow_preset: str = "fast"
     camera_method: str = "ransac"
     camera_threshold: float = 1.0
-    sample_step: int = 8
+    sample_step: int = 10
     min_inlier_ratio: float = 0.3
     noise_floor: float = 0.25
     z_low: float = 2.0

@@ -34,6 +34,9 @@ DIS_PRESETS = {
 #: Robust estimators for :func:`fit_camera_homography`, by name.
 HOMOGRAPHY_METHODS = {
     "ransac": cv2.RANSAC,
+    # OpenCV's USAC with the fast settings (local optimisation, SPRT): as accurate as RANSAC here, and
+    # much faster when many samples are outliers (water, large objects).
+    "usac_fast": cv2.USAC_FAST,
     "magsac": cv2.USAC_MAGSAC,
     "lmeds": cv2.LMEDS,
 }

@@ -177,26 +177,17 @@ def photometric_support(
         opposite, 0.5 when neither is distinguishable.
     """
     h, w = current_gray.shape
-    xs = np.arange(w, dtype=np.float32)[None, :]
-    ys = np.arange(h, dtype=np.float32)[:, None]
-    cur = current_gray.astype(np.float32)
-    by_flow = cv2.remap(
-        reference_gray,
-        xs + flow[..., 0],
-        ys + flow[..., 1],
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    ).astype(np.float32)
-    camera_flow = flow - residual
-    by_camera = cv2.remap(
-        reference_gray,
-        xs + camera_flow[..., 0],
-        ys + camera_flow[..., 1],
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    ).astype(np.float32)
-    err_flow = cv2.boxFilter(np.abs(cur - by_flow), -1, (window, window))
-    err_camera = cv2.boxFilter(np.abs(cur - by_camera), -1, (window, window))
+    # Remap tables built in place and errors taken on uint8 (cv2.absdiff) then box-filtered straight
+    # to float: the same result as float arithmetic, at under half the cost.
+    map_x = np.arange(w, dtype=np.float32)[None, :] + flow[..., 0]
+    map_y = np.arange(h, dtype=np.float32)[:, None] + flow[..., 1]
+    by_flow = cv2.remap(reference_gray, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    # The camera-only flow is ``flow - residual``.
+    map_x -= residual[..., 0]
+    map_y -= residual[..., 1]
+    by_camera = cv2.remap(reference_gray, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    err_flow = cv2.boxFilter(cv2.absdiff(current_gray, by_flow), cv2.CV_32F, (window, window))
+    err_camera = cv2.boxFilter(cv2.absdiff(current_gray, by_camera), cv2.CV_32F, (window, window))
     contrast = (err_camera - err_flow) / (err_camera + err_flow + np.float32(noise))
     support = np.clip(np.float32(0.5) + contrast, 0.0, 1.0)
     if flow_error_scale > 0:
