@@ -340,30 +340,19 @@ def fit_second_plane(
     )
 
 
-def camera_source_coords(transform: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Where each current-frame pixel was in the reference frame if only the camera moved.
+_GRIDS: dict[tuple[int, int], np.ndarray] = {}
 
-    Parameters
-    ----------
-    transform : ndarray
-        ``(3, 3)`` reference->current homography.
-    shape : (H, W)
-        Frame size.
 
-    Returns
-    -------
-    src_x, src_y : ndarray
-        ``(H, W)`` float32 reference coordinates (usable as ``cv2.remap`` maps).
-    """
-    h, w = shape
-    inverse = np.linalg.inv(np.asarray(transform, np.float64)).astype(np.float32)
-    xs = np.arange(w, dtype=np.float32)[None, :]
-    ys = np.arange(h, dtype=np.float32)[:, None]
-    # Separable terms: no (H*W, 3) array is built.
-    denom = inverse[2, 0] * xs + inverse[2, 1] * ys + inverse[2, 2]
-    src_x = (inverse[0, 0] * xs + inverse[0, 1] * ys + inverse[0, 2]) / denom
-    src_y = (inverse[1, 0] * xs + inverse[1, 1] * ys + inverse[1, 2]) / denom
-    return src_x, src_y
+def _pixel_grid(h: int, w: int) -> np.ndarray:
+    """``(H, W, 2)`` float32 pixel coordinates (x, y), cached per size (one or two sizes per run)."""
+    grid = _GRIDS.get((h, w))
+    if grid is None:
+        if len(_GRIDS) > 8:
+            _GRIDS.clear()
+        xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        grid = _GRIDS[(h, w)] = np.dstack([xs, ys])
+        grid.setflags(write=False)
+    return grid
 
 
 def residual_flow(flow: np.ndarray, transform: np.ndarray) -> np.ndarray:
@@ -383,11 +372,12 @@ def residual_flow(flow: np.ndarray, transform: np.ndarray) -> np.ndarray:
         For background it is noise; for an independently moving object it is minus its own motion.
     """
     h, w = flow.shape[:2]
-    src_x, src_y = camera_source_coords(transform, (h, w))
-    residual = np.empty_like(flow)
-    residual[..., 0] = np.arange(w, dtype=np.float32)[None, :] + flow[..., 0] - src_x
-    residual[..., 1] = np.arange(h, dtype=np.float32)[:, None] + flow[..., 1] - src_y
-    return residual
+    grid = _pixel_grid(h, w)
+    inverse = np.linalg.inv(np.asarray(transform, np.float64))
+    # One C pass for the camera's source coordinates (numpy broadcasting cost ~1.6x more).
+    source = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), inverse).reshape(h, w, 2)
+    residual = cv2.add(grid, flow)
+    return cv2.subtract(residual, source, dst=residual)
 
 
 def residual_flow_planes(flow: np.ndarray, transforms: list[np.ndarray]) -> np.ndarray:
