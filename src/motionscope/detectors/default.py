@@ -98,7 +98,7 @@ class DefaultSettings:
         Histogram bins per channel of the colour model.
     colour_threshold : float
         Level the blend of colour posterior and evidence must exceed for a pixel to be in the
-        reported mask (the boxes and the camera fit's exclusion use 0.5).
+        reported mask when ``mask_hug`` is off (the boxes and the camera fit's exclusion use 0.5).
     min_area_frac : float
         Smallest region, as a fraction of the working frame area.
     merge_frac : float
