@@ -69,6 +69,45 @@ class DenseFlow:
         return self._dis.calc(current_gray, reference_gray, None)
 
 
+_GRIDS: dict[tuple[int, int], np.ndarray] = {}
+
+
+def pixel_grid(h: int, w: int) -> np.ndarray:
+    """``(H, W, 2)`` float32 pixel coordinates (x, y), cached per size (one or two sizes per run)."""
+    grid = _GRIDS.get((h, w))
+    if grid is None:
+        if len(_GRIDS) > 8:
+            _GRIDS.clear()
+        xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        grid = _GRIDS[(h, w)] = np.dstack([xs, ys])
+        grid.setflags(write=False)
+    return grid
+
+
+def warp_by_flow(
+    image: np.ndarray, flow: np.ndarray, border: int = cv2.BORDER_REPLICATE, value: float = 0.0
+) -> np.ndarray:
+    """Sample ``image`` where ``flow`` points: ``out[y, x] = image[y + flow_y, x + flow_x]`` (bilinear).
+
+    Parameters
+    ----------
+    image : ndarray
+        ``(H, W)`` or ``(H, W, C)`` image to sample.
+    flow : ndarray
+        ``(H, W, 2)`` float32 displacement per output pixel.
+    border : int
+        OpenCV border mode for samples outside ``image``; ``value`` fills ``BORDER_CONSTANT``.
+
+    Returns
+    -------
+    ndarray
+        The sampled image, shaped like ``flow``'s first two axes (and ``image``'s channels).
+    """
+    h, w = flow.shape[:2]
+    coords = cv2.add(pixel_grid(h, w), flow)
+    return cv2.remap(image, coords, None, cv2.INTER_LINEAR, borderMode=border, borderValue=value)
+
+
 def flow_consistency(
     forward: np.ndarray, backward: np.ndarray, tolerance: float = 1.0, relative: float = 0.1
 ) -> np.ndarray:
@@ -95,16 +134,7 @@ def flow_consistency(
     ndarray
         ``(H, W)`` float32, 1 = consistent, towards 0 = occluded or wrong.
     """
-    h, w = forward.shape[:2]
-    xs = np.arange(w, dtype=np.float32)[None, :]
-    ys = np.arange(h, dtype=np.float32)[:, None]
-    back_at_target = cv2.remap(
-        backward,
-        xs + forward[..., 0],
-        ys + forward[..., 1],
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    )
+    back_at_target = warp_by_flow(backward, forward)
     round_trip = cv2.magnitude(
         forward[..., 0] + back_at_target[..., 0], forward[..., 1] + back_at_target[..., 1]
     )
@@ -340,21 +370,6 @@ def fit_second_plane(
     )
 
 
-_GRIDS: dict[tuple[int, int], np.ndarray] = {}
-
-
-def _pixel_grid(h: int, w: int) -> np.ndarray:
-    """``(H, W, 2)`` float32 pixel coordinates (x, y), cached per size (one or two sizes per run)."""
-    grid = _GRIDS.get((h, w))
-    if grid is None:
-        if len(_GRIDS) > 8:
-            _GRIDS.clear()
-        xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-        grid = _GRIDS[(h, w)] = np.dstack([xs, ys])
-        grid.setflags(write=False)
-    return grid
-
-
 def residual_flow(flow: np.ndarray, transform: np.ndarray) -> np.ndarray:
     """Flow the camera does not explain, per current-frame pixel.
 
@@ -372,7 +387,7 @@ def residual_flow(flow: np.ndarray, transform: np.ndarray) -> np.ndarray:
         For background it is noise; for an independently moving object it is minus its own motion.
     """
     h, w = flow.shape[:2]
-    grid = _pixel_grid(h, w)
+    grid = pixel_grid(h, w)
     inverse = np.linalg.inv(np.asarray(transform, np.float64))
     # One C pass for the camera's source coordinates (numpy broadcasting cost ~1.6x more).
     source = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), inverse).reshape(h, w, 2)

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .ego_motion import pixel_grid, warp_by_flow
+
 
 def motion_probability(
     residual: np.ndarray,
@@ -177,15 +179,13 @@ def photometric_support(
         opposite, 0.5 when neither is distinguishable.
     """
     h, w = current_gray.shape
-    # Remap tables built in place and errors taken on uint8 (cv2.absdiff) then box-filtered straight
-    # to float: the same result as float arithmetic, at under half the cost.
-    map_x = np.arange(w, dtype=np.float32)[None, :] + flow[..., 0]
-    map_y = np.arange(h, dtype=np.float32)[:, None] + flow[..., 1]
-    by_flow = cv2.remap(reference_gray, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    # One remap table, built once and shifted in place; errors taken on uint8 (cv2.absdiff) then
+    # box-filtered straight to float: the same result as float arithmetic, at under half the cost.
+    coords = cv2.add(pixel_grid(h, w), flow)
+    by_flow = cv2.remap(reference_gray, coords, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     # The camera-only flow is ``flow - residual``.
-    map_x -= residual[..., 0]
-    map_y -= residual[..., 1]
-    by_camera = cv2.remap(reference_gray, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    cv2.subtract(coords, residual, dst=coords)
+    by_camera = cv2.remap(reference_gray, coords, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     err_flow = cv2.boxFilter(cv2.absdiff(current_gray, by_flow), cv2.CV_32F, (window, window))
     err_camera = cv2.boxFilter(cv2.absdiff(current_gray, by_camera), cv2.CV_32F, (window, window))
     contrast = (err_camera - err_flow) / (err_camera + err_flow + np.float32(noise))
@@ -269,16 +269,7 @@ class EvidenceAccumulator:
                 borderValue=0.0,
             )
         if flow is not None:
-            xs = np.arange(w, dtype=np.float32)[None, :]
-            ys = np.arange(h, dtype=np.float32)[:, None]
-            carried = cv2.remap(
-                carried,
-                xs + flow[..., 0],
-                ys + flow[..., 1],
-                cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_CONSTANT,
-                borderValue=0.0,
-            )
+            carried = warp_by_flow(carried, flow, border=cv2.BORDER_CONSTANT)
         new_weight = (1.0 - self.keep) * trust
         # Untrusted frames mostly carry the old evidence forward instead of diluting it.
         self._evidence = carried * np.float32(1.0 - new_weight) + probability * np.float32(new_weight)
@@ -321,6 +312,25 @@ def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int = 6, eps: f
     a = cov_ip / (var_i + np.float32(eps))
     b = mean_p - a * mean_i
     return cv2.boxFilter(a, -1, size) * i + cv2.boxFilter(b, -1, size)
+
+
+def _colour_codes(bgr: np.ndarray, bins: int) -> np.ndarray:
+    """Joint colour bin of each pixel of a uint8 BGR image, ``bins`` per channel."""
+    q = (bgr.astype(np.uint16) * bins) >> 8
+    return (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
+
+
+def _object_posterior(codes: np.ndarray, fg: np.ndarray, bg: np.ndarray, n_codes: int) -> np.ndarray:
+    """``P(object | colour bin)`` per bin, from the colour bins of object (``fg``) and background pixels.
+
+    Densities (each normalised to its class) with a small prior, so colours neither class has seen
+    stay undecided (0.5).
+    """
+    fg_hist = np.bincount(codes[fg], minlength=n_codes).astype(np.float32)
+    bg_hist = np.bincount(codes[bg], minlength=n_codes).astype(np.float32)
+    fg_hist = (fg_hist + 0.1) / (fg_hist.sum() + 0.1 * n_codes)
+    bg_hist = (bg_hist + 0.1) / (bg_hist.sum() + 0.1 * n_codes)
+    return fg_hist / (fg_hist + bg_hist)
 
 
 def colour_blend(
@@ -375,20 +385,14 @@ def colour_blend(
         gx, gy = int(bw * margin) + 2, int(bh * margin) + 2
         x1, y1, x2, y2 = max(0, x - gx), max(0, y - gy), min(w, x2 + gx), min(h, y2 + gy)
         # Quantise only the region's neighbourhood.
-        q = (bgr[y1:y2, x1:x2].astype(np.uint16) * bins) >> 8
-        roi_codes = (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
+        roi_codes = _colour_codes(bgr[y1:y2, x1:x2], bins)
         roi_ev = evidence[y1:y2, x1:x2]
         roi_labels = labels[y1:y2, x1:x2]
         fg = (roi_ev > sure_fg) & (roi_labels == region.label)
         bg = roi_ev < sure_bg
         if fg.sum() < 10 or bg.sum() < 10:
             continue
-        fg_hist = np.bincount(roi_codes[fg], minlength=n_codes).astype(np.float32)
-        bg_hist = np.bincount(roi_codes[bg], minlength=n_codes).astype(np.float32)
-        # Densities (each normalised to its class) with a small prior so unseen colours stay undecided.
-        fg_hist = (fg_hist + 0.1) / (fg_hist.sum() + 0.1 * n_codes)
-        bg_hist = (bg_hist + 0.1) / (bg_hist.sum() + 0.1 * n_codes)
-        posterior = (fg_hist / (fg_hist + bg_hist))[roi_codes]
+        posterior = _object_posterior(roi_codes, fg, bg, n_codes)[roi_codes]
         decided = weight * posterior + (1.0 - weight) * roi_ev
         # Only this region's neighbourhood is re-decided; other regions' pixels are left as they are.
         others = (roi_labels > 0) & (roi_labels != region.label)
@@ -496,14 +500,9 @@ def hug_score(
         rx2, ry2 = min(x3, x2 + radius), min(y3, y2 + radius)
         refined = score[ry1:ry2, rx1:rx2]
         if fg.sum() >= 10 and bg.sum() >= 10:
-            q = (bgr[y1:y3, x1:x3].astype(np.uint16) * bins) >> 8
-            codes = (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
-            fg_hist = np.bincount(codes[fg], minlength=n_codes).astype(np.float32)
-            bg_hist = np.bincount(codes[bg], minlength=n_codes).astype(np.float32)
-            # Class densities with a small prior, as in colour_blend.
-            fg_hist = (fg_hist + 0.1) / (fg_hist.sum() + 0.1 * n_codes)
-            bg_hist = (bg_hist + 0.1) / (bg_hist.sum() + 0.1 * n_codes)
-            posterior = (fg_hist / (fg_hist + bg_hist))[codes[ry1 - y1 : ry2 - y1, rx1 - x1 : rx2 - x1]]
+            codes = _colour_codes(bgr[y1:y3, x1:x3], bins)
+            table = _object_posterior(codes, fg, bg, n_codes)
+            posterior = table[codes[ry1 - y1 : ry2 - y1, rx1 - x1 : rx2 - x1]]
             refined = np.float32(weight) * posterior + np.float32(1.0 - weight) * refined
         if radius > 0:
             side = 2 * radius + 1
