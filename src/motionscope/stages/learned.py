@@ -21,7 +21,8 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
-from .scene import CLASS_IDS
+from .colour import ColourThresholds
+from .scene import CLASS_IDS, SceneRules
 
 COCO_TO_LABEL: dict[str, str] = {
     "person": "person",
@@ -316,8 +317,13 @@ class AdeSceneParser:
         setting = "indoor" if indoor > outdoor else "outdoor"
         return setting, float(max(max(indoor, outdoor) / total, 0.5))
 
-    def parse(self, bgr: np.ndarray) -> tuple[np.ndarray, str, float]:
+    def parse(
+        self, bgr: np.ndarray, thresholds: ColourThresholds | None = None, rules: SceneRules | None = None
+    ) -> tuple[np.ndarray, str, float]:
         """Scene-part map at the frame's size, and the setting with a confidence.
+
+        ``thresholds`` and ``rules`` are those of the colour rules this combines with (the packaged
+        ones when not given).
 
         The ambiguous classes (wall, floor, ...) are mapped by the model's own setting (class areas).
         The setting reported is indoor when either the class areas or the colour rules
@@ -333,7 +339,7 @@ class AdeSceneParser:
         model_setting, model_confidence = self.setting(ade)
         lut = self.outdoor_lut if model_setting == "outdoor" else self.lut
         part_map = sky_holes_to_tree(lut[ade])
-        colour = recognise_scene(bgr, full_size_map=False, all_colours=False)
+        colour = recognise_scene(bgr, thresholds, rules, full_size_map=False, all_colours=False)
         setting, confidence = combine_settings(
             (model_setting, model_confidence), (colour.setting, colour.setting_confidence)
         )

@@ -134,7 +134,7 @@ class Recogniser:
         )
         if stale:
             if self.scene_model is not None:
-                part_map, setting, confidence = self.scene_model.parse(frame_bgr)
+                part_map, setting, confidence = self.scene_model.parse(frame_bgr, self.thresholds, self.rules)
                 self.last_scene = SceneResult(
                     part_map, part_shares(part_map), setting, confidence, work_map=part_map
                 )
