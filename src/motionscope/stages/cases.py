@@ -336,7 +336,27 @@ def detection_features(
     return f
 
 
-class TrackAspectHistory:
+class _TrackWindows:
+    """The last ``window`` values of each track id; the oldest id is forgotten past ``max_tracks``."""
+
+    def __init__(self, window: int, max_tracks: int = 1000) -> None:
+        self.window = int(window)
+        self.max_tracks = int(max_tracks)
+        self._history: dict[int, deque] = defaultdict(lambda: deque(maxlen=self.window))
+
+    def reset(self) -> None:
+        self._history.clear()
+
+    def _record(self, track_id: int, value: object) -> deque:
+        """Append ``value`` to ``track_id``'s window and return the window."""
+        if track_id not in self._history and len(self._history) >= self.max_tracks:
+            self._history.pop(next(iter(self._history)))
+        hist = self._history[track_id]
+        hist.append(value)
+        return hist
+
+
+class TrackAspectHistory(_TrackWindows):
     """Median box aspect (height / width) over the last ``window`` frames of each track id.
 
     One frame can catch a person squat (arms out, bending, swinging a racket) or a duck turned
@@ -345,25 +365,16 @@ class TrackAspectHistory:
     """
 
     def __init__(self, window: int = 25, max_tracks: int = 1000) -> None:
-        self.window = max(int(window), 1)
-        self.max_tracks = int(max_tracks)
-        self._history: dict[int, deque] = defaultdict(lambda: deque(maxlen=self.window))
-
-    def reset(self) -> None:
-        self._history.clear()
+        super().__init__(max(int(window), 1), max_tracks)
 
     def update(self, track_id: int | None, aspect: float) -> float | None:
         """Record ``aspect`` for ``track_id`` and return the median over its window (None: no id)."""
         if track_id is None:
             return None
-        if track_id not in self._history and len(self._history) >= self.max_tracks:
-            self._history.pop(next(iter(self._history)))
-        hist = self._history[track_id]
-        hist.append(float(aspect))
-        return float(np.median(hist))
+        return float(np.median(self._record(track_id, float(aspect))))
 
 
-class TrackLabelSmoother:
+class TrackLabelSmoother(_TrackWindows):
     """Average label scores over the last ``window`` frames of each track id.
 
     Detections without a track id pass through unchanged. Old tracks are forgotten after ``max_tracks``
@@ -371,20 +382,12 @@ class TrackLabelSmoother:
     """
 
     def __init__(self, window: int = 15, max_tracks: int = 1000) -> None:
-        self.window = int(window)
-        self.max_tracks = int(max_tracks)
-        self._history: dict[int, deque] = defaultdict(lambda: deque(maxlen=self.window))
-
-    def reset(self) -> None:
-        self._history.clear()
+        super().__init__(window, max_tracks)
 
     def update(self, track_id: int | None, scores: dict[str, float]) -> dict[str, float]:
         """Record ``scores`` for ``track_id`` and return the mean over its window."""
         if track_id is None or self.window <= 1:
             return dict(scores)
-        if track_id not in self._history and len(self._history) >= self.max_tracks:
-            self._history.pop(next(iter(self._history)))
-        hist = self._history[track_id]
-        hist.append(dict(scores))
+        hist = self._record(track_id, dict(scores))
         labels = {k for s in hist for k in s}
         return {k: float(np.mean([s.get(k, 0.0) for s in hist])) for k in sorted(labels)}
