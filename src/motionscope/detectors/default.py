@@ -38,12 +38,8 @@ import numpy as np
 
 from ..results import CameraMotion, Detection
 from ..stages import ego_motion, motion_segmentation, tracking
+from ..stages.contrast import auto_contrast
 from .base import DetectorOutput, FrameInput
-
-try:  # written by another helper; the detector works without it.
-    from ..stages.contrast import auto_contrast
-except ImportError:  # pragma: no cover - only while that module is missing
-    auto_contrast = None
 
 
 @dataclass
@@ -304,13 +300,20 @@ class DefaultDetector:
             small = cv2.cvtColor(bgr_small, cv2.COLOR_BGR2GRAY)  # cheaper than shrinking the gray again
         else:
             small = _shrink(frame.gray, size)
-        if self.settings.contrast and auto_contrast is not None:
+        return self._remember(self._cache, frame.index, small)
+
+    def _remember(self, cache: dict, index: int, small: np.ndarray) -> np.ndarray:
+        """Contrast-correct a reduced frame, keep it in ``cache`` under ``index``, return it."""
+        if self.settings.contrast:
             small = auto_contrast(small).image
-        self._cache[frame.index] = small
-        # Keep only a few frames: the reference is at most pair_gap frames back.
-        for old in sorted(self._cache)[: -(max(self.settings.long_gap, 1) + 2)]:
-            del self._cache[old]
+        cache[index] = small
+        self._forget_old(cache)
         return small
+
+    def _forget_old(self, cache: dict) -> None:
+        """Keep only the last few frames' entries: the oldest one used is ``long_gap`` frames back."""
+        for old in sorted(cache)[: -(max(self.settings.long_gap, 1) + 2)]:
+            del cache[old]
 
     def _flow_size(self, shape: tuple[int, int], work: tuple[int, int]) -> tuple[int, int] | None:
         """Size the flow is computed at, or ``None`` when it is the working size."""
@@ -329,13 +332,7 @@ class DefaultDetector:
             return cached
         if gray is None:
             return None
-        small = _shrink(gray, size)
-        if self.settings.contrast and auto_contrast is not None:
-            small = auto_contrast(small).image
-        self._flow_cache[frame_index] = small
-        for old in sorted(self._flow_cache)[: -(max(self.settings.long_gap, 1) + 2)]:
-            del self._flow_cache[old]
-        return small
+        return self._remember(self._flow_cache, frame_index, _shrink(gray, size))
 
     def _long_reference(self, current_index: int, reference_index: int) -> tuple[int, np.ndarray] | None:
         """Cached working frame ``long_gap`` frames before the current one (the oldest kept if fewer)."""
@@ -508,8 +505,7 @@ class DefaultDetector:
             flow_pair,
         )
         self._transforms[current.index] = (gap, fit.transform)
-        for old in sorted(self._transforms)[: -(max(s.long_gap, 1) + 2)]:
-            del self._transforms[old]
+        self._forget_old(self._transforms)
         long_ref = self._long_reference(current.index, reference.index)
         if long_ref is not None:
             long_index, long_small = long_ref
