@@ -405,36 +405,23 @@ def colour_refine(
     evidence: np.ndarray,
     labels: np.ndarray,
     regions: list[Region],
-    bins: int = 12,
-    margin: float = 0.4,
-    weight: float = 0.5,
-    sure_fg: float = 0.6,
-    sure_bg: float = 0.1,
     threshold: float = 0.5,
+    **blend_options: float,
 ) -> np.ndarray:
-    """Re-decide the pixels around each region with a colour model of object vs surroundings.
+    """Object mask around each region: the :func:`colour_blend` score above ``threshold``.
 
-    For each region, colour histograms are learnt from its confident pixels (evidence above
-    ``sure_fg``) and from the confident background (evidence below ``sure_bg``) inside the region's box
-    grown by ``margin``. Every pixel of that grown box is then foreground when
-    ``weight * P(object | colour) + (1 - weight) * evidence > threshold``: object-coloured pixels the
-    motion missed are added, and background-coloured ones the blurry flow spilled onto are removed.
-    The parameters are those of :func:`colour_blend`, plus
-
-    Parameters
-    ----------
-    threshold : float
-        Decision level of the blended colour posterior and evidence; above 0.5 a pixel whose colour
-        is ambiguous (posterior ~0.5) needs more than middling evidence, which keeps the blurry rim
-        of the flow out of the mask.
+    Object-coloured pixels the motion missed are added, and background-coloured ones the blurry flow
+    spilled onto are removed. Above 0.5 a pixel whose colour is ambiguous (posterior ~0.5) needs more
+    than middling evidence, which keeps the blurry rim of the flow out of the mask.
+    ``blend_options`` (``bins``, ``margin``, ``weight``, ``sure_fg``, ``sure_bg``) go to
+    :func:`colour_blend`.
 
     Returns
     -------
     ndarray
         ``(H, W)`` bool refined mask.
     """
-    score = colour_blend(bgr, evidence, labels, regions, bins, margin, weight, sure_fg, sure_bg)
-    return score > threshold
+    return colour_blend(bgr, evidence, labels, regions, **blend_options) > threshold
 
 
 def hug_score(
