@@ -298,3 +298,46 @@ def test_tall_over_the_track_is_person_even_in_a_squat_frame(case_base):
     flat = Detection(box=(100, 180, 300, 230))  # aspect 0.25
     f = detection_features(flat, (W, H), CameraMotion(), None, scene, "outdoor", None, 1.5)
     assert "tall-over-track" not in [name for name, _, _ in evaluate_cases(case_base, f).fired]
+
+
+def test_track_smoother_mean_is_numpys_mean_of_each_label():
+    rng = np.random.default_rng(3)
+    s = TrackLabelSmoother(window=15)
+    history = []
+    for _ in range(40):
+        scores = {k: float(rng.random()) for k in ("person", "vehicle", "animal") if rng.random() < 0.8}
+        history.append(scores)
+        out = s.update(7, scores)
+        window = history[-15:]
+        labels = sorted({k for h in window for k in h})
+        assert list(out) == labels
+        for k in labels:
+            assert out[k] == float(np.mean([h.get(k, 0.0) for h in window]))
+
+
+def test_context_features_count_pixels_of_a_box_clipped_by_the_map():
+    m = np.full((40, 40), CLASS_IDS["road"], np.uint8)
+    m[:, 20:] = CLASS_IDS["grass"]
+    # The box runs past the right and bottom edges: it is clipped to x 30..40, y 10..40.
+    f = context_features(m, (30.0, 10.0, 55.5, 60.0))
+    assert f["inside_grass"] == 1.0 and f["inside_road"] == 0.0
+    # Ring: x 25..40 by y 0..40 without the box (10 x 30): 600 - 300 = 300 pixels, all grass.
+    assert f["around_grass"] == 1.0
+    # Under: the bottom eighth of the clipped box (30 // 8 = 3 rows); no rows below the map.
+    assert f["under_grass"] == 1.0 and f["under_ground"] == 0.0
+    f = context_features(m, (10.0, 10.0, 30.0, 20.0))
+    assert f["inside_road"] == pytest.approx(0.5) and f["inside_grass"] == pytest.approx(0.5)
+    assert f["under_road"] == pytest.approx(0.5) and f["under_ground"] == pytest.approx(0.5)
+
+
+def test_condition_operators():
+    from motionscope.stages.cases import Condition
+
+    x = {"v": 2.0}
+    expected = {"<": False, "<=": True, ">": False, ">=": True, "==": True}
+    for op, result in expected.items():
+        assert Condition("v", op, 2.0).holds(x) is result
+    assert Condition("v", "<", 3.0).holds(x) is True
+    assert Condition("v", "between", (1.0, 2.0)).holds(x) is True
+    assert Condition("v", "between", (2.5, 3.0)).holds(x) is False
+    assert Condition("w", ">", 0.0).holds(x) is None

@@ -325,3 +325,68 @@ def test_real_sequence_detects_the_bus():
             pred = out.mask > 0
             ious.append((gt & pred).sum() / max((gt | pred).sum(), 1))
     assert np.mean(ious) > 0.5
+
+
+def test_is_identity_agrees_with_allclose():
+    rng = np.random.default_rng(5)
+    for _ in range(500):
+        m = np.eye(3) + rng.normal(0, 10 ** rng.uniform(-10, -3), (3, 3)) * (rng.random((3, 3)) < 0.5)
+        assert ego_motion.is_identity(m) == np.allclose(m, np.eye(3))
+    assert ego_motion.is_identity(np.eye(3))
+    shifted = np.eye(3)
+    shifted[0, 2] = 1e-3  # a thousandth of a pixel of pan is a motion
+    assert not ego_motion.is_identity(shifted)
+    broken = np.eye(3)
+    broken[1, 1] = np.nan
+    assert not ego_motion.is_identity(broken)
+
+
+def test_scale_transform_equals_the_matrix_product_bit_for_bit():
+    rng = np.random.default_rng(6)
+    for fx, fy in [(427 / 256, 240 / 144), (854 / 256, 480 / 144), (0.3, 0.7)]:
+        s = np.diag([fx, fy, 1.0])
+        for _ in range(50):
+            t = np.eye(3) + rng.normal(0, [[1e-2, 1e-2, 3], [1e-2, 1e-2, 3], [1e-5, 1e-5, 0]])
+            expected = s @ t @ np.linalg.inv(s)
+            expected /= expected[2, 2]
+            assert np.array_equal(ego_motion.scale_transform(t, fx, fy), expected)
+
+
+def test_grid_samples_are_cached_read_only_and_stay_inside_the_border():
+    rows, cols = ego_motion.grid_samples((144, 256), 10, 5)
+    assert ego_motion.grid_samples((144, 256), 10, 5)[0] is rows
+    assert not rows.flags.writeable and not cols.flags.writeable
+    assert rows.min() == 5 and rows.max() < 144 - 5 and cols.max() < 256 - 5
+    assert len(rows) == len(range(5, 139, 10)) * len(range(5, 251, 10))
+    other_rows, _ = ego_motion.grid_samples((144, 256), 20, 10)
+    assert len(other_rows) < len(rows)
+
+
+def test_residual_length_and_precomputed_lengths_give_the_same_maps():
+    rng = np.random.default_rng(7)
+    short = rng.normal(0, 1, (20, 30, 2)).astype(np.float32)
+    long = rng.normal(0, 3, (20, 30, 2)).astype(np.float32)
+    length = motion_segmentation.residual_length(short)
+    assert length.shape == (20, 30) and length.dtype == np.float32
+    assert np.allclose(length, np.hypot(short[..., 0], short[..., 1]), atol=1e-5)
+    p = motion_segmentation.motion_probability(short, 0.5)
+    assert np.array_equal(p, motion_segmentation.motion_probability(short, 0.5, length=length))
+    long_length = motion_segmentation.residual_length(long)
+    kept = long_length.copy()
+    gate = motion_segmentation.long_baseline_gate(short, long, 0.5, 1 / 3)
+    given = motion_segmentation.long_baseline_gate(
+        short, long, 0.5, 1 / 3, short_length=length, long_length=long_length
+    )
+    assert np.array_equal(gate, given)
+    assert np.array_equal(long_length, kept)  # the caller's lengths are not changed
+
+
+def test_upsample_threshold_marks_what_exceeds_the_level():
+    score = np.zeros((4, 4), np.float32)
+    score[1:3, 1:3] = 1.0
+    mask = motion_segmentation.upsample_threshold(score, (8, 8), 0.5)
+    assert mask.dtype == np.uint8 and mask.shape == (8, 8)
+    assert set(np.unique(mask)) == {0, 255}
+    assert mask[4, 4] == 255 and mask[0, 0] == 0
+    big = cv2.resize(score, (8, 8), interpolation=cv2.INTER_LINEAR)
+    assert np.array_equal(mask > 0, big > 0.5)

@@ -103,3 +103,16 @@ def test_mean_score_is_a_running_mean_of_matched_scores():
     assert tracker.tracks[0].mean_score == pytest.approx(0.8)
     tracker.update(box, np.array([0.4]))
     assert tracker.tracks[0].mean_score == pytest.approx(0.6)
+
+
+def test_update_with_the_callers_prediction_matches_update_without_it():
+    a, b = BoxTracker(), BoxTracker()
+    shift = np.array([[1.0, 0.0, 3.0], [0.0, 1.0, -1.0], [0.0, 0.0, 1.0]])
+    for t in range(6):
+        boxes = np.array([_box(50 + 5 * t, 60), _box(150 - 4 * t, 80)])
+        scores = np.array([0.8, 0.6])
+        predicted = b.predict(shift)
+        assert a.update(boxes, scores, shift) == b.update(boxes, scores, shift, predicted=predicted)
+    for ta, tb in zip(a.tracks, b.tracks, strict=True):
+        assert np.array_equal(ta.box, tb.box) and np.array_equal(ta.velocity, tb.velocity)
+        assert ta.mean_score == tb.mean_score

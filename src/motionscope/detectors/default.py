@@ -362,8 +362,8 @@ class DefaultDetector:
         timings: dict[str, float],
         suffix: str,
         flow_pair: tuple[np.ndarray, np.ndarray] | None = None,
-    ) -> tuple[ego_motion.CameraFit, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Flow, camera fit, residual, probability and the pre-warp used, for one frame pair.
+    ) -> tuple[ego_motion.CameraFit, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Flow, camera fit, residual, its length, probability and the pre-warp used, for one frame pair.
 
         When a camera motion is ``predicted`` the reference is first warped by it, so the flow only has
         to find the small correction: in flat regions DIS then falls back to "moves with the camera"
@@ -393,7 +393,7 @@ class DefaultDetector:
             cur_fine, ref_fine = flow_pair
             fh, fw = cur_fine.shape
             fx, fy = fw / ww, fh / wh
-            if not np.allclose(predicted, np.eye(3)):
+            if not ego_motion.is_identity(predicted):
                 ref_fine = cv2.warpPerspective(
                     ref_fine,
                     ego_motion.scale_transform(predicted, fx, fy),
@@ -423,8 +423,10 @@ class DefaultDetector:
                 planes.append(second.transform)
         residual = ego_motion.residual_flow_planes(flow, planes)
         t2 = time.perf_counter()
+        # Computed once: the long-baseline gate needs the residuals' lengths too.
+        length = motion_segmentation.residual_length(residual)
         probability = motion_segmentation.motion_probability(
-            residual, fit.residual_scale, noise_floor=s.noise_floor, low=s.z_low, high=s.z_high
+            residual, fit.residual_scale, noise_floor=s.noise_floor, low=s.z_low, high=s.z_high, length=length
         )
         if s.texture_contrast > 0:
             if self._texture is None or self._texture[0] is not cur_small:
@@ -455,7 +457,7 @@ class DefaultDetector:
         timings["flow" + suffix] = (t1 - t0) * 1000
         timings["camera" + suffix] = (t2 - t1) * 1000
         timings["evidence" + suffix] = (t3 - t2) * 1000
-        return fit, residual, probability, flow, predicted
+        return fit, residual, length, probability, flow, predicted
 
     # -- main ------------------------------------------------------------------------------------------
 
@@ -494,7 +496,7 @@ class DefaultDetector:
         previous = self._transforms.get(reference.index)
         # Constant camera velocity: this pair's motion is predicted by the last pair's (same gap only).
         predicted = previous[1] if previous is not None and previous[0] == gap else None
-        fit, residual, probability, flow, prewarp = self._baseline(
+        fit, residual, length, probability, flow, prewarp = self._baseline(
             self._flow if flow_pair is not None else self._flow_coarse,
             cur_small,
             ref_small,
@@ -509,7 +511,7 @@ class DefaultDetector:
         long_ref = self._long_reference(current.index, reference.index)
         if long_ref is not None:
             long_index, long_small = long_ref
-            fit_long, residual_long, probability_long, _, _ = self._baseline(
+            fit_long, residual_long, length_long, probability_long, _, _ = self._baseline(
                 self._flow_long,
                 cur_small,
                 long_small,
@@ -536,6 +538,8 @@ class DefaultDetector:
                     high=s.long_gate_high,
                     ratio_low=s.long_ratio_low,
                     ratio_high=s.long_ratio_high,
+                    short_length=length,
+                    long_length=length_long,
                 )
                 if self._consistency is not None:
                     # The short baseline's occlusion and photometric checks apply to the long one too.
@@ -653,9 +657,11 @@ class DefaultDetector:
         evidence: np.ndarray,
     ) -> list[Detection]:
         """Merge regions on one tracked object, update the tracker, build confirmed detections."""
+        predicted = None
         if regions:
             boxes = np.array([r.box for r in regions], np.float64)
-            groups = tracking.group_boxes_by_prediction(boxes, self._tracker.predict(transform))
+            predicted = self._tracker.predict(transform)
+            groups = tracking.group_boxes_by_prediction(boxes, predicted)
         else:
             boxes, groups = np.zeros((0, 4)), []
         merged = tracking.merge_boxes(boxes, groups)
@@ -663,7 +669,7 @@ class DefaultDetector:
         scores = np.array([sum(regions[i].score * regions[i].area for i in g) for g in groups]) / np.maximum(
             areas, 1
         )
-        ids = self._tracker.update(merged, scores, transform)
+        ids = self._tracker.update(merged, scores, transform, predicted=predicted)
         gate = self.settings.min_track_score
         if self.settings.track_score_background > 0:
             # The gate rises with the evidence outside every region: where the camera model explains
@@ -688,7 +694,7 @@ class DefaultDetector:
                 members = inside == regions[group[0]].label
             else:
                 members = np.isin(inside, [regions[i].label for i in group])
-            px = max(int(members.sum()), 1)
+            px = max(int(np.count_nonzero(members)), 1)
             # Residual points back to where the pixel came from: the own motion is its negative.
             own = -residual[y1:y2, x1:x2][members].sum(axis=0) / px
             detections.append(

@@ -16,6 +16,7 @@ ids (:class:`TrackAspectHistory`, feature ``track_aspect``) and smooths labels o
 from __future__ import annotations
 
 import math
+import operator
 from collections import defaultdict, deque
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +35,10 @@ OPERATORS = ("<", "<=", ">", ">=", "==", "between")
 CONTEXT_PARTS = ("sky", "grass", "tree", "road", "pavement", "building", "water", "wall", "floor")
 
 
+#: The comparison of each operator but ``between`` (looked up, not all five evaluated per condition).
+_COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge, "==": operator.eq}
+
+
 @dataclass(frozen=True)
 class Condition:
     """``feature op value``; for ``between``, ``value`` is ``(low, high)`` inclusive."""
@@ -50,13 +55,7 @@ class Condition:
         v = self.value
         if self.op == "between":
             return v[0] <= x <= v[1]  # type: ignore[index]
-        return {
-            "<": x < v,
-            "<=": x <= v,
-            ">": x > v,
-            ">=": x >= v,
-            "==": x == v,
-        }[self.op]
+        return _COMPARE[self.op](x, v)
 
     def describe(self) -> str:
         if self.op == "between":
@@ -215,20 +214,26 @@ def evaluate_cases(case_base: CaseBase, features: dict[str, float]) -> CaseDecis
 
 
 def _box_pixels(box, width: int, height: int) -> tuple[int, int, int, int]:
+    # Python's min/max: np.clip on scalars costs ~20 us a call (four per detection and frame).
     x1, y1, x2, y2 = box
     return (
-        int(np.clip(math.floor(x1), 0, width)),
-        int(np.clip(math.floor(y1), 0, height)),
-        int(np.clip(math.ceil(x2), 0, width)),
-        int(np.clip(math.ceil(y2), 0, height)),
+        min(max(math.floor(x1), 0), width),
+        min(max(math.floor(y1), 0), height),
+        min(max(math.ceil(x2), 0), width),
+        min(max(math.ceil(y2), 0), height),
     )
 
 
-def _shares(region: np.ndarray) -> np.ndarray:
-    """Share of each class id (0-15) in a block of a scene map (zeros when empty)."""
-    if region.size == 0:
+def _counts(region: np.ndarray) -> np.ndarray:
+    """Pixel count of each class id (0-15) in a block of a scene map."""
+    return np.bincount(region.ravel(), minlength=len(SCENE_CLASSES))[: len(SCENE_CLASSES)]
+
+
+def _shares(counts: np.ndarray, size: int) -> np.ndarray:
+    """Share of each class id from :func:`_counts` of ``size`` pixels (zeros when empty)."""
+    if size == 0:
         return np.zeros(len(SCENE_CLASSES))
-    return np.bincount(region.ravel(), minlength=len(SCENE_CLASSES))[: len(SCENE_CLASSES)] / region.size
+    return counts / size
 
 
 def context_features(
@@ -247,22 +252,16 @@ def context_features(
     x1, y1, x2, y2 = _box_pixels(bx, mw, mh)
     bw, bh = max(x2 - x1, 1), max(y2 - y1, 1)
     strip = max(3, bh // 4)
-    under = np.concatenate(
-        [
-            scene_map[min(y2, mh) : min(mh, y2 + strip), x1:x2].ravel(),
-            scene_map[max(y1, y2 - max(1, bh // 8)) : y2, x1:x2].ravel(),
-        ]
-    )
+    below = scene_map[min(y2, mh) : min(mh, y2 + strip), x1:x2]
+    bottom = scene_map[max(y1, y2 - max(1, bh // 8)) : y2, x1:x2]
+    inside = scene_map[y1:y2, x1:x2]
+    inside_counts = _counts(inside)
     mx, my = max(2, bw // 2), max(2, bh // 2)
     ox1, oy1, ox2, oy2 = max(0, x1 - mx), max(0, y1 - my), min(mw, x2 + mx), min(mh, y2 + my)
-    outer = scene_map[oy1:oy2, ox1:ox2]
-    ring_counts = (
-        np.bincount(outer.ravel(), minlength=16)[:16]
-        - np.bincount(scene_map[y1:y2, x1:x2].ravel(), minlength=16)[:16]
-    )
+    ring_counts = _counts(scene_map[oy1:oy2, ox1:ox2]) - inside_counts
     ring_total = max(int(ring_counts.sum()), 1)
-    under_s = _shares(under)
-    inside_s = _shares(scene_map[y1:y2, x1:x2])
+    under_s = _shares(_counts(below) + _counts(bottom), below.size + bottom.size)
+    inside_s = _shares(inside_counts, inside.size)
     out: dict[str, float] = {}
     for part in CONTEXT_PARTS:
         cid = CLASS_IDS[part]
@@ -389,5 +388,9 @@ class TrackLabelSmoother(_TrackWindows):
         if track_id is None or self.window <= 1:
             return dict(scores)
         hist = self._record(track_id, dict(scores))
-        labels = {k for s in hist for k in s}
-        return {k: float(np.mean([s.get(k, 0.0) for s in hist])) for k in sorted(labels)}
+        labels = sorted({k for s in hist for k in s})
+        if not labels:
+            return {}
+        # One row per label: numpy's mean along a row adds in the same order as over a 1-D array.
+        means = np.array([[s.get(k, 0.0) for s in hist] for k in labels], np.float64).mean(axis=1)
+        return {k: float(m) for k, m in zip(labels, means, strict=True)}

@@ -72,6 +72,28 @@ class DenseFlow:
 _GRIDS: dict[tuple[int, int], np.ndarray] = {}
 
 
+def is_identity(transform: np.ndarray) -> bool:
+    """``np.allclose(transform, np.eye(3))`` (its default tolerances) for a 3x3 matrix, ~20x cheaper.
+
+    Parameters
+    ----------
+    transform : ndarray
+        ``(3, 3)`` matrix.
+
+    Returns
+    -------
+    bool
+        True when every element is within ``1e-8 + 1e-5 * |identity element|`` of the identity's (a NaN
+        never is).
+    """
+    for i, row in enumerate(np.asarray(transform, np.float64).tolist()):
+        for j, value in enumerate(row):
+            target = 1.0 if i == j else 0.0
+            if not abs(value - target) <= 1e-8 + 1e-5 * target:
+                return False
+    return True
+
+
 def pixel_grid(h: int, w: int) -> np.ndarray:
     """``(H, W, 2)`` float32 pixel coordinates (x, y), cached per size (one or two sizes per run)."""
     grid = _GRIDS.get((h, w))
@@ -193,13 +215,25 @@ def grid_samples(shape: tuple[int, int], step: int, border: int) -> tuple[np.nda
     Returns
     -------
     rows, cols : ndarray
-        Flattened int arrays of equal length.
+        Flattened int arrays of equal length (cached and read-only).
     """
-    h, w = shape
-    ys, xs = np.mgrid[
-        border : max(border + 1, h - border) : step, border : max(border + 1, w - border) : step
-    ]
-    return ys.ravel(), xs.ravel()
+    key = (int(shape[0]), int(shape[1]), int(step), int(border))
+    cached = _SAMPLE_GRIDS.get(key)
+    if cached is None:
+        if len(_SAMPLE_GRIDS) > 8:
+            _SAMPLE_GRIDS.clear()
+        h, w = shape
+        ys, xs = np.mgrid[
+            border : max(border + 1, h - border) : step, border : max(border + 1, w - border) : step
+        ]
+        cached = _SAMPLE_GRIDS[key] = (ys.ravel(), xs.ravel())
+        for array in cached:
+            array.setflags(write=False)
+    return cached
+
+
+#: Sampling grids by (H, W, step, border): one or two per run, rebuilt every frame otherwise.
+_SAMPLE_GRIDS: dict[tuple[int, int, int, int], tuple[np.ndarray, np.ndarray]] = {}
 
 
 def _is_sane(transform: np.ndarray, shape: tuple[int, int]) -> bool:
@@ -266,7 +300,7 @@ def fit_camera_homography(
     if weights is not None:
         keep = weights[rows, cols]
         # Only exclude when enough samples remain; otherwise the exclusion itself is suspect.
-        if keep.sum() >= max(min_inliers, 0.3 * len(rows)):
+        if np.count_nonzero(keep) >= max(min_inliers, 0.3 * len(rows)):
             rows, cols = rows[keep], cols[keep]
     current_pts = np.stack([cols, rows], axis=1).astype(np.float32)
     reference_pts = current_pts + flow[rows, cols]
@@ -285,7 +319,7 @@ def fit_camera_homography(
     if transform is None or inlier_mask is None:
         return fit
     inlier_mask = inlier_mask.ravel().astype(bool)
-    inliers = int(inlier_mask.sum())
+    inliers = int(np.count_nonzero(inlier_mask))
     predicted = _project(transform, reference_pts.astype(np.float64))
     lengths = np.hypot(*(predicted - current_pts).T)
     # Scale from *all* samples, not the inliers (those are cut at the threshold and would understate
@@ -465,6 +499,8 @@ def scale_transform(transform: np.ndarray, factor_x: float, factor_y: float) -> 
     ndarray
         ``S @ transform @ S^-1`` normalised so the last element is 1.
     """
-    s = np.diag([factor_x, factor_y, 1.0])
-    out = s @ np.asarray(transform, np.float64) @ np.linalg.inv(s)
+    # S and S^-1 are diagonal: the product is an element-wise scaling (the same floating-point
+    # operations in the same order as the matrix products, without their overhead).
+    scale = np.array([factor_x, factor_y, 1.0])
+    out = (scale[:, None] * np.asarray(transform, np.float64)) * (1.0 / scale)[None, :]
     return out / out[2, 2]

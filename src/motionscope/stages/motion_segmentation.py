@@ -18,7 +18,16 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .ego_motion import pixel_grid, warp_by_flow
+from .ego_motion import is_identity, pixel_grid, warp_by_flow
+
+
+def residual_length(residual: np.ndarray) -> np.ndarray:
+    """Per-pixel length of a ``(H, W, 2)`` residual flow, ``(H, W)`` float32 (``cv2.magnitude``).
+
+    The two components are copied to contiguous planes first: handed strided channel views, OpenCV
+    converts them itself at ~3x the cost of the whole computation here.
+    """
+    return cv2.magnitude(np.ascontiguousarray(residual[..., 0]), np.ascontiguousarray(residual[..., 1]))
 
 
 def motion_probability(
@@ -27,6 +36,7 @@ def motion_probability(
     noise_floor: float = 0.25,
     low: float = 2.0,
     high: float = 5.0,
+    length: np.ndarray | None = None,
 ) -> np.ndarray:
     """Per-pixel probability that the residual motion is not background noise.
 
@@ -40,6 +50,8 @@ def motion_probability(
         Smallest noise scale used (flow quantisation never lets it reach zero).
     low, high : float
         Normalised residual (in noise standard deviations) mapping to probability 0 and 1; linear between.
+    length : ndarray, optional
+        ``residual_length(residual)`` when the caller has it already (it is then not recomputed).
 
     Returns
     -------
@@ -47,7 +59,7 @@ def motion_probability(
         ``(H, W)`` float32 in [0, 1].
     """
     sigma = max(float(noise_scale), noise_floor)
-    magnitude = cv2.magnitude(residual[..., 0], residual[..., 1])
+    magnitude = residual_length(residual) if length is None else length
     normalised = magnitude * np.float32(1.0 / sigma)
     return np.clip((normalised - low) * np.float32(1.0 / (high - low)), 0.0, 1.0)
 
@@ -62,6 +74,8 @@ def long_baseline_gate(
     ratio_low: float = 0.3,
     ratio_high: float = 0.6,
     min_expected: float = 0.05,
+    short_length: np.ndarray | None = None,
+    long_length: np.ndarray | None = None,
 ) -> np.ndarray:
     """Per-pixel factor in [0, 1]: where may the long-baseline evidence be believed?
 
@@ -89,19 +103,23 @@ def long_baseline_gate(
     min_expected : float
         Smallest expected short residual, px (where the long one vanishes the long evidence is zero
         anyway; this only avoids dividing by zero).
+    short_length, long_length : ndarray, optional
+        :func:`residual_length` of the two residuals when the caller has them already (not modified).
 
     Returns
     -------
     ndarray
         ``(H, W)`` float32 in [0, 1].
     """
-    short = cv2.magnitude(short_residual[..., 0], short_residual[..., 1])
+    short = residual_length(short_residual) if short_length is None else short_length
     scale = 1.0 / (high - low)
     gate = short * np.float32(scale / noise_scale)
     gate -= np.float32(low * scale)
     if ratio_high > 0:
-        long = cv2.magnitude(long_residual[..., 0], long_residual[..., 1])
-        np.maximum(long, np.float32(min_expected / gap_ratio), out=long)
+        long = residual_length(long_residual) if long_length is None else long_length
+        # A new array: the caller's length is not to be changed (cv2.max: numpy's maximum against a
+        # scalar is ~5x slower).
+        long = cv2.max(long, float(np.float32(min_expected / gap_ratio)))
         ratio_scale = 1.0 / (ratio_high - ratio_low)
         # ratio = short / (gap_ratio * long), mapped linearly from [ratio_low, ratio_high] in one pass.
         steady = cv2.divide(short, long, scale=ratio_scale / gap_ratio)
@@ -136,7 +154,8 @@ def texture_confidence(gray: np.ndarray, window: int = 7, full_contrast: float =
     gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
     energy = cv2.boxFilter(gx * gx + gy * gy, -1, (window, window))
     rms = np.sqrt(energy) * np.float32(0.25)
-    return np.minimum(rms * np.float32(1.0 / full_contrast), 1.0)
+    # cv2.min: numpy's minimum against a scalar is ~5x slower here (same values).
+    return cv2.min(rms * np.float32(1.0 / full_contrast), 1.0)
 
 
 def photometric_support(
@@ -259,7 +278,7 @@ class EvidenceAccumulator:
             self._evidence = probability * np.float32(trust)
             return self._evidence
         carried = self._evidence
-        if not np.allclose(transform, np.eye(3)):
+        if not is_identity(transform):
             carried = cv2.warpPerspective(
                 carried,
                 np.asarray(transform, np.float64),
@@ -390,13 +409,13 @@ def colour_blend(
         roi_labels = labels[y1:y2, x1:x2]
         fg = (roi_ev > sure_fg) & (roi_labels == region.label)
         bg = roi_ev < sure_bg
-        if fg.sum() < 10 or bg.sum() < 10:
+        if np.count_nonzero(fg) < 10 or np.count_nonzero(bg) < 10:
             continue
-        posterior = _object_posterior(roi_codes, fg, bg, n_codes)[roi_codes]
+        posterior = np.take(_object_posterior(roi_codes, fg, bg, n_codes), roi_codes)
         decided = weight * posterior + (1.0 - weight) * roi_ev
         # Only this region's neighbourhood is re-decided; other regions' pixels are left as they are.
         others = (roi_labels > 0) & (roi_labels != region.label)
-        out[y1:y2, x1:x2] = np.where(others, out[y1:y2, x1:x2], decided)
+        np.copyto(out[y1:y2, x1:x2], decided, where=~others)
     return out
 
 
@@ -486,10 +505,10 @@ def hug_score(
         rx1, ry1 = max(x1, x - radius), max(y1, y - radius)
         rx2, ry2 = min(x3, x2 + radius), min(y3, y2 + radius)
         refined = score[ry1:ry2, rx1:rx2]
-        if fg.sum() >= 10 and bg.sum() >= 10:
+        if np.count_nonzero(fg) >= 10 and np.count_nonzero(bg) >= 10:
             codes = _colour_codes(bgr[y1:y3, x1:x3], bins)
             table = _object_posterior(codes, fg, bg, n_codes)
-            posterior = table[codes[ry1 - y1 : ry2 - y1, rx1 - x1 : rx2 - x1]]
+            posterior = np.take(table, codes[ry1 - y1 : ry2 - y1, rx1 - x1 : rx2 - x1])
             refined = np.float32(weight) * posterior + np.float32(1.0 - weight) * refined
         if radius > 0:
             side = 2 * radius + 1
@@ -521,7 +540,10 @@ def upsample_threshold(score: np.ndarray, size: tuple[int, int], threshold: floa
         ``(H, W)`` uint8 mask, 255 = object.
     """
     big = cv2.resize(score.astype(np.float32, copy=False), size, interpolation=cv2.INTER_LINEAR)
-    return cv2.compare(big, float(threshold), cv2.CMP_GT)
+    # numpy's comparison (against the level as float32, as cv2.compare converts it) and an in-place
+    # scaling to 255 take a third of cv2.compare's time here.
+    mask = np.greater(big, np.float32(threshold)).view(np.uint8)
+    return np.multiply(mask, np.uint8(255), out=mask)
 
 
 @dataclass
@@ -610,7 +632,7 @@ def extract_regions(
             Region(box=(x1, y1, x2, y2), area=area, score=float(blob_sum[blobs].sum() / area), label=group)
         )
         keep_lut[blobs] = group
-    labels = keep_lut[blob_labels]
+    labels = np.take(keep_lut, blob_labels)  # ~2x faster than fancy indexing, same result
     regions.sort(key=lambda r: r.area, reverse=True)
     return regions, labels
 
@@ -634,7 +656,7 @@ def tighten_region(region: Region, mask: np.ndarray, min_fraction: float = 0.3) 
     """
     x1, y1, x2, y2 = region.box
     inside = mask[y1:y2, x1:x2]
-    if inside.sum() < min_fraction * region.area:
+    if np.count_nonzero(inside) < min_fraction * region.area:
         return region
     rows = np.flatnonzero(inside.any(axis=1))
     cols = np.flatnonzero(inside.any(axis=0))
@@ -681,7 +703,7 @@ def core_region(
     """
     x1, y1, x2, y2 = region.box
     core = (evidence[y1:y2, x1:x2] >= level) & mask[y1:y2, x1:x2]
-    if core.sum() < min_fraction * region.area:
+    if np.count_nonzero(core) < min_fraction * region.area:
         return region
     rows = np.flatnonzero(core.any(axis=1))
     cols = np.flatnonzero(core.any(axis=0))

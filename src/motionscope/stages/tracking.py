@@ -151,7 +151,13 @@ class BoxTracker:
         fallback = np.where(rel_dist <= self.max_centre_distance, 1.0 + rel_dist, np.inf)
         return np.minimum(cost, fallback)
 
-    def update(self, boxes: np.ndarray, scores: np.ndarray, transform: np.ndarray | None = None) -> list[int]:
+    def update(
+        self,
+        boxes: np.ndarray,
+        scores: np.ndarray,
+        transform: np.ndarray | None = None,
+        predicted: np.ndarray | None = None,
+    ) -> list[int]:
         """Associate this frame's boxes with the tracks; return the track id of each box.
 
         Parameters
@@ -162,6 +168,8 @@ class BoxTracker:
             ``(N,)`` scores.
         transform : ndarray, optional
             ``(3, 3)`` reference -> current camera homography.
+        predicted : ndarray, optional
+            ``predict(transform)`` when the caller has computed it already this frame (not modified).
 
         Returns
         -------
@@ -171,7 +179,8 @@ class BoxTracker:
         boxes = np.asarray(boxes, np.float64).reshape(-1, 4)
         scores = np.asarray(scores, np.float64).reshape(-1)
         t = np.eye(3) if transform is None else np.asarray(transform, np.float64)
-        predicted = self.predict(t)
+        if predicted is None:
+            predicted = self.predict(t)
         ids = [0] * len(boxes)
         matched_tracks: set[int] = set()
         if len(self.tracks) and len(boxes):
@@ -246,17 +255,16 @@ def group_boxes_by_prediction(
     owner = np.full(n, -1)
     if len(predicted):
         area = np.maximum((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]), 1e-9)
-        ix = np.clip(
+        # np.maximum(x, 0) is np.clip(x, 0, None) without the wrapper's overhead.
+        ix = np.maximum(
             np.minimum(boxes[:, None, 2], predicted[None, :, 2])
             - np.maximum(boxes[:, None, 0], predicted[None, :, 0]),
             0,
-            None,
         )
-        iy = np.clip(
+        iy = np.maximum(
             np.minimum(boxes[:, None, 3], predicted[None, :, 3])
             - np.maximum(boxes[:, None, 1], predicted[None, :, 1]),
             0,
-            None,
         )
         inside = ix * iy / area[:, None]
         best = inside.argmax(axis=1)
