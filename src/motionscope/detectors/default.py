@@ -381,9 +381,8 @@ class DefaultDetector:
             # Pixels the reference never saw (new border content) cannot be judged.
             corners = np.array([[[0, 0]], [[ww, 0]], [[ww, wh]], [[0, wh]]], np.float64)
             projected = cv2.perspectiveTransform(corners, predicted).reshape(-1, 2)
-            valid_u8 = np.zeros((wh, ww), np.uint8)
-            cv2.fillConvexPoly(valid_u8, np.round(projected).astype(np.int32), 1)
-            valid = valid_u8.view(bool)
+            valid = np.zeros((wh, ww), np.uint8)
+            cv2.fillConvexPoly(valid, np.round(projected).astype(np.int32), 1)
         else:
             ref_used, predicted = ref_small, np.eye(3)
         if flow_pair is None:
@@ -450,7 +449,9 @@ class DefaultDetector:
             probability *= consistency
             self._consistency = consistency if self._consistency is None else self._consistency * consistency
         if valid is not None:
-            probability[~valid] = 0.0
+            # Times the 0/1 mask: the probability is finite and >= 0, so this zeroes exactly the
+            # unseen pixels, ~4x faster than a boolean-mask assignment.
+            np.multiply(probability, valid, out=probability)
         full = fit.transform @ predicted
         fit.transform = full / full[2, 2]
         t3 = time.perf_counter()
@@ -696,7 +697,12 @@ class DefaultDetector:
                 members = np.isin(inside, [regions[i].label for i in group])
             px = max(int(np.count_nonzero(members)), 1)
             # Residual points back to where the pixel came from: the own motion is its negative.
-            own = -residual[y1:y2, x1:x2][members].sum(axis=0) / px
+            # numpy sums an (N, 2) array along axis 0 row after row, in float32; the last row of
+            # the running sum is that same sum, and selecting from a flat copy of the box is ~4x
+            # cheaper than the boolean index over the box's (h, w, 2) view.
+            picked = np.compress(members.ravel(), residual[y1:y2, x1:x2].reshape(-1, 2), axis=0)
+            total = np.cumsum(picked, axis=0)[-1] if len(picked) else np.zeros(2, np.float32)
+            own = -total / px
             detections.append(
                 Detection(
                     box=(box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy),

@@ -60,8 +60,11 @@ def motion_probability(
     """
     sigma = max(float(noise_scale), noise_floor)
     magnitude = residual_length(residual) if length is None else length
-    normalised = magnitude * np.float32(1.0 / sigma)
-    return np.clip((normalised - low) * np.float32(1.0 / (high - low)), 0.0, 1.0)
+    # In place after the first product: the same operations without two temporary maps.
+    probability = magnitude * np.float32(1.0 / sigma)
+    probability -= low
+    probability *= np.float32(1.0 / (high - low))
+    return np.clip(probability, 0.0, 1.0, out=probability)
 
 
 def long_baseline_gate(
@@ -207,8 +210,14 @@ def photometric_support(
     by_camera = cv2.remap(reference_gray, coords, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     err_flow = cv2.boxFilter(cv2.absdiff(current_gray, by_flow), cv2.CV_32F, (window, window))
     err_camera = cv2.boxFilter(cv2.absdiff(current_gray, by_camera), cv2.CV_32F, (window, window))
-    contrast = (err_camera - err_flow) / (err_camera + err_flow + np.float32(noise))
-    support = np.clip(np.float32(0.5) + contrast, 0.0, 1.0)
+    # (err_camera - err_flow) / (err_camera + err_flow + noise) + 0.5, clipped: in place, the same
+    # operations without four temporary maps.
+    total = err_camera + err_flow
+    total += np.float32(noise)
+    support = np.subtract(err_camera, err_flow, out=err_camera)
+    support /= total
+    support += np.float32(0.5)
+    np.clip(support, 0.0, 1.0, out=support)
     if flow_error_scale > 0:
         ratio = err_flow * np.float32(1.0 / flow_error_scale)
         support /= np.float32(1.0) + ratio * ratio
