@@ -86,6 +86,47 @@ def test_upsample_threshold_gives_a_smooth_full_size_outline():
     assert (motion_segmentation.upsample_threshold(small, (854, 480), 0.9) > 0).sum() < (mask > 0).sum()
 
 
+def _two_objects():
+    """Refined score of a confident object with a haloed rim and of a weakly scored object, 0 elsewhere."""
+    h, w = 144, 256
+    score = np.zeros((h, w), np.float32)
+    strong = np.zeros((h, w), bool)
+    cv2.circle(strong.view(np.uint8), (60, 70), 25, 1, -1)
+    rim = cv2.dilate(strong.view(np.uint8), np.ones((9, 9), np.uint8)).astype(bool) & ~strong
+    score[strong] = 0.95
+    score[rim] = 0.68  # the flow's halo: above the fixed level, far below the object's own score
+    weak = np.zeros((h, w), bool)
+    cv2.circle(weak.view(np.uint8), (190, 70), 20, 1, -1)
+    score[weak] = 0.6  # a slow object: its whole score lies below the fixed level
+    boxes = [(25, 35, 96, 106), (165, 45, 216, 96)]
+    return score, strong, weak, boxes
+
+
+def test_box_relative_levels_trims_a_confident_halo_and_keeps_a_weak_object():
+    score, strong, weak, boxes = _two_objects()
+    fixed = score > 0.65
+    assert _iou(fixed, strong) < 0.8  # the halo is in the fixed-level mask
+    assert not (fixed & weak).any()  # and the weak object is lost
+    relative = motion_segmentation.box_relative_levels(score, boxes, 0.65)
+    assert relative.dtype == np.float32
+    assert _iou(relative > 0.65, strong | weak) > 0.99
+    # Outside the boxes nothing appears.
+    inside = np.zeros(score.shape, bool)
+    for x1, y1, x2, y2 in boxes:
+        inside[y1:y2, x1:x2] = True
+    assert (relative[~inside] == 0).all()
+
+
+def test_box_relative_levels_keeps_boxes_without_support():
+    score, _, _, boxes = _two_objects()
+    faint = np.where(score > 0, 0.3, 0).astype(np.float32)  # no pixel above the support level
+    np.testing.assert_array_equal(motion_segmentation.box_relative_levels(faint, boxes, 0.65), faint)
+    # Clipped levels: a fraction of 1 would ask for the quantile itself, here capped at ``high``.
+    capped = motion_segmentation.box_relative_levels(score, boxes[:1], 0.65, fraction=1.0, high=0.9)
+    x1, y1, x2, y2 = boxes[0]
+    np.testing.assert_allclose(capped[y1:y2, x1:x2], score[y1:y2, x1:x2] * 0.65 / 0.9, rtol=1e-6)
+
+
 def _mask_ious(settings: DefaultSettings) -> list[float]:
     seq = make_sequence(12, size=(480, 270), motion="pan", seed=5)
     detector, previous, ious = DefaultDetector(settings), None, []

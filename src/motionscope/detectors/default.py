@@ -19,7 +19,8 @@ Per frame (a working size of ``work_width`` px, the mask is upsampled at the end
    core (evidence >= ``core_level``); the reported mask is the colour-filled score re-decided inside
    the boxes by a second colour model learnt from that score (``mask_hug``: it takes the background
    right next to the object into the background model, so the flow's halo drops out), interpolated
-   to full size and thresholded there at ``hug_threshold``;
+   to full size and thresholded there at ``hug_threshold``, each box's score first rescaled so that
+   this acts as a level relative to the box's own peak (``hug_relative``);
 6. tracking: regions -> boxes with ``track_id`` (:mod:`motionscope.stages.tracking`); boxes on one
    tracked object are merged, a track is reported once it has been seen ``min_hits`` times and only
    while its running mean evidence is at least ``min_track_score`` plus ``track_score_background``
@@ -169,6 +170,14 @@ class DefaultSettings:
         Level the refined, interpolated score must exceed for a pixel to be in the reported mask
         (stricter than ``colour_threshold``: the second colour model fills the object's inside, so a
         higher level only trims its rim).
+    hug_relative : float
+        Per box, the reported mask's level is this fraction of the box's refined-score peak (its 90 %
+        quantile), clipped to [``hug_level_low``, ``hug_level_high``]
+        (:func:`~motionscope.stages.motion_segmentation.box_relative_levels`): the flow's halo around
+        a confidently moving object sits at a similar fraction of the object's own level, and a weak
+        object is not cut into. 0 = the fixed ``hug_threshold`` for every box.
+    hug_level_low, hug_level_high : float
+        Range of the per-box levels of ``hug_relative``.
     """
 
     work_width: int = 256
@@ -222,6 +231,9 @@ class DefaultSettings:
     hug_bins: int = 16
     hug_radius: int = 3
     hug_threshold: float = 0.65
+    hug_relative: float = 0.75
+    hug_level_low: float = 0.55
+    hug_level_high: float = 0.7
 
 
 def _shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -598,6 +610,15 @@ class DefaultDetector:
                 weight=s.hug_weight,
                 radius=s.hug_radius,
             )
+            if s.hug_relative > 0:
+                hugged = motion_segmentation.box_relative_levels(
+                    hugged,
+                    [r.box for r in regions],
+                    s.hug_threshold,
+                    fraction=s.hug_relative,
+                    low=s.hug_level_low,
+                    high=s.hug_level_high,
+                )
         if mask_out is not None:
             mask_small = mask_out
         if s.clip_mask_to_boxes and regions and hugged is None:

@@ -499,6 +499,64 @@ def hug_score(
     return out
 
 
+def box_relative_levels(
+    score: np.ndarray,
+    boxes: list[tuple[int, int, int, int]],
+    threshold: float,
+    fraction: float = 0.75,
+    quantile: float = 0.9,
+    low: float = 0.55,
+    high: float = 0.7,
+    support: float = 0.5,
+) -> np.ndarray:
+    """Rescale each box's score so that one fixed ``threshold`` acts as a level relative to the box's peak.
+
+    The score of :func:`hug_score` rises higher on a confidently moving, well-separated object than on
+    a slow or weakly textured one, while the rim the flow smears around the object sits at a similar
+    fraction of the object's level. One absolute level therefore keeps a halo around confident objects
+    and cuts into weak ones. Each box's own level is ``fraction`` of the ``quantile`` of its score over
+    the pixels above ``support`` (clipped to [``low``, ``high``]), and its score is scaled by
+    ``threshold / level``, so thresholding the (interpolated) result at ``threshold`` applies each box's
+    own level.
+
+    Parameters
+    ----------
+    score : ndarray
+        ``(H, W)`` float32 score in [0, 1], 0 outside ``boxes`` (from :func:`hug_score`).
+    boxes : list of tuple of int
+        ``(x1, y1, x2, y2)`` object boxes (x2/y2 exclusive), those ``score`` was computed for.
+    threshold : float
+        The fixed level the result will be thresholded at.
+    fraction : float
+        Box level as a fraction of its score quantile.
+    quantile : float
+        Quantile of the box's score (over pixels above ``support``) taken as its peak, in (0, 1].
+    low, high : float
+        Range the box level is clipped to.
+    support : float
+        Only pixels above this score count towards the quantile; boxes with fewer than 10 such pixels
+        keep their score as it is.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` float32 rescaled score (where boxes overlap, the higher of their rescaled values).
+    """
+    out = np.zeros_like(score)
+    for x, y, x2, y2 in boxes:
+        box_score = score[y:y2, x:x2]
+        values = box_score[box_score > support]
+        factor = 1.0
+        if values.size >= 10:
+            # The order statistic by partition: np.quantile's interpolation costs several times more.
+            k = int(quantile * (values.size - 1))
+            peak = float(np.partition(values, k)[k])
+            factor = threshold / min(max(fraction * peak, low), high)
+        box_out = out[y:y2, x:x2]
+        np.maximum(box_out, box_score * np.float32(factor), out=box_out)
+    return out
+
+
 def upsample_threshold(score: np.ndarray, size: tuple[int, int], threshold: float) -> np.ndarray:
     """Full-size binary mask from a working-size soft score: interpolate the score, then threshold it.
 
