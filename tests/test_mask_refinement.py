@@ -103,3 +103,64 @@ def test_detector_mask_hugs_the_synthetic_object():
     plain = _mask_ious(DefaultSettings(mask_hug=False))
     assert min(hugged) > 0.85
     assert np.mean(hugged) > np.mean(plain)
+
+
+def _ring_scene():
+    """A filled disc whose refined score has two holes: a missed part and a real gap.
+
+    The coarse score calls the missed part object (0.8) and the gap background (0.2); a third hole
+    touches the image border, where nothing can say it is enclosed.
+    """
+    h, w = 144, 256
+    disc = np.zeros((h, w), np.uint8)
+    cv2.circle(disc, (80, 72), 40, 1, -1)
+    cv2.rectangle(disc, (180, 0), (250, 50), 1, -1)
+    refined = np.where(disc > 0, 0.9, 0.1).astype(np.float32)
+    score = refined.copy()
+    missed = np.zeros((h, w), bool)
+    missed[60:70, 60:70] = True
+    gap = np.zeros((h, w), bool)
+    gap[75:85, 90:100] = True
+    edge = np.zeros((h, w), bool)
+    edge[0:10, 200:210] = True
+    refined[missed | gap | edge] = 0.3
+    score[missed | edge] = 0.8
+    score[gap] = 0.2
+    return refined, score, missed, gap, edge
+
+
+def test_fill_holes_fills_missed_parts_but_not_gaps_or_border_holes():
+    refined, score, missed, gap, edge = _ring_scene()
+    filled = motion_segmentation.fill_holes(refined, score, 0.65, max_fraction=0.1, min_score=0.55)
+    assert (filled[missed] > 0.65).all()
+    # A hole the coarse score calls background is a real gap; one on the border is not enclosed.
+    assert (filled[gap] < 0.65).all()
+    assert (filled[edge] < 0.65).all()
+    # Everything else is left as it was.
+    rest = ~missed
+    np.testing.assert_array_equal(filled[rest], refined[rest])
+
+
+def test_fill_holes_leaves_large_holes_open():
+    refined, score, missed, gap, edge = _ring_scene()
+    area = int((refined > 0.65).sum())
+    # The missed part (100 px) is over the size limit: it stays a hole.
+    small_limit = 0.5 * missed.sum() / area
+    filled = motion_segmentation.fill_holes(refined, score, 0.65, max_fraction=small_limit, min_score=0.55)
+    np.testing.assert_array_equal(filled, refined)
+
+
+def test_detector_fills_the_hugged_score_only_when_switched_on(monkeypatch):
+    calls = []
+    real = motion_segmentation.fill_holes
+
+    def spy(refined, score, threshold, max_fraction, min_score):
+        calls.append((threshold, max_fraction, min_score))
+        return real(refined, score, threshold, max_fraction, min_score)
+
+    monkeypatch.setattr(motion_segmentation, "fill_holes", spy)
+    _mask_ious(DefaultSettings(hole_fraction=0.0))
+    assert not calls
+    _mask_ious(DefaultSettings(hole_fraction=0.2, hole_score=0.6, hug_threshold=0.7))
+    # Holes are those of the mask as reported: the hugged score at the reporting level.
+    assert calls and set(calls) == {(0.7, 0.2, 0.6)}

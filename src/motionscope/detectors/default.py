@@ -169,6 +169,14 @@ class DefaultSettings:
         Level the refined, interpolated score must exceed for a pixel to be in the reported mask
         (stricter than ``colour_threshold``: the second colour model fills the object's inside, so a
         higher level only trims its rim).
+    hole_fraction : float
+        Enclosed holes of the hugged mask up to this fraction of the mask's area are filled where the
+        colour-filled score averages at least ``hole_score`` over the hole
+        (:func:`~motionscope.stages.motion_segmentation.fill_holes`): object parts whose colour the
+        second model also sees in the background; 0 = off.
+    hole_score : float
+        Mean colour-filled score over a hole at which it is filled (real gaps, where the background
+        shows through, score lower).
     """
 
     work_width: int = 256
@@ -222,6 +230,8 @@ class DefaultSettings:
     hug_bins: int = 16
     hug_radius: int = 3
     hug_threshold: float = 0.65
+    hole_fraction: float = 0.1
+    hole_score: float = 0.55
 
 
 def _shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -598,6 +608,10 @@ class DefaultDetector:
                 weight=s.hug_weight,
                 radius=s.hug_radius,
             )
+            if s.hole_fraction > 0:
+                hugged = motion_segmentation.fill_holes(
+                    hugged, colour_score, s.hug_threshold, s.hole_fraction, s.hole_score
+                )
         if mask_out is not None:
             mask_small = mask_out
         if s.clip_mask_to_boxes and regions and hugged is None:

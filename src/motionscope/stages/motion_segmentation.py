@@ -499,6 +499,71 @@ def hug_score(
     return out
 
 
+def fill_holes(
+    refined: np.ndarray,
+    score: np.ndarray,
+    threshold: float,
+    max_fraction: float = 0.1,
+    min_score: float = 0.55,
+) -> np.ndarray:
+    """Fill the small enclosed holes of a thresholded object score where the coarser score says object.
+
+    Inside a moving object, parts whose colour the second colour model also sees in the background
+    (dark windows, shadowed flanks, a bird's body between its wings) drop below ``threshold`` and
+    leave holes in the mask although the motion and the first colour model called them object. A
+    hole is a connected (4-neighbour) below-threshold component that touches no image border; it is
+    filled when it is small (its outline encloses at most ``max_fraction`` of the above-threshold
+    area) and its mean ``score`` is at least ``min_score``. The second test spares real gaps
+    (between legs, inside a bicycle frame): the background seen through them scores low there too.
+
+    Parameters
+    ----------
+    refined : ndarray
+        ``(H, W)`` float32 score that is thresholded for the mask (e.g. from :func:`hug_score`).
+    score : ndarray
+        ``(H, W)`` float32 coarser object score the holes are checked against (e.g. from
+        :func:`colour_blend`).
+    threshold : float
+        Level above which ``refined`` is object.
+    max_fraction : float
+        Largest hole filled, as a fraction of the object area (all pixels above ``threshold``).
+    min_score : float
+        Smallest mean ``score`` over a hole for it to be filled.
+
+    Returns
+    -------
+    ndarray
+        ``refined`` with the filled holes set to 1 (a copy when any hole is filled, else ``refined``).
+    """
+    above = (refined > threshold).view(np.uint8)
+    # Two-level contours: the outlines of the object's pieces and of their holes. The object is
+    # traced 8-connected, so its holes are 4-connected; a background component touching the border
+    # is no hole (the image is taken as surrounded by background). Tracing only the outlines is
+    # several times cheaper than labelling every pixel.
+    contours, hierarchy = cv2.findContours(above, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if hierarchy is None:
+        return refined
+    limit = max_fraction * np.count_nonzero(above)
+    out = refined
+    # Holes are the contours with a parent (outer outlines have none).
+    for index in np.flatnonzero(hierarchy[0, :, 3] >= 0):
+        contour = contours[index]
+        if cv2.contourArea(contour) > limit:
+            continue  # too large to be a missed part
+        x, y, bw, bh = cv2.boundingRect(contour)
+        inside = np.zeros((bh, bw), np.uint8)
+        cv2.fillPoly(inside, [contour], 1, offset=(-x, -y))
+        # The traced outline runs over object pixels: the hole is what is inside it and not object.
+        hole = inside > above[y : y + bh, x : x + bw]
+        count = np.count_nonzero(hole)
+        if count == 0 or float(score[y : y + bh, x : x + bw][hole].sum()) < min_score * count:
+            continue
+        if out is refined:
+            out = refined.copy()
+        out[y : y + bh, x : x + bw][hole] = 1.0
+    return out
+
+
 def upsample_threshold(score: np.ndarray, size: tuple[int, int], threshold: float) -> np.ndarray:
     """Full-size binary mask from a working-size soft score: interpolate the score, then threshold it.
 
