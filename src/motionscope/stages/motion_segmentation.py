@@ -554,13 +554,12 @@ def fill_holes(
         inside = np.zeros((bh, bw), np.uint8)
         cv2.fillPoly(inside, [contour], 1, offset=(-x, -y))
         # The traced outline runs over object pixels: the hole is what is inside it and not object.
-        hole = inside > above[y : y + bh, x : x + bw]
-        count = np.count_nonzero(hole)
-        if count == 0 or float(score[y : y + bh, x : x + bw][hole].sum()) < min_score * count:
+        hole = cv2.compare(inside, above[y : y + bh, x : x + bw], cv2.CMP_GT)
+        if cv2.mean(score[y : y + bh, x : x + bw], mask=hole)[0] < min_score:
             continue
         if out is refined:
             out = refined.copy()
-        out[y : y + bh, x : x + bw][hole] = 1.0
+        out[y : y + bh, x : x + bw][hole > 0] = 1.0
     return out
 
 
