@@ -178,6 +178,14 @@ class DefaultSettings:
         object is not cut into. 0 = the fixed ``hug_threshold`` for every box.
     hug_level_low, hug_level_high : float
         Range of the per-box levels of ``hug_relative``.
+    hole_fraction : float
+        Enclosed holes of the hugged mask up to this fraction of the mask's area are filled where the
+        colour-filled score averages at least ``hole_score`` over the hole
+        (:func:`~motionscope.stages.motion_segmentation.fill_holes`): object parts whose colour the
+        second model also sees in the background; 0 = off.
+    hole_score : float
+        Mean colour-filled score over a hole at which it is filled (real gaps, where the background
+        shows through, score lower).
     """
 
     work_width: int = 256
@@ -234,6 +242,8 @@ class DefaultSettings:
     hug_relative: float = 0.75
     hug_level_low: float = 0.55
     hug_level_high: float = 0.7
+    hole_fraction: float = 0.1
+    hole_score: float = 0.55
 
 
 def _shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -623,6 +633,10 @@ class DefaultDetector:
                     fraction=s.hug_relative,
                     low=s.hug_level_low,
                     high=s.hug_level_high,
+                )
+            if s.hole_fraction > 0:
+                hugged = motion_segmentation.fill_holes(
+                    hugged, colour_score, s.hug_threshold, s.hole_fraction, s.hole_score
                 )
         if mask_out is not None:
             mask_small = mask_out
