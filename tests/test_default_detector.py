@@ -99,6 +99,20 @@ def test_two_objects_two_tracks_with_stable_ids():
     assert ids_per_object[0] != ids_per_object[1]
 
 
+def test_mask_settings_leave_the_boxes_alone():
+    # mask_core_level and component_level decide the reported mask only: boxes, ids and the camera
+    # fit (which excludes last frame's mask) are the same with them off.
+    seq = make_sequence(N_FRAMES, size=(480, 270), motion="pan", seed=3)
+    on = _run(seq)
+    off = _run(seq, DefaultSettings(mask_core_level=0.0, component_level=0.0))
+    masks_differ = False
+    for a, b in zip(on, off, strict=True):
+        assert [(d.box, d.track_id) for d in a.detections] == [(d.box, d.track_id) for d in b.detections]
+        assert a.camera.transform == b.camera.transform
+        masks_differ |= not np.array_equal(a.mask, b.mask)
+    assert masks_differ
+
+
 def test_object_motion_is_camera_compensated():
     # Object moves +3.5 px/frame in x while the camera pans: reported motion is the object's own.
     seq = make_sequence(N_FRAMES, size=(320, 240), motion="pan", seed=4)

@@ -103,3 +103,43 @@ def test_detector_mask_hugs_the_synthetic_object():
     plain = _mask_ious(DefaultSettings(mask_hug=False))
     assert min(hugged) > 0.85
     assert np.mean(hugged) > np.mean(plain)
+
+
+def _two_blobs(weak_evidence: float):
+    """A mask score with two separate blobs, one strongly moving and one weakly."""
+    score = np.zeros((144, 256), np.float32)
+    evidence = np.zeros((144, 256), np.float32)
+    score[40:80, 30:70] = 0.9
+    evidence[40:80, 30:70] = 1.0
+    score[60:90, 150:200] = 0.9
+    evidence[60:90, 150:200] = weak_evidence
+    return score, evidence
+
+
+def test_drop_weak_components_removes_a_weakly_moving_blob():
+    score, evidence = _two_blobs(0.45)
+    kept = motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.7)
+    assert (kept[40:80, 30:70] == score[40:80, 30:70]).all()
+    assert not kept[60:90, 150:200].any()
+    assert (score[60:90, 150:200] == 0.9).all()  # the input is left as it is
+    # Below the strong blob's rating only by a little, or with the filter off: both are kept.
+    np.testing.assert_array_equal(motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.4), score)
+    np.testing.assert_array_equal(motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.0), score)
+
+
+def test_drop_weak_components_rates_by_a_high_percentile_and_is_relative():
+    # A blob whose middle moves strongly but whose rim is weak is a real object: kept.
+    score, evidence = _two_blobs(0.3)
+    evidence[65:85, 160:190] = 1.0
+    kept = motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.7)
+    np.testing.assert_array_equal(kept, score)
+    # Two equally weak blobs (a slowly moving frame) both stay: the rating is relative.
+    score, evidence = _two_blobs(0.4)
+    evidence[40:80, 30:70] = 0.4
+    np.testing.assert_array_equal(motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.7), score)
+    # A single blob is never dropped, however weak.
+    single = score.copy()
+    single[60:90, 150:200] = 0.0
+    np.testing.assert_array_equal(
+        motion_segmentation.drop_weak_components(single, evidence, 0.65, 0.7), single
+    )

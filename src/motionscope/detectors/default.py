@@ -169,6 +169,16 @@ class DefaultSettings:
         Level the refined, interpolated score must exceed for a pixel to be in the reported mask
         (stricter than ``colour_threshold``: the second colour model fills the object's inside, so a
         higher level only trims its rim).
+    mask_core_level : float
+        The reported mask is confined to each box shrunk further, to the bounding box of its mask
+        pixels with at least this evidence (none of the rim allowance the reported boxes get from
+        ``core_rim_weight``: the rim is mostly ground parallax and the flow's halo, and in the mask it
+        costs more than the object parts it saves); 0 = the mask uses the reported boxes.
+    component_level : float
+        Each connected part of the reported mask must have evidence (90th percentile) at least this
+        fraction of the frame's strongest part's, else it is left out of the mask (ground parallax,
+        flow errors and drift beside the object; see
+        :func:`~motionscope.stages.motion_segmentation.drop_weak_components`); 0 = off.
     """
 
     work_width: int = 256
@@ -222,6 +232,8 @@ class DefaultSettings:
     hug_bins: int = 16
     hug_radius: int = 3
     hug_threshold: float = 0.65
+    mask_core_level: float = 0.8
+    component_level: float = 0.7
 
 
 def _shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -590,14 +602,27 @@ class DefaultDetector:
         self._last_mask = mask_small
         hugged = None
         if s.mask_hug and colour_score is not None:
+            # The mask, boxes and camera fit see the same regions; only the mask's own boxes are tighter.
+            hug_boxes = [r.box for r in regions]
+            if s.mask_core_level > 0:
+                hug_boxes = [
+                    motion_segmentation.core_region(
+                        r, mask_small, evidence, level=s.mask_core_level, rim_weight=0.0
+                    ).box
+                    for r in regions
+                ]
             hugged = motion_segmentation.hug_score(
                 bgr_small,
                 colour_score,
-                [r.box for r in regions],
+                hug_boxes,
                 bins=s.hug_bins,
                 weight=s.hug_weight,
                 radius=s.hug_radius,
             )
+            if s.component_level > 0:
+                hugged = motion_segmentation.drop_weak_components(
+                    hugged, evidence, s.hug_threshold, s.component_level
+                )
         if mask_out is not None:
             mask_small = mask_out
         if s.clip_mask_to_boxes and regions and hugged is None:

@@ -689,3 +689,64 @@ def core_region(
     blended = core_box + rim_weight * (np.array(region.box, np.float64) - core_box)
     box = tuple(int(v) for v in np.round(blended))
     return Region(box=box, area=region.area, score=region.score, label=region.label)
+
+
+def drop_weak_components(
+    score: np.ndarray, evidence: np.ndarray, threshold: float, level: float, percentile: float = 90.0
+) -> np.ndarray:
+    """Remove the parts of a mask whose motion evidence is weak next to the frame's strongest part.
+
+    The mask (``score`` above ``threshold``) is split into connected components and each is rated
+    by a high percentile of its accumulated evidence (robust to a few stray pixels, yet high for a
+    moving object whose evidence is strong in its middle even when its rim is weak). Components
+    below ``level`` times the best component's rating are set to 0: blobs of ground parallax, flow
+    errors or drift next to a moving object pass the low mask threshold but never reach the
+    evidence a real moving object has in its core. The rating is relative, so a frame whose
+    objects all move slowly keeps them; a second real object is dropped only when its evidence
+    stays below ``level`` (the best rating is at most 1).
+
+    Parameters
+    ----------
+    score : ndarray
+        ``(H, W)`` float32 object score (e.g. from :func:`hug_score`).
+    evidence : ndarray
+        ``(H, W)`` float32 accumulated motion evidence in [0, 1].
+    threshold : float
+        Level of ``score`` that defines the mask.
+    level : float
+        Fraction of the best component's rating a component must reach to be kept (0 keeps all).
+    percentile : float
+        Percentile of a component's evidence that rates it.
+
+    Returns
+    -------
+    ndarray
+        ``score`` with the weak components' pixels set to 0 (the input itself when nothing is dropped).
+    """
+    if level <= 0:
+        return score
+    mask = (score > threshold).view(np.uint8)
+    # Only the mask's bounding box is labelled (the score is 0 outside the object boxes).
+    x, y, bw, bh = cv2.boundingRect(mask)
+    if bw == 0:
+        return score
+    count, labels = cv2.connectedComponents(mask[y : y + bh, x : x + bw], connectivity=8)
+    if count <= 2:
+        return score
+    # Percentiles of all components at once from a (component, evidence level) histogram: one pass
+    # over the mask pixels instead of a sort per component.
+    steps = 64
+    inside = labels > 0
+    components = labels[inside]
+    levels = np.minimum((evidence[y : y + bh, x : x + bw][inside] * steps).astype(np.intp), steps - 1)
+    histogram = np.bincount(components * steps + levels, minlength=count * steps).reshape(count, steps)
+    cumulative = np.cumsum(histogram, axis=1)
+    ratings = (cumulative < (percentile / 100.0) * cumulative[:, -1:]).sum(axis=1) / steps
+    weak = ratings < level * ratings[1:].max()
+    weak[0] = False
+    if not weak.any():
+        return score
+    out = score.copy()
+    crop = out[y : y + bh, x : x + bw]
+    crop[weak[labels]] = 0.0
+    return out
