@@ -170,10 +170,11 @@ class DefaultSettings:
         (stricter than ``colour_threshold``: the second colour model fills the object's inside, so a
         higher level only trims its rim).
     mask_core_level : float
-        The reported mask is confined to each box shrunk further, to the bounding box of its mask
-        pixels with at least this evidence (none of the rim allowance the reported boxes get from
-        ``core_rim_weight``: the rim is mostly ground parallax and the flow's halo, and in the mask it
-        costs more than the object parts it saves); 0 = the mask uses the reported boxes.
+        The mask refinement (``mask_hug``) works on each box shrunk further, to the bounding box of
+        its mask pixels with at least this evidence, without the rim allowance the reported boxes get
+        from ``core_rim_weight``: the rim is mostly ground parallax and the flow's halo, which then
+        falls outside the box, into the refinement's background colour model, instead of being
+        learnt as object. The reported boxes are unchanged; 0 = the refinement uses them.
     component_level : float
         Each connected part of the reported mask must have evidence (90th percentile) at least this
         fraction of the frame's strongest part's, else it is left out of the mask (ground parallax,
@@ -602,7 +603,8 @@ class DefaultDetector:
         self._last_mask = mask_small
         hugged = None
         if s.mask_hug and colour_score is not None:
-            # The mask, boxes and camera fit see the same regions; only the mask's own boxes are tighter.
+            # Only the refinement's boxes are tighter: the reported boxes and the camera fit's
+            # exclusion (last frame's mask_small) stay as they are.
             hug_boxes = [r.box for r in regions]
             if s.mask_core_level > 0:
                 hug_boxes = [

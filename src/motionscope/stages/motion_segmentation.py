@@ -716,7 +716,7 @@ def drop_weak_components(
     level : float
         Fraction of the best component's rating a component must reach to be kept (0 keeps all).
     percentile : float
-        Percentile of a component's evidence that rates it.
+        Percentile of a component's evidence that rates it (read from a histogram of 64 levels).
 
     Returns
     -------
