@@ -205,3 +205,43 @@ def test_detector_fills_the_hugged_score_only_when_switched_on(monkeypatch):
     _mask_ious(DefaultSettings(hole_fraction=0.2, hole_score=0.6, hug_threshold=0.7))
     # Holes are those of the mask as reported: the hugged score at the reporting level.
     assert calls and set(calls) == {(0.7, 0.2, 0.6)}
+
+
+def _two_blobs(weak_evidence: float):
+    """A mask score with two separate blobs, one strongly moving and one weakly."""
+    score = np.zeros((144, 256), np.float32)
+    evidence = np.zeros((144, 256), np.float32)
+    score[40:80, 30:70] = 0.9
+    evidence[40:80, 30:70] = 1.0
+    score[60:90, 150:200] = 0.9
+    evidence[60:90, 150:200] = weak_evidence
+    return score, evidence
+
+
+def test_drop_weak_components_removes_a_weakly_moving_blob():
+    score, evidence = _two_blobs(0.45)
+    kept = motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.7)
+    assert (kept[40:80, 30:70] == score[40:80, 30:70]).all()
+    assert not kept[60:90, 150:200].any()
+    assert (score[60:90, 150:200] == 0.9).all()  # the input is left as it is
+    # Below the strong blob's rating only by a little, or with the filter off: both are kept.
+    np.testing.assert_array_equal(motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.4), score)
+    np.testing.assert_array_equal(motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.0), score)
+
+
+def test_drop_weak_components_rates_by_a_high_percentile_and_is_relative():
+    # A blob whose middle moves strongly but whose rim is weak is a real object: kept.
+    score, evidence = _two_blobs(0.3)
+    evidence[65:85, 160:190] = 1.0
+    kept = motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.7)
+    np.testing.assert_array_equal(kept, score)
+    # Two equally weak blobs (a slowly moving frame) both stay: the rating is relative.
+    score, evidence = _two_blobs(0.4)
+    evidence[40:80, 30:70] = 0.4
+    np.testing.assert_array_equal(motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.7), score)
+    # A single blob is never dropped, however weak.
+    single = score.copy()
+    single[60:90, 150:200] = 0.0
+    np.testing.assert_array_equal(
+        motion_segmentation.drop_weak_components(single, evidence, 0.65, 0.7), single
+    )

@@ -240,6 +240,8 @@ class DefaultSettings:
     hug_radius: int = 3
     hug_threshold: float = 0.65
     hug_relative: float = 0.75
+    mask_core_level: float = 0.8
+    component_level: float = 0.7
     hug_level_low: float = 0.55
     hug_level_high: float = 0.7
     hole_fraction: float = 0.1
@@ -617,10 +619,18 @@ class DefaultDetector:
         self._last_mask = mask_small
         hugged = None
         if s.mask_hug and colour_score is not None:
+            hug_boxes = [r.box for r in regions]
+            if s.mask_core_level > 0:
+                hug_boxes = [
+                    motion_segmentation.core_region(
+                        r, mask_small, evidence, level=s.mask_core_level, rim_weight=0.0
+                    ).box
+                    for r in regions
+                ]
             hugged = motion_segmentation.hug_score(
                 bgr_small,
                 colour_score,
-                [r.box for r in regions],
+                hug_boxes,
                 bins=s.hug_bins,
                 weight=s.hug_weight,
                 radius=s.hug_radius,
@@ -628,7 +638,7 @@ class DefaultDetector:
             if s.hug_relative > 0:
                 hugged = motion_segmentation.box_relative_levels(
                     hugged,
-                    [r.box for r in regions],
+                    hug_boxes,
                     s.hug_threshold,
                     fraction=s.hug_relative,
                     low=s.hug_level_low,
@@ -637,6 +647,10 @@ class DefaultDetector:
             if s.hole_fraction > 0:
                 hugged = motion_segmentation.fill_holes(
                     hugged, colour_score, s.hug_threshold, s.hole_fraction, s.hole_score
+                )
+            if s.component_level > 0:
+                hugged = motion_segmentation.drop_weak_components(
+                    hugged, evidence, s.hug_threshold, s.component_level
                 )
         if mask_out is not None:
             mask_small = mask_out
