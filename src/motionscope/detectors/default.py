@@ -17,10 +17,13 @@ Per frame (a working size of ``work_width`` px, the mask is upsampled at the end
    surroundings colour model re-decides the pixels around each region (fills the object, removes the
    flow's halo) and tightens the boxes; each box is then shrunk towards the region's confidently moving
    core (evidence >= ``core_level``); the reported mask is the colour-filled score re-decided inside
-   the boxes by a second colour model learnt from that score (``mask_hug``: it takes the background
-   right next to the object into the background model, so the flow's halo drops out), interpolated
-   to full size and thresholded there at ``hug_threshold``, each box's score first rescaled so that
-   this acts as a level relative to the box's own peak (``hug_relative``);
+   the boxes' stricter cores (``mask_core_level``) by a second colour model learnt from that score
+   (``mask_hug``: it takes the background right next to the object into the background model, so
+   the flow's halo drops out); each box's score is rescaled so that ``hug_threshold`` acts as a level
+   relative to the box's own peak (``hug_relative``), small enclosed holes the first colour model
+   calls object are filled (``hole_fraction``), parts much weaker than the frame's strongest are
+   dropped (``component_level``), and the score is interpolated to full size and thresholded there.
+   None of this changes the boxes;
 6. tracking: regions -> boxes with ``track_id`` (:mod:`motionscope.stages.tracking`); boxes on one
    tracked object are merged, a track is reported once it has been seen ``min_hits`` times and only
    while its running mean evidence is at least ``min_track_score`` plus ``track_score_background``
