@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import glob
 import os
 from pathlib import Path
@@ -100,11 +101,13 @@ def test_two_objects_two_tracks_with_stable_ids():
 
 
 def test_mask_settings_leave_the_boxes_alone():
-    # mask_core_level and component_level decide the reported mask only: boxes, ids and the camera
-    # fit (which excludes last frame's mask) are the same with them off.
+    # The reported mask's steps decide the mask only: boxes, ids and the camera fit (which excludes
+    # last frame's mask) are the same with all of them off.
     seq = make_sequence(N_FRAMES, size=(480, 270), motion="pan", seed=3)
     on = _run(seq)
-    off = _run(seq, DefaultSettings(mask_core_level=0.0, component_level=0.0))
+    off = _run(
+        seq, DefaultSettings(mask_core_level=0.0, component_level=0.0, hug_relative=0.0, hole_fraction=0.0)
+    )
     masks_differ = False
     for a, b in zip(on, off, strict=True):
         assert [(d.box, d.track_id) for d in a.detections] == [(d.box, d.track_id) for d in b.detections]
@@ -393,14 +396,13 @@ def test_residual_length_and_precomputed_lengths_give_the_same_maps():
     )
     assert np.array_equal(gate, given)
     assert np.array_equal(long_length, kept)  # the caller's lengths are not changed
+    # The given lengths are the ones used: twice the lengths act like twice the residuals.
+    doubled = motion_segmentation.motion_probability(short, 0.5, length=2 * length)
+    assert np.array_equal(doubled, motion_segmentation.motion_probability(2 * short, 0.5))
+    assert not np.array_equal(doubled, p)
 
 
-def test_upsample_threshold_marks_what_exceeds_the_level():
-    score = np.zeros((4, 4), np.float32)
-    score[1:3, 1:3] = 1.0
-    mask = motion_segmentation.upsample_threshold(score, (8, 8), 0.5)
-    assert mask.dtype == np.uint8 and mask.shape == (8, 8)
-    assert set(np.unique(mask)) == {0, 255}
-    assert mask[4, 4] == 255 and mask[0, 0] == 0
-    big = cv2.resize(score, (8, 8), interpolation=cv2.INTER_LINEAR)
-    assert np.array_equal(mask > 0, big > 0.5)
+def test_every_default_setting_is_documented():
+    doc = DefaultSettings.__doc__
+    missing = [f.name for f in dataclasses.fields(DefaultSettings) if f.name not in doc]
+    assert not missing

@@ -84,6 +84,9 @@ def test_upsample_threshold_gives_a_smooth_full_size_outline():
     assert _iou(mask > 0, truth) > _iou(blocky > 0, truth)
     # The level is the score's: a higher one gives a smaller mask.
     assert (motion_segmentation.upsample_threshold(small, (854, 480), 0.9) > 0).sum() < (mask > 0).sum()
+    # Exactly the pixels whose bilinearly interpolated score exceeds the level.
+    interpolated = cv2.resize(small, (854, 480), interpolation=cv2.INTER_LINEAR)
+    assert np.array_equal(mask > 0, interpolated > 0.5)
 
 
 def _two_objects():
@@ -110,6 +113,8 @@ def test_box_relative_levels_trims_a_confident_halo_and_keeps_a_weak_object():
     relative = motion_segmentation.box_relative_levels(score, boxes, 0.65)
     assert relative.dtype == np.float32
     assert _iou(relative > 0.65, strong | weak) > 0.99
+    # The weak object's own level (0.75 * 0.6 = 0.45) is clipped to the floor of 0.55.
+    np.testing.assert_allclose(relative[weak], 0.6 * 0.65 / 0.55, rtol=1e-6)
     # Outside the boxes nothing appears.
     inside = np.zeros(score.shape, bool)
     for x1, y1, x2, y2 in boxes:
@@ -146,7 +151,7 @@ def test_detector_mask_hugs_the_synthetic_object():
     assert np.mean(hugged) > np.mean(plain)
 
 
-def _ring_scene():
+def _holed_disc():
     """A filled disc whose refined score has two holes: a missed part and a real gap.
 
     The coarse score calls the missed part object (0.8) and the gap background (0.2); a third hole
@@ -171,9 +176,10 @@ def _ring_scene():
 
 
 def test_fill_holes_fills_missed_parts_but_not_gaps_or_border_holes():
-    refined, score, missed, gap, edge = _ring_scene()
+    refined, score, missed, gap, edge = _holed_disc()
     filled = motion_segmentation.fill_holes(refined, score, 0.65, max_fraction=0.1, min_score=0.55)
     assert (filled[missed] > 0.65).all()
+    assert (refined[missed] == np.float32(0.3)).all()  # the input is left as it was
     # A hole the coarse score calls background is a real gap; one on the border is not enclosed.
     assert (filled[gap] < 0.65).all()
     assert (filled[edge] < 0.65).all()
@@ -183,7 +189,7 @@ def test_fill_holes_fills_missed_parts_but_not_gaps_or_border_holes():
 
 
 def test_fill_holes_leaves_large_holes_open():
-    refined, score, missed, gap, edge = _ring_scene()
+    refined, score, missed, gap, edge = _holed_disc()
     area = int((refined > 0.65).sum())
     # The missed part (100 px) is over the size limit: it stays a hole.
     small_limit = 0.5 * missed.sum() / area

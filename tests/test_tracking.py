@@ -116,3 +116,9 @@ def test_update_with_the_callers_prediction_matches_update_without_it():
     for ta, tb in zip(a.tracks, b.tracks, strict=True):
         assert np.array_equal(ta.box, tb.box) and np.array_equal(ta.velocity, tb.velocity)
         assert ta.mean_score == tb.mean_score
+    # The given prediction is the one used: one far from every box associates nothing.
+    c = BoxTracker()
+    c.update(np.array([_box(50, 60)]), np.array([0.8]), shift)
+    far = c.predict(shift) + 1000.0
+    c.update(np.array([_box(53, 59)]), np.array([0.8]), shift, predicted=far)
+    assert len(c.tracks) == 2

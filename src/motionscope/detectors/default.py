@@ -172,10 +172,17 @@ class DefaultSettings:
     hug_threshold : float
         Level the refined, interpolated score must exceed for a pixel to be in the reported mask
         (stricter than ``colour_threshold``: the second colour model fills the object's inside, so a
-        higher level only trims its rim).
+        higher level only trims its rim). With ``hug_relative`` on, it is the level only of boxes
+        with fewer than 10 pixels above 0.5; the others get their own level.
+    mask_core_level : float
+        The mask refinement (``mask_hug``) works on each box shrunk further, to the bounding box of
+        its mask pixels with at least this evidence, without the rim allowance the reported boxes get
+        from ``core_rim_weight``: the rim is mostly ground parallax and the flow's halo, which then
+        falls outside the box, into the refinement's background colour model, instead of being
+        learnt as object. The reported boxes are unchanged; 0 = the refinement uses them.
     hug_relative : float
         Per box, the reported mask's level is this fraction of the box's refined-score peak (its 90 %
-        quantile), clipped to [``hug_level_low``, ``hug_level_high``]
+        quantile over the pixels above 0.5), clipped to [``hug_level_low``, ``hug_level_high``]
         (:func:`~motionscope.stages.motion_segmentation.box_relative_levels`): the flow's halo around
         a confidently moving object sits at a similar fraction of the object's own level, and a weak
         object is not cut into. 0 = the fixed ``hug_threshold`` for every box.
@@ -189,6 +196,13 @@ class DefaultSettings:
     hole_score : float
         Mean colour-filled score over a hole at which it is filled (real gaps, where the background
         shows through, score lower).
+    component_level : float
+        Each connected part of the reported mask must have evidence (90th percentile) at least this
+        fraction of the frame's strongest part's, else it is left out of the mask (ground parallax,
+        flow errors and drift beside the object; see
+        :func:`~motionscope.stages.motion_segmentation.drop_weak_components`); 0 = off.
+        ``mask_core_level``, ``hug_relative``, ``hole_fraction`` and ``component_level`` act only with
+        ``mask_hug``, and only on the reported mask: the boxes do not depend on them.
     """
 
     work_width: int = 256
@@ -242,13 +256,13 @@ class DefaultSettings:
     hug_bins: int = 16
     hug_radius: int = 3
     hug_threshold: float = 0.65
-    hug_relative: float = 0.75
     mask_core_level: float = 0.8
-    component_level: float = 0.7
+    hug_relative: float = 0.75
     hug_level_low: float = 0.55
     hug_level_high: float = 0.7
     hole_fraction: float = 0.1
     hole_score: float = 0.55
+    component_level: float = 0.7
 
 
 def _shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -622,6 +636,8 @@ class DefaultDetector:
         self._last_mask = mask_small
         hugged = None
         if s.mask_hug and colour_score is not None:
+            # Only the refinement's boxes are tighter: the reported boxes and the camera fit's
+            # exclusion (last frame's mask_small) stay as they are.
             hug_boxes = [r.box for r in regions]
             if s.mask_core_level > 0:
                 hug_boxes = [

@@ -9,6 +9,9 @@ homography, so only frames up to the current one are used). The thresholded evid
 with the object's colours (a foreground/background colour model learnt from the frame itself) so the
 mask covers the object rather than only its fastest-moving parts, and split into connected regions;
 regions close to each other are merged, as the thesis's radius-adaptive clustering does for points.
+The reported mask is refined per box afterwards (:func:`hug_score`, :func:`box_relative_levels`,
+:func:`fill_holes`, :func:`drop_weak_components`, :func:`upsample_threshold`); the boxes do not depend
+on those steps.
 """
 
 from __future__ import annotations
@@ -26,6 +29,16 @@ def residual_length(residual: np.ndarray) -> np.ndarray:
 
     The two components are copied to contiguous planes first: handed strided channel views, OpenCV
     converts them itself at ~3x the cost of the whole computation here.
+
+    Parameters
+    ----------
+    residual : ndarray
+        ``(H, W, 2)`` float32 residual flow, px.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` float32 length of each pixel's residual, px.
     """
     return cv2.magnitude(np.ascontiguousarray(residual[..., 0]), np.ascontiguousarray(residual[..., 1]))
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ..boxes import pairwise_containment, pairwise_iou
+from ..boxes import intersections_and_areas, pairwise_containment, pairwise_iou
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -255,18 +255,8 @@ def group_boxes_by_prediction(
     owner = np.full(n, -1)
     if len(predicted):
         area = np.maximum((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]), 1e-9)
-        # np.maximum(x, 0) is np.clip(x, 0, None) without the wrapper's overhead.
-        ix = np.maximum(
-            np.minimum(boxes[:, None, 2], predicted[None, :, 2])
-            - np.maximum(boxes[:, None, 0], predicted[None, :, 0]),
-            0,
-        )
-        iy = np.maximum(
-            np.minimum(boxes[:, None, 3], predicted[None, :, 3])
-            - np.maximum(boxes[:, None, 1], predicted[None, :, 1]),
-            0,
-        )
-        inside = ix * iy / area[:, None]
+        inter, _, _ = intersections_and_areas(boxes, predicted)
+        inside = inter / area[:, None]
         best = inside.argmax(axis=1)
         owner = np.where(inside[np.arange(n), best] >= min_containment, best, -1)
     groups: dict[int, list[int]] = {}
