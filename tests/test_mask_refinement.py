@@ -64,10 +64,33 @@ def test_hug_score_is_zero_outside_the_boxes():
 
 def test_hug_score_without_enough_training_pixels_only_blurs():
     bgr, score, obj, box = _scene(2)
-    flat = np.full(score.shape, 0.4, np.float32)  # no pixel confident either way: no colour model
+    flat = np.full(score.shape, 0.25, np.float32)  # nothing object-like (below bg_level): no colour model
     refined = motion_segmentation.hug_score(bgr, flat, [box], radius=2)
     x1, y1, x2, y2 = box
-    np.testing.assert_allclose(refined[y1:y2, x1:x2], 0.4, atol=1e-5)
+    np.testing.assert_allclose(refined[y1:y2, x1:x2], 0.25, atol=1e-5)
+
+
+def test_hug_score_weights_the_undecided_rim_by_its_score():
+    # Box: 200 pixels of colour A a quarter up the ramp from bg_level to fg_level (weight 1/4 object,
+    # 3/4 background) and 200 of colour B sure object; around it 1200 pixels of colour C sure
+    # background.
+    h, w = 40, 40
+    bgr = np.zeros((h, w, 3), np.uint8)
+    bgr[:] = (0, 0, 250)  # C
+    score = np.zeros((h, w), np.float32)
+    box = (10, 10, 30, 30)
+    bgr[10:30, 10:30] = (250, 0, 0)  # B
+    score[10:30, 10:30] = 0.9
+    bgr[10:20, 10:30] = (0, 250, 0)  # A
+    score[10:20, 10:30] = 0.4
+    refined = motion_segmentation.hug_score(bgr, score, [box], bins=4, weight=1.0, radius=0, margin=0.5)
+    n_codes = 4**3
+    object_a = (50 + 0.1) / (50 + 200 + 0.1 * n_codes)  # A's share of the object model's weight
+    background_a = (150 + 0.1) / (150 + 1200 + 0.1 * n_codes)
+    expected = object_a / (object_a + background_a)
+    np.testing.assert_allclose(refined[15, 20], expected, rtol=1e-4)
+    # Left out of both models (hard levels), A would get the prior's ratio instead: about 0.85.
+    assert expected < 0.7
 
 
 def test_upsample_threshold_gives_a_smooth_full_size_outline():

@@ -361,6 +361,16 @@ def _object_posterior(codes: np.ndarray, fg: np.ndarray, bg: np.ndarray, n_codes
     return fg_hist / (fg_hist + bg_hist)
 
 
+def _soft_posterior(fg_hist: np.ndarray, bg_hist: np.ndarray, n_codes: int) -> np.ndarray:
+    """``P(object | colour bin)`` per bin from (weighted) object and background bin counts.
+
+    The same densities with a small prior as :func:`_object_posterior`, from counts instead of masks.
+    """
+    fg_hist = (fg_hist.astype(np.float32) + 0.1) / (float(fg_hist.sum()) + 0.1 * n_codes)
+    bg_hist = (bg_hist.astype(np.float32) + 0.1) / (float(bg_hist.sum()) + 0.1 * n_codes)
+    return fg_hist / (fg_hist + bg_hist)
+
+
 def colour_blend(
     bgr: np.ndarray,
     evidence: np.ndarray,
@@ -459,7 +469,7 @@ def hug_score(
     bins: int = 16,
     margin: float = 0.2,
     weight: float = 0.5,
-    fg_level: float = 0.55,
+    fg_level: float = 0.7,
     bg_level: float = 0.3,
     radius: int = 3,
 ) -> np.ndarray:
@@ -467,10 +477,14 @@ def hug_score(
 
     The score of :func:`colour_blend` still takes in a rim of background around the object, because
     its colour model learns the object from the motion evidence, which the flow smears over that rim.
-    Here the object's colours are learnt from the pixels the score already calls object (above
-    ``fg_level``, inside the box) and the background's from what it rejects (below ``bg_level``) and
-    from the box's immediate surroundings, so the background colours right next to the object are in
-    the background model. The blend ``weight * P(object | colour) + (1 - weight) * score`` follows
+    Here the object's colours are learnt from the pixels the score already calls object and the
+    background's from what it rejects and from the box's immediate surroundings, so the background
+    colours right next to the object are in the background model. Inside the box each pixel counts
+    towards both models with weights that ramp linearly with its score from ``bg_level`` (all
+    background) to ``fg_level`` (all object): the undecided rim between the two levels, where the
+    flow's halo lies, then still teaches the models its colours by how object-like it is, instead of
+    being left out of both (hard levels, 0.3/0.55, gave DAVIS train J 0.565, the ramp 0.568). The
+    blend ``weight * P(object | colour) + (1 - weight) * score`` follows
     the object's colour edges pixel by pixel; a small Gaussian blur then removes the isolated pixels
     whose colour happens to match the other side (a guided filter did only marginally better at
     several times the cost).
@@ -490,7 +504,8 @@ def hug_score(
     weight : float
         Weight of the colour posterior against ``score``, in [0, 1].
     fg_level, bg_level : float
-        Score levels above / below which a pixel trains the object / background colour model.
+        Score levels from which on a pixel in the box trains only the object / only the background
+        colour model; between them its weight goes linearly from background to object.
     radius : int
         Radius of the Gaussian blur (kernel side ``2 * radius + 1``), px; 0 = no blur.
 
@@ -505,18 +520,24 @@ def hug_score(
     for x, y, x2, y2 in boxes:
         gx, gy = int((x2 - x) * margin) + 2, int((y2 - y) * margin) + 2
         x1, y1, x3, y3 = max(0, x - gx), max(0, y - gy), min(w, x2 + gx), min(h, y2 + gy)
-        roi = score[y1:y3, x1:x3]
-        inside = np.zeros(roi.shape, bool)
-        inside[y - y1 : y2 - y1, x - x1 : x2 - x1] = True
-        fg = (roi > fg_level) & inside
-        bg = (roi < bg_level) | ~inside
+        # Object weight of each pixel in the box: 0 up to bg_level, 1 from fg_level, linear between.
+        # Outside the box every pixel counts as background.
+        fg_weight = score[y:y2, x:x2] - np.float32(bg_level)
+        fg_weight *= np.float32(1.0 / (fg_level - bg_level))
+        np.clip(fg_weight, 0.0, 1.0, out=fg_weight)
         # The models learn from the grown box; only the box and the blur's reach are re-decided.
         rx1, ry1 = max(x1, x - radius), max(y1, y - radius)
         rx2, ry2 = min(x3, x2 + radius), min(y3, y2 + radius)
         refined = score[ry1:ry2, rx1:rx2]
-        if np.count_nonzero(fg) >= 10 and np.count_nonzero(bg) >= 10:
+        fg_total = float(fg_weight.sum())
+        if fg_total >= 10 and (y3 - y1) * (x3 - x1) - fg_total >= 10:
             codes = _colour_codes(bgr[y1:y3, x1:x3], bins)
-            table = _object_posterior(codes, fg, bg, n_codes)
+            # The background histogram is all pixels' minus the object's: one weighted count only.
+            fg_hist = np.bincount(
+                codes[y - y1 : y2 - y1, x - x1 : x2 - x1].ravel(), fg_weight.ravel(), n_codes
+            )
+            bg_hist = np.bincount(codes.ravel(), minlength=n_codes) - fg_hist
+            table = _soft_posterior(fg_hist, bg_hist, n_codes)
             posterior = np.take(table, codes[ry1 - y1 : ry2 - y1, rx1 - x1 : rx2 - x1])
             refined = np.float32(weight) * posterior + np.float32(1.0 - weight) * refined
         if radius > 0:
