@@ -160,7 +160,8 @@ class DefaultSettings:
         only then thresholded at ``hug_threshold``. Needs ``colour_fill``; the mask is then always
         confined to the boxes.
     hug_weight : float
-        Weight of the second colour model's posterior against the colour-filled score.
+        Weight of the second colour model's posterior against the colour-filled score (above 0.5:
+        the model, trained with soft weights on the whole box, is the sharper of the two).
     hug_bins : int
         Histogram bins per channel of the second colour model (finer than ``colour_bins``: it is
         trained on many more object pixels).
@@ -235,8 +236,8 @@ class DefaultSettings:
     long_ratio_low: float = 0.3
     long_ratio_high: float = 0.6
     mask_hug: bool = True
-    hug_weight: float = 0.5
-    hug_bins: int = 16
+    hug_weight: float = 0.65
+    hug_bins: int = 20
     hug_radius: int = 3
     hug_threshold: float = 0.65
     hug_relative: float = 0.75
