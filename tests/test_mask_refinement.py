@@ -93,6 +93,46 @@ def test_hug_score_weights_the_undecided_rim_by_its_score():
     assert expected < 0.7
 
 
+def _swapped_colours_scene(seed: int = 0):
+    """An object whose top is the colour of the background below it and whose bottom that above it."""
+    rng = np.random.default_rng(seed)
+    h, w = 144, 256
+    red, green = np.array([30, 30, 220]), np.array([40, 180, 60])
+    bgr = np.zeros((h, w, 3), np.int16)
+    bgr[:72], bgr[72:] = green, red
+    obj = np.zeros((h, w), bool)
+    obj[30:114, 100:150] = True
+    bgr[30:72, 100:150], bgr[72:114, 100:150] = red, green
+    bgr = np.clip(bgr + rng.normal(0, 4, bgr.shape), 0, 255).astype(np.uint8)
+    halo = cv2.dilate(obj.view(np.uint8), np.ones((11, 11), np.uint8)).astype(bool)
+    score = np.where(obj, 0.9, np.where(halo, 0.7, 0.05)).astype(np.float32)
+    ys, xs = np.nonzero(halo)
+    return bgr, score, obj, (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
+
+
+def test_hug_score_bands_learn_the_colours_of_their_own_rows():
+    bgr, score, obj, box = _swapped_colours_scene()
+    # One model for the whole box sees both colours as much in the background as in the object.
+    single = motion_segmentation.hug_score(bgr, score, [box], bins=20, weight=0.65, bands=1)
+    assert _iou(single > 0.65, obj) < 0.5
+    banded = motion_segmentation.hug_score(bgr, score, [box], bins=20, weight=0.65, bands=2)
+    assert _iou(banded > 0.65, obj) > 0.95
+    x1, y1, x2, y2 = box
+    outside = np.ones(score.shape, bool)
+    outside[y1:y2, x1:x2] = False
+    assert (banded[outside] == 0).all()
+
+
+def test_hug_score_keeps_one_model_for_a_low_box():
+    bgr, score, obj, box = _scene(3)
+    x1, y1, x2, y2 = box
+    low = (x1, y1, x2, y1 + 15)  # under two bands of min_band_rows (10) rows
+    np.testing.assert_array_equal(
+        motion_segmentation.hug_score(bgr, score, [low], bands=2),
+        motion_segmentation.hug_score(bgr, score, [low], bands=1),
+    )
+
+
 def test_upsample_threshold_gives_a_smooth_full_size_outline():
     # A disc rendered finely, and its working-size coverage (the soft score a detector would have).
     big = np.zeros((480, 854), np.uint8)

@@ -165,6 +165,12 @@ class DefaultSettings:
     hug_bins : int
         Histogram bins per channel of the second colour model (finer than ``colour_bins``: it is
         trained on many more object pixels).
+    hug_bands : int
+        The second colour model is learnt separately for this many horizontal bands of each box
+        (each from its own rows, a quarter band into its neighbours, and the background beside
+        them): the ground under an object and the sky or wall behind its top differ in colour, and
+        so do an object's own parts (a rider's shirt and trousers, a bike's frame and wheels); one
+        model per box mixes them up. 1 = one model per box.
     hug_radius : int
         Radius of the refinement's Gaussian blur, working px (0 = no blur).
     hug_threshold : float
@@ -238,6 +244,7 @@ class DefaultSettings:
     mask_hug: bool = True
     hug_weight: float = 0.65
     hug_bins: int = 20
+    hug_bands: int = 2
     hug_radius: int = 3
     hug_threshold: float = 0.65
     hug_relative: float = 0.75
@@ -634,6 +641,7 @@ class DefaultDetector:
                 hug_boxes,
                 bins=s.hug_bins,
                 weight=s.hug_weight,
+                bands=s.hug_bands,
                 radius=s.hug_radius,
             )
             if s.hug_relative > 0:

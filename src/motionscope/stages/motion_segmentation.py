@@ -472,6 +472,9 @@ def hug_score(
     fg_level: float = 0.7,
     bg_level: float = 0.3,
     radius: int = 3,
+    bands: int = 1,
+    band_overlap: float = 0.25,
+    min_band_rows: int = 10,
 ) -> np.ndarray:
     """Make an object score hug the object with a second colour model learnt from the score itself.
 
@@ -508,6 +511,16 @@ def hug_score(
         colour model; between them its weight goes linearly from background to object.
     radius : int
         Radius of the Gaussian blur (kernel side ``2 * radius + 1``), px; 0 = no blur.
+    bands : int
+        Each box is cut into this many horizontal bands, each with its own pair of colour models,
+        learnt from the band's rows (the box's and the grown box's beside them): the background
+        under an object (ground) and behind its top differ, and so do the object's own parts, so
+        one pair for the whole box confuses colours that each band tells apart.
+    band_overlap : float
+        A band's models also learn from this fraction of a band's height into each neighbour, so
+        that a part cut by the band edge is learnt on both sides of it.
+    min_band_rows : int
+        Fewest rows per band: a lower box gets fewer bands (one model where it is too low to split).
 
     Returns
     -------
@@ -520,29 +533,42 @@ def hug_score(
     for x, y, x2, y2 in boxes:
         gx, gy = int((x2 - x) * margin) + 2, int((y2 - y) * margin) + 2
         x1, y1, x3, y3 = max(0, x - gx), max(0, y - gy), min(w, x2 + gx), min(h, y2 + gy)
-        # Object weight of each pixel in the box: 0 up to bg_level, 1 from fg_level, linear between.
-        # Outside the box every pixel counts as background.
-        fg_weight = score[y:y2, x:x2] - np.float32(bg_level)
-        fg_weight *= np.float32(1.0 / (fg_level - bg_level))
-        np.clip(fg_weight, 0.0, 1.0, out=fg_weight)
-        # The models learn from the grown box; only the box and the blur's reach are re-decided.
-        rx1, ry1 = max(x1, x - radius), max(y1, y - radius)
-        rx2, ry2 = min(x3, x2 + radius), min(y3, y2 + radius)
-        refined = score[ry1:ry2, rx1:rx2]
-        fg_total = float(fg_weight.sum())
-        if fg_total >= 10 and (y3 - y1) * (x3 - x1) - fg_total >= 10:
-            codes = _colour_codes(bgr[y1:y3, x1:x3], bins)
-            # The background histogram is all pixels' minus the object's: one weighted count only.
+        rx1, rx2 = max(x1, x - radius), min(x3, x2 + radius)
+        ry1, ry2 = max(y1, y - radius), min(y3, y2 + radius)
+        # Re-decided: the box and the blur's reach.
+        refined = score[ry1:ry2, rx1:rx2].copy()
+        codes = _colour_codes(bgr[y1:y3, x1:x3], bins)
+        n_bands = max(1, min(bands, (y2 - y) // min_band_rows))
+        edges = np.linspace(y, y2, n_bands + 1).round().astype(int).tolist()
+        edges[0], edges[-1] = ry1, ry2
+        reach = int(band_overlap * (y2 - y) / n_bands)
+        for top, bottom in zip(edges[:-1], edges[1:], strict=True):
+            # Each band's models learn from its rows widened by ``reach`` into its neighbours (the end
+            # bands from the grown box's ends).
+            ty1 = y1 if top == ry1 else max(y1, top - reach)
+            ty2 = y3 if bottom == ry2 else min(y3, bottom + reach)
+            fy1, fy2 = max(y, ty1), min(y2, ty2)
+            # Object weight of each pixel in the box: 0 up to bg_level, 1 from fg_level, linear
+            # between. Outside the box every pixel counts as background.
+            fg_weight = score[fy1:fy2, x:x2] - np.float32(bg_level)
+            fg_weight *= np.float32(1.0 / (fg_level - bg_level))
+            np.clip(fg_weight, 0.0, 1.0, out=fg_weight)
+            fg_total = float(fg_weight.sum())
+            if fg_total < 10 or (ty2 - ty1) * (x3 - x1) - fg_total < 10:
+                continue
+            # The background histogram is all pixels' minus the object's: one weighted count.
             fg_hist = np.bincount(
-                codes[y - y1 : y2 - y1, x - x1 : x2 - x1].ravel(), fg_weight.ravel(), n_codes
+                codes[fy1 - y1 : fy2 - y1, x - x1 : x2 - x1].ravel(), fg_weight.ravel(), n_codes
             )
-            bg_hist = np.bincount(codes.ravel(), minlength=n_codes) - fg_hist
+            bg_hist = np.bincount(codes[ty1 - y1 : ty2 - y1].ravel(), minlength=n_codes) - fg_hist
             table = _soft_posterior(fg_hist, bg_hist, n_codes)
-            posterior = np.take(table, codes[ry1 - y1 : ry2 - y1, rx1 - x1 : rx2 - x1])
-            refined = np.float32(weight) * posterior + np.float32(1.0 - weight) * refined
+            posterior = np.take(table, codes[top - y1 : bottom - y1, rx1 - x1 : rx2 - x1])
+            band = refined[top - ry1 : bottom - ry1]
+            band *= np.float32(1.0 - weight)
+            band += np.float32(weight) * posterior
         if radius > 0:
             side = 2 * radius + 1
-            refined = cv2.GaussianBlur(refined.astype(np.float32), (side, side), 0)
+            refined = cv2.GaussianBlur(refined, (side, side), 0)
         box_out = out[y:y2, x:x2]
         np.maximum(box_out, refined[y - ry1 : y2 - ry1, x - rx1 : x2 - rx1], out=box_out)
     return out
