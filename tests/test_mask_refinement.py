@@ -64,10 +64,73 @@ def test_hug_score_is_zero_outside_the_boxes():
 
 def test_hug_score_without_enough_training_pixels_only_blurs():
     bgr, score, obj, box = _scene(2)
-    flat = np.full(score.shape, 0.4, np.float32)  # no pixel confident either way: no colour model
+    flat = np.full(score.shape, 0.25, np.float32)  # nothing object-like (below bg_level): no colour model
     refined = motion_segmentation.hug_score(bgr, flat, [box], radius=2)
     x1, y1, x2, y2 = box
-    np.testing.assert_allclose(refined[y1:y2, x1:x2], 0.4, atol=1e-5)
+    np.testing.assert_allclose(refined[y1:y2, x1:x2], 0.25, atol=1e-5)
+
+
+def test_hug_score_weights_the_undecided_rim_by_its_score():
+    # Box: 200 pixels of colour A a quarter up the ramp from bg_level to fg_level (weight 1/4 object,
+    # 3/4 background) and 200 of colour B sure object; around it 1200 pixels of colour C sure
+    # background.
+    h, w = 40, 40
+    bgr = np.zeros((h, w, 3), np.uint8)
+    bgr[:] = (0, 0, 250)  # C
+    score = np.zeros((h, w), np.float32)
+    box = (10, 10, 30, 30)
+    bgr[10:30, 10:30] = (250, 0, 0)  # B
+    score[10:30, 10:30] = 0.9
+    bgr[10:20, 10:30] = (0, 250, 0)  # A
+    score[10:20, 10:30] = 0.4
+    refined = motion_segmentation.hug_score(bgr, score, [box], bins=4, weight=1.0, radius=0, margin=0.5)
+    n_codes = 4**3
+    object_a = (50 + 0.1) / (50 + 200 + 0.1 * n_codes)  # A's share of the object model's weight
+    background_a = (150 + 0.1) / (150 + 1200 + 0.1 * n_codes)
+    expected = object_a / (object_a + background_a)
+    np.testing.assert_allclose(refined[15, 20], expected, rtol=1e-4)
+    # Left out of both models (hard levels), A would get the prior's ratio instead: about 0.85.
+    assert expected < 0.7
+
+
+def _swapped_colours_scene(seed: int = 0):
+    """An object whose top is the colour of the background below it and whose bottom that above it."""
+    rng = np.random.default_rng(seed)
+    h, w = 144, 256
+    red, green = np.array([30, 30, 220]), np.array([40, 180, 60])
+    bgr = np.zeros((h, w, 3), np.int16)
+    bgr[:72], bgr[72:] = green, red
+    obj = np.zeros((h, w), bool)
+    obj[30:114, 100:150] = True
+    bgr[30:72, 100:150], bgr[72:114, 100:150] = red, green
+    bgr = np.clip(bgr + rng.normal(0, 4, bgr.shape), 0, 255).astype(np.uint8)
+    halo = cv2.dilate(obj.view(np.uint8), np.ones((11, 11), np.uint8)).astype(bool)
+    score = np.where(obj, 0.9, np.where(halo, 0.7, 0.05)).astype(np.float32)
+    ys, xs = np.nonzero(halo)
+    return bgr, score, obj, (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
+
+
+def test_hug_score_bands_learn_the_colours_of_their_own_rows():
+    bgr, score, obj, box = _swapped_colours_scene()
+    # One model for the whole box sees both colours as much in the background as in the object.
+    single = motion_segmentation.hug_score(bgr, score, [box], bins=20, weight=0.65, bands=1)
+    assert _iou(single > 0.65, obj) < 0.5
+    banded = motion_segmentation.hug_score(bgr, score, [box], bins=20, weight=0.65, bands=2)
+    assert _iou(banded > 0.65, obj) > 0.95
+    x1, y1, x2, y2 = box
+    outside = np.ones(score.shape, bool)
+    outside[y1:y2, x1:x2] = False
+    assert (banded[outside] == 0).all()
+
+
+def test_hug_score_keeps_one_model_for_a_low_box():
+    bgr, score, obj, box = _scene(3)
+    x1, y1, x2, y2 = box
+    low = (x1, y1, x2, y1 + 15)  # under two bands of min_band_rows (10) rows
+    np.testing.assert_array_equal(
+        motion_segmentation.hug_score(bgr, score, [low], bands=2),
+        motion_segmentation.hug_score(bgr, score, [low], bands=1),
+    )
 
 
 def test_upsample_threshold_gives_a_smooth_full_size_outline():

@@ -163,10 +163,17 @@ class DefaultSettings:
         only then thresholded at ``hug_threshold``. Needs ``colour_fill``; the mask is then always
         confined to the boxes.
     hug_weight : float
-        Weight of the second colour model's posterior against the colour-filled score.
+        Weight of the second colour model's posterior against the colour-filled score (above 0.5:
+        the model, trained with soft weights on the whole box, is the sharper of the two).
     hug_bins : int
         Histogram bins per channel of the second colour model (finer than ``colour_bins``: it is
         trained on many more object pixels).
+    hug_bands : int
+        The second colour model is learnt separately for this many horizontal bands of each box
+        (each from its own rows, a quarter band into its neighbours, and the background beside
+        them): the ground under an object and the sky or wall behind its top differ in colour, and
+        so do an object's own parts (a rider's shirt and trousers, a bike's frame and wheels); one
+        model per box mixes them up. 1 = one model per box.
     hug_radius : int
         Radius of the refinement's Gaussian blur, working px (0 = no blur).
     hug_threshold : float
@@ -252,8 +259,9 @@ class DefaultSettings:
     long_ratio_low: float = 0.3
     long_ratio_high: float = 0.6
     mask_hug: bool = True
-    hug_weight: float = 0.5
-    hug_bins: int = 16
+    hug_weight: float = 0.65
+    hug_bins: int = 20
+    hug_bands: int = 2
     hug_radius: int = 3
     hug_threshold: float = 0.65
     mask_core_level: float = 0.8
@@ -652,6 +660,7 @@ class DefaultDetector:
                 hug_boxes,
                 bins=s.hug_bins,
                 weight=s.hug_weight,
+                bands=s.hug_bands,
                 radius=s.hug_radius,
             )
             if s.hug_relative > 0:
