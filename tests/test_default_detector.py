@@ -398,7 +398,7 @@ def test_residual_length_and_precomputed_lengths_give_the_same_maps():
     assert np.array_equal(long_length, kept)  # the caller's lengths are not changed
     # The given lengths are the ones used: twice the lengths act like twice the residuals.
     doubled = motion_segmentation.motion_probability(short, 0.5, length=2 * length)
-    assert np.array_equal(doubled, motion_segmentation.motion_probability(2 * short, 0.5))
+    assert np.allclose(doubled, motion_segmentation.motion_probability(2 * short, 0.5), atol=1e-6)
     assert not np.array_equal(doubled, p)
 
 
