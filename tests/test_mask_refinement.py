@@ -298,6 +298,23 @@ def test_drop_weak_components_removes_a_weakly_moving_blob():
     np.testing.assert_array_equal(motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.0), score)
 
 
+def test_drop_weak_components_keeps_the_best_part_of_each_reported_object():
+    score, evidence = _two_blobs(0.45)
+    # A small weak speck inside the slow object's box, beside it: only the object's own part is kept.
+    score[62:66, 204:207] = 0.9
+    evidence[62:66, 204:207] = 0.2
+    kept = motion_segmentation.drop_weak_components(
+        score, evidence, 0.65, 0.7, keep_boxes=[(30, 40, 70, 80), (148, 58, 210, 92)]
+    )
+    assert (kept[60:90, 150:200] == 0.9).all()
+    assert not kept[62:66, 204:207].any()
+    # A box over empty background protects nothing.
+    dropped = motion_segmentation.drop_weak_components(
+        score, evidence, 0.65, 0.7, keep_boxes=[(0, 100, 20, 120)]
+    )
+    assert not dropped[60:90, 150:200].any()
+
+
 def test_drop_weak_components_rates_by_a_high_percentile_and_is_relative():
     # A blob whose middle moves strongly but whose rim is weak is a real object: kept.
     score, evidence = _two_blobs(0.3)

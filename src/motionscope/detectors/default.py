@@ -207,7 +207,8 @@ class DefaultSettings:
         Each connected part of the reported mask must have evidence (90th percentile) at least this
         fraction of the frame's strongest part's, else it is left out of the mask (ground parallax,
         flow errors and drift beside the object; see
-        :func:`~motionscope.stages.motion_segmentation.drop_weak_components`); 0 = off.
+        :func:`~motionscope.stages.motion_segmentation.drop_weak_components`); the best part inside
+        each reported box is always kept. 0 = off.
         ``mask_core_level``, ``hug_relative``, ``hole_fraction`` and ``component_level`` act only with
         ``mask_hug``, and only on the reported mask: the boxes do not depend on them.
     """
@@ -676,10 +677,6 @@ class DefaultDetector:
                 hugged = motion_segmentation.fill_holes(
                     hugged, colour_score, s.hug_threshold, s.hole_fraction, s.hole_score
                 )
-            if s.component_level > 0:
-                hugged = motion_segmentation.drop_weak_components(
-                    hugged, evidence, s.hug_threshold, s.component_level
-                )
         if mask_out is not None:
             mask_small = mask_out
         if s.clip_mask_to_boxes and regions and hugged is None:
@@ -699,6 +696,20 @@ class DefaultDetector:
         timings["tracking"] = (t5 - t4) * 1000
 
         if hugged is not None:
+            if s.component_level > 0:
+                # After tracking: each reported object keeps its best part however slowly it moves.
+                reported = [
+                    (
+                        int(d.box[0] / sx),
+                        int(d.box[1] / sy),
+                        int(np.ceil(d.box[2] / sx)),
+                        int(np.ceil(d.box[3] / sy)),
+                    )
+                    for d in detections
+                ]
+                hugged = motion_segmentation.drop_weak_components(
+                    hugged, evidence, s.hug_threshold, s.component_level, keep_boxes=reported
+                )
             mask = motion_segmentation.upsample_threshold(hugged, (w, h), s.hug_threshold)
         else:
             mask = cv2.resize(

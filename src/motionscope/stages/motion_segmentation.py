@@ -905,7 +905,12 @@ def core_region(
 
 
 def drop_weak_components(
-    score: np.ndarray, evidence: np.ndarray, threshold: float, level: float, percentile: float = 90.0
+    score: np.ndarray,
+    evidence: np.ndarray,
+    threshold: float,
+    level: float,
+    percentile: float = 90.0,
+    keep_boxes: list[tuple[int, int, int, int]] | None = None,
 ) -> np.ndarray:
     """Remove the parts of a mask whose motion evidence is weak next to the frame's strongest part.
 
@@ -916,7 +921,9 @@ def drop_weak_components(
     errors or drift next to a moving object pass the low mask threshold but never reach the
     evidence a real moving object has in its core. The rating is relative, so a frame whose
     objects all move slowly keeps them; a second real object is dropped only when its evidence
-    stays below ``level`` (the best rating is at most 1).
+    stays below ``level`` (the best rating is at most 1). Where the caller reports objects
+    (``keep_boxes``), the best-rated component inside each of them is always kept, so a reported
+    second object that moves more slowly than the first keeps its mask.
 
     Parameters
     ----------
@@ -930,6 +937,9 @@ def drop_weak_components(
         Fraction of the best component's rating a component must reach to be kept (0 keeps all).
     percentile : float
         Percentile of a component's evidence that rates it (read from a histogram of 64 levels).
+    keep_boxes : list of tuple of int, optional
+        ``(x1, y1, x2, y2)`` boxes (x2/y2 exclusive) of reported objects: the best-rated component
+        overlapping each is never dropped.
 
     Returns
     -------
@@ -957,6 +967,11 @@ def drop_weak_components(
     ratings = (cumulative < (percentile / 100.0) * cumulative[:, -1:]).sum(axis=1) / steps
     weak = ratings < level * ratings[1:].max()
     weak[0] = False
+    for x1, y1, x2, y2 in keep_boxes or ():
+        inside_box = labels[max(y1 - y, 0) : max(y2 - y, 0), max(x1 - x, 0) : max(x2 - x, 0)]
+        present = np.unique(inside_box[inside_box > 0])
+        if present.size:
+            weak[present[np.argmax(ratings[present])]] = False
     if not weak.any():
         return score
     out = score.copy()
