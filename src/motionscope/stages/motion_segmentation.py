@@ -367,17 +367,16 @@ def _object_posterior(codes: np.ndarray, fg: np.ndarray, bg: np.ndarray, n_codes
     Densities (each normalised to its class) with a small prior, so colours neither class has seen
     stay undecided (0.5).
     """
-    fg_hist = np.bincount(codes[fg], minlength=n_codes).astype(np.float32)
-    bg_hist = np.bincount(codes[bg], minlength=n_codes).astype(np.float32)
-    fg_hist = (fg_hist + 0.1) / (fg_hist.sum() + 0.1 * n_codes)
-    bg_hist = (bg_hist + 0.1) / (bg_hist.sum() + 0.1 * n_codes)
-    return fg_hist / (fg_hist + bg_hist)
+    return _soft_posterior(
+        np.bincount(codes[fg], minlength=n_codes), np.bincount(codes[bg], minlength=n_codes), n_codes
+    )
 
 
 def _soft_posterior(fg_hist: np.ndarray, bg_hist: np.ndarray, n_codes: int) -> np.ndarray:
     """``P(object | colour bin)`` per bin from (weighted) object and background bin counts.
 
-    The same densities with a small prior as :func:`_object_posterior`, from counts instead of masks.
+    Densities (each normalised to its class) with a small prior, so colours neither class has seen
+    stay undecided (0.5); :func:`_object_posterior` is the same from masks instead of counts.
     """
     fg_hist = (fg_hist.astype(np.float32) + 0.1) / (float(fg_hist.sum()) + 0.1 * n_codes)
     bg_hist = (bg_hist.astype(np.float32) + 0.1) / (float(bg_hist.sum()) + 0.1 * n_codes)
