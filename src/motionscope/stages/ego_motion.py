@@ -16,6 +16,7 @@ The camera transform maps reference pixels to current pixels.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -69,9 +70,6 @@ class DenseFlow:
         return self._dis.calc(current_gray, reference_gray, None)
 
 
-_GRIDS: dict[tuple[int, int], np.ndarray] = {}
-
-
 def is_identity(transform: np.ndarray) -> bool:
     """``np.allclose(transform, np.eye(3))`` (its default tolerances) for a 3x3 matrix, ~20x cheaper.
 
@@ -94,15 +92,12 @@ def is_identity(transform: np.ndarray) -> bool:
     return True
 
 
+@functools.lru_cache(maxsize=8)
 def pixel_grid(h: int, w: int) -> np.ndarray:
     """``(H, W, 2)`` float32 pixel coordinates (x, y), cached per size (one or two sizes per run)."""
-    grid = _GRIDS.get((h, w))
-    if grid is None:
-        if len(_GRIDS) > 8:
-            _GRIDS.clear()
-        xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-        grid = _GRIDS[(h, w)] = np.dstack([xs, ys])
-        grid.setflags(write=False)
+    xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    grid = np.dstack([xs, ys])
+    grid.setflags(write=False)
     return grid
 
 
@@ -217,23 +212,19 @@ def grid_samples(shape: tuple[int, int], step: int, border: int) -> tuple[np.nda
     rows, cols : ndarray
         Flattened int arrays of equal length (cached and read-only).
     """
-    key = (int(shape[0]), int(shape[1]), int(step), int(border))
-    cached = _SAMPLE_GRIDS.get(key)
-    if cached is None:
-        if len(_SAMPLE_GRIDS) > 8:
-            _SAMPLE_GRIDS.clear()
-        h, w = shape
-        ys, xs = np.mgrid[
-            border : max(border + 1, h - border) : step, border : max(border + 1, w - border) : step
-        ]
-        cached = _SAMPLE_GRIDS[key] = (ys.ravel(), xs.ravel())
-        for array in cached:
-            array.setflags(write=False)
-    return cached
+    return _sample_grid(int(shape[0]), int(shape[1]), int(step), int(border))
 
 
-#: Sampling grids by (H, W, step, border): one or two per run, rebuilt every frame otherwise.
-_SAMPLE_GRIDS: dict[tuple[int, int, int, int], tuple[np.ndarray, np.ndarray]] = {}
+@functools.lru_cache(maxsize=8)
+def _sample_grid(h: int, w: int, step: int, border: int) -> tuple[np.ndarray, np.ndarray]:
+    """The grid of :func:`grid_samples`, built once per size (one or two per run), read-only."""
+    ys, xs = np.mgrid[
+        border : max(border + 1, h - border) : step, border : max(border + 1, w - border) : step
+    ]
+    rows, cols = ys.ravel(), xs.ravel()
+    rows.setflags(write=False)
+    cols.setflags(write=False)
+    return rows, cols
 
 
 def _is_sane(transform: np.ndarray, shape: tuple[int, int]) -> bool:
