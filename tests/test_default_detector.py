@@ -253,12 +253,12 @@ def test_track_gate_rises_with_background_evidence():
         evidence[labels > 0] = 0.5
         detector = DefaultDetector()
         for _ in range(2):
-            detections = detector._track([region], labels, residual, np.eye(3), 1.0, 1.0, evidence)
+            detections, _ = detector._track([region], labels, residual, np.eye(3), 1.0, 1.0, evidence)
         assert bool(detections) == reported, f"background {background}"
     # A fixed gate (track_score_background 0) reports it over the noisy background too.
     detector = DefaultDetector(DefaultSettings(track_score_background=0.0))
     for _ in range(2):
-        detections = detector._track([region], labels, residual, np.eye(3), 1.0, 1.0, evidence)
+        detections, _ = detector._track([region], labels, residual, np.eye(3), 1.0, 1.0, evidence)
     assert len(detections) == 1
 
 

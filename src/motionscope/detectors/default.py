@@ -645,38 +645,7 @@ class DefaultDetector:
         self._last_mask = mask_small
         hugged = None
         if s.mask_hug and colour_score is not None:
-            # Only the refinement's boxes are tighter: the reported boxes and the camera fit's
-            # exclusion (last frame's mask_small) stay as they are.
-            hug_boxes = [r.box for r in regions]
-            if s.mask_core_level > 0:
-                hug_boxes = [
-                    motion_segmentation.core_region(
-                        r, mask_small, evidence, level=s.mask_core_level, rim_weight=0.0
-                    ).box
-                    for r in regions
-                ]
-            hugged = motion_segmentation.hug_score(
-                bgr_small,
-                colour_score,
-                hug_boxes,
-                bins=s.hug_bins,
-                weight=s.hug_weight,
-                bands=s.hug_bands,
-                radius=s.hug_radius,
-            )
-            if s.hug_relative > 0:
-                hugged = motion_segmentation.box_relative_levels(
-                    hugged,
-                    hug_boxes,
-                    s.hug_threshold,
-                    fraction=s.hug_relative,
-                    low=s.hug_level_low,
-                    high=s.hug_level_high,
-                )
-            if s.hole_fraction > 0:
-                hugged = motion_segmentation.fill_holes(
-                    hugged, colour_score, s.hug_threshold, s.hole_fraction, s.hole_score
-                )
+            hugged = self._hug(bgr_small, colour_score, regions, mask_small, evidence)
         if mask_out is not None:
             mask_small = mask_out
         if s.clip_mask_to_boxes and regions and hugged is None:
@@ -691,22 +660,13 @@ class DefaultDetector:
         t4 = time.perf_counter()
         timings["segmentation"] = (t4 - t3) * 1000
 
-        detections = self._track(regions, labels, residual, fit.transform, sx, sy, evidence)
+        detections, reported = self._track(regions, labels, residual, fit.transform, sx, sy, evidence)
         t5 = time.perf_counter()
         timings["tracking"] = (t5 - t4) * 1000
 
         if hugged is not None:
             if s.component_level > 0:
                 # After tracking: each reported object keeps its best part however slowly it moves.
-                reported = [
-                    (
-                        int(d.box[0] / sx),
-                        int(d.box[1] / sy),
-                        int(np.ceil(d.box[2] / sx)),
-                        int(np.ceil(d.box[3] / sy)),
-                    )
-                    for d in detections
-                ]
                 hugged = motion_segmentation.drop_weak_components(
                     hugged, evidence, s.hug_threshold, s.component_level, keep_boxes=reported
                 )
@@ -735,6 +695,53 @@ class DefaultDetector:
         timings["upsample"] = (time.perf_counter() - t5) * 1000
         return DetectorOutput(detections=detections, camera=camera, mask=mask, timings_ms=timings)
 
+    def _hug(
+        self,
+        bgr_small: np.ndarray,
+        colour_score: np.ndarray,
+        regions: list[motion_segmentation.Region],
+        mask_small: np.ndarray,
+        evidence: np.ndarray,
+    ) -> np.ndarray:
+        """The reported mask's score before the weak parts are dropped (``mask_hug`` and what follows it).
+
+        The second colour model on the boxes' stricter cores, each box's own level, the filled holes.
+        """
+        s = self.settings
+        # Only the refinement's boxes are tighter: the reported boxes and the camera fit's
+        # exclusion (last frame's mask_small) stay as they are.
+        hug_boxes = [r.box for r in regions]
+        if s.mask_core_level > 0:
+            hug_boxes = [
+                motion_segmentation.core_region(
+                    r, mask_small, evidence, level=s.mask_core_level, rim_weight=0.0
+                ).box
+                for r in regions
+            ]
+        hugged = motion_segmentation.hug_score(
+            bgr_small,
+            colour_score,
+            hug_boxes,
+            bins=s.hug_bins,
+            weight=s.hug_weight,
+            bands=s.hug_bands,
+            radius=s.hug_radius,
+        )
+        if s.hug_relative > 0:
+            hugged = motion_segmentation.box_relative_levels(
+                hugged,
+                hug_boxes,
+                s.hug_threshold,
+                fraction=s.hug_relative,
+                low=s.hug_level_low,
+                high=s.hug_level_high,
+            )
+        if s.hole_fraction > 0:
+            hugged = motion_segmentation.fill_holes(
+                hugged, colour_score, s.hug_threshold, s.hole_fraction, s.hole_score
+            )
+        return hugged
+
     def _track(
         self,
         regions: list[motion_segmentation.Region],
@@ -744,8 +751,11 @@ class DefaultDetector:
         sx: float,
         sy: float,
         evidence: np.ndarray,
-    ) -> list[Detection]:
-        """Merge regions on one tracked object, update the tracker, build confirmed detections."""
+    ) -> tuple[list[Detection], list[tuple[int, int, int, int]]]:
+        """Merge regions on one tracked object, update the tracker, build confirmed detections.
+
+        Returns the detections (processing-size boxes) and their boxes at working size.
+        """
         predicted = None
         if regions:
             boxes = np.array([r.box for r in regions], np.float64)
@@ -771,12 +781,14 @@ class DefaultDetector:
                 rest = float(evidence.sum()) - sum(r.score * r.area for r in regions)
                 gate += self.settings.track_score_background * max(rest, 0.0) / outside
         detections: list[Detection] = []
+        working_boxes: list[tuple[int, int, int, int]] = []
         for group, box, score, area, track_id in zip(groups, merged, scores, areas, ids, strict=True):
             track = self._tracker.track(track_id)
             if track is None or track.hits < self.settings.min_hits or track.mean_score < gate:
                 continue
             # Mean residual over the group's pixels, read inside the merged box only.
             x1, y1, x2, y2 = (int(v) for v in box)
+            working_boxes.append((x1, y1, x2, y2))
             inside = labels[y1:y2, x1:x2]
             # One region per group is the usual case: a comparison is ~10x cheaper than np.isin.
             if len(group) == 1:
@@ -801,4 +813,4 @@ class DefaultDetector:
                     why=f"moves unlike the camera over {track.hits} frames",
                 )
             )
-        return detections
+        return detections, working_boxes
