@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from motionscope.detectors.base import DetectorOutput
+from motionscope.detector import DetectorOutput
 from motionscope.results import CameraMotion, Detection
 from motionscope.synthetic import make_sequence, write_video
 

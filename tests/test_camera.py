@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from motionscope.results import CameraMotion
-from motionscope.stages.camera import (
+from motionscope.thesis.camera import (
     apply_transform,
     camera_shift_from_matches,
     direction_word,
@@ -21,14 +21,14 @@ from motionscope.stages.camera import (
 def _keypoint_stage():
     """The keypoint stage, or a cv2.SIFT stand-in while that module is not written yet."""
     try:
-        from motionscope.stages import keypoints
+        from motionscope.thesis import keypoints
 
         return keypoints
     except ImportError:
         pass
     import types
 
-    shim = types.ModuleType("motionscope.stages.keypoints")
+    shim = types.ModuleType("motionscope.thesis.keypoints")
 
     class Keypoints:
         def __init__(self, kps):
@@ -54,7 +54,7 @@ def _keypoint_stage():
     shim.detect_keypoints = detect_keypoints
     shim.describe_keypoints = describe_keypoints
     shim.match_descriptors = match_descriptors
-    sys.modules["motionscope.stages.keypoints"] = shim
+    sys.modules["motionscope.thesis.keypoints"] = shim
     return shim
 
 

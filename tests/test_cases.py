@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from motionscope.errors import InputError
-from motionscope.results import CameraMotion, Detection
-from motionscope.stages.cases import (
+from motionscope.recognition.cases import (
     TrackAspectHistory,
     TrackLabelSmoother,
     context_features,
@@ -18,7 +17,8 @@ from motionscope.stages.cases import (
     load_case_base,
     parse_case_base,
 )
-from motionscope.stages.scene import CLASS_IDS
+from motionscope.recognition.scene import CLASS_IDS
+from motionscope.results import CameraMotion, Detection
 
 W, H = 400, 300
 
@@ -331,7 +331,7 @@ def test_context_features_count_pixels_of_a_box_clipped_by_the_map():
 
 
 def test_condition_operators():
-    from motionscope.stages.cases import Condition
+    from motionscope.recognition.cases import Condition
 
     x = {"v": 2.0}
     expected = {"<": False, "<=": True, ">": False, ">=": True, "==": True}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from motionscope.stages.clustering import adaptive_radii, cluster_points
+from motionscope.thesis.clustering import adaptive_radii, cluster_points
 
 CENTRES = np.array([[100.0, 100.0], [400.0, 100.0], [250.0, 300.0]])
 LONERS = np.array([[600.0, 20.0], [20.0, 340.0], [600.0, 340.0]])

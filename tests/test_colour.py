@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from motionscope.errors import InputError
-from motionscope.stages.colour import (
+from motionscope.recognition.colour import (
     THESIS_COLOURS,
     ColourThreshold,
     colour_mask,

@@ -5,8 +5,8 @@ import warnings
 import numpy as np
 import pytest
 
+from motionscope.contrast import auto_contrast, dark_bright_ratio, histeq, histeq_lut
 from motionscope.errors import OptionError
-from motionscope.stages.contrast import auto_contrast, dark_bright_ratio, histeq, histeq_lut
 
 
 def _image_from_counts(counts: dict[int, int], width: int = 100) -> np.ndarray:

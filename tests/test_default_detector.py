@@ -11,12 +11,12 @@ import cv2
 import numpy as np
 import pytest
 
-from motionscope.detectors.base import FrameInput
-from motionscope.detectors.default import DefaultDetector, DefaultSettings
+from motionscope.detector import FrameInput
 from motionscope.errors import OptionError
+from motionscope.motion import ego_motion, motion_segmentation
+from motionscope.motion.detector import DefaultDetector, DefaultSettings
+from motionscope.motion.tracking import box_iou
 from motionscope.profiles import build_detector
-from motionscope.stages import ego_motion, motion_segmentation
-from motionscope.stages.tracking import box_iou
 from motionscope.synthetic import SyntheticObject, make_sequence
 
 N_FRAMES = 12

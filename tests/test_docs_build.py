@@ -43,15 +43,16 @@ def test_strict_build_has_no_warnings(site):
 
 def test_every_stage_module_has_a_page(site):
     out, _ = site  # mkdocs writes the pages before a strict abort: their content is checked regardless
-    stages = sorted(
-        p.stem for p in (REPO / "src/motionscope/stages").glob("*.py") if not p.stem.startswith("_")
-    )
-    assert stages, "no stage modules found"
-    for name in stages:
-        page = out / "stages" / name / "index.html"
-        assert page.is_file(), f"no page for motionscope.stages.{name}"
-        assert f"motionscope.stages.{name}" in page.read_text(encoding="utf-8")
-    camera = (out / "stages" / "camera" / "index.html").read_text(encoding="utf-8")
+    for method in ("motion", "thesis", "recognition"):
+        stages = sorted(
+            p.stem for p in (REPO / "src/motionscope" / method).glob("*.py") if not p.stem.startswith("_")
+        )
+        assert stages, f"no step modules found in {method}/"
+        for name in stages:
+            page = out / method / name / "index.html"
+            assert page.is_file(), f"no page for motionscope.{method}.{name}"
+            assert f"motionscope.{method}.{name}" in page.read_text(encoding="utf-8")
+    camera = (out / "thesis" / "camera" / "index.html").read_text(encoding="utf-8")
     assert "estimate_camera_shift" in camera  # rendered from the docstrings, not just a title
 
 

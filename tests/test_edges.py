@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from motionscope.errors import OptionError
-from motionscope.stages.edges import EDGE_METHODS, edge_filter
+from motionscope.thesis.edges import EDGE_METHODS, edge_filter
 
 
 def _square_image() -> tuple[np.ndarray, np.ndarray]:

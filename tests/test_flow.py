@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from motionscope.stages.flow import block_flow, block_grid, keypoint_flow
+from motionscope.thesis.flow import block_flow, block_grid, keypoint_flow
 
 
 def _texture(h, w, seed=0):

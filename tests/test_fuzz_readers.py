@@ -230,7 +230,7 @@ def _packaged(name: str) -> Any:
 @FUZZ
 @given(st.data())
 def test_colour_thresholds_from_any_document(scratch, data):
-    colour = _optional("motionscope.stages.colour")
+    colour = _optional("motionscope.recognition.colour")
     doc = data.draw(json_values | mutations_of(_packaged("colour_thresholds.json")))
     call_reader(colour.load_colour_thresholds, _write(scratch, to_json_text(doc)))
 
@@ -238,7 +238,7 @@ def test_colour_thresholds_from_any_document(scratch, data):
 @FUZZ
 @given(st.data())
 def test_case_base_from_any_document(scratch, data):
-    cases = _optional("motionscope.stages.cases")
+    cases = _optional("motionscope.recognition.cases")
     doc = data.draw(json_values | mutations_of(_packaged("case_base.json")))
     call_reader(cases.load_case_base, _write(scratch, to_json_text(doc)))
 
@@ -246,8 +246,8 @@ def test_case_base_from_any_document(scratch, data):
 @FUZZ
 @given(st.binary(max_size=200))
 def test_colour_and_case_files_from_any_bytes(scratch, content):
-    colour = _optional("motionscope.stages.colour")
-    cases = _optional("motionscope.stages.cases")
+    colour = _optional("motionscope.recognition.colour")
+    cases = _optional("motionscope.recognition.cases")
     call_reader(colour.load_colour_thresholds, _write(scratch, content))
     call_reader(cases.load_case_base, _write(scratch, content))
 
@@ -292,8 +292,8 @@ def test_set_overrides_parse_and_apply(items):
 
 #: Profile -> (module, class) of its settings dataclass: the keys ``--set`` accepts.
 PROFILE_SETTINGS = {
-    "default": ("motionscope.detectors.default", "DefaultSettings"),
-    "thesis": ("motionscope.detectors.thesis", "ThesisSettings"),
+    "default": ("motionscope.motion.detector", "DefaultSettings"),
+    "thesis": ("motionscope.thesis.detector", "ThesisSettings"),
 }
 
 
@@ -341,8 +341,8 @@ def _case(reader: str, name: str, content: str):
 
 _RESULTS = "motionscope.results.read_jsonl"
 _LABELS = "motionscope.evaluate.groundtruth.load_labels"
-_COLOURS = "motionscope.stages.colour.load_colour_thresholds"
-_CASES = "motionscope.stages.cases.load_case_base"
+_COLOURS = "motionscope.recognition.colour.load_colour_thresholds"
+_CASES = "motionscope.recognition.cases.load_case_base"
 
 HOSTILE_INPUTS = [
     _case(_RESULTS, "big-int", _BIG_INT),

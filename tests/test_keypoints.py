@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from motionscope.errors import OptionError
-from motionscope.stages.keypoints import (
+from motionscope.thesis.keypoints import (
     Keypoints,
     describe_keypoints,
     detect_keypoints,

@@ -5,9 +5,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from motionscope.detectors.base import FrameInput
-from motionscope.detectors.default import DefaultDetector, DefaultSettings
-from motionscope.stages import motion_segmentation
+from motionscope.detector import FrameInput
+from motionscope.motion import motion_segmentation
+from motionscope.motion.detector import DefaultDetector, DefaultSettings
 from motionscope.synthetic import make_sequence
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from motionscope.stages.camera import CameraShift
-from motionscope.stages.flow import Flow
-from motionscope.stages.outliers import THESIS_RULES, eliminate_outliers, point_spread
+from motionscope.thesis.camera import CameraShift
+from motionscope.thesis.flow import Flow
+from motionscope.thesis.outliers import THESIS_RULES, eliminate_outliers, point_spread
 
 SHAPE = (360, 640)
 # (displacement, how many, which rule must drop it)

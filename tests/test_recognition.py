@@ -13,11 +13,11 @@ import pytest
 
 from motionscope.cli.main import main
 from motionscope.evaluate.scene_parts import balanced_setting_accuracy, evaluate_scene_parts
-from motionscope.outputs.recognition_figures import render_recognition_panels, render_scene_legend
+from motionscope.recognition.cases import parse_case_base
+from motionscope.recognition.figures import render_recognition_panels, render_scene_legend
+from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
+from motionscope.recognition.scene import CLASS_IDS, part_shares, recognise_scene
 from motionscope.results import CameraMotion, Detection, FrameResult
-from motionscope.stages.cases import parse_case_base
-from motionscope.stages.recognition import Recogniser, RecogniserSettings
-from motionscope.stages.scene import CLASS_IDS, part_shares, recognise_scene
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -226,7 +226,7 @@ def test_scene_model_without_litert_is_a_clear_input_error():
     import importlib.util
 
     from motionscope.errors import InputError
-    from motionscope.stages.learned import load_scene_parser
+    from motionscope.recognition.learned import load_scene_parser
 
     models = _models_root()
     if importlib.util.find_spec("ai_edge_litert") is not None:
@@ -239,7 +239,7 @@ def test_scene_model_without_litert_is_a_clear_input_error():
 
 
 def test_sky_blobs_inside_a_tree_crown_become_tree_but_open_sky_stays():
-    from motionscope.stages.learned import sky_holes_to_tree
+    from motionscope.recognition.learned import sky_holes_to_tree
 
     m = np.full((100, 100), CLASS_IDS["sky"], np.uint8)
     m[30:70, 20:80] = CLASS_IDS["tree"]
@@ -253,7 +253,7 @@ def test_sky_blobs_inside_a_tree_crown_become_tree_but_open_sky_stays():
 
 
 def test_ade_outdoor_overrides_turn_street_walls_into_building():
-    from motionscope.stages.learned import ADE_OUTDOOR_OVERRIDES, ADE_TO_PART, ade_lookup_table
+    from motionscope.recognition.learned import ADE_OUTDOOR_OVERRIDES, ADE_TO_PART, ade_lookup_table
 
     names = ["other", "wall", "floor", "fence", "sky", "flower"]
     indoor = ade_lookup_table(names, ADE_TO_PART)
@@ -266,7 +266,7 @@ def test_ade_outdoor_overrides_turn_street_walls_into_building():
 def test_ade_parser_keeps_the_aspect_ratio_and_maps_a_real_image():
     import importlib.util
 
-    from motionscope.stages.learned import load_scene_parser
+    from motionscope.recognition.learned import load_scene_parser
 
     models = _models_root()
     image = _data_root() / "scene-parts" / "images" / "camvid_0001TP_006690.jpg"
@@ -287,7 +287,7 @@ def test_ade_parser_keeps_the_aspect_ratio_and_maps_a_real_image():
 
 
 def test_combined_setting_is_indoor_when_either_source_says_so():
-    from motionscope.stages.learned import combine_settings
+    from motionscope.recognition.learned import combine_settings
 
     assert combine_settings(("outdoor", 0.9), ("outdoor", 0.7)) == ("outdoor", pytest.approx(0.8))
     assert combine_settings(("outdoor", 0.9), ("indoor", 0.6)) == ("indoor", pytest.approx(0.6))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from motionscope.stages.scene import (
+from motionscope.recognition.scene import (
     CLASS_IDS,
     SceneRules,
     decide_setting,
@@ -126,7 +126,7 @@ def test_vertical_edge_share_sees_upright_stripes_not_level_ones():
 def test_many_vertical_edges_tip_a_borderline_scene_indoors():
     # A wall of upright shelves: strong vertical edges and nothing sky-like; the same colours without
     # the edges, and evidence just over the threshold, stay outdoors.
-    from motionscope.stages.scene import outdoor_evidence
+    from motionscope.recognition.scene import outdoor_evidence
 
     plain = outdoor_evidence(0.0, 0.3, 0.0, 0.0, 0.1)
     shelves = outdoor_evidence(0.0, 0.3, 0.0, 0.0, 0.1, vertical_edges=0.25)

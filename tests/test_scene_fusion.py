@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from motionscope.stages.learned import SceneFusion, part_probability, textured_sky_to_tree
-from motionscope.stages.scene import CLASS_IDS, recognise_scene
+from motionscope.recognition.learned import SceneFusion, part_probability, textured_sky_to_tree
+from motionscope.recognition.scene import CLASS_IDS, recognise_scene
 
 SKY, TREE, ROAD = CLASS_IDS["sky"], CLASS_IDS["tree"], CLASS_IDS["road"]
 
@@ -92,7 +92,7 @@ def test_model_alone_and_combined_maps_differ_only_by_sky_turned_tree():
         pytest.skip("ai-edge-litert is not installed (optional extra scene-model)")
     if not (models / "deeplabv3-mnv2-ade20k").is_dir() or not image.is_file():
         pytest.skip("ADE20K model folder or scene-parts data not found")
-    from motionscope.stages.learned import load_scene_parser
+    from motionscope.recognition.learned import load_scene_parser
 
     bgr = cv2.imread(str(image))
     alone, setting_a, _ = load_scene_parser(models, model_alone=True).parse(bgr)

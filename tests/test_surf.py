@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from motionscope.errors import OptionError
-from motionscope.stages import surf
-from motionscope.stages.keypoints import describe_keypoints, detect_keypoints, match_descriptors
+from motionscope.thesis import surf
+from motionscope.thesis.keypoints import describe_keypoints, detect_keypoints, match_descriptors
 
 
 def _blob_image(blobs, shape=(220, 320), background=60.0, amplitude=150.0):

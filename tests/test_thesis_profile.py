@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from motionscope.bench.thesis_tables import format_tables, thesis_tables
-from motionscope.detectors.base import FrameInput
-from motionscope.detectors.thesis import ThesisDetector, ThesisSettings
+from motionscope.detector import FrameInput
 from motionscope.errors import OptionError
-from motionscope.outputs.figures import render_thesis_panels, write_thesis_panels
 from motionscope.profiles import build_detector
 from motionscope.synthetic import SyntheticObject, make_sequence
+from motionscope.thesis.detector import ThesisDetector, ThesisSettings
+from motionscope.thesis.figures import render_thesis_panels, write_thesis_panels
 
 SIZE = (320, 180)
 # The synthetic texture is smoother than video: SURF's default threshold (tuned on DAVIS) finds almost

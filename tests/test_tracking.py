@@ -1,11 +1,11 @@
-"""Tests of the short-term box tracker (motionscope.stages.tracking) on known answers."""
+"""Tests of the short-term box tracker (motionscope.motion.tracking) on known answers."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from motionscope.stages.tracking import (
+from motionscope.motion.tracking import (
     BoxTracker,
     box_containment,
     box_iou,

@@ -11,8 +11,10 @@ Main entry points
   :func:`open_source` opens videos, folders, globs, cameras and streams.
 - :mod:`motionscope.convert` turns results into supervision detections or pandas tables;
   :mod:`motionscope.outputs.export` writes MOTChallenge, COCO and CSV files.
-- Each stage is a module of :mod:`motionscope.stages` usable on its own; its main functions are also
-  available here (``ms.estimate_camera_shift``, ``ms.cluster_points``, ...).
+- One package per method: :mod:`motionscope.motion` (the ``default`` profile's dense-motion method),
+  :mod:`motionscope.thesis` (the thesis's keypoint method) and :mod:`motionscope.recognition` (what and
+  where). Each step is usable on its own; the main functions are also available here
+  (``ms.estimate_camera_shift``, ``ms.cluster_points``, ...).
 """
 
 from __future__ import annotations
@@ -54,33 +56,46 @@ _LAZY: dict[str, str] = {
 #: Main function(s) of each stage module, re-exported lazily. Kept out of ``__all__`` because a stage
 #: still being written must not break ``from motionscope import *``.
 _STAGE_EXPORTS: dict[str, str] = {
-    "auto_contrast": "motionscope.stages.contrast",
-    "edge_filter": "motionscope.stages.edges",
-    "detect_surf": "motionscope.stages.surf",
-    "describe_surf": "motionscope.stages.surf",
-    "detect_keypoints": "motionscope.stages.keypoints",
-    "describe_keypoints": "motionscope.stages.keypoints",
-    "match_descriptors": "motionscope.stages.keypoints",
-    "estimate_camera_shift": "motionscope.stages.camera",
-    "keypoint_flow": "motionscope.stages.flow",
-    "block_flow": "motionscope.stages.flow",
-    "eliminate_outliers": "motionscope.stages.outliers",
-    "cluster_points": "motionscope.stages.clustering",
-    "load_colour_thresholds": "motionscope.stages.colour",
-    "colour_masks": "motionscope.stages.colour",
-    "recognise_scene": "motionscope.stages.scene",
-    "load_case_base": "motionscope.stages.cases",
-    "evaluate_cases": "motionscope.stages.cases",
-    "Recogniser": "motionscope.stages.recognition",
-    "fit_camera_homography": "motionscope.stages.ego_motion",
-    "residual_flow": "motionscope.stages.ego_motion",
-    "motion_probability": "motionscope.stages.motion_segmentation",
-    "extract_regions": "motionscope.stages.motion_segmentation",
-    "BoxTracker": "motionscope.stages.tracking",
+    "auto_contrast": "motionscope.contrast",
+    "edge_filter": "motionscope.thesis.edges",
+    "detect_surf": "motionscope.thesis.surf",
+    "describe_surf": "motionscope.thesis.surf",
+    "detect_keypoints": "motionscope.thesis.keypoints",
+    "describe_keypoints": "motionscope.thesis.keypoints",
+    "match_descriptors": "motionscope.thesis.keypoints",
+    "estimate_camera_shift": "motionscope.thesis.camera",
+    "keypoint_flow": "motionscope.thesis.flow",
+    "block_flow": "motionscope.thesis.flow",
+    "eliminate_outliers": "motionscope.thesis.outliers",
+    "cluster_points": "motionscope.thesis.clustering",
+    "load_colour_thresholds": "motionscope.recognition.colour",
+    "colour_masks": "motionscope.recognition.colour",
+    "recognise_scene": "motionscope.recognition.scene",
+    "load_case_base": "motionscope.recognition.cases",
+    "evaluate_cases": "motionscope.recognition.cases",
+    "Recogniser": "motionscope.recognition.recogniser",
+    "fit_camera_homography": "motionscope.motion.ego_motion",
+    "residual_flow": "motionscope.motion.ego_motion",
+    "motion_probability": "motionscope.motion.motion_segmentation",
+    "extract_regions": "motionscope.motion.motion_segmentation",
+    "BoxTracker": "motionscope.motion.tracking",
 }
 
-#: Sub-packages reachable as attributes without an explicit import (``ms.stages.flow``).
-_SUBMODULES = ("api", "convert", "stages", "results", "errors", "pipeline", "sources", "outputs")
+#: Sub-packages reachable as attributes without an explicit import (``ms.thesis``; ``stages`` is the
+#: pre-0.2 alias package).
+_SUBMODULES = (
+    "api",
+    "convert",
+    "motion",
+    "thesis",
+    "recognition",
+    "stages",
+    "results",
+    "errors",
+    "pipeline",
+    "sources",
+    "outputs",
+)
 
 __all__ = ["__version__", *_LAZY, *_SUBMODULES]
 

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from . import __version__
-from .detectors.base import DetectorOutput, FrameInput
+from .detector import DetectorOutput, FrameInput
 from .errors import InputError, MotionscopeError, OptionError
 from .outputs.progress import Progress
 from .outputs.writers import JsonlWriter, VideoWriter, ensure_dir, write_json_atomic, write_png_atomic
@@ -93,7 +93,7 @@ class ProcessedFrame:
 def _make_recogniser(settings: PipelineSettings):
     if not settings.recognise:
         return None
-    from .stages.recognition import Recogniser, RecogniserSettings
+    from .recognition.recogniser import Recogniser, RecogniserSettings
 
     return Recogniser(RecogniserSettings(models_dir=settings.models_dir))
 
@@ -362,13 +362,13 @@ def _write_figures(fig_dir: Path, step: ProcessedFrame, recogniser) -> None:
     """The method's figure panels for one frame: detection panels (thesis) and recognition panels."""
     name = step.result.frame_name
     if "thesis" in step.output.figures:
-        from .outputs.figures import render_thesis_panels
+        from .thesis.figures import render_thesis_panels
 
         panel = render_thesis_panels(step.frame.image, step.output.figures["thesis"])
         write_png_atomic(fig_dir / f"{name}_detection.png", panel)
     scene = getattr(recogniser, "last_scene", None)
     if scene is not None:
-        from .outputs.recognition_figures import render_recognition_panels
+        from .recognition.figures import render_recognition_panels
 
         panel = render_recognition_panels(
             step.frame.image, scene.colour_masks, recogniser.scene_map, scene.parts, step.result.detections

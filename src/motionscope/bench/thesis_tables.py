@@ -31,10 +31,10 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
-from ..stages import keypoints as keypoint_stage
-from ..stages.camera import apply_transform, estimate_camera_shift
-from ..stages.edges import edge_filter
-from ..stages.flow import block_flow, block_grid, keypoint_flow
+from ..thesis import keypoints as keypoint_stage
+from ..thesis.camera import apply_transform, estimate_camera_shift
+from ..thesis.edges import edge_filter
+from ..thesis.flow import block_flow, block_grid, keypoint_flow
 
 EDGE_ROWS = ("none", "sobel", "canny", "prewitt", "zerocross")
 DETECTOR_ROWS = ("harris", "surf", "sift")
@@ -324,8 +324,8 @@ def thesis_profile_speed(
     dict
         ``{search: {"pairs", "wall_ms_median", "cpu_ms_median", "stages_ms_median": {...}}}`` plus ``meta``.
     """
-    from ..detectors.base import FrameInput
-    from ..detectors.thesis import ThesisDetector, ThesisSettings
+    from ..detector import FrameInput
+    from ..thesis.detector import ThesisDetector, ThesisSettings
 
     root = _davis_root(data_root)
     clips = {}

@@ -48,9 +48,9 @@ def image_source(path: Path) -> ImageFilesSource:
 
 
 def run(args) -> int:
-    from ..outputs.recognition_figures import render_scene_legend
-    from ..stages.learned import load_scene_parser
-    from ..stages.scene import SceneRules, part_shares, recognise_scene
+    from ..recognition.figures import render_scene_legend
+    from ..recognition.learned import load_scene_parser
+    from ..recognition.scene import SceneRules, part_shares, recognise_scene
 
     if args.width < 16:
         raise OptionError("--width must be at least 16")

@@ -188,7 +188,7 @@ def default_recogniser_factory(models_dir: str | None, step: int = 1) -> Callabl
     track (``track_aspect``) covers the same stretch of video as in the pipeline: the default
     ``shape_window`` frames, of which the recogniser sees every ``step``-th.
     """
-    from ..stages.recognition import Recogniser, RecogniserSettings
+    from ..recognition.recogniser import Recogniser, RecogniserSettings
 
     window = max(1, round(RecogniserSettings.shape_window / max(step, 1)))
     settings = RecogniserSettings(

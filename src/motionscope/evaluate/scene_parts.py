@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..jsonio import read_json_file
-from ..stages.scene import SCENE_CLASSES
+from ..recognition.scene import SCENE_CLASSES
 
 MEAN_IOU_PARTS = ("sky", "grass", "tree", "road", "building", "water")
 #: Images labelled ``indoor`` that are visibly outdoors (MSRC class 14: garden benches on grass or earth

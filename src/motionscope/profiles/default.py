@@ -8,8 +8,8 @@ out from that evidence, and a short-term tracker giving ``track_id``s. See ``doc
 
 from __future__ import annotations
 
-from ..detectors.default import DefaultDetector, DefaultSettings
 from ..errors import OptionError
+from ..motion.detector import DefaultDetector, DefaultSettings
 from ._overrides import apply_overrides
 
 DESCRIPTION = (
@@ -23,7 +23,7 @@ Settings = DefaultSettings
 
 def _validate(settings: Settings) -> None:
     """Reject settings the detector cannot run with, as one-line :class:`OptionError`s."""
-    from ..stages.ego_motion import DIS_PRESETS, HOMOGRAPHY_METHODS
+    from ..motion.ego_motion import DIS_PRESETS, HOMOGRAPHY_METHODS
 
     if settings.work_width < 32:
         raise OptionError(f"--set work_width: must be at least 32, got {settings.work_width}")

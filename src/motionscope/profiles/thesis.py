@@ -3,7 +3,7 @@ NCC flow at keypoints, rule-based outlier elimination, adaptive clustering)."""
 
 from __future__ import annotations
 
-from ..detectors.thesis import ThesisDetector, ThesisSettings
+from ..thesis.detector import ThesisDetector, ThesisSettings
 from ._overrides import apply_overrides
 
 DESCRIPTION = (

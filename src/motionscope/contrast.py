@@ -1,0 +1,175 @@
+"""Automatic contrast enhancement of dark frames (thesis section 3.1, "Auto Image contrast").
+
+The thesis counts the 256-bin histogram of a grayscale frame, divides the mean count of the dark bins
+``0..70`` by the mean count of the bright bins ``71..255`` and, when that dark-to-bright ratio exceeds 4,
+equalises the frame with Matlab's ``histeq(im, 70)``: the cumulative histogram is mapped onto a flat target
+histogram with 70 equally spaced output levels over ``0..255``. This module reproduces that mapping as a
+256-entry lookup table (Matlab's ``histeq`` transformation, not OpenCV's ``equalizeHist``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .errors import OptionError
+
+__all__ = ["ContrastResult", "auto_contrast", "dark_bright_ratio", "histeq", "histeq_lut"]
+
+
+@dataclass
+class ContrastResult:
+    """Outcome of :func:`auto_contrast`.
+
+    Attributes
+    ----------
+    image : ndarray
+        The output image, same shape and dtype (uint8) as the input; the input itself when not equalised.
+    ratio : float
+        Mean dark-bin count over mean bright-bin count (``inf`` when no pixel is bright).
+    equalised : bool
+        Whether histogram equalisation was applied.
+    """
+
+    image: np.ndarray
+    ratio: float
+    equalised: bool
+
+
+def _check_gray(gray: np.ndarray) -> np.ndarray:
+    gray = np.asarray(gray)
+    if gray.dtype != np.uint8 or gray.ndim != 2:
+        raise OptionError(f"expected a 2-D uint8 image, got {gray.dtype} with shape {gray.shape}")
+    return gray
+
+
+def _histogram(gray: np.ndarray) -> np.ndarray:
+    """256-bin histogram as float64 counts (OpenCV's is ~10x faster than ``np.bincount`` here)."""
+    return cv2.calcHist([gray], [0], None, [256], [0, 256]).ravel().astype(np.float64)
+
+
+def dark_bright_ratio(gray: np.ndarray, threshold: int = 70) -> float:
+    """Mean histogram count of bins ``0..threshold`` over that of bins ``threshold+1..255``.
+
+    Parameters
+    ----------
+    gray : ndarray
+        ``(H, W)`` uint8 image.
+    threshold : int
+        Last intensity counted as dark (the thesis uses 70).
+
+    Returns
+    -------
+    float
+        The ratio; ``inf`` when no pixel is brighter than ``threshold`` (and ``0`` for an empty image).
+    """
+    gray = _check_gray(gray)
+    if not 0 <= threshold < 255:
+        raise OptionError(f"contrast threshold must be in 0..254, got {threshold}")
+    counts = _histogram(gray)
+    dark_mean = counts[: threshold + 1].mean()
+    bright_mean = counts[threshold + 1 :].mean()
+    if bright_mean == 0.0:
+        # All-dark frame: the ratio is unbounded, which must trigger equalisation.
+        return float("inf") if dark_mean > 0.0 else 0.0
+    return float(dark_mean / bright_mean)
+
+
+def histeq_lut(gray: np.ndarray, n_levels: int = 70) -> np.ndarray:
+    """Lookup table of Matlab's ``histeq(gray, n_levels)`` for a uint8 image.
+
+    Matlab builds a flat target histogram of ``n_levels`` bins spread evenly over ``[0, 1]`` and maps each
+    input level ``j`` to the smallest target level ``i`` whose target cumulative count reaches
+    ``cum(j) - tol(j)``, where ``cum`` is the input cumulative histogram and ``tol(j) = counts(j) / 2``
+    (0 for the first and last bins) centres each input bin on the target steps.
+
+    Parameters
+    ----------
+    gray : ndarray
+        ``(H, W)`` uint8 image.
+    n_levels : int
+        Number of output levels (the thesis uses 70).
+
+    Returns
+    -------
+    ndarray
+        ``(256,)`` uint8 table: ``lut[gray]`` is the equalised image.
+    """
+    gray = _check_gray(gray)
+    if not 2 <= n_levels <= 256:
+        raise OptionError(f"histeq levels must be in 2..256, got {n_levels}")
+    counts = _histogram(gray)
+    n_pixels = counts.sum()
+    if n_pixels == 0:
+        return np.arange(256, dtype=np.uint8)
+    source_cum = np.cumsum(counts)
+    target_cum = n_pixels * np.arange(1, n_levels + 1) / n_levels
+    tol = counts / 2.0
+    tol[0] = tol[-1] = 0.0
+    # Matlab's err(i, j) = target_cum(i) - source_cum(j) + tol(j) is increasing in i; it keeps the smallest
+    # non-negative one (with a relative tolerance), i.e. the first target level at or past the source step.
+    wanted = source_cum - tol - n_pixels * np.sqrt(np.finfo(np.float64).eps)
+    level = np.searchsorted(target_cum, wanted, side="left")
+    level = np.minimum(level, n_levels - 1)
+    return np.round(255.0 * level / (n_levels - 1)).astype(np.uint8)
+
+
+def histeq(gray: np.ndarray, n_levels: int = 70) -> np.ndarray:
+    """Equalise a uint8 image like Matlab's ``histeq(gray, n_levels)``.
+
+    Parameters
+    ----------
+    gray : ndarray
+        ``(H, W)`` uint8 image.
+    n_levels : int
+        Number of equally spaced output levels.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` uint8 equalised image.
+    """
+    return histeq_lut(gray, n_levels)[gray]
+
+
+def auto_contrast(
+    image: np.ndarray, threshold: int = 70, ratio_limit: float = 4.0, n_levels: int = 70
+) -> ContrastResult:
+    """Equalise a frame when it is predominantly dark (thesis section 3.1).
+
+    Parameters
+    ----------
+    image : ndarray
+        ``(H, W)`` uint8 grayscale or ``(H, W, 3)`` uint8 BGR image. For colour input the decision and the
+        equalisation use the luminance channel ``Y`` of YCrCb; chroma is kept, so hues are preserved.
+    threshold : int
+        Last intensity counted as dark (70 in the thesis).
+    ratio_limit : float
+        Equalise when the dark-to-bright ratio is strictly greater than this (4 in the thesis).
+    n_levels : int
+        Output levels of the equalisation (``histeq(im, 70)`` in the thesis).
+
+    Returns
+    -------
+    ContrastResult
+        The (possibly) equalised image, the measured ratio and whether equalisation ran.
+    """
+    image = np.asarray(image)
+    if image.dtype != np.uint8:
+        raise OptionError(f"auto contrast needs a uint8 image, got {image.dtype}")
+    if image.ndim == 3 and image.shape[2] == 3:
+        ycrcb = cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb)
+        luma = np.ascontiguousarray(ycrcb[:, :, 0])
+        ratio = dark_bright_ratio(luma, threshold)
+        if ratio <= ratio_limit:
+            return ContrastResult(image, ratio, False)
+        ycrcb[:, :, 0] = histeq(luma, n_levels)
+        return ContrastResult(cv2.cvtColor(ycrcb, cv2.COLOR_YCrCb2BGR), ratio, True)
+    if image.ndim != 2:
+        raise OptionError(f"auto contrast needs a gray or BGR image, got shape {image.shape}")
+    ratio = dark_bright_ratio(image, threshold)
+    if ratio <= ratio_limit:
+        return ContrastResult(image, ratio, False)
+    return ContrastResult(histeq(image, n_levels), ratio, True)

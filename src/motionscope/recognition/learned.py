@@ -1,0 +1,462 @@
+"""Optional learned evidence for recognition (thesis 3.9.1 and 4.3: a trained network in place of colours).
+
+The thesis retrained Inception with TensorFlow to recognise scene attributes (wall, ceiling, floor,
+grass, road, ...). Here two small pretrained models play that role, both optional and only used when a
+models folder is given:
+
+* :class:`FastestDetector` -- FastestDet (COCO-80 objects, ONNX, run with ``cv2.dnn``), whose classes
+  are mapped to person / vehicle / animal / other and matched to detection boxes
+  (:func:`box_evidence`); the case base takes the result as ``learned_<label>`` features.
+* :class:`AdeSceneParser` -- DeepLabv3 MobileNetV2 trained on ADE20K (tflite), whose 150 classes are
+  mapped to the scene-part ids of :mod:`.scene`. It needs the ``ai-edge-litert`` package; without it
+  :func:`load_scene_parser` raises a clear :class:`~motionscope.errors.InputError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+from .colour import ColourThresholds
+from .scene import CLASS_IDS, SceneRules
+
+COCO_TO_LABEL: dict[str, str] = {
+    "person": "person",
+    **{n: "vehicle" for n in ("bicycle", "car", "motorbike", "aeroplane", "bus", "train", "truck", "boat")},
+    **{
+        n: "animal"
+        for n in ("bird", "cat", "dog", "horse", "sheep", "cow", "elephant", "bear", "zebra", "giraffe")
+    },
+}
+
+#: ADE20K class name (first word of labels.txt) -> scene-part name.
+ADE_TO_PART: dict[str, str] = {
+    "sky": "sky",
+    "grass": "grass",
+    "field": "grass",
+    "tree": "tree",
+    "plant": "tree",
+    "palm": "tree",
+    "road": "road",
+    "path": "road",
+    "dirt": "road",
+    "runway": "road",
+    "sidewalk": "pavement",
+    "building": "building",
+    "house": "building",
+    "skyscraper": "building",
+    "tower": "building",
+    "hovel": "building",
+    "bridge": "building",
+    "water": "water",
+    "sea": "water",
+    "river": "water",
+    "lake": "water",
+    "pool": "water",
+    "swimming": "water",
+    "waterfall": "water",
+    "fountain": "water",
+    "mountain": "mountain",
+    "hill": "mountain",
+    "rock": "mountain",
+    "person": "person",
+    "car": "vehicle",
+    "bus": "vehicle",
+    "truck": "vehicle",
+    "van": "vehicle",
+    "boat": "vehicle",
+    "ship": "vehicle",
+    "bicycle": "vehicle",
+    "minibike": "vehicle",
+    "airplane": "vehicle",
+    "animal": "animal",
+    "wall": "wall",
+    "ceiling": "ceiling",
+    "floor": "floor",
+    "rug": "floor",
+    "stairs": "floor",
+}
+
+#: Outdoors the indoor-looking ADE classes are parts of the street: a "wall", "door", "windowpane",
+#: "awning" or shop front ("trade name") belongs to a building, and a "floor", bare "earth", "sand"
+#: or "land" is the ground one drives or walks on. Checked on every 6th scene-parts image (the even
+#: half of the every-3rd subset): the ground truth under ADE "wall" is 54 % building, under "door"
+#: 69 %, "awning" 81 %, "trade" 93 %; under "floor" 47 % road and 25 % pavement, under "earth" 81 %
+#: road or pavement. ("fence" and "flower" are left as ``other``: 71 % and 86 % of their pixels are
+#: labelled other, and neither is a building or a tree.)
+ADE_OUTDOOR_OVERRIDES: dict[str, str] = {
+    "wall": "building",
+    "door": "building",
+    "windowpane": "building",
+    "awning": "building",
+    "trade": "building",
+    "floor": "road",
+    "earth": "road",
+    "sand": "road",
+    "land": "road",
+}
+
+#: ADE20K classes that only occur indoors (evidence for the setting).
+ADE_INDOOR = frozenset(
+    "wall floor ceiling bed cabinet table curtain chair painting sofa shelf mirror rug armchair desk "
+    "wardrobe lamp bathtub cushion bookcase book pillow toilet stove kitchen computer refrigerator "
+    "fireplace counter sink television chandelier towel blanket".split()
+)
+ADE_OUTDOOR = frozenset(
+    "building sky tree road grass sidewalk earth mountain plant car water house sea field fence rock "
+    "sand skyscraper path runway river bridge hill palm bus truck tower dirt land boat ship lake".split()
+)
+
+
+@dataclass(frozen=True)
+class LearnedBox:
+    """One object found by the learned detector (frame pixels)."""
+
+    box: tuple[float, float, float, float]
+    coco_name: str
+    label: str
+    score: float
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+def decode_fastestdet(
+    output: np.ndarray,
+    frame_size: tuple[int, int],
+    names: list[str],
+    threshold: float = 0.3,
+    nms_threshold: float = 0.45,
+) -> list[LearnedBox]:
+    """Decode a FastestDet ``1x85xGxG`` output into boxes, as the upstream runtime example does.
+
+    Channel 0 is the objectness and channels 5.. the class scores; the exported model has already
+    applied a sigmoid and a softmax to them (measured: values in [0, 1], classes summing to 1), so they
+    are used as they are. The score is ``obj**0.6 * cls**0.4``; box centre offsets go through tanh and
+    sizes through a sigmoid, relative to the grid; then non-maximum suppression per class.
+    """
+    fmap = np.asarray(output, np.float32).reshape(output.shape[-3], output.shape[-2], output.shape[-1])
+    _, gh, gw = fmap.shape
+    obj = fmap[0]
+    cls = fmap[5:]
+    cls_idx = cls.argmax(axis=0)
+    cls_score = cls.max(axis=0)
+    score = np.power(np.clip(obj, 0, 1), 0.6) * np.power(np.clip(cls_score, 0, 1), 0.4)
+    ys, xs = np.nonzero(score > threshold)
+    if ys.size == 0:
+        return []
+    width, height = frame_size
+    cx = (xs + np.tanh(fmap[1, ys, xs])) / gw
+    cy = (ys + np.tanh(fmap[2, ys, xs])) / gh
+    bw = _sigmoid(fmap[3, ys, xs])
+    bh = _sigmoid(fmap[4, ys, xs])
+    x1, y1 = (cx - bw / 2) * width, (cy - bh / 2) * height
+    boxes_xywh = np.stack([x1, y1, bw * width, bh * height], axis=1)
+    scores = score[ys, xs]
+    labels = cls_idx[ys, xs]
+    out: list[LearnedBox] = []
+    for c in np.unique(labels):
+        sel = np.flatnonzero(labels == c)
+        keep = cv2.dnn.NMSBoxes(boxes_xywh[sel].tolist(), scores[sel].tolist(), threshold, nms_threshold)
+        for k in np.asarray(keep).ravel():
+            i = sel[int(k)]
+            x, y, w, h = boxes_xywh[i]
+            name = names[int(c)] if int(c) < len(names) else str(int(c))
+            out.append(
+                LearnedBox(
+                    (float(max(x, 0)), float(max(y, 0)), float(min(x + w, width)), float(min(y + h, height))),
+                    name,
+                    COCO_TO_LABEL.get(name, "other"),
+                    float(scores[i]),
+                )
+            )
+    out.sort(key=lambda b: -b.score)
+    return out
+
+
+class FastestDetector:
+    """FastestDet COCO detector run through ``cv2.dnn`` (input 352x352 BGR in [0, 1])."""
+
+    input_size = 352
+
+    def __init__(self, model_dir: str | Path, threshold: float = 0.3) -> None:
+        model_dir = Path(model_dir)
+        onnx = model_dir / "FastestDet.onnx"
+        names = model_dir / "coco.names"
+        if not onnx.is_file() or not names.is_file():
+            raise InputError(f"{model_dir}: FastestDet.onnx and coco.names are needed for FastestDet")
+        try:
+            self.net = cv2.dnn.readNetFromONNX(str(onnx))
+        except cv2.error as exc:
+            raise InputError(f"cannot load {onnx}: {str(exc).strip().splitlines()[-1]}") from None
+        self.names = [n.strip() for n in names.read_text(encoding="utf-8").splitlines() if n.strip()]
+        self.threshold = threshold
+
+    def detect(self, bgr: np.ndarray) -> list[LearnedBox]:
+        """Objects in a BGR uint8 frame, in its pixels, best first."""
+        blob = cv2.resize(bgr, (self.input_size, self.input_size)).astype(np.float32) / 255.0
+        self.net.setInput(blob.transpose(2, 0, 1)[None])
+        out = self.net.forward()
+        return decode_fastestdet(out[0], (bgr.shape[1], bgr.shape[0]), self.names, self.threshold)
+
+
+def box_evidence(box, learned: list[LearnedBox], min_relative_area: float = 0.08) -> dict[str, float]:
+    """Score per label for a detection box from the learned boxes that overlap it.
+
+    A learned box supports its label with ``score * coverage * sqrt(size ratio)``: coverage is the
+    share of the learned box inside the detection box, and the size ratio (learned area over detection
+    area, capped at 1) favours a learned box that explains the whole detection over a small part of it
+    (a rider's torso inside a horse-and-rider box, a spurious small hit). Boxes smaller than
+    ``min_relative_area`` of the detection are ignored. Returns the best support per label.
+    """
+    x1, y1, x2, y2 = box
+    area = max((x2 - x1) * (y2 - y1), 1e-6)
+    evidence = {"person": 0.0, "vehicle": 0.0, "animal": 0.0, "other": 0.0}
+    for lb in learned:
+        bx1, by1, bx2, by2 = lb.box
+        barea = max((bx2 - bx1) * (by2 - by1), 1e-6)
+        inter = max(0.0, min(x2, bx2) - max(x1, bx1)) * max(0.0, min(y2, by2) - max(y1, by1))
+        if barea < min_relative_area * area or inter <= 0:
+            continue
+        support = lb.score * (inter / barea) * min(1.0, barea / area) ** 0.5
+        evidence[lb.label] = max(evidence[lb.label], support)
+    return evidence
+
+
+@dataclass(frozen=True)
+class SceneFusion:
+    """Limits of the combination of the scene model with the colour rules' image measures.
+
+    The model reads the sky seen through a tree crown as sky; the scene-parts ground truth (and the
+    thesis's notion of a tree as one part of the scene) counts the whole crown as tree. Open sky is
+    smooth, while a crown against the sky is full of leaf edges, so model sky that is textured, where
+    the model itself gives tree some probability, is tree (:func:`textured_sky_to_tree`).
+
+    ``sky_tree_texture`` is in :func:`~motionscope.stages.scene.texture_map` units at the colour
+    rules' working width (160 px); ``sky_tree_min_probability`` is the model's summed softmax
+    probability of the ADE classes that map to tree. Both were chosen on the even-numbered
+    scene-parts images (docs/recognition.md).
+    """
+
+    sky_tree_texture: float = 14.0
+    sky_tree_min_probability: float = 0.05
+
+
+class AdeSceneParser:
+    """DeepLabv3-MobileNetV2 ADE20K scene parser (``ai-edge-litert``), mapped to scene-part ids.
+
+    The frame is scaled to fit 513 px on its long side with its aspect ratio kept, and the rest of the
+    square input is padded with mid-gray (0 after the model's [-1, 1] scaling). Squashing a 4:3 frame
+    into the square input instead cost 0.05 mean IoU on the scene-parts images (docs/recognition.md).
+    The 150 classes are mapped with :data:`ADE_TO_PART`, and, when the scene is judged outdoors, with
+    :data:`ADE_OUTDOOR_OVERRIDES` on top; small sky blobs inside tree crowns become tree
+    (:func:`sky_holes_to_tree`). With ``fusion`` (default :class:`SceneFusion`) the map is combined
+    with the colour rules' texture: textured model sky where the model gives tree some probability
+    becomes tree (:func:`textured_sky_to_tree`); ``fusion=None`` keeps the model's own map.
+    """
+
+    input_size = 513
+
+    def __init__(
+        self, model_dir: str | Path, num_threads: int = 1, fusion: SceneFusion | None = SceneFusion()
+    ) -> None:
+        model_dir = Path(model_dir)
+        self.fusion = fusion
+        model = model_dir / "deeplabv3_mobilenetv2_ade20k.tflite"
+        labels = model_dir / "labels.txt"
+        if not model.is_file() or not labels.is_file():
+            raise InputError(f"{model_dir}: deeplabv3_mobilenetv2_ade20k.tflite and labels.txt are needed")
+        try:
+            from ai_edge_litert.interpreter import Interpreter
+        except ImportError:
+            raise InputError(
+                "the ADE20K scene model needs the optional package ai-edge-litert (pip install ai-edge-litert)"
+            ) from None
+        self.interpreter = Interpreter(model_path=str(model), num_threads=num_threads)
+        self.interpreter.allocate_tensors()
+        self._in = self.interpreter.get_input_details()[0]["index"]
+        self._out = self.interpreter.get_output_details()[0]["index"]
+        names = ["other"]
+        for line in labels.read_text(encoding="utf-8").splitlines():
+            parts = line.split()
+            if len(parts) >= 2:
+                names.append(parts[1].lower())
+        self.ade_names = names
+        self.lut = ade_lookup_table(names, ADE_TO_PART)
+        self.outdoor_lut = ade_lookup_table(names, {**ADE_TO_PART, **ADE_OUTDOOR_OVERRIDES})
+        self.indoor_ids = np.array([k for k, n in enumerate(names) if n in ADE_INDOOR])
+        self.outdoor_ids = np.array([k for k, n in enumerate(names) if n in ADE_OUTDOOR])
+
+    def logits(self, bgr: np.ndarray) -> np.ndarray:
+        """The model's 151 class logits per pixel at model resolution, aspect ratio of ``bgr`` kept."""
+        h, w = bgr.shape[:2]
+        scale = self.input_size / max(h, w)
+        nh, nw = max(1, round(h * scale)), max(1, round(w * scale))
+        x = np.zeros((1, self.input_size, self.input_size, 3), np.float32)
+        rgb = cv2.cvtColor(cv2.resize(bgr, (nw, nh), interpolation=cv2.INTER_LINEAR), cv2.COLOR_BGR2RGB)
+        x[0, :nh, :nw] = rgb.astype(np.float32) / 127.5 - 1.0
+        self.interpreter.set_tensor(self._in, x)
+        self.interpreter.invoke()
+        return self.interpreter.get_tensor(self._out)[0, :nh, :nw]
+
+    def classes(self, bgr: np.ndarray) -> np.ndarray:
+        """ADE20K class index (0-150) per pixel at model resolution, aspect ratio of ``bgr`` kept."""
+        return self.logits(bgr).argmax(axis=-1).astype(np.uint8)
+
+    def setting(self, ade: np.ndarray) -> tuple[str, float]:
+        """Indoor/outdoor and a confidence from the pixel areas of indoor-only and outdoor-only classes."""
+        counts = np.bincount(ade.ravel(), minlength=len(self.ade_names))
+        indoor = float(counts[self.indoor_ids].sum()) if self.indoor_ids.size else 0.0
+        outdoor = float(counts[self.outdoor_ids].sum()) if self.outdoor_ids.size else 0.0
+        total = max(indoor + outdoor, 1.0)
+        setting = "indoor" if indoor > outdoor else "outdoor"
+        return setting, float(max(max(indoor, outdoor) / total, 0.5))
+
+    def parse(
+        self, bgr: np.ndarray, thresholds: ColourThresholds | None = None, rules: SceneRules | None = None
+    ) -> tuple[np.ndarray, str, float]:
+        """Scene-part map at the frame's size, and the setting with a confidence.
+
+        ``thresholds`` and ``rules`` are those of the colour rules this combines with (the packaged
+        ones when not given).
+
+        The ambiguous classes (wall, floor, ...) are mapped by the model's own setting (class areas).
+        The setting reported is indoor when either the class areas or the colour rules
+        (:func:`~motionscope.stages.scene.recognise_scene`, a few ms) say indoor: on the scene-parts
+        images the model misses bookshelves (seen as "building" and "box") and the colour rules miss
+        faces in front of coloured walls, while both rarely call an outdoor image indoor.
+        """
+        from .scene import recognise_scene
+
+        h, w = bgr.shape[:2]
+        logits = self.logits(bgr)
+        ade = logits.argmax(axis=-1).astype(np.uint8)
+        model_setting, model_confidence = self.setting(ade)
+        lut = self.outdoor_lut if model_setting == "outdoor" else self.lut
+        part_map = sky_holes_to_tree(lut[ade])
+        colour = recognise_scene(bgr, thresholds, rules, full_size_map=False, all_colours=False)
+        setting, confidence = combine_settings(
+            (model_setting, model_confidence), (colour.setting, colour.setting_confidence)
+        )
+        part_map = cv2.resize(part_map, (w, h), interpolation=cv2.INTER_NEAREST)
+        if self.fusion is not None:
+            tree = part_probability(logits, lut, CLASS_IDS["tree"], (h, w))
+            part_map = textured_sky_to_tree(part_map, colour.texture, tree, self.fusion)
+        return part_map, setting, confidence
+
+
+def part_probability(logits: np.ndarray, lut: np.ndarray, part_id: int, shape: tuple[int, int]) -> np.ndarray:
+    """Model probability of one scene part (softmax summed over its ADE classes) at ``shape`` = (H, W).
+
+    The model's output is its own 129x129 map scaled up 4x (align-corners bilinear), so every 4th
+    row and column holds the network's logits themselves: the softmax runs on those (1/16 of the
+    work) and the probability is scaled to the frame with linear interpolation.
+    """
+    grid = logits[::4, ::4].astype(np.float32)
+    e = np.exp(grid - grid.max(axis=-1, keepdims=True))
+    prob = e[..., lut == part_id].sum(axis=-1) / e.sum(axis=-1)
+    return cv2.resize(prob.astype(np.float32), (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR)
+
+
+def textured_sky_to_tree(
+    part_map: np.ndarray, texture: np.ndarray, tree_probability: np.ndarray, fusion: SceneFusion | None = None
+) -> np.ndarray:
+    """Relabel ``sky`` pixels that are textured and where the model gives tree some probability as tree.
+
+    Parameters
+    ----------
+    part_map : ndarray
+        ``(H, W)`` uint8 scene-part ids from the model.
+    texture : ndarray
+        The colour rules' texture measure (:func:`~motionscope.stages.scene.texture_map`) at any size;
+        it is scaled to ``(H, W)`` linearly.
+    tree_probability : ndarray
+        ``(H, W)`` model probability of tree (:func:`part_probability`).
+    fusion : SceneFusion, optional
+        The two limits (defaults documented on :class:`SceneFusion`).
+
+    Returns
+    -------
+    ndarray
+        A copy of ``part_map`` with those pixels set to tree.
+    """
+    fusion = fusion or SceneFusion()
+    h, w = part_map.shape
+    if texture.shape != (h, w):
+        texture = cv2.resize(texture.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+    move = (
+        (part_map == CLASS_IDS["sky"])
+        & (texture > fusion.sky_tree_texture)
+        & (tree_probability > fusion.sky_tree_min_probability)
+    )
+    out = part_map.copy()
+    out[move] = CLASS_IDS["tree"]
+    return out
+
+
+def combine_settings(*votes: tuple[str, float]) -> tuple[str, float]:
+    """Indoor when any vote says indoor; the confidence is the mean over the votes that agree with it."""
+    setting = "indoor" if any(s == "indoor" for s, _ in votes) else "outdoor"
+    agreeing = [c for s, c in votes if s == setting]
+    return setting, float(sum(agreeing) / len(agreeing))
+
+
+def ade_lookup_table(ade_names: list[str], mapping: dict[str, str]) -> np.ndarray:
+    """uint8 table: ADE class index -> scene-part id (unmapped classes -> ``other``, index 0 -> 0)."""
+    return np.array(
+        [CLASS_IDS.get(mapping.get(n, ""), CLASS_IDS["other"] if k else 0) for k, n in enumerate(ade_names)],
+        np.uint8,
+    )
+
+
+def sky_holes_to_tree(part_map: np.ndarray, max_area: float = 0.02) -> np.ndarray:
+    """Relabel small ``sky`` blobs below the top edge and mostly ringed by ``tree`` as tree.
+
+    The scene model labels the sky seen through a canopy as sky; the scene-parts ground truth (and the
+    thesis's notion of a tree as one part of the scene) counts the whole crown as tree. ``max_area`` is
+    a share of the image.
+    """
+    h, w = part_map.shape
+    sky = (part_map == CLASS_IDS["sky"]).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(sky, connectivity=8)
+    out = part_map.copy()
+    tree = CLASS_IDS["tree"]
+    kernel = np.ones((5, 5), np.uint8)
+    for k in range(1, n):
+        x, y, bw, bh, area = stats[k]
+        if area >= max_area * h * w or y <= 0.02 * h:
+            continue
+        # Look only at the blob's neighbourhood (a padded box), not the whole map.
+        y0, y1, x0, x1 = max(y - 3, 0), min(y + bh + 3, h), max(x - 3, 0), min(x + bw + 3, w)
+        blob = labels[y0:y1, x0:x1] == k
+        ring = (cv2.dilate(blob.astype(np.uint8), kernel) > 0) & ~blob
+        if ring.any() and (part_map[y0:y1, x0:x1][ring] == tree).mean() > 0.5:
+            out[y0:y1, x0:x1][blob] = tree
+    return out
+
+
+def load_object_detector(models_dir: str | Path | None) -> FastestDetector | None:
+    """FastestDet from ``models_dir/fastestdet`` (or ``models_dir`` itself); None without a folder."""
+    if models_dir is None:
+        return None
+    root = Path(models_dir)
+    sub = root / "fastestdet"
+    return FastestDetector(sub if sub.is_dir() else root)
+
+
+def load_scene_parser(models_dir: str | Path | None, model_alone: bool = False) -> AdeSceneParser | None:
+    """ADE20K parser from ``models_dir/deeplabv3-mnv2-ade20k`` (or ``models_dir``); None without a folder.
+
+    ``model_alone`` leaves out the combination with the colour rules' texture (:class:`SceneFusion`),
+    so the model's own map can be measured.
+    """
+    if models_dir is None:
+        return None
+    root = Path(models_dir)
+    sub = root / "deeplabv3-mnv2-ade20k"
+    return AdeSceneParser(sub if sub.is_dir() else root, fusion=None if model_alone else SceneFusion())
