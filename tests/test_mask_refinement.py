@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 
 from motionscope.detector import FrameInput
-from motionscope.motion import motion_segmentation
+from motionscope.motion import motion_segmentation, refine
 from motionscope.motion.detector import DefaultDetector, DefaultSettings
 from motionscope.synthetic import make_sequence
 
@@ -262,13 +262,13 @@ def test_fill_holes_leaves_large_holes_open():
 
 def test_detector_fills_the_hugged_score_only_when_switched_on(monkeypatch):
     calls = []
-    real = motion_segmentation.fill_holes
+    real = refine.fill_holes
 
     def spy(refined, score, threshold, max_fraction, min_score):
         calls.append((threshold, max_fraction, min_score))
         return real(refined, score, threshold, max_fraction, min_score)
 
-    monkeypatch.setattr(motion_segmentation, "fill_holes", spy)
+    monkeypatch.setattr(refine, "fill_holes", spy)
     _mask_ious(DefaultSettings(hole_fraction=0.0))
     assert not calls
     _mask_ious(DefaultSettings(hole_fraction=0.2, hole_score=0.6, hug_threshold=0.7))

@@ -16,7 +16,20 @@ from mkdocs.structure.files import File, Files
 
 #: Method package -> (navigation title, modules in the order the method runs them; others follow by name).
 METHODS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "motion": ("Default method (motion)", ("ego_motion", "motion_segmentation", "tracking", "detector")),
+    "motion": (
+        "Default method (motion)",
+        (
+            "flow",
+            "camera",
+            "evidence",
+            "regions",
+            "refine",
+            "tracking",
+            "detector",
+            "ego_motion",
+            "motion_segmentation",
+        ),
+    ),
     "thesis": (
         "Thesis method (thesis)",
         ("edges", "surf", "keypoints", "camera", "flow", "outliers", "clustering", "detector", "figures"),

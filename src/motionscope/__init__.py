@@ -74,10 +74,10 @@ _STAGE_EXPORTS: dict[str, str] = {
     "load_case_base": "motionscope.recognition.cases",
     "evaluate_cases": "motionscope.recognition.cases",
     "Recogniser": "motionscope.recognition.recogniser",
-    "fit_camera_homography": "motionscope.motion.ego_motion",
-    "residual_flow": "motionscope.motion.ego_motion",
-    "motion_probability": "motionscope.motion.motion_segmentation",
-    "extract_regions": "motionscope.motion.motion_segmentation",
+    "fit_camera_homography": "motionscope.motion.camera",
+    "residual_flow": "motionscope.motion.camera",
+    "motion_probability": "motionscope.motion.evidence",
+    "extract_regions": "motionscope.motion.regions",
     "BoxTracker": "motionscope.motion.tracking",
 }
 

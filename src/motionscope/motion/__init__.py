@@ -2,12 +2,19 @@
 
 Steps, in the order the detector (:mod:`motionscope.motion.detector`) runs them:
 
-- ``ego_motion``: dense optical flow (OpenCV DIS) and the camera model: a robust homography (plus an
-  optional second plane) fitted to the flow, and the residual flow it leaves.
-- ``motion_segmentation``: evidence and regions: per-pixel motion probability from the residual,
-  long-baseline and photometric checks, temporal evidence, colour refinement of the mask, regions and
-  their boxes.
+- ``flow``: the dense flow engine (one interface, OpenCV DIS behind it), flow warping and the
+  forward-backward check.
+- ``camera``: the camera model: a robust homography (plus an optional second plane) fitted to the flow,
+  the residual flow it leaves, and the transform helpers.
+- ``evidence``: per-pixel motion probability from the residual, texture, photometric and long-baseline
+  checks, and the temporal evidence accumulator.
+- ``regions``: the thresholded evidence split into regions and their boxes (tightened, shrunk to the core).
+- ``refine``: colour fill of the mask and the reported mask's refinement (hug, levels, holes, weak parts,
+  upsampling).
 - ``tracking``: a box tracker that keeps identities and suppresses one-frame flickers.
+
+``ego_motion`` and ``motion_segmentation`` are the modules these were split from (0.1 names), kept as
+re-exports.
 
 Imports only the ground floor (``results``, ``boxes``, ``contrast``, ``geometry``, ``detector``, ``errors``),
 never ``thesis`` or ``recognition``.

@@ -2,9 +2,9 @@
 
 Per frame (a working size of ``work_width`` px, the mask is upsampled at the end):
 
-1. contrast: dark frames are equalised (thesis 3.1, :func:`motionscope.stages.contrast.auto_contrast`);
+1. contrast: dark frames are equalised (thesis 3.1, :func:`motionscope.contrast.auto_contrast`);
 2. flow: DIS optical flow current -> reference at ``flow_width`` (finer than the working size), after
-   pre-warping the reference with the predicted camera motion (:mod:`motionscope.stages.ego_motion`);
+   pre-warping the reference with the predicted camera motion (:mod:`motionscope.motion.flow`);
 3. camera: robust homography fitted to grid samples of the flow, last frame's objects left out;
    ``reliable`` is False when too few samples agree or the matrix is implausible;
 4. evidence: residual flow / background noise -> probability, weighted by texture (flow is
@@ -12,7 +12,7 @@ Per frame (a working size of ``work_width`` px, the mask is upsampled at the end
    a second, long baseline (``long_gap`` frames back, homography chained from the one-frame fits)
    makes slow objects stand out (believed where the short residual is unusual too, or is what the
    long one predicts at constant velocity, so fast objects leave no trail); the result is
-   accumulated over frames, carried along the flow (:mod:`motionscope.stages.motion_segmentation`);
+   accumulated over frames, carried along the flow (:mod:`motionscope.motion.evidence`);
 5. mask: thresholded evidence, cleaned, split into regions (nearby blobs merged); an object-vs-
    surroundings colour model re-decides the pixels around each region (fills the object, removes the
    flow's halo) and tightens the boxes; each box is then shrunk towards the region's confidently moving
@@ -24,7 +24,7 @@ Per frame (a working size of ``work_width`` px, the mask is upsampled at the end
    calls object are filled (``hole_fraction``), parts much weaker than the frame's strongest are
    dropped (``component_level``), and the score is interpolated to full size and thresholded there.
    None of this changes the boxes;
-6. tracking: regions -> boxes with ``track_id`` (:mod:`motionscope.stages.tracking`); boxes on one
+6. tracking: regions -> boxes with ``track_id`` (:mod:`motionscope.motion.tracking`); boxes on one
    tracked object are merged, a track is reported once it has been seen ``min_hits`` times and only
    while its running mean evidence is at least ``min_track_score`` plus ``track_score_background``
    times the frame's mean evidence outside all regions (the gate rises on a noisy background).
@@ -43,7 +43,28 @@ import numpy as np
 from ..contrast import auto_contrast
 from ..detector import DetectorOutput, FrameInput
 from ..results import CameraMotion, Detection
-from . import ego_motion, motion_segmentation, tracking
+from . import refine, tracking
+from .camera import (
+    HOMOGRAPHY_METHODS,
+    CameraFit,
+    fit_camera_homography,
+    fit_second_plane,
+    is_identity,
+    residual_flow_planes,
+    scale_transform,
+    summarise_transform,
+)
+from .evidence import (
+    EvidenceAccumulator,
+    guided_filter,
+    long_baseline_gate,
+    motion_probability,
+    photometric_support,
+    residual_length,
+    texture_confidence,
+)
+from .flow import DIS_PRESETS, DenseFlow, flow_consistency
+from .regions import Region, core_region, extract_regions, tighten_region
 
 
 @dataclass
@@ -157,7 +178,7 @@ class DefaultSettings:
         ~1) whose short residual is below the absolute gate, but not the trail a fast object leaves
         (short residual ~0 there); ``long_ratio_high`` 0 = off.
     mask_hug : bool
-        Make the reported mask hug the object (:func:`~motionscope.stages.motion_segmentation.hug_score`):
+        Make the reported mask hug the object (:func:`~motionscope.motion.refine.hug_score`):
         the colour-filled score is re-decided by a second colour model learnt from the score itself
         (the background next to the object included), lightly blurred, interpolated to full size and
         only then thresholded at ``hug_threshold``. Needs ``colour_fill``; the mask is then always
@@ -190,7 +211,7 @@ class DefaultSettings:
     hug_relative : float
         Per box, the reported mask's level is this fraction of the box's refined-score peak (its 90 %
         quantile over the pixels above 0.5), clipped to [``hug_level_low``, ``hug_level_high``]
-        (:func:`~motionscope.stages.motion_segmentation.box_relative_levels`): the flow's halo around
+        (:func:`~motionscope.motion.refine.box_relative_levels`): the flow's halo around
         a confidently moving object sits at a similar fraction of the object's own level, and a weak
         object is not cut into. 0 = the fixed ``hug_threshold`` for every box.
     hug_level_low, hug_level_high : float
@@ -198,7 +219,7 @@ class DefaultSettings:
     hole_fraction : float
         Enclosed holes of the hugged mask up to this fraction of the mask's area are filled where the
         colour-filled score averages at least ``hole_score`` over the hole
-        (:func:`~motionscope.stages.motion_segmentation.fill_holes`): object parts whose colour the
+        (:func:`~motionscope.motion.refine.fill_holes`): object parts whose colour the
         second model also sees in the background; 0 = off.
     hole_score : float
         Mean colour-filled score over a hole at which it is filled (real gaps, where the background
@@ -207,7 +228,7 @@ class DefaultSettings:
         Each connected part of the reported mask must have evidence (90th percentile) at least this
         fraction of the frame's strongest part's, else it is left out of the mask (ground parallax,
         flow errors and drift beside the object; see
-        :func:`~motionscope.stages.motion_segmentation.drop_weak_components`); the best part inside
+        :func:`~motionscope.motion.refine.drop_weak_components`); the best part inside
         each reported box is always kept. 0 = off.
         ``mask_core_level``, ``hug_relative``, ``hole_fraction`` and ``component_level`` act only with
         ``mask_hug``, and only on the reported mask: the boxes do not depend on them.
@@ -303,17 +324,17 @@ class DefaultDetector:
         self.settings = settings or DefaultSettings()
         s = self.settings
         for key in ("flow_preset", "flow_preset_coarse", "aux_flow_preset", "back_flow_preset"):
-            if getattr(s, key) not in ego_motion.DIS_PRESETS:
-                raise ValueError(f"{key} must be one of {sorted(ego_motion.DIS_PRESETS)}")
-        if s.camera_method not in ego_motion.HOMOGRAPHY_METHODS:
-            raise ValueError(f"camera_method must be one of {sorted(ego_motion.HOMOGRAPHY_METHODS)}")
-        self._flow = ego_motion.DenseFlow(s.flow_preset)
+            if getattr(s, key) not in DIS_PRESETS:
+                raise ValueError(f"{key} must be one of {sorted(DIS_PRESETS)}")
+        if s.camera_method not in HOMOGRAPHY_METHODS:
+            raise ValueError(f"camera_method must be one of {sorted(HOMOGRAPHY_METHODS)}")
+        self._flow = DenseFlow(s.flow_preset)
         # Used when the frame is too small for a finer flow size (see ``flow_preset_coarse``).
-        self._flow_coarse = ego_motion.DenseFlow(s.flow_preset_coarse)
-        self._flow_long = ego_motion.DenseFlow(s.aux_flow_preset)
+        self._flow_coarse = DenseFlow(s.flow_preset_coarse)
+        self._flow_long = DenseFlow(s.aux_flow_preset)
         # The backward flow only has to say where a round trip fails: the cheapest preset does.
-        self._flow_back = ego_motion.DenseFlow(s.back_flow_preset)
-        self._evidence = motion_segmentation.EvidenceAccumulator(keep=s.evidence_keep)
+        self._flow_back = DenseFlow(s.back_flow_preset)
+        self._evidence = EvidenceAccumulator(keep=s.evidence_keep)
         self._tracker = tracking.BoxTracker(max_misses=s.max_misses)
         self._cache: dict[int, np.ndarray] = {}
         self._flow_cache: dict[int, np.ndarray] = {}
@@ -404,7 +425,7 @@ class DefaultDetector:
 
     def _baseline(
         self,
-        flow_engine: ego_motion.DenseFlow,
+        flow_engine: DenseFlow,
         cur_small: np.ndarray,
         ref_small: np.ndarray,
         predicted: np.ndarray | None,
@@ -412,7 +433,7 @@ class DefaultDetector:
         timings: dict[str, float],
         suffix: str,
         flow_pair: tuple[np.ndarray, np.ndarray] | None = None,
-    ) -> tuple[ego_motion.CameraFit, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[CameraFit, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Flow, camera fit, residual, its length, probability and the pre-warp used, for one frame pair.
 
         When a camera motion is ``predicted`` the reference is first warped by it, so the flow only has
@@ -442,10 +463,10 @@ class DefaultDetector:
             cur_fine, ref_fine = flow_pair
             fh, fw = cur_fine.shape
             fx, fy = fw / ww, fh / wh
-            if not ego_motion.is_identity(predicted):
+            if not is_identity(predicted):
                 ref_fine = cv2.warpPerspective(
                     ref_fine,
-                    ego_motion.scale_transform(predicted, fx, fy),
+                    scale_transform(predicted, fx, fy),
                     (fw, fh),
                     flags=cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_REPLICATE,
@@ -455,7 +476,7 @@ class DefaultDetector:
             flow[..., 0] *= np.float32(1.0 / fx)
             flow[..., 1] *= np.float32(1.0 / fy)
         t1 = time.perf_counter()
-        fit = ego_motion.fit_camera_homography(
+        fit = fit_camera_homography(
             # The long baseline only corrects a chained prediction: half as many samples suffice.
             flow,
             step=s.sample_step * (2 if suffix else 1),
@@ -467,27 +488,25 @@ class DefaultDetector:
         )
         planes = [fit.transform]
         if s.second_plane:
-            second = ego_motion.fit_second_plane(fit, cur_small.shape, threshold=s.camera_threshold)
+            second = fit_second_plane(fit, cur_small.shape, threshold=s.camera_threshold)
             if second is not None:
                 planes.append(second.transform)
-        residual = ego_motion.residual_flow_planes(flow, planes)
+        residual = residual_flow_planes(flow, planes)
         t2 = time.perf_counter()
         # Computed once: the long-baseline gate needs the residuals' lengths too.
-        length = motion_segmentation.residual_length(residual)
-        probability = motion_segmentation.motion_probability(
+        length = residual_length(residual)
+        probability = motion_probability(
             residual, fit.residual_scale, noise_floor=s.noise_floor, low=s.z_low, high=s.z_high, length=length
         )
         if s.texture_contrast > 0:
             if self._texture is None or self._texture[0] is not cur_small:
                 # Depends on the current frame only: computed once for both baselines.
-                confidence = motion_segmentation.texture_confidence(
-                    cur_small, full_contrast=s.texture_contrast
-                )
+                confidence = texture_confidence(cur_small, full_contrast=s.texture_contrast)
                 self._texture = (cur_small, confidence)
             probability *= self._texture[1]
         if s.photometric and not suffix:
             # Short baseline only; the long one is gated by the short one's (supported) residual.
-            photometric = motion_segmentation.photometric_support(
+            photometric = photometric_support(
                 cur_small, ref_used, flow, residual, flow_error_scale=s.flow_error_scale
             )
             probability *= photometric
@@ -495,7 +514,7 @@ class DefaultDetector:
         if s.occlusion_check and not suffix:
             # Short baseline only: the long one is gated by the short residual already.
             backward = self._flow_back.compute(ref_used, cur_small)
-            consistency = ego_motion.flow_consistency(flow, backward)
+            consistency = flow_consistency(flow, backward)
             probability *= consistency
             self._consistency = consistency if self._consistency is None else self._consistency * consistency
         if valid is not None:
@@ -580,7 +599,7 @@ class DefaultDetector:
                 # is what the long one predicts at constant velocity (a slow object's is too small
                 # for the first test): that keeps out the trail a fast object leaves over several
                 # frames, where the short residual is noise only.
-                plausible = motion_segmentation.long_baseline_gate(
+                plausible = long_baseline_gate(
                     residual,
                     residual_long,
                     max(fit.residual_scale, s.noise_floor),
@@ -605,9 +624,7 @@ class DefaultDetector:
         evidence_map = evidence
         if s.guided_radius > 0:
             # Snap the blurry evidence to image edges before thresholding.
-            evidence_map = motion_segmentation.guided_filter(
-                cur_small, evidence, s.guided_radius, s.guided_eps
-            )
+            evidence_map = guided_filter(cur_small, evidence, s.guided_radius, s.guided_eps)
         motion_mask = evidence_map > s.mask_threshold
         motion_mask = cv2.morphologyEx(motion_mask.view(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         motion_mask = cv2.morphologyEx(motion_mask, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)).view(bool)
@@ -615,12 +632,12 @@ class DefaultDetector:
         merge_radius = max(1, int(s.merge_frac * np.hypot(ww, wh)))
         # Boxes come from the motion mask alone: the colour fill makes masks fuller but its stray
         # pixels would stretch boxes.
-        regions, labels = motion_segmentation.extract_regions(motion_mask, evidence, min_area, merge_radius)
+        regions, labels = extract_regions(motion_mask, evidence, min_area, merge_radius)
         mask_small = labels > 0
         mask_out = None
         colour_score = None
         if s.colour_fill and regions:
-            colour_score = motion_segmentation.colour_blend(
+            colour_score = refine.colour_blend(
                 bgr_small, evidence_map, labels, regions, bins=s.colour_bins, weight=s.colour_weight
             )
             opening = np.ones((3, 3), np.uint8)
@@ -634,12 +651,10 @@ class DefaultDetector:
                     (colour_score > s.colour_threshold).view(np.uint8), cv2.MORPH_OPEN, opening
                 ).view(bool)
             if s.tighten_boxes:
-                regions = [motion_segmentation.tighten_region(r, mask_small) for r in regions]
+                regions = [tighten_region(r, mask_small) for r in regions]
         if s.core_level > 0:
             regions = [
-                motion_segmentation.core_region(
-                    r, mask_small, evidence, level=s.core_level, rim_weight=s.core_rim_weight
-                )
+                core_region(r, mask_small, evidence, level=s.core_level, rim_weight=s.core_rim_weight)
                 for r in regions
             ]
         self._last_mask = mask_small
@@ -667,21 +682,21 @@ class DefaultDetector:
         if hugged is not None:
             if s.component_level > 0:
                 # After tracking: each reported object keeps its best part however slowly it moves.
-                hugged = motion_segmentation.drop_weak_components(
+                hugged = refine.drop_weak_components(
                     hugged, evidence, s.hug_threshold, s.component_level, keep_boxes=reported
                 )
-            mask = motion_segmentation.upsample_threshold(hugged, (w, h), s.hug_threshold)
+            mask = refine.upsample_threshold(hugged, (w, h), s.hug_threshold)
         else:
             mask = cv2.resize(
                 mask_small.view(np.uint8) * np.uint8(255), (w, h), interpolation=cv2.INTER_LINEAR
             )
             mask = cv2.threshold(mask, 127, 255, cv2.THRESH_BINARY)[1]
-        shift, angle, direction = ego_motion.summarise_transform(fit.transform, (wh, ww), scale=(sx + sy) / 2)
+        shift, angle, direction = summarise_transform(fit.transform, (wh, ww), scale=(sx + sy) / 2)
         camera = CameraMotion(
             shift=shift,
             angle=angle,
             direction=direction,
-            transform=ego_motion.scale_transform(fit.transform, sx, sy).tolist(),
+            transform=scale_transform(fit.transform, sx, sy).tolist(),
             model="homography",
             inliers=fit.inliers,
             reliable=fit.reliable,
@@ -699,7 +714,7 @@ class DefaultDetector:
         self,
         bgr_small: np.ndarray,
         colour_score: np.ndarray,
-        regions: list[motion_segmentation.Region],
+        regions: list[Region],
         mask_small: np.ndarray,
         evidence: np.ndarray,
     ) -> np.ndarray:
@@ -713,12 +728,10 @@ class DefaultDetector:
         hug_boxes = [r.box for r in regions]
         if s.mask_core_level > 0:
             hug_boxes = [
-                motion_segmentation.core_region(
-                    r, mask_small, evidence, level=s.mask_core_level, rim_weight=0.0
-                ).box
+                core_region(r, mask_small, evidence, level=s.mask_core_level, rim_weight=0.0).box
                 for r in regions
             ]
-        hugged = motion_segmentation.hug_score(
+        hugged = refine.hug_score(
             bgr_small,
             colour_score,
             hug_boxes,
@@ -728,7 +741,7 @@ class DefaultDetector:
             radius=s.hug_radius,
         )
         if s.hug_relative > 0:
-            hugged = motion_segmentation.box_relative_levels(
+            hugged = refine.box_relative_levels(
                 hugged,
                 hug_boxes,
                 s.hug_threshold,
@@ -737,14 +750,12 @@ class DefaultDetector:
                 high=s.hug_level_high,
             )
         if s.hole_fraction > 0:
-            hugged = motion_segmentation.fill_holes(
-                hugged, colour_score, s.hug_threshold, s.hole_fraction, s.hole_score
-            )
+            hugged = refine.fill_holes(hugged, colour_score, s.hug_threshold, s.hole_fraction, s.hole_score)
         return hugged
 
     def _track(
         self,
-        regions: list[motion_segmentation.Region],
+        regions: list[Region],
         labels: np.ndarray,
         residual: np.ndarray,
         transform: np.ndarray,

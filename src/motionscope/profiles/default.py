@@ -23,7 +23,8 @@ Settings = DefaultSettings
 
 def _validate(settings: Settings) -> None:
     """Reject settings the detector cannot run with, as one-line :class:`OptionError`s."""
-    from ..motion.ego_motion import DIS_PRESETS, HOMOGRAPHY_METHODS
+    from ..motion.camera import HOMOGRAPHY_METHODS
+    from ..motion.flow import DIS_PRESETS
 
     if settings.work_width < 32:
         raise OptionError(f"--set work_width: must be at least 32, got {settings.work_width}")

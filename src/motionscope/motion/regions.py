@@ -1,0 +1,182 @@
+"""Regions: the thresholded evidence split into objects, and their boxes (thesis 3.7).
+
+Relates to thesis Section 3.7 (clustering: group what remains into objects). The motion mask is split
+into connected regions and regions close to each other are merged, as the thesis's radius-adaptive
+clustering does for points (:func:`extract_regions`); each region's box is then shrunk to the
+colour-refined mask inside it (:func:`tighten_region`) and towards its confidently moving core
+(:func:`core_region`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass
+class Region:
+    """One connected foreground region (possibly several merged blobs) at working size.
+
+    Attributes
+    ----------
+    box : tuple of int
+        ``(x1, y1, x2, y2)`` with x2/y2 exclusive.
+    area : int
+        Foreground pixels in the region.
+    score : float
+        Mean evidence over the region's pixels.
+    label : int
+        Label value of the region in the label image returned with it.
+    """
+
+    box: tuple[int, int, int, int]
+    area: int
+    score: float
+    label: int
+
+
+def extract_regions(
+    mask: np.ndarray,
+    evidence: np.ndarray,
+    min_area: int,
+    merge_radius: int,
+) -> tuple[list[Region], np.ndarray]:
+    """Group mask pixels into regions, merging blobs closer than ``merge_radius``.
+
+    Parameters
+    ----------
+    mask : ndarray
+        ``(H, W)`` bool foreground mask.
+    evidence : ndarray
+        ``(H, W)`` float32 evidence map (for region scores).
+    min_area : int
+        Regions with fewer foreground pixels are dropped.
+    merge_radius : int
+        Blobs whose gap is under this many pixels become one region (parts of one object).
+
+    Returns
+    -------
+    regions : list of Region
+        Largest first.
+    labels : ndarray
+        ``(H, W)`` int32 label image (0 = background; pixels of dropped regions are 0).
+    """
+    mask_u8 = mask.view(np.uint8) if mask.dtype == bool else (mask > 0).astype(np.uint8)
+    count, blob_labels, stats, _ = cv2.connectedComponentsWithStats(mask_u8, connectivity=8)
+    if count <= 1:
+        return [], np.zeros(mask.shape, np.int32)
+    group_labels = None
+    if merge_radius > 0:
+        # A rectangular dilation is separable (fast); proximity in a box sense is enough for merging.
+        k = 2 * merge_radius + 1
+        grouped = cv2.dilate(mask_u8, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+        _, group_labels = cv2.connectedComponents(grouped, connectivity=8)
+    # Per blob, work inside its stats box only (few blobs, small boxes: cheaper than whole-frame passes).
+    groups: dict[int, list[int]] = {}
+    blob_sum = np.zeros(count)
+    for blob in range(1, count):
+        x, y, bw, bh, area = (int(v) for v in stats[blob])
+        inside = blob_labels[y : y + bh, x : x + bw] == blob
+        blob_sum[blob] = float(evidence[y : y + bh, x : x + bw][inside].sum())
+        if group_labels is None:
+            group = blob
+        else:
+            # Every blob lies inside exactly one group: read it at any of the blob's pixels.
+            iy, ix = np.unravel_index(int(np.argmax(inside)), inside.shape)
+            group = int(group_labels[y + iy, x + ix])
+        groups.setdefault(group, []).append(blob)
+    regions: list[Region] = []
+    keep_lut = np.zeros(count, np.int32)
+    for group, blobs in groups.items():
+        area = int(stats[blobs, cv2.CC_STAT_AREA].sum())
+        if area < min_area:
+            continue
+        x1 = int(stats[blobs, cv2.CC_STAT_LEFT].min())
+        y1 = int(stats[blobs, cv2.CC_STAT_TOP].min())
+        x2 = int((stats[blobs, cv2.CC_STAT_LEFT] + stats[blobs, cv2.CC_STAT_WIDTH]).max())
+        y2 = int((stats[blobs, cv2.CC_STAT_TOP] + stats[blobs, cv2.CC_STAT_HEIGHT]).max())
+        regions.append(
+            Region(box=(x1, y1, x2, y2), area=area, score=float(blob_sum[blobs].sum() / area), label=group)
+        )
+        keep_lut[blobs] = group
+    labels = np.take(keep_lut, blob_labels)  # ~2x faster than fancy indexing, same result
+    regions.sort(key=lambda r: r.area, reverse=True)
+    return regions, labels
+
+
+def tighten_region(region: Region, mask: np.ndarray, min_fraction: float = 0.3) -> Region:
+    """Shrink a region's box to the bounding box of ``mask`` pixels inside it (never grow it).
+
+    Parameters
+    ----------
+    region : Region
+        Region from :func:`extract_regions` (its box comes from the blurry motion mask).
+    mask : ndarray
+        ``(H, W)`` bool refined mask (e.g. from :func:`colour_refine`).
+    min_fraction : float
+        The box is kept as it is when fewer than this fraction of the region's area remain in it.
+
+    Returns
+    -------
+    Region
+        A region with the tightened box (area and score unchanged).
+    """
+    x1, y1, x2, y2 = region.box
+    inside = mask[y1:y2, x1:x2]
+    if np.count_nonzero(inside) < min_fraction * region.area:
+        return region
+    rows = np.flatnonzero(inside.any(axis=1))
+    cols = np.flatnonzero(inside.any(axis=0))
+    box = (x1 + int(cols[0]), y1 + int(rows[0]), x1 + int(cols[-1]) + 1, y1 + int(rows[-1]) + 1)
+    return Region(box=box, area=region.area, score=region.score, label=region.label)
+
+
+def core_region(
+    region: Region,
+    mask: np.ndarray,
+    evidence: np.ndarray,
+    level: float = 0.7,
+    min_fraction: float = 0.3,
+    rim_weight: float = 0.4,
+) -> Region:
+    """Shrink a region's box to its confidently moving core: mask pixels with evidence >= ``level``.
+
+    The region's outline comes from evidence above the (low) mask threshold, which also takes in the
+    rim of weaker motion next to an object: flow smeared onto the background, parallax of the ground
+    the object stands on, splashes and dust it throws up. That rim stretches the box well beyond the
+    object; the pixels the evidence is sure of are mostly the object itself.
+
+    Parameters
+    ----------
+    region : Region
+        Region from :func:`extract_regions` (possibly tightened by :func:`tighten_region`).
+    mask : ndarray
+        ``(H, W)`` bool object mask (e.g. the colour-refined mask).
+    evidence : ndarray
+        ``(H, W)`` float32 accumulated motion evidence in [0, 1].
+    level : float
+        Evidence at and above which a pixel belongs to the core.
+    min_fraction : float
+        The box is kept as it is when the core has fewer than this fraction of the region's area (a
+        weak object has no reliable core).
+    rim_weight : float
+        The box's sides are placed this fraction of the way from the core's box back to the region's
+        box: a flat or slowly moving part of an object can have evidence below ``level`` too.
+
+    Returns
+    -------
+    Region
+        A region with the core's box (area, score and label unchanged).
+    """
+    x1, y1, x2, y2 = region.box
+    core = (evidence[y1:y2, x1:x2] >= level) & mask[y1:y2, x1:x2]
+    if np.count_nonzero(core) < min_fraction * region.area:
+        return region
+    rows = np.flatnonzero(core.any(axis=1))
+    cols = np.flatnonzero(core.any(axis=0))
+    core_box = np.array([x1 + cols[0], y1 + rows[0], x1 + cols[-1] + 1, y1 + rows[-1] + 1], np.float64)
+    blended = core_box + rim_weight * (np.array(region.box, np.float64) - core_box)
+    box = tuple(int(v) for v in np.round(blended))
+    return Region(box=box, area=region.area, score=region.score, label=region.label)
