@@ -298,10 +298,10 @@ PROFILE_SETTINGS = {
 
 
 def _setting_names(profile: str) -> list[str]:
-    import dataclasses
+    from motionscope.profiles._overrides import setting_fields
 
     module, cls = PROFILE_SETTINGS[profile]
-    return [f.name for f in dataclasses.fields(getattr(_optional(module), cls))]
+    return [f.name for f in setting_fields(getattr(_optional(module), cls))]
 
 
 @pytest.mark.parametrize("profile", sorted(PROFILE_SETTINGS))

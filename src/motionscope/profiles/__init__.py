@@ -1,13 +1,13 @@
 """Profiles: which detector, which stages, in what order, with which settings.
 
-Each profile is a module here exposing ``DESCRIPTION``, ``Settings`` (its settings dataclass) and
+Each profile is a module here exposing ``DESCRIPTION``, ``Settings`` (its settings dataclass; ``--set``
+reaches the fields :func:`~motionscope.profiles._overrides.setting_fields` lists) and
 ``build(overrides: dict[str, str]) -> Detector``.
 ``overrides`` come from ``--set key=value`` on the command line; the profile validates them.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 
 from ..errors import OptionError
@@ -40,5 +40,7 @@ def has_setting(name: str, key: str) -> bool:
     """Whether profile ``name``'s settings have a field ``key`` (e.g. ``figures``)."""
     if name not in PROFILES:
         raise OptionError(f"unknown profile {name!r}; choose one of: {', '.join(profile_names())}")
+    from ._overrides import setting_fields
+
     settings = importlib.import_module(PROFILES[name]).Settings
-    return key in {f.name for f in dataclasses.fields(settings)}
+    return key in {f.name for f in setting_fields(settings)}

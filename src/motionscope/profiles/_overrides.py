@@ -30,9 +30,19 @@ def _convert(raw: str, current: Any, key: str) -> Any:
     raise OptionError(f"--set {key}: this setting cannot be set from the command line")
 
 
+def setting_fields(settings: Any) -> list[dataclasses.Field]:
+    """The fields ``--set`` reaches on a settings dataclass (or its class).
+
+    Grouped settings (the default profile's :class:`~motionscope.motion.settings.DefaultSettings`) list
+    the fields of every group through ``setting_fields()``; a flat dataclass its own fields.
+    """
+    grouped = getattr(settings, "setting_fields", None)
+    return list(grouped()) if callable(grouped) else list(dataclasses.fields(settings))
+
+
 def apply_overrides(settings: T, overrides: dict[str, str]) -> T:
     """Return a copy of dataclass ``settings`` with ``overrides`` applied (unknown keys are errors)."""
-    names = {f.name for f in dataclasses.fields(settings)}
+    names = {f.name for f in setting_fields(settings)}
     changes = {}
     for key, raw in overrides.items():
         if key not in names:

@@ -17,7 +17,8 @@ DESCRIPTION = (
     "mask and tracked boxes (online, CPU, real-time)"
 )
 
-#: The settings dataclass of this profile (every field can be given with ``--set key=value``).
+#: The settings of this profile: one group per step; every setting of every group can be given by its
+#: flat name with ``--set key=value`` (as in 0.1; see :mod:`motionscope.motion.settings`).
 Settings = DefaultSettings
 
 
