@@ -75,19 +75,26 @@ def test_steps_hand_each_other_typed_values_and_compose_to_the_detector():
     settings = DefaultSettings()
     detector = DefaultDetector(settings)
     expected = _run(detector, frames)
-    state = steps.SequenceState.fresh(settings.frame, settings.motion, settings.evidence, settings.tracking)
+    state = steps.SequenceState.fresh(settings.evidence, settings.tracking)
     estimator = steps.MotionEstimator(settings.motion)
     previous = None
     for frame, want in zip(frames, expected, strict=True):
         timings: dict[str, float] = {}
-        prepared = steps.prepare_frames(frame, previous, settings.frame, state.frames, colour=True)
+        prepared = steps.prepare_frames(
+            frame,
+            previous,
+            settings.frame,
+            state.frames,
+            colour=True,
+            keep=steps.history_length(settings.motion),
+        )
         previous = frame
         if prepared is None:
             assert frame.index == 0
             continue
         assert isinstance(prepared, steps.WorkingFrames)
         assert prepared.gray.shape == prepared.size[::-1] and prepared.bgr.shape[:2] == prepared.size[::-1]
-        motion = estimator.estimate(prepared, state, timings)
+        motion = estimator.estimate(prepared, state, settings.motion, settings.frame, timings)
         assert isinstance(motion, steps.FrameMotion) and isinstance(motion.short, steps.BaselineMotion)
         assert motion.short.gap == 1
         assert motion.short.residual.shape == prepared.size[::-1] + (2,)
@@ -124,12 +131,20 @@ def test_steps_hand_each_other_typed_values_and_compose_to_the_detector():
 def test_the_first_frame_only_keeps_the_frame():
     settings = DefaultSettings()
     for size, fine in (((320, 180), []), ((640, 360), [0])):
-        state = steps.SequenceState.fresh(
-            settings.frame, settings.motion, settings.evidence, settings.tracking
-        )
+        state = steps.SequenceState.fresh(settings.evidence, settings.tracking)
         image = make_sequence(1, size=size, motion="pan", seed=1).frames[0]
         frame = FrameInput(0, image, cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
-        assert steps.prepare_frames(frame, None, settings.frame, state.frames, colour=True) is None
+        assert (
+            steps.prepare_frames(
+                frame,
+                None,
+                settings.frame,
+                state.frames,
+                colour=True,
+                keep=steps.history_length(settings.motion),
+            )
+            is None
+        )
         # 320 px wide: the flow is not 1.4x finer than the 256 px working size, so it runs at that size.
         assert list(state.frames.working) == [0] and list(state.frames.fine) == fine
         assert state.frames.working[0].shape == (144, 256)
@@ -183,4 +198,15 @@ def test_every_flat_name_is_a_set_key_of_the_profile():
     assert detector.settings.tracking.min_hits == 3
     assert detector.settings.mask.mask_hug is False
     assert detector.settings.motion.camera_method == "lmeds"
-    assert detector.motion.settings is detector.settings.motion
+
+
+def test_settings_changed_on_a_built_detector_take_effect_as_before():
+    # Settings are read when used (as in 0.1): a setting changed after construction acts from the next
+    # frame on, like one given at construction.
+    frames = _frames()
+    changed = DefaultDetector()
+    changed.settings.long_gap = 0
+    changed.settings.min_hits = 1
+    built = DefaultDetector(DefaultSettings(long_gap=0, min_hits=1))
+    _same(_run(built, frames), _run(changed, frames))
+    assert _run(DefaultDetector(), frames)[1].detections == []  # min_hits 2: not reported at its first hit

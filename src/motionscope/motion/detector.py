@@ -68,6 +68,7 @@ from .steps import (
     WorkingFrames,
     accumulate_evidence,
     find_regions,
+    history_length,
     prepare_frames,
     refine_mask,
     report_mask,
@@ -114,7 +115,7 @@ class DefaultDetector:
 
     def _fresh_state(self) -> SequenceState:
         s = self.settings
-        return SequenceState.fresh(s.frame, s.motion, s.evidence, s.tracking)
+        return SequenceState.fresh(s.evidence, s.tracking)
 
     def reset(self) -> None:
         """Forget evidence, tracks and kept frames: a fresh :class:`~motionscope.motion.steps.SequenceState`."""
@@ -126,20 +127,29 @@ class DefaultDetector:
         state = self.state
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        frames = prepare_frames(current, reference, s.frame, state.frames, colour=s.regions.colour_fill)
+        frames = prepare_frames(
+            current,
+            reference,
+            s.frame,
+            state.frames,
+            colour=s.regions.colour_fill,
+            keep=history_length(s.motion),
+        )
         timings["resize"] = (time.perf_counter() - t0) * 1000
         if frames is None:
             return DetectorOutput(mask=np.zeros(current.gray.shape, np.uint8), timings_ms=timings)
 
-        motion = self.motion.estimate(frames, state, timings)
-        t3 = time.perf_counter()
+        motion = self.motion.estimate(frames, state, s.motion, s.frame, timings)  # times flow, camera
+        t1 = time.perf_counter()
         evidence = accumulate_evidence(motion, frames, s.evidence, state.evidence, timings)
         found = find_regions(evidence, frames, s.regions)
-        state.last_mask = found.mask
+        state.last_mask = found.mask  # left out of the next frame's camera fit
         score = refine_mask(frames, found, evidence.accumulated, s.mask)
         t4 = time.perf_counter()
+        # "segmentation" is accumulation, regions and mask refinement, as in 0.1: the per-baseline
+        # probabilities are timed as "evidence" and "evidence_long".
         checks = timings.get("evidence", 0.0) + timings.get("evidence_long", 0.0)
-        timings["segmentation"] = (t4 - t3) * 1000 - checks
+        timings["segmentation"] = (t4 - t1) * 1000 - checks
 
         short = motion.short
         tracked = track_regions(

@@ -67,24 +67,23 @@ from .settings import (
 class FrameStore:
     """Reduced (contrast-corrected) gray frames of the last few frame indices, so each is shrunk once.
 
-    Parameters
-    ----------
-    keep : int
-        Entries kept per size (the oldest used is ``long_gap`` frames back).
-    contrast : bool
-        Equalise dark frames (:func:`~motionscope.contrast.auto_contrast`) before keeping them.
+    ``contrast`` (equalise dark frames with :func:`~motionscope.contrast.auto_contrast` before keeping
+    them) and ``keep`` (entries kept per size) are given per call: they are settings, read when used.
     """
 
-    def __init__(self, keep: int, contrast: bool) -> None:
-        self.keep = keep
-        self.contrast = contrast
+    def __init__(self) -> None:
         #: Frame index -> working-size gray frame.
         self.working: dict[int, np.ndarray] = {}
         #: Frame index -> flow-size gray frame (only when the flow is finer than the working size).
         self.fine: dict[int, np.ndarray] = {}
 
     def working_gray(
-        self, frame: FrameInput, size: tuple[int, int], bgr_small: np.ndarray | None = None
+        self,
+        frame: FrameInput,
+        size: tuple[int, int],
+        contrast: bool,
+        keep: int,
+        bgr_small: np.ndarray | None = None,
     ) -> np.ndarray:
         """Working-size gray frame of ``frame`` (from ``bgr_small`` when given: cheaper than shrinking)."""
         cached = self.working.get(frame.index)
@@ -94,10 +93,10 @@ class FrameStore:
             small = cv2.cvtColor(bgr_small, cv2.COLOR_BGR2GRAY)  # cheaper than shrinking the gray again
         else:
             small = shrink(frame.gray, size)
-        return self._remember(self.working, frame.index, small)
+        return _remember(self.working, frame.index, small, contrast, keep)
 
     def fine_gray(
-        self, frame_index: int, gray: np.ndarray | None, size: tuple[int, int]
+        self, frame_index: int, gray: np.ndarray | None, size: tuple[int, int], contrast: bool, keep: int
     ) -> np.ndarray | None:
         """Flow-size gray frame of ``frame_index``, shrunk from ``gray`` unless kept (None: not kept)."""
         cached = self.fine.get(frame_index)
@@ -105,14 +104,16 @@ class FrameStore:
             return cached
         if gray is None:
             return None
-        return self._remember(self.fine, frame_index, shrink(gray, size))
+        return _remember(self.fine, frame_index, shrink(gray, size), contrast, keep)
 
-    def _remember(self, cache: dict, index: int, small: np.ndarray) -> np.ndarray:
-        if self.contrast:
-            small = auto_contrast(small).image
-        cache[index] = small
-        forget_old(cache, self.keep)
-        return small
+
+def _remember(cache: dict, index: int, small: np.ndarray, contrast: bool, keep: int) -> np.ndarray:
+    """Contrast-correct a reduced frame, keep it in ``cache`` under ``index``, return it."""
+    if contrast:
+        small = auto_contrast(small).image
+    cache[index] = small
+    forget_old(cache, keep)
+    return small
 
 
 def forget_old(cache: dict, keep: int) -> None:
@@ -148,12 +149,10 @@ class SequenceState:
     last_mask: np.ndarray | None = None
 
     @classmethod
-    def fresh(
-        cls, frame: FrameSettings, motion: MotionSettings, evidence: EvidenceSettings, track: TrackSettings
-    ) -> SequenceState:
+    def fresh(cls, evidence: EvidenceSettings, track: TrackSettings) -> SequenceState:
         """The state at the start of a sequence."""
         return cls(
-            frames=FrameStore(keep=history_length(motion), contrast=frame.contrast),
+            frames=FrameStore(),
             evidence=EvidenceAccumulator(keep=evidence.evidence_keep),
             tracker=tracking.BoxTracker(max_misses=track.max_misses),
         )
@@ -248,6 +247,7 @@ def prepare_frames(
     settings: FrameSettings,
     store: FrameStore,
     colour: bool,
+    keep: int,
 ) -> WorkingFrames | None:
     """Reduce ``current`` (and ``reference``) to the working and flow sizes, keeping them in ``store``.
 
@@ -260,6 +260,8 @@ def prepare_frames(
         The sequence's reduced frames (updated).
     colour : bool
         Whether a later step needs the working-size colour frame.
+    keep : int
+        Frames kept in ``store`` (:func:`history_length`).
 
     Returns
     -------
@@ -269,17 +271,18 @@ def prepare_frames(
     h, w = current.gray.shape
     size = working_size((h, w), settings)
     bgr_small = shrink(current.bgr, size) if colour else None
-    cur_small = store.working_gray(current, size, bgr_small)
+    c = settings.contrast
+    cur_small = store.working_gray(current, size, c, keep, bgr_small)
     fine_size = flow_size((h, w), size, settings)
     if reference is None:
         if fine_size is not None:
-            store.fine_gray(current.index, current.gray, fine_size)
+            store.fine_gray(current.index, current.gray, fine_size, c, keep)
         return None
-    ref_small = store.working_gray(reference, size)
+    ref_small = store.working_gray(reference, size, c, keep)
     fine = None
     if fine_size is not None:
-        cur_fine = store.fine_gray(current.index, current.gray, fine_size)
-        ref_fine = store.fine_gray(reference.index, reference.gray, fine_size)
+        cur_fine = store.fine_gray(current.index, current.gray, fine_size, c, keep)
+        ref_fine = store.fine_gray(reference.index, reference.gray, fine_size, c, keep)
         fine = (cur_fine, ref_fine)
     return WorkingFrames(
         index=current.index,
@@ -342,13 +345,15 @@ class FrameMotion:
 class MotionEstimator:
     """Dense flow and camera fit of each frame pair, over the short and the long baseline.
 
+    Holds the flow engines (built once, from the presets in ``settings``); the other settings are
+    handed to :meth:`estimate` per frame.
+
     Parameters
     ----------
     settings : MotionSettings
     """
 
     def __init__(self, settings: MotionSettings) -> None:
-        self.settings = settings
         s = settings
         self.flow: FlowEngine = DenseFlow(s.flow_preset)
         # Used when the frame is too small for a finer flow size (see ``flow_preset_coarse``).
@@ -357,10 +362,17 @@ class MotionEstimator:
         # The backward flow only has to say where a round trip fails: the cheapest preset does.
         self.flow_back: FlowEngine = DenseFlow(s.back_flow_preset)
 
-    def estimate(self, frames: WorkingFrames, state: SequenceState, timings: dict[str, float]) -> FrameMotion:
+    def estimate(
+        self,
+        frames: WorkingFrames,
+        state: SequenceState,
+        settings: MotionSettings,
+        frame_settings: FrameSettings,
+        timings: dict[str, float],
+    ) -> FrameMotion:
         """Both baselines of ``frames``; records the short fit's transform in ``state.transforms``."""
-        s = self.settings
-        wh, ww = frames.size[1], frames.size[0]
+        s = settings
+        ww, wh = frames.size
         background = None
         if state.last_mask is not None and state.last_mask.shape == (wh, ww):
             # Last frame's objects (grown for their motion) are left out of the camera fit.
@@ -370,50 +382,47 @@ class MotionEstimator:
         # Constant camera velocity: this pair's motion is predicted by the last pair's (same gap only).
         predicted = previous[1] if previous is not None and previous[0] == gap else None
         short = self.baseline(
+            s,
             self.flow if frames.fine is not None else self.flow_coarse,
             frames.gray,
             frames.reference_gray,
-            predicted,
-            background,
-            timings,
-            "",
-            frames.fine,
-            gap,
+            predicted=predicted,
+            background=background,
+            timings=timings,
+            suffix="",
+            flow_pair=frames.fine,
+            gap=gap,
         )
         state.transforms[frames.index] = (gap, short.fit.transform)
         forget_old(state.transforms, history_length(s))
-        long_ref = self._long_reference(state, frames.index, frames.reference_index)
+        long_ref = _long_reference(state, s.long_gap, frames.index, frames.reference_index)
         long = None
         if long_ref is not None:
             long_index, long_small = long_ref
+            long_pair = None
+            if frames.fine is not None and s.long_flow_fine:
+                keep = history_length(s)
+                long_fine = state.frames.fine_gray(
+                    long_index, None, frames.fine_size, frame_settings.contrast, keep
+                )
+                long_pair = (frames.fine[0], long_fine)
             long = self.baseline(
+                s,
                 self.flow_long,
                 frames.gray,
                 long_small,
-                _chain(state.transforms, long_index, frames.index),
-                background,
-                timings,
-                "_long",
-                None
-                if frames.fine is None or not s.long_flow_fine
-                else (frames.fine[0], state.frames.fine_gray(long_index, None, frames.fine_size)),
-                frames.index - long_index,
+                predicted=_chain(state.transforms, long_index, frames.index),
+                background=background,
+                timings=timings,
+                suffix="_long",
+                flow_pair=long_pair,
+                gap=frames.index - long_index,
             )
         return FrameMotion(short=short, long=long)
 
-    def _long_reference(
-        self, state: SequenceState, current_index: int, reference_index: int
-    ) -> tuple[int, np.ndarray] | None:
-        """Kept working frame ``long_gap`` frames before the current one (the oldest kept if fewer)."""
-        gap = self.settings.long_gap
-        if gap <= 0:
-            return None
-        kept = state.frames.working
-        older = [i for i in kept if i < reference_index and i >= current_index - gap]
-        return (min(older), kept[min(older)]) if older else None
-
     def baseline(
         self,
+        settings: MotionSettings,
         flow_engine: FlowEngine,
         cur_small: np.ndarray,
         ref_small: np.ndarray,
@@ -431,7 +440,7 @@ class MotionEstimator:
         instead of copying a neighbouring object's motion. ``suffix`` is "" for the short baseline and
         "_long" for the long one (the timing keys' suffix; the long one needs fewer samples).
         """
-        s = self.settings
+        s = settings
         t0 = time.perf_counter()
         wh, ww = cur_small.shape
         seen = None
@@ -501,6 +510,17 @@ class MotionEstimator:
             seen=seen,
             backward=backward,
         )
+
+
+def _long_reference(
+    state: SequenceState, long_gap: int, current_index: int, reference_index: int
+) -> tuple[int, np.ndarray] | None:
+    """Kept working frame ``long_gap`` frames before the current one (the oldest kept if fewer)."""
+    if long_gap <= 0:
+        return None
+    kept = state.frames.working
+    older = [i for i in kept if i < reference_index and i >= current_index - long_gap]
+    return (min(older), kept[min(older)]) if older else None
 
 
 def _chain(transforms: dict[int, tuple[int, np.ndarray]], start: int, end: int) -> np.ndarray | None:
