@@ -79,8 +79,8 @@ def difference_profile(monkeypatch):
         made.append(det)
         return det
 
-    monkeypatch.setattr("motionscope.pipeline.build_detector", fake_build)
-    monkeypatch.setattr("motionscope.pipeline._make_recogniser", lambda settings: None)
+    monkeypatch.setattr("motionscope.engine.build_detector", fake_build)
+    monkeypatch.setattr("motionscope.engine.make_recogniser", lambda settings: None)
     return made
 
 

@@ -30,11 +30,11 @@ SPAWN = multiprocessing.get_context("spawn")
 
 def with_stand_in(spec: str, out_dir: str, folder: str, options: BatchOptions) -> dict:
     """The real per-input function, with the fast stand-in detector installed in the worker."""
-    import motionscope.pipeline
+    import motionscope.engine
     from tests.conftest import DifferenceDetector
 
-    motionscope.pipeline.build_detector = lambda name, overrides=None: DifferenceDetector()
-    motionscope.pipeline._make_recogniser = lambda settings: None
+    motionscope.engine.build_detector = lambda name, overrides=None: DifferenceDetector()
+    motionscope.engine.make_recogniser = lambda settings: None
     return process_input(spec, out_dir, folder, options)
 
 

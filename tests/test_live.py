@@ -213,9 +213,9 @@ def test_close_stops_the_reader_thread_while_the_stream_still_runs():
 
 def test_ctrl_c_flushes_results_and_stops_the_reader(tmp_path: Path, difference_profile, monkeypatch):
     # Ctrl-C arrives while the pipeline handles frame 5: the run keeps what it has and says so.
-    import motionscope.pipeline as pipeline_module
+    from motionscope.engine import Engine
 
-    real_run = pipeline_module.Pipeline.run
+    real_run = Engine.steps
     opened = []
 
     def run_then_interrupt(self, source):
@@ -225,7 +225,7 @@ def test_ctrl_c_flushes_results_and_stops_the_reader(tmp_path: Path, difference_
                 raise KeyboardInterrupt
             yield step
 
-    monkeypatch.setattr(pipeline_module.Pipeline, "run", run_then_interrupt)
+    monkeypatch.setattr(Engine, "steps", run_then_interrupt)
     with MjpegServer(fps=50, max_frames=500, max_seconds=8) as server:
         with pytest.raises(KeyboardInterrupt):
             detect_to_folder(server.url, tmp_path, PipelineSettings(), OutputOptions(progress="quiet"))

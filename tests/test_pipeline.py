@@ -136,9 +136,9 @@ def test_unwritable_output_folder(difference_profile, image_folder, tmp_path, ca
 
 
 def test_interrupt_keeps_results(difference_profile, image_folder, tmp_path, monkeypatch, capsys):
-    from motionscope import pipeline as pl
+    from motionscope.engine import Engine
 
-    real_run = pl.Pipeline.run
+    real_run = Engine.steps
 
     def interrupted(self, source):
         for i, step in enumerate(real_run(self, source)):
@@ -146,7 +146,7 @@ def test_interrupt_keeps_results(difference_profile, image_folder, tmp_path, mon
                 raise KeyboardInterrupt
             yield step
 
-    monkeypatch.setattr(pl.Pipeline, "run", interrupted)
+    monkeypatch.setattr(Engine, "steps", interrupted)
     out = tmp_path / "int"
     code, _, err = run_cli(["detect", image_folder, "--out", out, "--quiet"], capsys)
     assert code == 130 and "Traceback" not in err

@@ -7,8 +7,9 @@ Main entry points
 -----------------
 - :func:`detect` (``ms.detect(source, profile="default", **options)``) yields
   :class:`FrameResult` objects lazily; :func:`read_results` reads a ``detections.jsonl``.
-- :class:`Pipeline` / :class:`PipelineSettings` run a profile over frame sources;
-  :func:`open_source` opens videos, folders, globs, cameras and streams.
+- :class:`Engine` / :class:`EngineSettings` run a profile over frame sources and yield results;
+  writers are sinks attached to it (:mod:`motionscope.outputs.sinks`); :func:`open_source` opens
+  videos, folders, globs, cameras and streams. ``Pipeline``/``PipelineSettings`` are the pre-0.2 names.
 - :mod:`motionscope.convert` turns results into supervision detections or pandas tables;
   :mod:`motionscope.outputs.export` writes MOTChallenge, COCO and CSV files.
 - One package per method: :mod:`motionscope.motion` (the ``default`` profile's dense-motion method),
@@ -31,6 +32,8 @@ _LAZY: dict[str, str] = {
     "detect_with": "motionscope.api",
     "read_results": "motionscope.api",
     "ResultStream": "motionscope.api",
+    "Engine": "motionscope.engine",
+    "EngineSettings": "motionscope.engine",
     "Pipeline": "motionscope.pipeline",
     "PipelineSettings": "motionscope.pipeline",
     "OutputOptions": "motionscope.pipeline",
@@ -39,6 +42,7 @@ _LAZY: dict[str, str] = {
     # results and errors
     "FrameResult": "motionscope.results",
     "Detection": "motionscope.results",
+    "Scene": "motionscope.results",
     "CameraMotion": "motionscope.results",
     "read_jsonl": "motionscope.results",
     "MotionscopeError": "motionscope.errors",
@@ -92,6 +96,7 @@ _SUBMODULES = (
     "stages",
     "results",
     "errors",
+    "engine",
     "pipeline",
     "sources",
     "outputs",

@@ -17,14 +17,14 @@ from typing import Any
 
 import numpy as np
 
+from .engine import Engine, EngineSettings
 from .errors import InputError, OptionError
-from .pipeline import Pipeline, PipelineSettings
 from .results import FrameResult, read_jsonl
 from .sources import FrameSource, SourceFrame, open_source, to_bgr8
 
-#: Keyword options of :func:`detect` that set :class:`~motionscope.pipeline.PipelineSettings` fields.
+#: Keyword options of :func:`detect` that set :class:`~motionscope.engine.EngineSettings` fields.
 SETTING_OPTIONS: tuple[str, ...] = tuple(
-    f.name for f in dataclasses.fields(PipelineSettings) if f.name != "profile"
+    f.name for f in dataclasses.fields(EngineSettings) if f.name != "profile"
 )
 
 Source = str | int | Path | FrameSource | Iterable[np.ndarray]
@@ -58,8 +58,8 @@ class ArraySource(FrameSource):
             yield SourceFrame(index=index, name=f"{index:05d}", image=to_bgr8(image))
 
 
-def settings_from_options(profile: str = "default", **options: Any) -> PipelineSettings:
-    """Build validated :class:`PipelineSettings` from keyword options.
+def settings_from_options(profile: str = "default", **options: Any) -> EngineSettings:
+    """Build validated :class:`~motionscope.engine.EngineSettings` from keyword options.
 
     Parameters
     ----------
@@ -83,7 +83,7 @@ def settings_from_options(profile: str = "default", **options: Any) -> PipelineS
         options["overrides"] = dict(options["overrides"] or {})
     if options.get("resize") is not None:
         options["resize"] = tuple(options["resize"])
-    settings = PipelineSettings(profile=profile, **options)
+    settings = EngineSettings(profile=profile, **options)
     settings.validate()
     return settings
 
@@ -130,16 +130,18 @@ class ResultStream(Iterator[FrameResult]):
 
     Attributes
     ----------
-    pipeline : Pipeline
-        The pipeline producing the results (its ``detector`` and ``settings`` can be inspected).
+    engine : Engine
+        The engine producing the results (its ``detector`` and ``settings`` can be inspected);
+        ``pipeline`` is its pre-0.2 name.
     source : FrameSource
         The frame source being read.
     """
 
-    def __init__(self, pipeline: Pipeline, source: FrameSource):
-        self.pipeline = pipeline
+    def __init__(self, engine: Engine, source: FrameSource):
+        self.engine = engine
+        self.pipeline = engine
         self.source = source
-        self._steps = pipeline.run(source)
+        self._steps = engine.steps(source)
         self._closed = False
 
     def __iter__(self) -> ResultStream:
@@ -193,14 +195,16 @@ def detect(
     start, end, step : int
         Process frames ``start, start+step, ...`` before ``end``.
     **options
-        :class:`~motionscope.pipeline.PipelineSettings` fields: ``overrides`` (dict of profile
+        :class:`~motionscope.engine.EngineSettings` fields: ``overrides`` (dict of profile
         settings, as ``--set``), ``pair_gap``, ``resize`` (``(w, h)``), ``max_side``, ``threads``,
         ``recognise``, ``models_dir``, ``figures``.
 
     Returns
     -------
     ResultStream
-        An iterator of :class:`FrameResult`; also a context manager that closes the source.
+        An iterator of :class:`FrameResult`; also a context manager that closes the source. Each
+        result carries its frame's motion mask (``result.mask``, source size) and each detection the
+        part of it inside its box (``detection.mask``); neither is kept by ``read_results``.
 
     Raises
     ------
@@ -215,18 +219,18 @@ def detect(
     >>> with ms.detect("clip.mp4", max_side=640, overrides={"min_area": "40"}) as results:  # doctest: +SKIP
     ...     moving = [r for r in results if r.detections]
     """
-    pipeline = Pipeline(settings_from_options(profile, **options))
-    return ResultStream(pipeline, as_source(source, start=start, end=end, step=step))
+    engine = Engine(settings_from_options(profile, **options))
+    return ResultStream(engine, as_source(source, start=start, end=end, step=step))
 
 
 def detect_with(
-    pipeline: Pipeline, source: Source, *, start: int = 0, end: int | None = None, step: int = 1
+    engine: Engine, source: Source, *, start: int = 0, end: int | None = None, step: int = 1
 ) -> ResultStream:
-    """Like :func:`detect` but with a pipeline built once and reused over several sources.
+    """Like :func:`detect` but with an :class:`~motionscope.engine.Engine` built once and reused.
 
-    The pipeline's detector is reset at the start of each source, so sources do not share state.
+    The engine's detector is reset at the start of each source, so sources do not share state.
     """
-    return ResultStream(pipeline, as_source(source, start=start, end=end, step=step))
+    return ResultStream(engine, as_source(source, start=start, end=end, step=step))
 
 
 def read_results(path: str | Path) -> list[FrameResult]:

@@ -35,7 +35,7 @@ from typing import Any
 import cv2
 
 from . import __version__
-from . import pipeline as _pipeline
+from . import engine as _engine
 from .errors import MotionscopeError, OptionError
 from .outputs.writers import ensure_dir, write_json_atomic
 from .pipeline import OutputOptions, PipelineSettings, detect_to_folder
@@ -438,7 +438,7 @@ def run_batch(
         if STREAM_PREFIX.match(spec) or spec.startswith("camera:"):
             raise OptionError(f"batch takes recorded inputs, not live streams: {spec}")
     # A bad profile or --set value fails here, once, not in every worker.
-    _pipeline.build_detector(options.settings.profile, options.settings.overrides)
+    _engine.build_detector(options.settings.profile, options.settings.overrides)
     out_dir = ensure_dir(Path(out_dir))
     old = read_manifest(out_dir) or {}
     previous = {

@@ -1,8 +1,13 @@
 """Result dataclasses shared by every stage, detector and output.
 
-Everything the pipeline reports is one of these plain dataclasses. They convert to and from the JSON
-objects written to ``detections.jsonl`` (one :class:`FrameResult` per line); the file format is described
-by ``schema/frame_result.schema.json`` shipped with the package.
+Everything the engine reports is one of these plain dataclasses: a :class:`FrameResult` per frame, holding
+its :class:`CameraMotion`, its :class:`Detection` list and its :class:`Scene`. This module is the one place
+where they are written to and read from JSON: one :class:`FrameResult` per line of ``detections.jsonl``
+(the format is described by ``schema/frame_result.schema.json`` shipped with the package) and one
+:class:`Scene` record per line of ``scene.jsonl``.
+
+Arrays (the frame's motion mask, each detection's mask, the scene's class map) travel on the same objects
+for sinks and API users but are never serialised into JSON; they are written as PNG files by sinks.
 
 Coordinates are always pixels of the *source* frame (before any ``--resize``/``--max-side``), with the
 origin at the top-left corner and boxes as ``[x1, y1, x2, y2]`` (x2/y2 exclusive).
@@ -12,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -51,6 +57,11 @@ class Detection:
         Identity kept across frames by a tracker, if the detector has one.
     why : str
         Short human-readable reason for the label.
+    mask : ndarray or None
+        ``(h, w)`` uint8 mask of the pixels inside the box (255 = moving): rows ``y1:y2`` and columns
+        ``x1:x2`` of the box rounded to whole pixels and clipped to the frame, taken from the frame's
+        :attr:`FrameResult.mask` (a read-only view of it, so overlapping objects share pixels). ``None``
+        when the detector makes no mask. Not serialised to JSON; see :meth:`full_mask`.
     """
 
     box: Box
@@ -61,6 +72,7 @@ class Detection:
     points: int = 0
     track_id: int | None = None
     why: str = ""
+    mask: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @property
     def width(self) -> float:
@@ -78,8 +90,27 @@ class Detection:
     def centre(self) -> tuple[float, float]:
         return ((self.box[0] + self.box[2]) / 2, (self.box[1] + self.box[3]) / 2)
 
+    def pixel_box(self, width: int, height: int) -> tuple[int, int, int, int]:
+        """The box rounded to whole pixels and clipped to a ``width`` x ``height`` frame."""
+        x1, y1, x2, y2 = (int(round(v)) for v in self.box)
+        return (
+            min(max(0, x1), width),
+            min(max(0, y1), height),
+            min(max(0, x2), width),
+            min(max(0, y2), height),
+        )
+
+    def full_mask(self, width: int, height: int) -> np.ndarray | None:
+        """This detection's mask as a bool ``(height, width)`` frame-size array (None without a mask)."""
+        if self.mask is None:
+            return None
+        x1, y1, x2, y2 = self.pixel_box(width, height)
+        out = np.zeros((height, width), bool)
+        out[y1:y2, x1:x2] = self.mask[: y2 - y1, : x2 - x1] > 0
+        return out
+
     def scaled(self, sx: float, sy: float) -> Detection:
-        """Return a copy with box and motion scaled by ``(sx, sy)``."""
+        """Return a copy with box and motion scaled by ``(sx, sy)`` (without the mask: it is per size)."""
         x1, y1, x2, y2 = self.box
         return Detection(
             box=(x1 * sx, y1 * sy, x2 * sx, y2 * sy),
@@ -199,9 +230,100 @@ class CameraMotion:
             raise InputError(f"malformed camera motion: {exc!s}") from None
 
 
+#: Keys of a scene record that :class:`Scene` holds as typed fields, in the order they are written.
+SCENE_FIELDS = ("setting", "setting_confidence", "parts")
+
+
+@dataclass(eq=False)
+class Scene(Mapping):
+    """Where a frame was taken: indoor/outdoor and the share of each scene part (thesis 3.8-3.9.1).
+
+    Also a read-only mapping of its JSON form (``scene["setting"]``, ``scene.get("parts")``,
+    ``dict(scene)``), as the scene was a plain dict before 0.2; it compares equal to that dict.
+
+    Attributes
+    ----------
+    setting : str or None
+        ``indoor`` or ``outdoor``; ``None`` when recognition did not run on this frame.
+    setting_confidence : float or None
+        Confidence in [0.5, 1] for ``setting``.
+    parts : dict or None
+        Area share (0-1) of each scene part present (``road``, ``sky``, ...).
+    extra : dict
+        Any other JSON fields (written before the typed ones, as a detector reported them).
+    map : ndarray or None
+        ``(H, W)`` uint8 scene-part class ids at the frame's size; not serialised (a sink writes it).
+    """
+
+    setting: str | None = None
+    setting_confidence: float | None = None
+    parts: dict[str, float] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+    map: np.ndarray | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object of ``detections.jsonl``'s ``scene`` field (only the fields that are set)."""
+        d = {k: v for k, v in self.extra.items() if k not in SCENE_FIELDS}
+        if self.setting is not None:
+            d["setting"] = self.setting
+        if self.setting_confidence is not None:
+            d["setting_confidence"] = self.setting_confidence
+        if self.parts is not None:
+            d["parts"] = dict(self.parts)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any] | None) -> Scene:
+        """Read the JSON form back. Values are kept as written (readers of old files must not fail on
+        a field that later versions type more strictly); unknown fields go to ``extra``."""
+        if isinstance(d, Scene):
+            return d
+        d = dict(d or {})
+        parts = d.get("parts")
+        return cls(
+            setting=d.get("setting"),
+            setting_confidence=d.get("setting_confidence"),
+            parts=dict(parts) if isinstance(parts, Mapping) else parts,
+            extra={k: v for k, v in d.items() if k not in SCENE_FIELDS},
+        )
+
+    def to_record(self, name: str) -> str:
+        """One line of ``scene.jsonl`` (``motionscope scene``): name, setting, confidence, part shares."""
+        record = {
+            "name": name,
+            "setting": self.setting,
+            "setting_confidence": round(float(self.setting_confidence or 0.0), 3),
+            "parts": {k: round(float(v), 4) for k, v in (self.parts or {}).items()},
+        }
+        return json.dumps(record)
+
+    # Mapping interface over the JSON form, for code written against the pre-0.2 dict.
+    def __getitem__(self, key: str) -> Any:
+        return self.to_dict()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.to_dict())
+
+    def __len__(self) -> int:
+        return len(self.to_dict())
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Mapping):
+            return self.to_dict() == dict(other)
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+
 @dataclass
 class FrameResult:
-    """Everything reported for one processed frame."""
+    """Everything reported for one processed frame.
+
+    ``mask`` (the frame's motion mask at source size, uint8, 255 = moving, or ``None``) and ``figures``
+    (figure-panel data, filled when figures were asked for) are for sinks and API users and are not
+    serialised. The frame mask can hold moving pixels outside every box, so it is kept whole here
+    rather than composed from the detections' masks.
+    """
 
     frame_index: int
     frame_name: str
@@ -209,8 +331,14 @@ class FrameResult:
     height: int
     camera: CameraMotion = field(default_factory=CameraMotion)
     detections: list[Detection] = field(default_factory=list)
-    scene: dict[str, Any] = field(default_factory=dict)
+    scene: Scene = field(default_factory=Scene)
     timings_ms: dict[str, float] = field(default_factory=dict)
+    mask: np.ndarray | None = field(default=None, repr=False, compare=False)
+    figures: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.scene, Scene):
+            self.scene = Scene.from_dict(self.scene)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -220,7 +348,9 @@ class FrameResult:
             "height": int(self.height),
             "camera": self.camera.to_dict(),
             "detections": [d.to_dict() for d in self.detections],
-            "scene": _jsonable(self.scene),
+            "scene": _jsonable(
+                self.scene.to_dict() if isinstance(self.scene, Scene) else dict(self.scene or {})
+            ),
             "timings_ms": {k: round(float(v), 3) for k, v in self.timings_ms.items()},
         }
 
@@ -239,7 +369,7 @@ class FrameResult:
                 height=int(d["height"]),
                 camera=CameraMotion.from_dict(dict(d.get("camera") or {})),
                 detections=[Detection.from_dict(x) for x in d.get("detections") or []],
-                scene=dict(d.get("scene") or {}),
+                scene=Scene.from_dict(d.get("scene") or {}),
                 timings_ms={str(k): _finite(v, "timing") for k, v in dict(d.get("timings_ms") or {}).items()},
             )
         except InputError:

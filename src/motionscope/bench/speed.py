@@ -17,8 +17,8 @@ from pathlib import Path
 
 import cv2
 
+from ..engine import Engine, EngineSettings
 from ..errors import InputError
-from ..pipeline import Pipeline, PipelineSettings
 from ..sources import open_source
 
 #: fastMCD's time per 854x480 frame as a multiple of DIS ULTRAFAST (shared/baselines/fastmcd/README.md).
@@ -59,7 +59,7 @@ def find_sequences(root: Path) -> list[tuple[str, Path]]:
 
 def bench_profile(
     root: Path,
-    settings: PipelineSettings,
+    settings: EngineSettings,
     sequences: list[str] | None = None,
     max_frames: int | None = None,
     warmup: int = 2,
@@ -74,12 +74,12 @@ def bench_profile(
             raise InputError(f"unknown sequence(s) {', '.join(unknown)} in {root}")
         available = [(n, p) for n, p in available if n in sequences]
     dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST)
-    pipeline = Pipeline(settings)
+    engine = Engine(settings)
     timings: list[SequenceTiming] = []
     for name, path in available:
         seq = SequenceTiming(name=name, frames=0)
         prev_gray = None
-        for i, step in enumerate(pipeline.run(open_source(path, end=max_frames))):
+        for i, step in enumerate(engine.steps(open_source(path, end=max_frames))):
             gray = cv2.cvtColor(step.frame.image, cv2.COLOR_BGR2GRAY)
             if prev_gray is not None:
                 t0 = time.perf_counter()

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..engine import EngineSettings
 from ..errors import OptionError
-from ..pipeline import PipelineSettings
 from ..profiles import profile_names
 
 
@@ -60,8 +60,8 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--models", metavar="DIR", help="folder with optional learned models (see docs)")
 
 
-def settings_from_args(args: argparse.Namespace) -> PipelineSettings:
-    settings = PipelineSettings(
+def settings_from_args(args: argparse.Namespace) -> EngineSettings:
+    settings = EngineSettings(
         profile=args.profile,
         overrides=parse_overrides(args.set),
         pair_gap=args.pair_gap,

@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from ..boxes import pairwise_iou
+from ..engine import EngineSettings
 from ..outputs.writers import ensure_dir
-from ..pipeline import OutputOptions, PipelineSettings, detect_to_folder
+from ..pipeline import OutputOptions, detect_to_folder
 from ..results import read_jsonl
 from ..synthetic import MOTIONS, SyntheticObject, make_sequence, write_video
 
@@ -65,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     summary = detect_to_folder(
         str(clip),
         out / "results",
-        PipelineSettings(profile=args.profile),
+        EngineSettings(profile=args.profile),
         OutputOptions(masks=True, video=True, progress="quiet" if args.quiet else "bar"),
     )
     results = read_jsonl(out / "results" / "detections.jsonl")

@@ -9,11 +9,12 @@ optional ``ai-edge-litert`` package).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from ..errors import InputError, OptionError, OutputError
-from ..outputs.writers import ensure_dir, write_png_atomic
+from ..engine import Engine
+from ..errors import InputError, OptionError
+from ..outputs.sinks import RunInfo, SceneLegendSink, SceneMapSink, SceneRecordSink
+from ..outputs.writers import ensure_dir
 from ..sources import ImageFilesSource, open_source
 
 
@@ -48,48 +49,26 @@ def image_source(path: Path) -> ImageFilesSource:
 
 
 def run(args) -> int:
-    from ..recognition.figures import render_scene_legend
     from ..recognition.learned import load_scene_parser
-    from ..recognition.scene import SceneRules, part_shares, recognise_scene
+    from ..recognition.recogniser import StillSceneRecogniser
+    from ..recognition.scene import SceneRules
 
     if args.width < 16:
         raise OptionError("--width must be at least 16")
     images = image_source(Path(args.input))
     parser = load_scene_parser(args.models, args.model_alone) if args.models else None
     out = Path(args.out)
-    scene_dir = ensure_dir(out / "scene")
-    legend_dir = ensure_dir(out / "legend") if args.legend else None
+    # Scene recognition alone: the engine in scene-only mode, with the scene sinks attached.
+    engine = Engine(scene_analyser=StillSceneRecogniser(SceneRules(work_width=args.width), parser))
+    sinks = [SceneMapSink(out / "scene")]
+    if args.legend:
+        sinks.append(SceneLegendSink(out / "legend"))
+    sinks.append(SceneRecordSink(out / "scene.jsonl"))  # a record after its image's files
     try:
-        jsonl = open(out / "scene.jsonl", "w", encoding="utf-8")
-    except OSError as exc:
-        raise OutputError(f"cannot write to {out}: {exc.strerror or exc}") from None
-    rules = SceneRules(work_width=args.width)
-    with jsonl:
-        for frame in images:
-            bgr = frame.image
-            if parser is not None:
-                scene_map, setting, confidence = parser.parse(bgr)
-                parts = part_shares(scene_map)
-            else:
-                result = recognise_scene(bgr, rules=rules)
-                scene_map, setting, confidence, parts = (
-                    result.map,
-                    result.setting,
-                    result.setting_confidence,
-                    result.parts,
-                )
-            name = frame.name
-            write_png_atomic(scene_dir / f"{name}.png", scene_map)
-            if legend_dir is not None:
-                write_png_atomic(
-                    legend_dir / f"{name}.png", render_scene_legend(bgr, scene_map, setting, confidence)
-                )
-            record = {
-                "name": name,
-                "setting": setting,
-                "setting_confidence": round(float(confidence), 3),
-                "parts": {k: round(float(v), 4) for k, v in parts.items()},
-            }
-            jsonl.write(json.dumps(record) + "\n")
+        ensure_dir(out)
+    except BaseException:
+        images.close()
+        raise
+    engine.run_into(images, sinks, RunInfo(input=str(args.input), source=images))
     print(f"scene: {len(images.files)} image(s) -> {out}")
     return 0

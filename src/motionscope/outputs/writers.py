@@ -54,7 +54,7 @@ def write_png_atomic(path: Path, image: np.ndarray) -> None:
 
 
 class JsonlWriter:
-    """Appends one FrameResult per line, flushed as it goes."""
+    """Writes one JSON record per line (a FrameResult, or any line of text), flushed as it goes."""
 
     def __init__(self, path: Path):
         self.path = path
@@ -64,8 +64,11 @@ class JsonlWriter:
             raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
 
     def write(self, result: FrameResult) -> None:
+        self.write_line(result.to_json())
+
+    def write_line(self, line: str) -> None:
         try:
-            self._fh.write(result.to_json() + "\n")
+            self._fh.write(line + "\n")
             self._fh.flush()
         except OSError as exc:
             raise OutputError(f"cannot write {self.path}: {exc.strerror or exc}") from None

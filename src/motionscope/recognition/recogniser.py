@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..results import CameraMotion, Detection
+from ..results import CameraMotion, Detection, Scene
 from .cases import (
     CaseBase,
     TrackAspectHistory,
@@ -182,3 +182,37 @@ class Recogniser:
                 )
             )
         return out, scene.summary()
+
+
+class StillSceneRecogniser:
+    """Scene parts and setting of still images, one at a time (``motionscope scene``; thesis 3.8-3.9.1).
+
+    Unlike :class:`Recogniser` (video: a working-size map refreshed every few frames), every image is
+    analysed afresh and its map is at the image's size.
+
+    Parameters
+    ----------
+    rules : SceneRules, optional
+        Colour-rule limits (their ``work_width`` sets the working size).
+    parser : object, optional
+        A scene model (:func:`~.learned.load_scene_parser`) used instead of the colour rules.
+    """
+
+    def __init__(self, rules: SceneRules | None = None, parser=None) -> None:
+        self.rules = rules or SceneRules()
+        self.parser = parser
+
+    def analyse(self, bgr: np.ndarray) -> Scene:
+        """The :class:`~motionscope.results.Scene` of one BGR uint8 image, with its class map."""
+        if self.parser is not None:
+            scene_map, setting, confidence = self.parser.parse(bgr)
+            parts = part_shares(scene_map)
+        else:
+            result = recognise_scene(bgr, rules=self.rules)
+            scene_map, setting, confidence, parts = (
+                result.map,
+                result.setting,
+                result.setting_confidence,
+                result.parts,
+            )
+        return Scene(setting=setting, setting_confidence=float(confidence), parts=dict(parts), map=scene_map)

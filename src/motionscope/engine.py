@@ -1,0 +1,351 @@
+"""The engine: frames from a source -> the profile's detector -> the recogniser -> one result per frame.
+
+The engine owns everything around the methods: frame conversion and scaling (results are always in
+source pixels), pairing frame t with frame t-k (``pair_gap``), timing and threads. It yields
+:class:`~motionscope.results.FrameResult` objects (:meth:`Engine.run`); files are written by sinks
+(:mod:`motionscope.outputs.sinks`) attached with :meth:`Engine.run_into`. The command line
+(``detect``, ``batch``, ``scene``), :func:`motionscope.detect` and the benchmarks all go through it.
+
+Detectors and recognition steps never read files or parse options.
+
+Examples
+--------
+>>> from motionscope.engine import Engine, EngineSettings        # doctest: +SKIP
+>>> from motionscope.outputs.sinks import JsonlSink, MaskSink      # doctest: +SKIP
+>>> engine = Engine(EngineSettings(profile="default", max_side=640))   # doctest: +SKIP
+>>> for result in engine.run(open_source("clip.mp4")):           # doctest: +SKIP
+...     print(result.frame_index, len(result.detections), result.mask.shape)
+>>> engine.run_into(open_source("clip.mp4"), [MaskSink("out/masks"), JsonlSink("out/d.jsonl")])  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Iterator, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol
+
+import cv2
+import numpy as np
+
+from .detector import DetectorOutput, FrameInput
+from .errors import InputError, MotionscopeError, OptionError
+from .outputs.sinks import RunEnd, RunInfo, Sink
+from .profiles import build_detector, has_setting
+from .results import CameraMotion, FrameResult, Scene
+from .sources import FrameSource, SourceFrame
+
+#: Frames larger than this on their longer side are processed scaled down unless the user chose a size.
+AUTO_MAX_SIDE = 1920
+
+
+@dataclass
+class EngineSettings:
+    """How to run a profile over a source.
+
+    Attributes
+    ----------
+    profile : str
+        Profile name (``default``, ``thesis``).
+    overrides : dict
+        Profile settings to change (``--set key=value``).
+    pair_gap : int
+        Compare frame t with frame t - pair_gap.
+    resize : (width, height) or None
+        Process frames at exactly this size.
+    max_side : int or None
+        Process frames scaled so their longer side is at most this.
+    threads : int or None
+        OpenCV threads (1 = single-threaded, for benchmarks); None leaves OpenCV's default.
+    recognise : bool
+        Run the recognition stage (labels and scene) after detection.
+    models_dir : str or None
+        Folder with optional learned models for recognition.
+    figures : bool
+        Ask the detector for figure data (thesis panels).
+    """
+
+    profile: str = "default"
+    overrides: dict[str, str] = field(default_factory=dict)
+    pair_gap: int = 1
+    resize: tuple[int, int] | None = None
+    max_side: int | None = None
+    threads: int | None = None
+    recognise: bool = True
+    models_dir: str | None = None
+    figures: bool = False
+
+    def validate(self) -> None:
+        if self.pair_gap < 1:
+            raise OptionError(f"--pair-gap must be >= 1, got {self.pair_gap}")
+        if self.resize is not None and (self.resize[0] < 16 or self.resize[1] < 16):
+            raise OptionError(f"--resize must be at least 16x16, got {self.resize[0]}x{self.resize[1]}")
+        if self.max_side is not None and self.max_side < 16:
+            raise OptionError(f"--max-side must be >= 16, got {self.max_side}")
+        if self.resize is not None and self.max_side is not None:
+            raise OptionError("give --resize or --max-side, not both")
+        if self.threads is not None and self.threads < 0:
+            raise OptionError(f"--threads must be >= 0, got {self.threads}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able settings (for ``summary.json`` and manifests)."""
+        d = asdict(self)
+        d["resize"] = list(self.resize) if self.resize else None
+        return d
+
+
+class SceneAnalyser(Protocol):
+    """Scene recognition of one still image, for the engine's scene-only mode (``motionscope scene``)."""
+
+    def analyse(self, bgr: np.ndarray) -> Scene: ...
+
+
+@dataclass
+class EngineStep:
+    """One step of :meth:`Engine.steps`: the result plus the decoded frame and the detector's raw output.
+
+    Attributes
+    ----------
+    result : FrameResult
+        In source pixels, with the frame's mask (``result.mask``) and scene.
+    frame : SourceFrame
+        The decoded source frame (sinks draw on it).
+    output : DetectorOutput or None
+        What the detector returned, in processing pixels (None in scene-only mode).
+    """
+
+    result: FrameResult
+    frame: SourceFrame
+    output: DetectorOutput | None = None
+
+    @property
+    def mask(self) -> np.ndarray | None:
+        """The frame's source-size mask (``result.mask``); kept from the pre-0.2 ``ProcessedFrame``."""
+        return self.result.mask
+
+
+def make_recogniser(settings: EngineSettings):
+    """The recognition stage the settings ask for, or None."""
+    if not settings.recognise:
+        return None
+    from .recognition.recogniser import Recogniser, RecogniserSettings
+
+    return Recogniser(RecogniserSettings(models_dir=settings.models_dir))
+
+
+class Engine:
+    """Run one profile (or scene recognition alone) over frame sources.
+
+    Parameters
+    ----------
+    settings : EngineSettings, optional
+        Profile and processing settings (validated here, before any file is touched).
+    scene_analyser : SceneAnalyser, optional
+        Scene-only mode: no detector; each frame (any size, no pairing) gets the analyser's
+        :class:`~motionscope.results.Scene` and no detections.
+
+    Attributes
+    ----------
+    detector : Detector or None
+    recogniser : Recogniser or None
+    """
+
+    def __init__(
+        self, settings: EngineSettings | None = None, *, scene_analyser: SceneAnalyser | None = None
+    ):
+        self.settings = settings or EngineSettings()
+        self.settings.validate()
+        self.scene_analyser = scene_analyser
+        if scene_analyser is not None:
+            self.detector = None
+            self.recogniser = None
+            return
+        overrides = dict(self.settings.overrides)
+        if self.settings.figures and has_setting(self.settings.profile, "figures"):
+            overrides.setdefault("figures", True)  # the profile can draw its own panels
+        self.detector = build_detector(self.settings.profile, overrides)
+        self.recogniser = make_recogniser(self.settings)
+
+    @property
+    def min_frames(self) -> int:
+        """Frames a run needs: two for motion, one for scene recognition alone."""
+        return 1 if self.detector is None else 2
+
+    def processing_size(self, width: int, height: int) -> tuple[int, int]:
+        """Size frames are scaled to before the detector."""
+        if self.settings.resize is not None:
+            return self.settings.resize
+        limit = self.settings.max_side or (AUTO_MAX_SIDE if max(width, height) > AUTO_MAX_SIDE else None)
+        if limit is None or max(width, height) <= limit:
+            return width, height
+        s = limit / max(width, height)
+        return max(16, int(round(width * s))), max(16, int(round(height * s)))
+
+    def run(self, source: FrameSource) -> Iterator[FrameResult]:
+        """Yield one :class:`FrameResult` per source frame, lazily."""
+        for step in self.steps(source):
+            yield step.result
+
+    def steps(self, source: FrameSource) -> Iterator[EngineStep]:
+        """Yield one :class:`EngineStep` (result, decoded frame, detector output) per source frame."""
+        if self.settings.threads is not None:
+            cv2.setNumThreads(self.settings.threads)
+        if self.scene_analyser is not None:
+            yield from self._scene_steps(source)
+        else:
+            yield from self._detect_steps(source)
+
+    def _scene_steps(self, source: FrameSource) -> Iterator[EngineStep]:
+        t_decode = time.perf_counter()
+        for frame in source:
+            decode_ms = (time.perf_counter() - t_decode) * 1000
+            h, w = frame.image.shape[:2]
+            t0 = time.perf_counter()
+            scene = self.scene_analyser.analyse(frame.image)  # type: ignore[union-attr]
+            scene_ms = (time.perf_counter() - t0) * 1000
+            result = FrameResult(
+                frame_index=frame.index,
+                frame_name=frame.name,
+                width=w,
+                height=h,
+                scene=scene,
+                timings_ms={"decode": decode_ms, "scene": scene_ms, "total": scene_ms},
+            )
+            yield EngineStep(result=result, frame=frame)
+            t_decode = time.perf_counter()
+
+    def _detect_steps(self, source: FrameSource) -> Iterator[EngineStep]:
+        self.detector.reset()
+        if self.recogniser is not None:
+            self.recogniser.reset()
+        history: deque[FrameInput] = deque(maxlen=self.settings.pair_gap)
+        first_size: tuple[int, int] | None = None
+        proc_size: tuple[int, int] = (0, 0)
+        t_decode = time.perf_counter()
+        for frame in source:
+            decode_ms = (time.perf_counter() - t_decode) * 1000
+            h, w = frame.image.shape[:2]
+            if first_size is None:
+                first_size = (w, h)
+                proc_size = self.processing_size(w, h)
+            elif (w, h) != first_size:
+                raise InputError(
+                    f"frame {frame.name} is {w}x{h} but earlier frames are {first_size[0]}x{first_size[1]}; "
+                    "all frames of one input must have the same size (results up to here are kept)"
+                )
+            t0 = time.perf_counter()
+            if proc_size == (w, h):
+                bgr = frame.image
+            else:
+                # INTER_AREA averages properly for large reductions but is slow at odd ratios (~3 ms for
+                # 854->640); bilinear does not alias to speak of down to half size.
+                interp = cv2.INTER_AREA if proc_size[0] <= w / 2 else cv2.INTER_LINEAR
+                bgr = cv2.resize(frame.image, proc_size, interpolation=interp)
+            current = FrameInput(index=frame.index, bgr=bgr, gray=cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+            prepare_ms = (time.perf_counter() - t0) * 1000
+            reference = history[0] if len(history) == history.maxlen else None
+            t1 = time.perf_counter()
+            output = self.detector.process(current, reference)
+            detect_ms = (time.perf_counter() - t1) * 1000
+            history.append(current)
+            sx, sy = w / proc_size[0], h / proc_size[1]
+            detections = [d.scaled(sx, sy) for d in output.detections]
+            camera = _camera_to_source(output.camera, sx, sy)
+            scene = Scene.from_dict(output.scene)
+            figures = dict(output.figures)
+            recog_ms = 0.0
+            if self.recogniser is not None and reference is not None:
+                t2 = time.perf_counter()
+                detections, scene_summary = self.recogniser.recognise(frame.image, detections, camera)
+                scene = Scene.from_dict({**output.scene, **scene_summary})
+                scene.map = self.recogniser.scene_map
+                figures["recognition"] = self.recogniser.last_scene
+                recog_ms = (time.perf_counter() - t2) * 1000
+            timings = {"decode": decode_ms, "prepare": prepare_ms}
+            timings.update(output.timings_ms)
+            timings["detect"] = detect_ms
+            if self.recogniser is not None:
+                timings["recognition"] = recog_ms
+            timings["total"] = prepare_ms + detect_ms + recog_ms
+            mask = None
+            if output.mask is not None:
+                mask = (
+                    output.mask
+                    if output.mask.shape[:2] == (h, w)
+                    else cv2.resize(output.mask, (w, h), interpolation=cv2.INTER_NEAREST)
+                )
+                for d in detections:  # each detection's view of the frame mask inside its box
+                    x1, y1, x2, y2 = d.pixel_box(w, h)
+                    d.mask = mask[y1:y2, x1:x2]
+            result = FrameResult(
+                frame_index=frame.index,
+                frame_name=frame.name,
+                width=w,
+                height=h,
+                camera=camera,
+                detections=detections,
+                scene=scene,
+                timings_ms=timings,
+                mask=mask,
+                figures=figures,
+            )
+            yield EngineStep(result=result, frame=frame, output=output)
+            t_decode = time.perf_counter()
+
+    def run_into(self, source: FrameSource, sinks: Sequence[Sink], info: RunInfo | None = None) -> RunEnd:
+        """Run over ``source`` handing every result to each of ``sinks`` in order; close them all.
+
+        Whatever happens (bad frame, write error, Ctrl-C), every sink is closed with a :class:`RunEnd`
+        saying how the run ended, so the files hold every frame processed until then; the error is
+        re-raised afterwards. A run with fewer than :attr:`min_frames` frames ends in an
+        :class:`~motionscope.errors.InputError`.
+
+        Returns
+        -------
+        RunEnd
+            ``status`` ``done`` (other endings raise).
+        """
+        info = info or RunInfo(input=str(getattr(source, "spec", source.kind)), source=source)
+        opened: list[Sink] = []
+        end = RunEnd()
+        try:
+            for sink in sinks:
+                sink.open(info)
+                opened.append(sink)
+            for step in self.steps(source):
+                for sink in sinks:
+                    sink.write(step.result, step.frame)
+                end.frames += 1
+            if end.frames == 0:
+                raise InputError(f"no frames in the requested range of {info.input}")
+            if end.frames < self.min_frames:
+                raise InputError(
+                    f"{info.input} has only one frame in the requested range; motion needs at least two"
+                )
+        except KeyboardInterrupt as exc:
+            end.status, end.error = "interrupted", exc
+        except Exception as exc:  # noqa: BLE001 - recorded as the run's ending, then re-raised
+            end.status, end.error = "error", exc
+        finally:
+            source.close()
+            for sink in opened:
+                try:
+                    sink.close(end)
+                except MotionscopeError as exc:  # keep closing the others (the summary last); report it
+                    if end.error is None:
+                        end.status, end.error = "error", exc
+        if end.error is not None:
+            raise end.error
+        return end
+
+
+def _camera_to_source(camera: CameraMotion, sx: float, sy: float) -> CameraMotion:
+    """Express a processing-size camera motion in source pixels (T_src = S T_proc S^-1)."""
+    if sx == 1.0 and sy == 1.0:
+        return camera
+    s = np.diag([sx, sy, 1.0])
+    t = s @ np.asarray(camera.transform, float) @ np.linalg.inv(s)
+    scaled = CameraMotion(**{**asdict(camera), "transform": t.tolist()})
+    scaled.shift = camera.shift * (sx + sy) / 2
+    return scaled
