@@ -1,7 +1,8 @@
 """Check that two batch output folders hold the same results, timings aside.
 
 Used to show a refactor keeps behaviour: every record of every ``detections.jsonl`` (with
-``timings_ms`` removed) and every mask PNG must be byte-identical.
+``timings_ms`` and the thesis diagnostics' ``computation_time_ms`` removed) and every mask PNG must be
+byte-identical.
 
     python scripts/compare_runs.py REFERENCE_DIR RUN_DIR
 
@@ -21,6 +22,8 @@ def _records(path: Path) -> list[str]:
     for line in path.read_text(encoding="utf-8").splitlines():
         record = json.loads(line)
         record.pop("timings_ms", None)
+        # The thesis profile's Table 4-1 fields include its computation time: a timing too.
+        (record.get("camera") or {}).get("diagnostics", {}).pop("computation_time_ms", None)
         out.append(json.dumps(record, sort_keys=True))
     return out
 
