@@ -47,7 +47,8 @@ class MjpegServer:
 
     Every connection gets frames numbered from ``first_index`` up; the server serves at most
     ``max_frames`` frames per connection, answers only ``max_connections`` connections (later ones get
-    404) and stops by itself after ``max_seconds``.
+    404) and stops by itself after ``max_seconds``. With ``hold_s`` it then keeps the connection open,
+    sending nothing, for that long (a stalled stream) instead of closing it (a dropped one).
     """
 
     def __init__(
@@ -58,8 +59,10 @@ class MjpegServer:
         port: int = 0,
         first_index: int = 0,
         max_connections: int = 1,
+        hold_s: float = 0.0,
     ):
         self.fps, self.max_frames, self.first_index = fps, max_frames, first_index
+        self.hold_s = hold_s
         self.max_connections = max_connections
         self.latest_sent = -1
         self.connections = 0
@@ -94,6 +97,7 @@ class MjpegServer:
                     delay = t0 + (k + 1) / server.fps - time.perf_counter()
                     if delay > 0:
                         time.sleep(delay)
+                server.stopping.wait(server.hold_s)  # a stall: the connection stays open, silent
 
         self.stopping = threading.Event()
         http.server.ThreadingHTTPServer.allow_reuse_address = True

@@ -10,6 +10,11 @@ Every input runs through :func:`process_input`, the same function for both engin
 :class:`concurrent.futures.ProcessPoolExecutor`, one OpenCV thread per worker) and ``ray`` (Ray tasks,
 retried when a worker dies). An input whose ``OUT/<stem>/summary.json`` says ``"status": "done"`` is
 skipped on the next run; any other (error, interrupted, never finished) is redone from the start.
+
+Nothing written is thrown away: after Ctrl-C, and on the next run after a kill, an unfinished input's
+partial folder is moved into place as ``OUT/<stem>/`` (whole records and their masks; ``summary.json``
+says ``interrupted``, or is missing after a kill) unless that input is already done, and stays there
+until the input's redo replaces it in one rename.
 Equal stems get ``-2``, ``-3``, ... in the order they first appear; the manifest remembers the
 assignment, so a later run with more inputs keeps every folder where it was.
 """
@@ -36,7 +41,7 @@ import cv2
 
 from . import __version__
 from . import engine as _engine
-from .errors import MotionscopeError, OptionError
+from .errors import Interrupted, MotionscopeError, OptionError
 from .outputs.writers import ensure_dir, write_json_atomic
 from .pipeline import OutputOptions, PipelineSettings, detect_to_folder
 
@@ -196,6 +201,47 @@ def _move_into_place(tmp: Path, final: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
+def partial_target(partial: Path) -> Path:
+    """``OUT/<stem>`` for a partial folder ``OUT/.<stem>.partial-<pid>-<id>``."""
+    return partial.with_name(partial.name[1:].rsplit(".partial-", 1)[0])
+
+
+def keep_partial(partial: Path, final: Path) -> None:
+    """Keep an unfinished input's results: move ``partial`` into place unless ``final`` is done.
+
+    A partial folder of an input that finished meanwhile (or one with nothing in it) is removed.
+    """
+    if not partial.is_dir():
+        return
+    if finished_summary(final) is not None or not any(partial.iterdir()):
+        shutil.rmtree(partial, ignore_errors=True)
+        return
+    try:
+        if not (partial / "summary.json").exists():  # the worker was stopped before it could say so
+            records = partial / "detections.jsonl"
+            frames = records.read_bytes().count(b"\n") if records.exists() else 0
+            write_json_atomic(
+                partial / "summary.json",
+                {"version": __version__, "status": "interrupted", "error": None, "frames": frames},
+            )
+        _move_into_place(partial, final)
+    except (OSError, MotionscopeError):
+        shutil.rmtree(partial, ignore_errors=True)
+
+
+def keep_partials(out_dir: Path) -> None:
+    """:func:`keep_partial` for every partial folder in ``out_dir``, oldest first (the newest wins)."""
+
+    def mtime(p: Path) -> float:
+        try:
+            return p.stat().st_mtime
+        except OSError:
+            return 0.0
+
+    for partial in sorted(out_dir.glob(".*.partial-*"), key=mtime):
+        keep_partial(partial, partial_target(partial))
+
+
 def process_input(spec: str, out_dir: str, folder: str, options: BatchOptions) -> dict[str, Any]:
     """Run detect on one input into ``out_dir/folder``, atomically; never raises for a bad input.
 
@@ -220,7 +266,7 @@ def process_input(spec: str, out_dir: str, folder: str, options: BatchOptions) -
         )
         outcome.update(status="done", frames=summary["frames"], fps=summary.get("fps"))
     except KeyboardInterrupt:
-        shutil.rmtree(tmp, ignore_errors=True)
+        keep_partial(tmp, root / folder)
         return {**outcome, "status": "interrupted", "wall_s": round(time.perf_counter() - t0, 3)}
     except MotionscopeError as exc:
         outcome["error"] = str(exc)
@@ -245,7 +291,7 @@ def _worker_init() -> None:
 
 
 def _stop_workers(pool: ProcessPoolExecutor, out_dir: Path) -> None:
-    """Cancel queued inputs, end the worker processes now, and remove their half-written folders."""
+    """Cancel queued inputs, end the worker processes now, and keep what they had written."""
     # shutdown() forgets the processes, so take them first (Python >= 3.14 has terminate_workers()).
     processes = list((getattr(pool, "_processes", None) or {}).values())
     terminate = getattr(pool, "terminate_workers", None)
@@ -256,8 +302,7 @@ def _stop_workers(pool: ProcessPoolExecutor, out_dir: Path) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         process.join(timeout=5)
-    for partial in out_dir.glob(".*.partial-*"):
-        shutil.rmtree(partial, ignore_errors=True)
+    keep_partials(out_dir)
 
 
 def _default_context():
@@ -449,8 +494,7 @@ def run_batch(
     items = [
         BatchItem(input=s, folder=f) for s, f in zip(unique, assign_folders(unique, previous), strict=True)
     ]
-    for stale in out_dir.glob(".*.partial-*"):  # left by a run that was killed
-        shutil.rmtree(stale, ignore_errors=True)
+    keep_partials(out_dir)  # left by a run that was killed: kept in place until redone
     todo = []
     for item in items:
         summary = finished_summary(out_dir / item.folder)
@@ -474,6 +518,9 @@ def run_batch(
             _run_local(todo, out_dir, options, workers, max_retries, done, process, mp_context)
         elif todo:
             _run_ray(todo, out_dir, options, workers, max_retries, done, process, address)
+    except KeyboardInterrupt as exc:
+        frames = sum(i.frames for i in result.items if i.status == "done")
+        raise Interrupted(str(out_dir), frames) from exc
     finally:
         result.wall_s = time.perf_counter() - t0
         write_manifest(out_dir, result, options)

@@ -24,6 +24,7 @@ import time
 from collections import deque
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from typing import Any, Protocol
 
 import cv2
@@ -259,8 +260,10 @@ class Engine:
                 t2 = time.perf_counter()
                 detections, scene_summary = self.recogniser.recognise(frame.image, detections, camera)
                 scene = Scene.from_dict({**output.scene, **scene_summary})
-                scene.map = self.recogniser.scene_map
-                figures["recognition"] = self.recogniser.last_scene
+                last = self.recogniser.last_scene
+                # Upsampled to frame size only when a sink or a user reads it.
+                scene.map = partial(self.recogniser.full_map, last, (h, w))
+                figures["recognition"] = last
                 recog_ms = (time.perf_counter() - t2) * 1000
             timings = {"decode": decode_ms, "prepare": prepare_ms}
             timings.update(output.timings_ms)

@@ -19,3 +19,22 @@ class OutputError(MotionscopeError):
     """The output location cannot be written."""
 
     exit_code = 3
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during a run, saying where the results written until then were kept.
+
+    A ``KeyboardInterrupt``, so code that handles Ctrl-C keeps working.
+
+    Attributes
+    ----------
+    kept : str or None
+        The folder holding the results written so far (None: nothing was written).
+    frames : int
+        Frames whose results were written.
+    """
+
+    def __init__(self, kept: str | None = None, frames: int = 0):
+        super().__init__(kept)
+        self.kept = kept
+        self.frames = frames

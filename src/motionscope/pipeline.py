@@ -12,6 +12,7 @@ The pre-0.2 names of the engine live on here for one release: :class:`Pipeline` 
 
 from __future__ import annotations
 
+import shutil
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -19,6 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from .engine import AUTO_MAX_SIDE, Engine, EngineSettings, EngineStep
+from .errors import Interrupted, OutputError
+from .outputs.export import EXPORT_FORMATS
 from .outputs.sinks import (
     FigureSink,
     JsonlSink,
@@ -41,9 +44,17 @@ __all__ = [
     "Pipeline",
     "PipelineSettings",
     "ProcessedFrame",
+    "clear_results",
     "detect_to_folder",
     "folder_sinks",
 ]
+
+#: Files of a results folder that motionscope writes (``detect``, ``report``, ``export``).
+OWNED_FILES: tuple[str, ...] = ("detections.jsonl", "summary.json", "annotated.mp4", "report.html") + tuple(
+    EXPORT_FORMATS.values()
+)
+#: Folders of a results folder whose ``*.png`` files motionscope writes.
+OWNED_FOLDERS: tuple[str, ...] = ("masks", "scene")
 
 #: Pre-0.2 name of :class:`~motionscope.engine.EngineSettings` (the same class).
 PipelineSettings = EngineSettings
@@ -105,6 +116,44 @@ def folder_sinks(out_dir: Path, outputs: OutputOptions) -> tuple[list[Sink], Sum
     return sinks, summary
 
 
+def clear_results(out_dir: Path, figures_dir: Path | None = None) -> list[Path]:
+    """Remove an earlier run's files from ``out_dir`` (only the files motionscope writes there).
+
+    A results folder holds one run's files: a new run would otherwise leave, say, the last run's
+    ``masks/``, ``annotated.mp4`` or ``report.html`` beside its own ``detections.jsonl``. Files the
+    tool does not write are left alone (a folder of masks with other files in it is kept, emptied of
+    its PNGs). Returns the paths removed.
+    """
+    out_dir = Path(out_dir)
+    removed: list[Path] = []
+
+    def remove(path: Path) -> None:
+        try:
+            if path.is_file() or path.is_symlink():
+                path.unlink()
+                removed.append(path)
+        except OSError as exc:
+            raise OutputError(f"cannot remove {path} of an earlier run: {exc.strerror or exc}") from None
+
+    for name in OWNED_FILES:
+        remove(out_dir / name)
+        remove(out_dir / f"{name}.tmp")
+    for name in OWNED_FOLDERS:
+        folder = out_dir / name
+        if folder.is_dir():
+            for png in [*folder.glob("*.png"), *folder.glob("*.png.tmp")]:
+                remove(png)
+            if not any(folder.iterdir()):
+                shutil.rmtree(folder, ignore_errors=True)
+    if figures_dir is not None and Path(figures_dir).is_dir():
+        for panel in [
+            *Path(figures_dir).glob("*_detection.png"),
+            *Path(figures_dir).glob("*_recognition.png"),
+        ]:
+            remove(panel)
+    return removed
+
+
 def detect_to_folder(
     source_spec: str,
     out_dir: Path,
@@ -117,18 +166,28 @@ def detect_to_folder(
     """Run ``settings`` over ``source_spec`` and write the result files into ``out_dir``.
 
     Returns the summary dict (also written to ``out_dir/summary.json``). Whatever happens (bad frame,
-    Ctrl-C), the files hold every frame processed until then and the summary's ``status`` says how the
-    run ended; the error is re-raised afterwards.
+    write error, Ctrl-C), the files hold every frame processed until then (each record after its
+    frame's files, whole lines only) and the summary's ``status`` says how the run ended; the error is
+    re-raised afterwards (Ctrl-C as :class:`~motionscope.errors.Interrupted`, saying what was kept).
+
+    An earlier run's files in ``out_dir`` are removed first (:func:`clear_results`), once the
+    options and the input have been checked, so a mistyped option never costs the last results.
     """
     engine = Engine(settings)  # validates options before any file is touched
     source = open_source(source_spec, start=start, end=end, step=step)
+    out_dir = Path(out_dir)
     try:
-        ensure_dir(Path(out_dir))
-        sinks, summary = folder_sinks(Path(out_dir), outputs)
+        ensure_dir(out_dir)
+        clear_results(out_dir, outputs.figures_dir)
+        sinks, summary = folder_sinks(out_dir, outputs)
     except BaseException:
         source.close()
         raise
     run_settings = settings.to_dict()
     run_settings.update({"start": start, "end": end, "step": step})
-    engine.run_into(source, sinks, RunInfo(input=str(source_spec), source=source, settings=run_settings))
+    try:
+        engine.run_into(source, sinks, RunInfo(input=str(source_spec), source=source, settings=run_settings))
+    except KeyboardInterrupt as exc:
+        frames = (summary.summary or {}).get("frames", 0)
+        raise Interrupted(str(out_dir) if summary.summary is not None else None, frames) from exc
     return summary.summary  # type: ignore[return-value]

@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator, Mapping
-from dataclasses import asdict, dataclass, field
+import sys
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import InitVar, asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -259,7 +260,12 @@ class Scene(Mapping):
     setting_confidence: float | None = None
     parts: dict[str, float] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
-    map: np.ndarray | None = field(default=None, repr=False)
+    # An array, or a function computing it on first access (the engine's maps are upsampled only if
+    # a sink or user reads them); see the ``map`` property below the class.
+    map: InitVar[np.ndarray | Callable[[], np.ndarray | None] | None] = None
+
+    def __post_init__(self, map: np.ndarray | Callable[[], np.ndarray | None] | None) -> None:
+        self._map = map
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of ``detections.jsonl``'s ``scene`` field (only the fields that are set)."""
@@ -313,6 +319,20 @@ class Scene(Mapping):
         return NotImplemented
 
     __hash__ = None  # type: ignore[assignment]
+
+
+def _scene_map(self: Scene) -> np.ndarray | None:
+    if callable(self._map):
+        self._map = self._map()
+    return self._map
+
+
+def _set_scene_map(self: Scene, value: np.ndarray | Callable[[], np.ndarray | None] | None) -> None:
+    self._map = value
+
+
+# Set after the dataclass is made, so that the property is not taken for the field's default.
+Scene.map = property(_scene_map, _set_scene_map, doc="Scene-part class ids at frame size, or None.")  # type: ignore[assignment,method-assign]
 
 
 @dataclass
@@ -386,20 +406,67 @@ class FrameResult:
         return cls.from_dict(d)
 
 
-def read_jsonl(path) -> list[FrameResult]:
-    """Read a ``detections.jsonl`` file; raises :class:`InputError` naming the bad line."""
-    out: list[FrameResult] = []
+def _warn(message: str) -> None:
+    print(f"motionscope: warning: {message}", file=sys.stderr)
+
+
+def is_torn_line(line: str) -> bool:
+    """Whether ``line`` is a JSON record cut off while it was written (not malformed in another way).
+
+    True for an object that starts like one but where the text ends before the JSON does: no newline
+    at the end, and the parser fails at the very end of the text (or inside a string left open).
+    """
+    if line.endswith("\n") or not line.startswith('{"'):
+        return False
     try:
-        with open(path, encoding="utf-8") as fh:
-            for n, line in enumerate(fh, 1):
-                if not line.strip():
-                    continue
-                try:
-                    out.append(FrameResult.from_json(line))
-                except InputError as exc:
-                    raise InputError(f"{path}:{n}: {exc}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a UTF-8 text file") from None
+        json.loads(line)
+    except json.JSONDecodeError as exc:
+        # A cut inside a literal or number ("tru", "1.") fails a few characters before the end.
+        return exc.msg.startswith("Unterminated string") or exc.pos >= len(line) - 5
+    except (ValueError, RecursionError):
+        return False
+    return False
+
+
+def read_jsonl(path, on_torn_line: Callable[[str], None] | None = _warn) -> list[FrameResult]:
+    """Read a ``detections.jsonl`` file; raises :class:`InputError` naming the bad line.
+
+    A last line without its newline that is not valid JSON is a record cut off by a crash, a kill or
+    a full disk while it was written: it is left out and reported through ``on_torn_line`` (default:
+    one warning line on stderr; ``None`` makes it an error like any other bad line). Every complete
+    record before it is returned.
+    """
+    out: list[FrameResult] = []
+
+    def parse(n: int, raw: bytes, last: bool) -> bool:
+        try:
+            line = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            if last and not raw.endswith(b"\n") and on_torn_line is not None:
+                on_torn_line(f"{path}:{n}: incomplete last line left out (the run writing it was cut off)")
+                return False
+            raise InputError(f"{path}: not a UTF-8 text file") from None
+        if not line.strip():
+            return True
+        try:
+            out.append(FrameResult.from_json(line))
+        except InputError as exc:
+            if last and on_torn_line is not None and is_torn_line(line):
+                on_torn_line(f"{path}:{n}: incomplete last line left out (the run writing it was cut off)")
+                return False
+            raise InputError(f"{path}:{n}: {exc}") from None
+        return True
+
+    try:
+        with open(path, "rb") as fh:
+            previous: bytes | None = None
+            n = 0
+            for raw in fh:  # one line of look-ahead: only the last line may be torn
+                if previous is not None:
+                    parse(n, previous, last=False)
+                previous, n = raw, n + 1
+            if previous is not None:
+                parse(n, previous, last=True)
     except OSError as exc:
         raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
     return out

@@ -11,7 +11,7 @@ import importlib
 import sys
 
 from .. import __version__
-from ..errors import MotionscopeError
+from ..errors import Interrupted, MotionscopeError
 
 # verb -> module under motionscope.cli; each module has register(subparsers).
 VERBS = ["detect", "demo", "eval", "bench", "scene", "export", "report", "batch"]
@@ -35,22 +35,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def interrupted_message(exc: KeyboardInterrupt) -> str:
+    """The one line for Ctrl-C: what was kept, only when something was."""
+    if isinstance(exc, Interrupted) and exc.kept is not None:
+        return f"motionscope: interrupted; the results of {exc.frames} frame(s) written so far are kept in {exc.kept}"
+    return "motionscope: interrupted"
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    # Ctrl-C is answered with one line at any moment, start-up (imports, option parsing) included.
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help, --version, or a bad option already reported in one line
-        return int(exc.code or 0)
-    if not getattr(args, "func", None):
-        parser.print_help(sys.stderr)
-        return 2
-    try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, --version, or a bad option already reported in one line
+            return int(exc.code or 0)
+        if not getattr(args, "func", None):
+            parser.print_help(sys.stderr)
+            return 2
         return int(args.func(args) or 0)
     except MotionscopeError as exc:
         print(f"motionscope: error: {exc}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("motionscope: interrupted; results written so far are kept", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(interrupted_message(exc), file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 1

@@ -1,8 +1,10 @@
 """Result writers for ``motionscope detect``: JSON lines, mask PNGs, annotated video, summary.
 
-Each writer is safe to interrupt: the JSONL file is flushed after every frame, masks are written whole
-via a temporary file and renamed, and the summary is written atomically at the end (also after an
-error or Ctrl-C, with its ``status`` saying so).
+Each writer is safe to interrupt and to run out of disk space: the JSONL file gets whole lines only (one
+``write`` per line; a line the disk could not take is cut off again, so the file always ends with a
+complete record), masks are written whole via a temporary file and renamed, and the summary is written
+atomically at the end (also after an error or Ctrl-C, with its ``status`` saying so). A failed write
+leaves no temporary file behind and raises :class:`~motionscope.errors.OutputError` (one line).
 """
 
 from __future__ import annotations
@@ -30,6 +32,15 @@ def ensure_dir(path: Path) -> Path:
     return path
 
 
+def _write_error(path: Path, exc: OSError, tmp: Path | None = None) -> OutputError:
+    if tmp is not None:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+    return OutputError(f"cannot write {path}: {exc.strerror or exc}")
+
+
 def write_json_atomic(path: Path, data: Any) -> None:
     tmp = path.with_name(path.name + ".tmp")
     try:
@@ -38,7 +49,7 @@ def write_json_atomic(path: Path, data: Any) -> None:
             fh.write("\n")
         os.replace(tmp, path)
     except OSError as exc:
-        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise _write_error(path, exc, tmp) from None
 
 
 def write_png_atomic(path: Path, image: np.ndarray) -> None:
@@ -50,31 +61,53 @@ def write_png_atomic(path: Path, image: np.ndarray) -> None:
         buf.tofile(str(tmp))
         os.replace(tmp, path)
     except OSError as exc:
-        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise _write_error(path, exc, tmp) from None
 
 
 class JsonlWriter:
-    """Writes one JSON record per line (a FrameResult, or any line of text), flushed as it goes."""
+    """Writes one JSON record per line (a FrameResult, or any line of text), whole lines only.
+
+    Each line goes to the file in one unbuffered ``os.write`` (a record is on disk when ``write``
+    returns). When the disk cannot take a line (full, quota, file-size limit), whatever part of it
+    was written is cut off again, so the file still ends with the last complete record, and
+    :class:`~motionscope.errors.OutputError` is raised.
+    """
 
     def __init__(self, path: Path):
         self.path = path
         try:
-            self._fh = open(path, "w", encoding="utf-8")
+            self._fd: int | None = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
         except OSError as exc:
             raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
+        self._size = 0  # bytes of complete lines
 
     def write(self, result: FrameResult) -> None:
         self.write_line(result.to_json())
 
     def write_line(self, line: str) -> None:
+        if self._fd is None:
+            raise OutputError(f"cannot write {self.path}: already closed")
+        raw = (line + "\n").encode("utf-8")
+        data = memoryview(raw)
         try:
-            self._fh.write(line + "\n")
-            self._fh.flush()
+            while data:
+                data = data[os.write(self._fd, data) :]
         except OSError as exc:
+            try:  # never leave half a line behind
+                os.ftruncate(self._fd, self._size)
+                os.lseek(self._fd, self._size, os.SEEK_SET)
+            except OSError:
+                pass
             raise OutputError(f"cannot write {self.path}: {exc.strerror or exc}") from None
+        self._size += len(raw)
 
     def close(self) -> None:
-        self._fh.close()
+        if self._fd is not None:
+            fd, self._fd = self._fd, None
+            try:
+                os.close(fd)
+            except OSError as exc:
+                raise OutputError(f"cannot write {self.path}: {exc.strerror or exc}") from None
 
 
 class VideoWriter:

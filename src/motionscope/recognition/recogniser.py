@@ -117,6 +117,12 @@ class Recogniser:
             self._full_map = upsample_map(self.last_scene.map, self._frame_shape)
         return self._full_map
 
+    def full_map(self, scene: SceneResult, shape: tuple[int, int]) -> np.ndarray:
+        """Class-id map of ``scene`` at ``shape`` (``(H, W)``); cached while it is the last scene."""
+        if scene is self.last_scene and tuple(shape) == self._frame_shape:
+            return self.scene_map  # type: ignore[return-value]
+        return upsample_map(scene.map, tuple(shape))
+
     def reset(self) -> None:
         """Forget the cached scene and the per-track label and shape history (between sources)."""
         self.smoother.reset()

@@ -1,0 +1,377 @@
+"""Fault injection: what a run keeps when it is killed, runs out of disk, meets bad input or a bad stream.
+
+Each test injects one fault and checks the same guarantee: no result written before the fault is lost
+or mixed with another run's. Results folders hold one run's files; ``detections.jsonl`` holds whole
+records only, each written after its frame's files; a write error or Ctrl-C ends in one line on stderr
+and a non-zero exit. The table in README.md ("Reliability") maps each fault to its test here.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import pytest
+
+import motionscope as ms
+from motionscope.batch import BatchOptions, process_input, read_manifest
+from motionscope.cli.main import main
+from motionscope.engine import Engine, EngineSettings
+from motionscope.pipeline import OutputOptions, detect_to_folder
+from motionscope.results import read_jsonl
+from motionscope.synthetic import make_sequence, write_video
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_cli(args, capsys) -> tuple[int, str]:
+    try:
+        code = main([str(a) for a in args])
+    except KeyboardInterrupt:  # must never escape main(): fail the test, not the test session
+        pytest.fail("KeyboardInterrupt escaped motionscope's main()")
+    return code, capsys.readouterr().err
+
+
+def one_error_line(err: str, start: str = "motionscope: error:") -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(start), err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+def whole_records(path: Path) -> list:
+    """The records of a results file, checking that it ends with a complete line."""
+    data = path.read_bytes()
+    assert data == b"" or data.endswith(b"\n"), f"{path} ends in a partial line"
+    return read_jsonl(path, on_torn_line=None)
+
+
+def without_timings(results) -> list[dict]:
+    out = []
+    for r in results:
+        d = r.to_dict()
+        d.pop("timings_ms")
+        out.append(d)
+    return out
+
+
+def subprocess_env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(REPO / "src"), "PYTHONDONTWRITEBYTECODE": "1"}
+
+
+# -- disk full -------------------------------------------------------------------------------------
+
+
+def _limit_file_size(limit: int):
+    def apply() -> None:
+        import resource
+
+        # Python ignores SIGXFSZ, so a write past the limit fails with EFBIG after writing what fits:
+        # exactly what a filling disk does to a buffered writer (the line is cut off part-way).
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return apply
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="RLIMIT_FSIZE is POSIX")
+def test_disk_full_mid_run_ends_in_one_line_keeps_whole_records_and_a_summary(tmp_path, image_folder):
+    # A file-size limit makes detections.jsonl fill up after a few records, mid-line.
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "motionscope.cli.main", "detect", str(image_folder), "--out", str(out),
+         "--quiet", "--no-recognition", "--masks"],
+        capture_output=True, text=True, env=subprocess_env(), preexec_fn=_limit_file_size(3000), timeout=120,
+    )  # fmt: skip
+    assert proc.returncode != 0
+    line = one_error_line(proc.stderr)
+    assert "detections.jsonl" in line
+    records = whole_records(out / "detections.jsonl")
+    assert 1 <= len(records) < 6
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "error" and summary["frames"] == len(records)
+    for r in records:  # every record kept has its mask
+        assert (out / "masks" / f"{r.frame_name}.png").is_file()
+    assert not list(out.rglob("*.tmp"))
+    # The readers take the folder as it is.
+    assert len(ms.read_results(out)) == len(records)
+    assert main(["export", str(out), "--to", "mot", "--out", str(tmp_path / "mot.txt")]) == 0
+
+
+def test_enospc_on_every_write_ends_in_one_line_and_never_a_partial_line(
+    tmp_path, image_folder, difference_profile, monkeypatch, capsys
+):
+    """The disk fills up at frame 3 and stays full: the record being written is cut back, the rest fail."""
+    import motionscope.outputs.writers as writers
+
+    real_write, calls = os.write, []
+
+    def full_disk_write(fd, data):
+        calls.append(len(data))
+        if len(calls) < 4:
+            return real_write(fd, data)
+        if len(calls) == 4:
+            return real_write(fd, bytes(data[: len(data) // 2]))  # half a line fits
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    class FullFile:
+        def __init__(self, *a, **k):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(writers.os, "write", full_disk_write)
+    code, err = run_cli(["detect", image_folder, "--out", tmp_path / "out", "--quiet"], capsys)
+    monkeypatch.undo()
+    assert code == 3
+    assert "No space left on device" in one_error_line(err)
+    assert len(whole_records(tmp_path / "out" / "detections.jsonl")) == 3
+    # And when the summary cannot be written either, it is still one line (the first error).
+    monkeypatch.setattr(writers.os, "write", full_disk_write)
+    monkeypatch.setattr(writers, "open", FullFile, raising=False)
+    calls.clear()
+    code, err = run_cli(["detect", image_folder, "--out", tmp_path / "out2", "--quiet"], capsys)
+    assert code == 3 and "detections.jsonl" in one_error_line(err)
+    assert len(whole_records(tmp_path / "out2" / "detections.jsonl")) == 3
+    assert not list((tmp_path / "out2").glob("*.tmp"))
+
+
+def test_a_torn_last_line_is_left_out_and_reported_by_every_reader(
+    tmp_path, image_folder, difference_profile, capsys
+):
+    out = tmp_path / "out"
+    detect_to_folder(str(image_folder), out, EngineSettings(), OutputOptions(progress="quiet"))
+    path = out / "detections.jsonl"
+    data = path.read_bytes()
+    path.write_bytes(data + data.splitlines(keepends=True)[2][:57])  # a crash while writing a 7th line
+    assert len(read_jsonl(path)) == 6
+    assert "incomplete last line left out" in capsys.readouterr().err
+    for argv in (["export", out, "--to", "csv", "--out", tmp_path / "x.csv"], ["report", out]):
+        assert main([str(a) for a in argv]) == 0, capsys.readouterr().err
+    path.write_bytes(data[:-1] + b"\n" + b'{"frame_index": oops\n')  # a bad line is still an error
+    with pytest.raises(ms.InputError, match=":7: not valid JSON"):
+        read_jsonl(path)
+
+
+# -- Ctrl-C ----------------------------------------------------------------------------------------
+
+
+def test_ctrl_c_mid_frame_keeps_every_record_with_its_mask(
+    tmp_path, image_folder, difference_profile, monkeypatch, capsys
+):
+    import motionscope.outputs.writers as writers
+
+    real_encode, count = cv2.imencode, []
+
+    def encode_then_interrupt(ext, image, *a):
+        count.append(1)
+        if len(count) == 4:  # Ctrl-C while frame 3's mask is being written
+            raise KeyboardInterrupt
+        return real_encode(ext, image, *a)
+
+    monkeypatch.setattr(writers.cv2, "imencode", encode_then_interrupt)
+    out = tmp_path / "out"
+    code, err = run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)
+    assert code == 130
+    assert (
+        err.strip() == f"motionscope: interrupted; the results of 3 frame(s) written so far are kept in {out}"
+    )
+    records = whole_records(out / "detections.jsonl")
+    masks = sorted(p.stem for p in (out / "masks").glob("*.png"))
+    assert [r.frame_name for r in records] == masks == ["img_0", "img_1", "img_2"]
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+
+
+def test_ctrl_c_before_anything_is_written_does_not_claim_results(
+    tmp_path, image_folder, difference_profile, monkeypatch, capsys
+):
+    def interrupted_open(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("motionscope.pipeline.open_source", interrupted_open)
+    code, err = run_cli(["detect", image_folder, "--out", tmp_path / "never", "--quiet"], capsys)
+    assert code == 130 and err.strip() == "motionscope: interrupted"
+    assert not (tmp_path / "never").exists()
+
+
+def test_ctrl_c_during_start_up_is_one_line_not_a_traceback():
+    # In a child process: on a motionscope without the fix the interrupt would end this test session.
+    code = (
+        "import sys, motionscope.cli.main as m\n"
+        "def boom(): raise KeyboardInterrupt\n"
+        "m.build_parser = boom\n"
+        "sys.exit(m.main(['detect', 'x', '--out', 'y']))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=subprocess_env(), timeout=60
+    )
+    assert proc.returncode == 130 and proc.stderr.strip() == "motionscope: interrupted", proc.stderr
+
+
+def test_ctrl_c_in_a_batch_input_keeps_its_partial_results(
+    tmp_path, image_folder, difference_profile, monkeypatch
+):
+    real_steps = Engine.steps
+
+    def steps_then_interrupt(self, source):
+        for n, step in enumerate(real_steps(self, source)):
+            if n == 4:
+                raise KeyboardInterrupt
+            yield step
+
+    monkeypatch.setattr(Engine, "steps", steps_then_interrupt)
+    outcome = process_input(str(image_folder), str(tmp_path), "frames", BatchOptions())
+    assert outcome["status"] == "interrupted"
+    assert len(whole_records(tmp_path / "frames" / "detections.jsonl")) == 4
+    assert json.loads((tmp_path / "frames" / "summary.json").read_text())["status"] == "interrupted"
+    assert not list(tmp_path.glob(".*.partial-*"))
+
+
+# -- kill -9, then resume --------------------------------------------------------------------------
+
+
+def test_kill_9_mid_batch_then_resume_keeps_done_inputs_and_finishes(tmp_path):
+    clips = []
+    for n in range(3):
+        path = tmp_path / "in" / f"clip{n}.avi"
+        path.parent.mkdir(exist_ok=True)
+        write_video(str(path), make_sequence(40, size=(160, 120), motion="pan", seed=n).frames)
+        clips.append(str(path))
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "motionscope.cli.main", "batch", *clips, "--out", str(out), "--quiet",
+            "--workers", "1", "--no-recognition"]  # fmt: skip
+    proc = subprocess.Popen(argv, env=subprocess_env(), start_new_session=True, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 90
+    try:  # kill -9 (the whole process group) once clip0 is done and clip1 has results on disk
+        while time.monotonic() < deadline and proc.poll() is None:
+            partial = [p / "detections.jsonl" for p in out.glob(".clip1.partial-*")]
+            if (out / "clip0" / "summary.json").is_file() and any(
+                p.is_file() and p.stat().st_size for p in partial
+            ):
+                break
+            time.sleep(0.02)
+        else:
+            pytest.skip(
+                "the batch finished before it could be killed mid-input (machine too fast or too slow)"
+            )
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+        proc.stderr.close()
+    done0 = (out / "clip0" / "detections.jsonl").read_bytes()
+    stamp0 = (out / "clip0" / "detections.jsonl").stat().st_mtime_ns
+    for partial in out.glob(".*.partial-*"):  # what the kill left: whole records only
+        if (partial / "detections.jsonl").is_file():
+            whole_records(partial / "detections.jsonl")
+    resumed = subprocess.run(argv, env=subprocess_env(), capture_output=True, text=True, timeout=120)
+    assert resumed.returncode == 0, resumed.stderr
+    manifest = read_manifest(out)
+    assert manifest["counts"] == {"done": 3}
+    assert [i["skipped"] for i in manifest["inputs"]][0] is True
+    assert (out / "clip0" / "detections.jsonl").read_bytes() == done0
+    assert (out / "clip0" / "detections.jsonl").stat().st_mtime_ns == stamp0
+    assert not list(out.glob(".*"))
+    # The interrupted input was redone whole: the same records as a clean run, nothing mixed in.
+    clean = list(ms.detect(clips[1], recognise=False))
+    assert without_timings(whole_records(out / "clip1" / "detections.jsonl")) == without_timings(clean)
+
+
+# -- stale results folder --------------------------------------------------------------------------
+
+
+def test_a_rerun_into_the_same_folder_leaves_no_file_of_the_earlier_run(
+    tmp_path, image_folder, difference_profile, capsys
+):
+    out = tmp_path / "out"
+    code, err = run_cli(
+        ["detect", image_folder, "--out", out, "--masks", "--video", "--scene-maps", "--quiet"], capsys
+    )
+    assert code == 0, err
+    assert main(["export", str(out), "--to", "mot"]) == 0 and main(["export", str(out), "--to", "coco"]) == 0
+    assert main(["report", str(out)]) == 0
+    (out / "notes.txt").write_text("mine")
+    for name in ("mot.txt", "coco.json", "report.html", "annotated.mp4", "masks"):
+        assert (out / name).exists()
+    earlier = (out / "detections.jsonl").read_bytes()
+    # A mistyped option changes nothing.
+    code, err = run_cli(["detect", image_folder, "--out", out, "--profile", "nope", "--quiet"], capsys)
+    assert code != 0 and (out / "detections.jsonl").read_bytes() == earlier and (out / "masks").is_dir()
+    # A real rerun replaces the whole run.
+    code, err = run_cli(["detect", image_folder, "--out", out, "--end", "3", "--quiet"], capsys)
+    assert code == 0, err
+    left = sorted(p.name for p in out.iterdir())
+    assert left == ["detections.jsonl", "notes.txt", "summary.json"]
+    assert len(whole_records(out / "detections.jsonl")) == 3
+    assert json.loads((out / "summary.json").read_text())["frames"] == 3
+
+
+# -- corrupt input ---------------------------------------------------------------------------------
+
+
+def test_a_corrupt_image_mid_folder_loses_no_earlier_result(
+    tmp_path, image_folder, difference_profile, capsys
+):
+    clean = without_timings(ms.detect(image_folder, end=3))
+    (image_folder / "img_3.png").write_bytes(os.urandom(300))
+    out = tmp_path / "out"
+    code, err = run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)
+    records = whole_records(out / "detections.jsonl")
+    summary = json.loads((out / "summary.json").read_text())
+    assert without_timings(records[:3]) == clean  # frames before the bad image, exactly as without it
+    if code == 0:  # the image is skipped and reported
+        assert summary["status"] == "done" and "img_3" not in [r.frame_name for r in records]
+        assert len(records) == 5
+    else:  # or the run stops there with one line, keeping what it had
+        one_error_line(err)
+        assert summary["status"] == "error" and len(records) == 3
+    assert sorted(p.stem for p in (out / "masks").glob("*.png")) == [r.frame_name for r in records]
+
+
+def test_corrupt_video_frames_lose_no_result(tmp_path, difference_profile):
+    from tests.test_reliability import corrupt_mjpeg_frames
+
+    path = tmp_path / "clip.avi"
+    frames = make_sequence(20, size=(160, 120), motion="pan", seed=5).frames
+    write_video(str(path), frames)
+    clean = {r.frame_index: r for r in ms.detect(path)}
+    corrupt_mjpeg_frames(path, [8])
+    out = tmp_path / "out"
+    summary = detect_to_folder(str(path), out, EngineSettings(), OutputOptions(progress="quiet"))
+    records = whole_records(out / "detections.jsonl")
+    assert summary["status"] == "done" and summary["skipped_frames"] == [8]
+    assert [r.frame_index for r in records] == [i for i in range(20) if i != 8]
+    assert without_timings(records[:8]) == without_timings([clean[i] for i in range(8)])
+
+
+# -- network streams (loopback only) ---------------------------------------------------------------
+
+
+@pytest.fixture
+def quick_stream(monkeypatch):
+    monkeypatch.setattr("motionscope.sources.live.DEFAULT_RECONNECT", 1)
+    monkeypatch.setattr("motionscope.sources.live.DEFAULT_BACKOFF_S", 0.05)
+    monkeypatch.setattr("motionscope.sources.live.READ_TIMEOUT_MS", 1500)
+
+
+@pytest.mark.parametrize("fault", ["drops", "stalls"])
+def test_a_stream_that_drops_or_stalls_keeps_every_frame_received(
+    tmp_path, difference_profile, quick_stream, fault
+):
+    from tests.test_live import MjpegServer
+
+    hold = 30.0 if fault == "stalls" else 0.0
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    with MjpegServer(fps=50, max_frames=15, max_seconds=40, hold_s=hold) as server:
+        summary = detect_to_folder(server.url, out, EngineSettings(), OutputOptions(progress="quiet"))
+        sent = server.latest_sent
+    assert time.monotonic() - t0 < 20  # a silent server does not hang the run
+    records = whole_records(out / "detections.jsonl")
+    assert summary["status"] == "done" and summary["frames"] == len(records) >= 2
+    indices = [r.frame_index for r in records]
+    assert indices == sorted(set(indices)) and indices[-1] <= sent
+    assert any("stream ended" in w for w in summary["warnings"])
