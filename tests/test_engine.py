@@ -141,3 +141,19 @@ def test_masks_do_not_change_equality_or_json():
     assert a == b and a.to_dict() == b.to_dict()
     assert a.scaled(2, 2).mask is None  # a mask is per size
     assert b.full_mask(10, 10) is None
+
+
+def test_detection_masks_reach_supervision_and_come_back(difference_profile, image_folder):
+    pytest.importorskip(
+        "supervision", reason="supervision not installed (pip install 'motionscope[interop]')"
+    )
+    r = list(ms.detect(image_folder))[3]
+    dets = ms.to_supervision(r)
+    assert dets.mask.shape == (len(r.detections), r.height, r.width) and dets.mask.dtype == bool
+    for i, d in enumerate(r.detections):
+        assert np.array_equal(dets.mask[i], d.full_mask(r.width, r.height))
+        assert dets.mask[i].sum() == (d.mask > 0).sum() > 0
+    back = ms.from_supervision(dets)
+    assert back == r.detections
+    assert all(np.array_equal(a.mask, b.mask) for a, b in zip(back, r.detections, strict=True))
+    assert ms.to_supervision(r.detections).mask is None  # a bare list has no frame size

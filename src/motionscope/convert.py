@@ -108,7 +108,9 @@ def to_supervision(
         (``-1`` for detections without a track, or ``None`` when no detection has one) and
         ``data`` with per-row ``label``, ``why``, ``motion`` (``(n, 2)``), ``points`` and
         ``label_scores`` (object array of dicts). For a :class:`FrameResult`, ``metadata`` holds its
-        ``frame_index``, ``frame_name``, ``width`` and ``height``.
+        ``frame_index``, ``frame_name``, ``width`` and ``height``, and ``mask`` is the detections'
+        ``(n, height, width)`` boolean masks when every detection has one (results straight from
+        the engine; results read back from JSON have none).
 
     Raises
     ------
@@ -148,8 +150,13 @@ def to_supervision(
         "points": np.array([d.points for d in detections], dtype=np.int64),
         "label_scores": label_scores,
     }
+    mask = None
+    if metadata and n and all(d.mask is not None for d in detections):
+        w, h = metadata["width"], metadata["height"]
+        mask = np.stack([d.full_mask(w, h) for d in detections])
     return sv.Detections(
         xyxy=xyxy,
+        mask=mask,
         confidence=confidence,
         class_id=class_id,
         tracker_id=tracker_id,
@@ -173,7 +180,8 @@ def from_supervision(
     Works on the output of :func:`to_supervision` (lossless round trip) and on detections from any
     other supervision source (a model, a tracker): the label comes from ``data["label"]``, else
     ``data["class_name"]`` (what supervision's model connectors fill in), else ``class_names[class_id]``,
-    else ``"unknown"``; a missing confidence is 1.0; a ``tracker_id`` of ``-1`` means no track.
+    else ``"unknown"``; a missing confidence is 1.0; a ``tracker_id`` of ``-1`` means no track; a
+    ``mask`` becomes each detection's :attr:`~motionscope.results.Detection.mask`.
 
     Parameters
     ----------
@@ -197,20 +205,23 @@ def from_supervision(
             label = class_names[class_id] if known else "unknown"
         track = None if detections.tracker_id is None else int(detections.tracker_id[i])
         motion = _row_value(data, "motion", i, (0.0, 0.0))
-        out.append(
-            Detection(
-                box=tuple(float(v) for v in detections.xyxy[i]),  # type: ignore[arg-type]
-                score=1.0 if detections.confidence is None else float(detections.confidence[i]),
-                label=str(label),
-                label_scores={
-                    str(k): float(v) for k, v in dict(_row_value(data, "label_scores", i, {}) or {}).items()
-                },
-                motion=(float(motion[0]), float(motion[1])),
-                points=int(_row_value(data, "points", i, 0)),
-                track_id=None if track is None or track == NO_TRACK else track,
-                why=str(_row_value(data, "why", i, "")),
-            )
+        det = Detection(
+            box=tuple(float(v) for v in detections.xyxy[i]),  # type: ignore[arg-type]
+            score=1.0 if detections.confidence is None else float(detections.confidence[i]),
+            label=str(label),
+            label_scores={
+                str(k): float(v) for k, v in dict(_row_value(data, "label_scores", i, {}) or {}).items()
+            },
+            motion=(float(motion[0]), float(motion[1])),
+            points=int(_row_value(data, "points", i, 0)),
+            track_id=None if track is None or track == NO_TRACK else track,
+            why=str(_row_value(data, "why", i, "")),
         )
+        if detections.mask is not None:  # back to the box's part of the mask, 255 = moving
+            height, width = detections.mask.shape[1:3]
+            x1, y1, x2, y2 = det.pixel_box(width, height)
+            det.mask = np.where(detections.mask[i, y1:y2, x1:x2], 255, 0).astype(np.uint8)
+        out.append(det)
     return out
 
 
