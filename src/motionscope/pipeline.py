@@ -23,6 +23,7 @@ from .engine import AUTO_MAX_SIDE, Engine, EngineSettings, EngineStep
 from .errors import Interrupted, OutputError
 from .outputs.export import EXPORT_FORMATS
 from .outputs.sinks import (
+    FIGURE_RENDERERS,
     FigureSink,
     JsonlSink,
     MaskSink,
@@ -146,11 +147,9 @@ def clear_results(out_dir: Path, figures_dir: Path | None = None) -> list[Path]:
             if not any(folder.iterdir()):
                 shutil.rmtree(folder, ignore_errors=True)
     if figures_dir is not None and Path(figures_dir).is_dir():
-        for panel in [
-            *Path(figures_dir).glob("*_detection.png"),
-            *Path(figures_dir).glob("*_recognition.png"),
-        ]:
-            remove(panel)
+        for suffix, _ in FIGURE_RENDERERS.values():
+            for panel in Path(figures_dir).glob(f"*_{suffix}.png"):
+                remove(panel)
     return removed
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
@@ -193,30 +194,55 @@ class SceneRecordSink:
             self._writer.close()
 
 
-class FigureSink:
-    """``FIGDIR/<frame>_detection.png`` (the thesis profile's panels) and ``<frame>_recognition.png``."""
+def render_thesis_figure(frame: SourceFrame, result: FrameResult, data: Any) -> np.ndarray:
+    """The thesis profile's four panels (flow, kept vectors, clusters, boxes)."""
+    from ..thesis.figures import render_thesis_panels
 
-    def __init__(self, folder: Path):
+    return render_thesis_panels(frame.image, data)
+
+
+def render_recognition_figure(frame: SourceFrame, result: FrameResult, data: Any) -> np.ndarray:
+    """Colour masks, scene parts and the labelled detections (``data`` is the recogniser's scene)."""
+    from ..recognition.figures import render_recognition_panels
+
+    return render_recognition_panels(
+        frame.image, data.colour_masks, result.scene.map, data.parts, result.detections
+    )
+
+
+#: Figure renderer: (source frame, its result, the figure data) -> BGR panel image.
+FigureRenderer = Callable[[SourceFrame, FrameResult, Any], np.ndarray]
+
+#: Which panels :class:`FigureSink` draws: key of :attr:`FrameResult.figures` -> (file suffix, renderer),
+#: in drawing order. A detector that fills ``DetectorOutput.figures[key]`` gets its panels by adding
+#: an entry here (or by giving ``FigureSink`` its own table).
+FIGURE_RENDERERS: dict[str, tuple[str, FigureRenderer]] = {
+    "thesis": ("detection", render_thesis_figure),
+    "recognition": ("recognition", render_recognition_figure),
+}
+
+
+class FigureSink:
+    """``FIGDIR/<frame>_<suffix>.png``: one figure per kind of figure data the frame carries.
+
+    By default ``<frame>_detection.png`` (the thesis profile's panels) and ``<frame>_recognition.png``
+    (see :data:`FIGURE_RENDERERS`).
+    """
+
+    def __init__(self, folder: Path, renderers: dict[str, tuple[str, FigureRenderer]] | None = None):
         self.folder = Path(folder)
+        self.renderers = FIGURE_RENDERERS if renderers is None else renderers
 
     def open(self, run: RunInfo) -> None:
         ensure_dir(self.folder)
 
     def write(self, result: FrameResult, frame: SourceFrame) -> None:
-        name = result.frame_name
-        if "thesis" in result.figures:
-            from ..thesis.figures import render_thesis_panels
-
-            panel = render_thesis_panels(frame.image, result.figures["thesis"])
-            write_png_atomic(self.folder / f"{name}_detection.png", panel)
-        scene = result.figures.get("recognition")
-        if scene is not None:
-            from ..recognition.figures import render_recognition_panels
-
-            panel = render_recognition_panels(
-                frame.image, scene.colour_masks, result.scene.map, scene.parts, result.detections
-            )
-            write_png_atomic(self.folder / f"{name}_recognition.png", panel)
+        for key, (suffix, render) in self.renderers.items():
+            data = result.figures.get(key)
+            if data is not None:
+                write_png_atomic(
+                    self.folder / f"{result.frame_name}_{suffix}.png", render(frame, result, data)
+                )
 
     def close(self, end: RunEnd) -> None:
         pass
