@@ -157,3 +157,20 @@ def test_detection_masks_reach_supervision_and_come_back(difference_profile, ima
     assert back == r.detections
     assert all(np.array_equal(a.mask, b.mask) for a, b in zip(back, r.detections, strict=True))
     assert ms.to_supervision(r.detections).mask is None  # a bare list has no frame size
+
+
+def test_scene_records_are_written_and_read_in_one_place(tmp_path):
+    from motionscope.results import read_scene_records
+
+    path = tmp_path / "scene.jsonl"
+    scenes = {"a": Scene("indoor", 0.8125, {"wall": 0.5}), "b": Scene("outdoor", 1.0, {"sky": 0.25})}
+    text = "".join(s.to_record(name) + "\n" for name, s in scenes.items())
+    path.write_text(text + text.splitlines()[0][:20])  # and a torn last line
+    back = read_scene_records(path)
+    assert {k: (v.setting, v.parts) for k, v in back.items()} == {
+        "a": ("indoor", {"wall": 0.5}),
+        "b": ("outdoor", {"sky": 0.25}),
+    }
+    path.write_text(text + '{"name": "c"}\n')
+    with pytest.raises(InputError, match=":3: not a scene record"):
+        read_scene_records(path)

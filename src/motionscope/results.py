@@ -20,6 +20,7 @@ import math
 import sys
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import InitVar, asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -469,6 +470,35 @@ def read_jsonl(path, on_torn_line: Callable[[str], None] | None = _warn) -> list
                 parse(n, previous, last=True)
     except OSError as exc:
         raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    return out
+
+
+def read_scene_records(path, on_torn_line: Callable[[str], None] | None = _warn) -> dict[str, Scene]:
+    """Read a ``scene.jsonl`` file (``motionscope scene``): image name -> :class:`Scene` (no map).
+
+    Each line needs ``name`` and ``setting``; a torn last line is treated as in :func:`read_jsonl`.
+    Raises :class:`InputError` naming the bad line.
+    """
+    out: dict[str, Scene] = {}
+    try:
+        lines = Path(path).read_bytes().split(b"\n")
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    for n, raw in enumerate(lines, 1):
+        last = n == len(lines)  # the text after the final newline (empty for a whole file)
+        try:
+            line = raw.decode("utf-8")
+            if not line.strip():
+                continue
+            record = json.loads(line)
+            name, setting = str(record["name"]), str(record["setting"])
+        except (ValueError, RecursionError, KeyError, TypeError):  # ValueError covers JSONDecodeError
+            text = raw.decode("utf-8", "replace")
+            if last and on_torn_line is not None and text.startswith('{"') and is_torn_line(text):
+                on_torn_line(f"{path}:{n}: incomplete last line left out (the run writing it was cut off)")
+                break
+            raise InputError(f"{path}:{n}: not a scene record") from None
+        out[name] = Scene.from_dict({**record, "setting": setting})
     return out
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import InputError
 from ..jsonio import read_json_file
 from ..recognition.scene import SCENE_CLASSES
+from ..results import read_scene_records
 
 MEAN_IOU_PARTS = ("sky", "grass", "tree", "road", "building", "water")
 #: Images labelled ``indoor`` that are visibly outdoors (MSRC class 14: garden benches on grass or earth
@@ -46,18 +47,9 @@ def load_index(root: Path) -> dict:
 
 def _read_settings(pred_dir: Path) -> dict[str, str]:
     jsonl = pred_dir.parent / "scene.jsonl" if pred_dir.name == "scene" else pred_dir / "scene.jsonl"
-    out: dict[str, str] = {}
     if not jsonl.is_file():
-        return out
-    for n, line in enumerate(jsonl.read_text(encoding="utf-8").splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-            out[str(rec["name"])] = str(rec["setting"])
-        except (ValueError, RecursionError, KeyError, TypeError):  # ValueError covers JSONDecodeError
-            raise InputError(f"{jsonl}:{n}: not a scene record") from None
-    return out
+        return {}
+    return {name: str(scene.setting) for name, scene in read_scene_records(jsonl).items()}
 
 
 def confusion_iou(confusion: np.ndarray) -> dict[str, float | None]:
