@@ -309,6 +309,16 @@ def test_a_rerun_into_the_same_folder_leaves_no_file_of_the_earlier_run(
     assert json.loads((out / "summary.json").read_text())["frames"] == 3
 
 
+def test_a_scene_rerun_leaves_no_map_of_the_earlier_run(tmp_path, image_folder, capsys):
+    out = tmp_path / "out"
+    assert main(["scene", str(image_folder), "--out", str(out), "--legend"]) == 0
+    assert len(list((out / "scene").glob("*.png"))) == 6
+    assert main(["scene", str(image_folder / "img_2.png"), "--out", str(out)]) == 0
+    assert sorted(p.name for p in (out / "scene").iterdir()) == ["img_2.png"]
+    assert not (out / "legend").exists()
+    assert [json.loads(line)["name"] for line in (out / "scene.jsonl").read_text().splitlines()] == ["img_2"]
+
+
 # -- corrupt input ---------------------------------------------------------------------------------
 
 

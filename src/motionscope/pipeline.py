@@ -45,6 +45,7 @@ __all__ = [
     "Pipeline",
     "PipelineSettings",
     "ProcessedFrame",
+    "clear_owned",
     "clear_results",
     "detect_to_folder",
     "folder_sinks",
@@ -117,13 +118,10 @@ def folder_sinks(out_dir: Path, outputs: OutputOptions) -> tuple[list[Sink], Sum
     return sinks, summary
 
 
-def clear_results(out_dir: Path, figures_dir: Path | None = None) -> list[Path]:
-    """Remove an earlier run's files from ``out_dir`` (only the files motionscope writes there).
+def clear_owned(out_dir: Path, files: tuple[str, ...], folders: tuple[str, ...]) -> list[Path]:
+    """Remove ``files`` and the ``*.png`` of ``folders`` (with their ``.tmp`` leftovers) from ``out_dir``.
 
-    A results folder holds one run's files: a new run would otherwise leave, say, the last run's
-    ``masks/``, ``annotated.mp4`` or ``report.html`` beside its own ``detections.jsonl``. Files the
-    tool does not write are left alone (a folder of masks with other files in it is kept, emptied of
-    its PNGs). Returns the paths removed.
+    A folder is removed too when nothing else is left in it. Returns the paths removed.
     """
     out_dir = Path(out_dir)
     removed: list[Path] = []
@@ -136,20 +134,33 @@ def clear_results(out_dir: Path, figures_dir: Path | None = None) -> list[Path]:
         except OSError as exc:
             raise OutputError(f"cannot remove {path} of an earlier run: {exc.strerror or exc}") from None
 
-    for name in OWNED_FILES:
+    for name in files:
         remove(out_dir / name)
         remove(out_dir / f"{name}.tmp")
-    for name in OWNED_FOLDERS:
+    for name in folders:
         folder = out_dir / name
         if folder.is_dir():
             for png in [*folder.glob("*.png"), *folder.glob("*.png.tmp")]:
                 remove(png)
             if not any(folder.iterdir()):
                 shutil.rmtree(folder, ignore_errors=True)
+    return removed
+
+
+def clear_results(out_dir: Path, figures_dir: Path | None = None) -> list[Path]:
+    """Remove an earlier run's files from ``out_dir`` (only the files motionscope writes there).
+
+    A results folder holds one run's files: a new run would otherwise leave, say, the last run's
+    ``masks/``, ``annotated.mp4`` or ``report.html`` beside its own ``detections.jsonl``. Files the
+    tool does not write are left alone (a folder of masks with other files in it is kept, emptied of
+    its PNGs). Returns the paths removed.
+    """
+    removed = clear_owned(Path(out_dir), OWNED_FILES, OWNED_FOLDERS)
     if figures_dir is not None and Path(figures_dir).is_dir():
-        for suffix, _ in FIGURE_RENDERERS.values():
-            for panel in Path(figures_dir).glob(f"*_{suffix}.png"):
-                remove(panel)
+        panels = tuple(
+            p.name for s, _ in FIGURE_RENDERERS.values() for p in Path(figures_dir).glob(f"*_{s}.png")
+        )
+        removed += clear_owned(Path(figures_dir), panels, ())
     return removed
 
 

@@ -3,8 +3,8 @@
 Runs scene recognition alone (thesis 3.8-3.9.1) on every image of INPUT (a folder, sorted by name, or
 one image file) and writes ``DIR/scene/<name>.png`` (uint8 class ids, image size), ``DIR/scene.jsonl``
 (one record per image: name, setting, setting_confidence, parts) and, with ``--legend``, colour
-previews in ``DIR/legend/<name>.png``. With ``--models`` the ADE20K scene model is used (it needs the
-optional ``ai-edge-litert`` package).
+previews in ``DIR/legend/<name>.png``. An earlier run's files of these kinds in DIR are removed first.
+With ``--models`` the ADE20K scene model is used (it needs the optional ``ai-edge-litert`` package).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from ..engine import Engine
 from ..errors import InputError, OptionError
 from ..outputs.sinks import RunInfo, SceneLegendSink, SceneMapSink, SceneRecordSink
 from ..outputs.writers import ensure_dir
+from ..pipeline import clear_owned
 from ..sources import ImageFilesSource, open_source
 
 
@@ -66,6 +67,7 @@ def run(args) -> int:
     sinks.append(SceneRecordSink(out / "scene.jsonl"))  # a record after its image's files
     try:
         ensure_dir(out)
+        clear_owned(out, ("scene.jsonl",), ("scene", "legend"))  # one run's files only
     except BaseException:
         images.close()
         raise
