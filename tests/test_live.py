@@ -47,7 +47,8 @@ class MjpegServer:
 
     Every connection gets frames numbered from ``first_index`` up; the server serves at most
     ``max_frames`` frames per connection, answers only ``max_connections`` connections (later ones get
-    404) and stops by itself after ``max_seconds``.
+    404) and stops by itself after ``max_seconds``. With ``hold_s`` it then keeps the connection open,
+    sending nothing, for that long (a stalled stream) instead of closing it (a dropped one).
     """
 
     def __init__(
@@ -58,8 +59,10 @@ class MjpegServer:
         port: int = 0,
         first_index: int = 0,
         max_connections: int = 1,
+        hold_s: float = 0.0,
     ):
         self.fps, self.max_frames, self.first_index = fps, max_frames, first_index
+        self.hold_s = hold_s
         self.max_connections = max_connections
         self.latest_sent = -1
         self.connections = 0
@@ -94,6 +97,7 @@ class MjpegServer:
                     delay = t0 + (k + 1) / server.fps - time.perf_counter()
                     if delay > 0:
                         time.sleep(delay)
+                server.stopping.wait(server.hold_s)  # a stall: the connection stays open, silent
 
         self.stopping = threading.Event()
         http.server.ThreadingHTTPServer.allow_reuse_address = True
@@ -213,9 +217,9 @@ def test_close_stops_the_reader_thread_while_the_stream_still_runs():
 
 def test_ctrl_c_flushes_results_and_stops_the_reader(tmp_path: Path, difference_profile, monkeypatch):
     # Ctrl-C arrives while the pipeline handles frame 5: the run keeps what it has and says so.
-    import motionscope.pipeline as pipeline_module
+    from motionscope.engine import Engine
 
-    real_run = pipeline_module.Pipeline.run
+    real_run = Engine.steps
     opened = []
 
     def run_then_interrupt(self, source):
@@ -225,7 +229,7 @@ def test_ctrl_c_flushes_results_and_stops_the_reader(tmp_path: Path, difference_
                 raise KeyboardInterrupt
             yield step
 
-    monkeypatch.setattr(pipeline_module.Pipeline, "run", run_then_interrupt)
+    monkeypatch.setattr(Engine, "steps", run_then_interrupt)
     with MjpegServer(fps=50, max_frames=500, max_seconds=8) as server:
         with pytest.raises(KeyboardInterrupt):
             detect_to_folder(server.url, tmp_path, PipelineSettings(), OutputOptions(progress="quiet"))
