@@ -258,6 +258,7 @@ def detect_to_folder(
     start: int = 0,
     end: int | None = None,
     step: int = 1,
+    partial_images: bool = False,
 ) -> dict[str, Any]:
     """Run ``settings`` over ``source_spec`` and write the result files into ``out_dir``.
 
@@ -266,7 +267,7 @@ def detect_to_folder(
     run ended; the error is re-raised afterwards.
     """
     pipeline = Pipeline(settings)  # validates options before any file is touched
-    source = open_source(source_spec, start=start, end=end, step=step)
+    source = open_source(source_spec, start=start, end=end, step=step, partial_images=partial_images)
     out_dir = ensure_dir(Path(out_dir))
     mask_dir = ensure_dir(out_dir / "masks") if outputs.masks else None
     scene_dir = ensure_dir(out_dir / "scene") if outputs.scene_maps else None

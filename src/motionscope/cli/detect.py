@@ -22,6 +22,11 @@ def register(sub) -> None:
     p.add_argument("--camera", type=int, metavar="N", help="read from camera number N instead of INPUT")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     add_frame_range_options(p)
+    p.add_argument(
+        "--partial-images",
+        action="store_true",
+        help="use the part of a cut-short JPEG that still decodes (rest grey) instead of skipping it",
+    )
     add_pipeline_options(p)
     o = p.add_argument_group("outputs")
     o.add_argument("--masks", action="store_true", help="write DIR/masks/<frame>.png (255 = moving)")
@@ -51,7 +56,14 @@ def run(args: argparse.Namespace) -> int:
         progress="quiet" if args.quiet else "json" if args.json_progress else "bar",
     )
     summary = detect_to_folder(
-        spec, args.out, settings, outputs, start=args.start, end=args.end, step=args.step
+        spec,
+        args.out,
+        settings,
+        outputs,
+        start=args.start,
+        end=args.end,
+        step=args.step,
+        partial_images=args.partial_images,
     )
     if not args.quiet and not args.json_progress:
         ms = summary["median_ms_per_frame"]

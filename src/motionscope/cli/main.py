@@ -12,6 +12,9 @@ import sys
 
 from .. import __version__
 from ..errors import MotionscopeError
+from ..sources import set_library_logging
+
+VERBOSE_HELP = "also show OpenCV's and FFmpeg's own messages (hidden otherwise)"
 
 # verb -> module under motionscope.cli; each module has register(subparsers).
 VERBS = ["detect", "demo", "eval", "bench", "scene", "export", "report", "batch"]
@@ -29,9 +32,15 @@ def build_parser() -> argparse.ArgumentParser:
         prog="motionscope", description="Find and name moving objects in video from a moving camera."
     )
     parser.add_argument("--version", action="version", version=f"motionscope {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help=VERBOSE_HELP)
     sub = parser.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
     for verb in VERBS:
         importlib.import_module(f"motionscope.cli.{verb}").register(sub)
+    for verb_parser in sub.choices.values():
+        # Also accepted after the verb; SUPPRESS keeps a --verbose given before it.
+        verb_parser.add_argument(
+            "-v", "--verbose", action="store_true", default=argparse.SUPPRESS, help=VERBOSE_HELP
+        )
     return parser
 
 
@@ -44,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    # Before any video is opened: FFmpeg's level is read once, at OpenCV's first capture.
+    set_library_logging(verbose=args.verbose)
     try:
         return int(args.func(args) or 0)
     except MotionscopeError as exc:

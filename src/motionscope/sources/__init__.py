@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import InputError
-from .base import FrameSource, SourceFrame, to_bgr8
+from .base import FrameSource, SourceFrame, library_stderr_hidden, set_library_logging, to_bgr8
 from .images import IMAGE_SUFFIXES, ImageFilesSource, folder_source, glob_source, read_image
 from .live import LiveSource
 from .video import VideoFileSource
@@ -19,13 +19,20 @@ __all__ = [
     "SourceFrame",
     "VideoFileSource",
     "open_source",
+    "library_stderr_hidden",
     "read_image",
+    "set_library_logging",
     "to_bgr8",
 ]
 
 
 def open_source(
-    spec: str | int | Path, *, start: int = 0, end: int | None = None, step: int = 1
+    spec: str | int | Path,
+    *,
+    start: int = 0,
+    end: int | None = None,
+    step: int = 1,
+    partial_images: bool = False,
 ) -> FrameSource:
     """Open a frame source.
 
@@ -36,6 +43,9 @@ def open_source(
         ``"camera:0"``) or a stream URL (``rtsp://…``, ``http://…``).
     start, end, step : int
         Frame slicing: yield frames ``start, start+step, …`` before ``end``.
+    partial_images : bool
+        For image folders and globs: use the decodable part of a JPEG that is cut short instead of
+        skipping it (see :mod:`motionscope.sources.images`).
 
     Raises
     ------
@@ -54,13 +64,13 @@ def open_source(
     if text.lower().startswith(STREAM_SCHEMES):
         return LiveSource(text, **slicing)
     if any(ch in text for ch in "*?["):
-        return glob_source(text, **slicing)
+        return glob_source(text, partial_images, **slicing)
     path = Path(text)
     if not path.exists():
         raise InputError(f"input not found: {text}")
     if path.is_dir():
-        return folder_source(path, **slicing)
+        return folder_source(path, partial_images, **slicing)
     suffix = path.suffix.lower()
     if suffix in IMAGE_SUFFIXES:
-        return ImageFilesSource([path], f"image {path}", **slicing)
+        return ImageFilesSource([path], f"image {path}", partial_images, **slicing)
     return VideoFileSource(path, **slicing)

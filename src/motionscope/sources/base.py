@@ -7,6 +7,8 @@ videos) and a BGR uint8 image. Grayscale, 16-bit, float and RGBA inputs are conv
 
 from __future__ import annotations
 
+import contextlib
+import os
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -15,6 +17,54 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+
+#: False once :func:`set_library_logging` asked for quiet libraries (the CLI without ``--verbose``).
+_LIBRARY_MESSAGES = True
+
+
+def set_library_logging(verbose: bool) -> None:
+    """Let OpenCV and FFmpeg print their own diagnostics on stderr (``verbose``) or keep them quiet.
+
+    Quiet, a bad input is reported once, by our own one-line error, instead of after lines such as
+    ``moov atom not found`` or ``[ WARN:0@1.707] global cap.cpp:212``. OpenCV's level applies at once;
+    FFmpeg's (``OPENCV_FFMPEG_LOGLEVEL``) is read when OpenCV first opens a video, so call this before
+    any video is opened. Both are also put in the environment (unless already set there), for worker
+    processes. Verbose leaves the libraries' defaults alone.
+    """
+    global _LIBRARY_MESSAGES
+    _LIBRARY_MESSAGES = verbose
+    if verbose:  # the libraries' own defaults (or whatever the user set in the environment)
+        return
+    os.environ.setdefault("OPENCV_LOG_LEVEL", "SILENT")
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+
+
+@contextlib.contextmanager
+def library_stderr_hidden() -> Iterator[None]:
+    """Hide what C libraries write straight to file descriptor 2 (libjpeg does), unless verbose.
+
+    Only for short calls made from the main thread: the descriptor is shared by the whole process.
+    """
+    if _LIBRARY_MESSAGES:
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as devnull:
+            os.dup2(devnull.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def range_error(description: str, start: int, count: int) -> InputError:
+    """The one error for a ``--start`` at or past the last frame, for videos and image folders alike."""
+    return InputError(
+        f"no frames in the requested range of {description}: --start {start} but it has {count} frame(s)"
+    )
 
 
 @dataclass

@@ -1,4 +1,12 @@
-"""Image-folder and glob sources: frames are image files sorted by name (natural order)."""
+"""Image-folder and glob sources: frames are image files sorted by name (natural order).
+
+An image that cannot be read (empty, junk, cut short) is skipped and named, as an undecodable video
+frame is: it is listed in ``skipped_frames`` and ``warnings`` and the run goes on. The run fails only
+when more than :data:`MAX_UNREADABLE_FRACTION` of the images in the requested range cannot be read
+(checked as it goes, so a folder of junk fails at once). A JPEG cut short before its end marker is
+skipped unless ``partial_images=True`` (``detect --partial-images``): then whatever part of it decodes
+is used, the rest grey, with a warning.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +19,11 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
-from .base import FrameSource, SourceFrame, to_bgr8
+from .base import FrameSource, SourceFrame, library_stderr_hidden, range_error, to_bgr8
+
+#: A folder run fails when more than this share of the images in its range is unreadable. Chosen so that
+#: a few broken files among many are survivable while a folder of mostly broken files is an error.
+MAX_UNREADABLE_FRACTION = 0.25
 
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pnm"}
 
@@ -21,53 +33,141 @@ def natural_key(path: Path) -> list:
     return [int(tok) if tok.isdigit() else tok.lower() for tok in re.split(r"(\d+)", path.name)]
 
 
-def read_image(path: Path) -> np.ndarray:
-    """Read one image file as BGR uint8, converting gray/16-bit/RGBA; InputError if unreadable."""
+class UnreadableImage(InputError):
+    """One image file cannot be used; ``reason`` says why in a few words (for the summary)."""
+
+    def __init__(self, path: Path, reason: str):
+        super().__init__(f"cannot decode image {path} ({reason})")
+        self.path, self.reason = path, reason
+
+
+def is_cut_short_jpeg(data: np.ndarray) -> bool:
+    """True for JPEG bytes (``FF D8``) that do not end with the end-of-image marker (``FF D9``)."""
+    if data.size < 4 or data[0] != 0xFF or data[1] != 0xD8:
+        return False
+    tail = np.trim_zeros(data[-64:], "b")  # some writers pad the file with zero bytes
+    return not (tail.size >= 2 and tail[-2] == 0xFF and tail[-1] == 0xD9)
+
+
+def read_image(path: Path, partial_images: bool = False) -> np.ndarray:
+    """Read one image file as BGR uint8, converting gray/16-bit/RGBA.
+
+    See :func:`read_image_checked` for the parameters; this returns the image only.
+    """
+    return read_image_checked(path, partial_images)[0]
+
+
+def read_image_checked(path: Path, partial_images: bool = False) -> tuple[np.ndarray, bool]:
+    """Read one image file as BGR uint8; also say whether it was a cut-short JPEG used in part.
+
+    Parameters
+    ----------
+    path : Path
+        The image file.
+    partial_images : bool
+        Use the part of a cut-short JPEG that decodes (the missing rows come out grey) instead of
+        rejecting it. Whether OpenCV decodes such a file at all depends on its version, so the choice is
+        made here, from the bytes, and not left to the decoder.
+
+    Returns
+    -------
+    image : ndarray
+        ``(H, W, 3)`` uint8 BGR.
+    partial : bool
+        True when only part of a cut-short JPEG decoded (only with ``partial_images``).
+
+    Raises
+    ------
+    UnreadableImage
+        When the file is empty, cannot be read, is not an image, or is a cut-short JPEG and
+        ``partial_images`` is False.
+    """
     try:
         data = np.fromfile(str(path), dtype=np.uint8)
     except OSError as exc:
-        raise InputError(f"cannot read image {path}: {exc.strerror or exc}") from None
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+        raise UnreadableImage(path, f"cannot read: {exc.strerror or exc}") from None
+    if not data.size:
+        raise UnreadableImage(path, "empty file")
+    partial = is_cut_short_jpeg(data)
+    if partial:
+        if not partial_images:
+            raise UnreadableImage(path, "JPEG cut short; --partial-images uses the part that decodes")
+        # libjpeg decodes what is there once the end marker is present; it says so on stderr itself.
+        with library_stderr_hidden():
+            image = cv2.imdecode(np.concatenate([data, np.uint8([0xFF, 0xD9])]), cv2.IMREAD_UNCHANGED)
+    else:
+        image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if image is None:
-        raise InputError(f"cannot decode image {path} (corrupt or not an image)")
-    return to_bgr8(image)
+        raise UnreadableImage(path, "corrupt or not an image")
+    return to_bgr8(image), partial
 
 
 class ImageFilesSource(FrameSource):
-    """Frames from a list of image files; frame names are the file stems."""
+    """Frames from a list of image files; frame names are the file stems.
+
+    Unreadable files are skipped: their indices go to ``skipped_frames``, their names and reasons to
+    ``unreadable`` and a warning each. :class:`~motionscope.errors.InputError` ends the run once more
+    than :data:`MAX_UNREADABLE_FRACTION` of the files in the range are unreadable.
+    """
 
     kind = "images"
 
-    def __init__(self, files: list[Path], description: str, **slicing):
+    def __init__(self, files: list[Path], description: str, partial_images: bool = False, **slicing):
         super().__init__(**slicing)
         if not files:
             raise InputError(f"no images found in {description}")
         self.files = files
         self.description = description
+        self.partial_images = partial_images
+        #: (file name, reason) of each image skipped so far, in order
+        self.unreadable: list[tuple[str, str]] = []
 
     def total_frames(self) -> int:
         return len(self.files)
 
     def _frames(self) -> Iterator[SourceFrame]:
+        if self.start >= len(self.files):
+            raise range_error(self.description, self.start, len(self.files))
         stop = len(self.files) if self.end is None else min(self.end, len(self.files))
-        for index in range(self.start, stop, self.step):
+        wanted = range(self.start, stop, self.step)
+        limit = int(MAX_UNREADABLE_FRACTION * len(wanted))
+        for index in wanted:
             path = self.files[index]
-            yield SourceFrame(index=index, name=path.stem, image=read_image(path))
+            try:
+                image, partial = read_image_checked(path, self.partial_images)
+            except UnreadableImage as exc:
+                self.skipped_frames.append(index)
+                self.unreadable.append((path.name, exc.reason))
+                if len(self.unreadable) > limit:
+                    names = ", ".join(name for name, _ in self.unreadable)
+                    raise InputError(
+                        f"{self.description}: cannot decode images {names} ({len(self.unreadable)} of "
+                        f"{len(wanted)} in the requested range; a run stops when more than "
+                        f"{MAX_UNREADABLE_FRACTION:.0%} are unreadable)"
+                    ) from None
+                self.warn(f"skipped {path} ({exc.reason})")
+                continue
+            if partial:
+                self.warn(f"{path}: JPEG cut short, used the part that decodes (--partial-images)")
+            yield SourceFrame(index=index, name=path.stem, image=image)
+        if self.unreadable:
+            names = ", ".join(name for name, _ in self.unreadable)
+            self.warn(f"{self.description}: skipped {len(self.unreadable)} unreadable image(s): {names}")
 
     def __iter__(self) -> Iterator[SourceFrame]:
         # Slicing is done in _frames so skipped files are never decoded.
         return self._frames()
 
 
-def folder_source(folder: Path, **slicing) -> ImageFilesSource:
+def folder_source(folder: Path, partial_images: bool = False, **slicing) -> ImageFilesSource:
     files = sorted(
         (p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES), key=natural_key
     )
-    return ImageFilesSource(files, f"folder {folder}", **slicing)
+    return ImageFilesSource(files, f"folder {folder}", partial_images, **slicing)
 
 
-def glob_source(pattern: str, **slicing) -> ImageFilesSource:
+def glob_source(pattern: str, partial_images: bool = False, **slicing) -> ImageFilesSource:
     files = sorted(
         (Path(p) for p in globlib.glob(pattern) if Path(p).suffix.lower() in IMAGE_SUFFIXES), key=natural_key
     )
-    return ImageFilesSource(files, f"pattern {pattern!r}", **slicing)
+    return ImageFilesSource(files, f"pattern {pattern!r}", partial_images, **slicing)

@@ -8,7 +8,7 @@ from pathlib import Path
 import cv2
 
 from ..errors import InputError
-from .base import FrameSource, SourceFrame, to_bgr8
+from .base import FrameSource, SourceFrame, range_error, to_bgr8
 
 # How many consecutive undecodable frames we step over before deciding the file ends there.
 MAX_CORRUPT_RUN = 25
@@ -47,6 +47,7 @@ class VideoFileSource(FrameSource):
         index = 0
         corrupt_run = 0
         decoded_any = False
+        readable = 0  # frames read or grabbed successfully, wanted or not
         while self.end is None or index < self.end:
             wanted = index >= self.start and (index - self.start) % self.step == 0
             if wanted:
@@ -67,6 +68,7 @@ class VideoFileSource(FrameSource):
             elif corrupt_run:
                 self.warn(f"{self.path}: could not decode the first {corrupt_run} frame(s)")
             corrupt_run = 0
+            readable += 1
             if wanted:
                 decoded_any = True
                 yield SourceFrame(index=index, name=frame_name(index), image=to_bgr8(image))
@@ -74,6 +76,9 @@ class VideoFileSource(FrameSource):
         if corrupt_run:
             # Trailing frames we never decoded are not "skipped", the file simply ends there.
             self.skipped_frames = [i for i in self.skipped_frames if i < index - corrupt_run]
+        if not decoded_any and readable and index - corrupt_run <= self.start:
+            # The file decodes; the range simply starts after its last frame.
+            raise range_error(str(self.path), self.start, index - corrupt_run)
         if not decoded_any and (self.end is None or self.start < self.end):
             raise InputError(
                 f"cannot decode any frame of {self.path} in the requested range (corrupt, truncated or empty video)"
