@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import OutputError
 from ..results import FrameResult
 from .annotate import annotate_frame
+from .video_encode import open_mp4_encoder
 
 
 def ensure_dir(path: Path) -> Path:
@@ -75,7 +76,8 @@ class JsonlWriter:
 
 
 class VideoWriter:
-    """Annotated MP4: boxes, labels, motion arrows. Opened lazily at the first frame's size."""
+    """Annotated MP4 (H.264 when PyAV is installed, see :mod:`.video_encode`): boxes, labels, motion
+    arrows. Opened lazily at the first frame's size."""
 
     def __init__(self, path: Path, fps: float | None):
         self.path = path
@@ -86,11 +88,9 @@ class VideoWriter:
         frame = annotate_frame(image, result)
         if self._writer is None:
             h, w = frame.shape[:2]
-            self._writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
-            if not self._writer.isOpened():
-                raise OutputError(f"cannot open a video writer for {self.path}")
+            self._writer = open_mp4_encoder(self.path, self.fps, (w, h))
         self._writer.write(frame)
 
     def close(self) -> None:
         if self._writer is not None:
-            self._writer.release()
+            self._writer.close()
