@@ -166,3 +166,21 @@ def test_real_profiles_through_the_api(profile):
     found = [d for r in results for d in r.detections]
     assert found, f"the {profile} profile found nothing on the synthetic clip"
     assert all(0 <= d.box[0] < d.box[2] <= 160 and 0 <= d.box[1] < d.box[3] <= 120 for d in found)
+
+
+def test_the_readme_snippet_prints_plain_numbers(tmp_path, monkeypatch, capsys):
+    # The README's first Python example, run as written on a synthetic clip.mp4 with the default profile.
+    from pathlib import Path
+
+    from motionscope.synthetic import make_sequence, write_video
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    snippet = "\n\n".join(block.split("\n\n")[:2])  # the import and the with-block
+    assert snippet.startswith("import motionscope as ms\n") and "print(" in snippet
+    write_video(str(tmp_path / "clip.mp4"), make_sequence(6, size=(320, 240), motion="pan", seed=1).frames)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(snippet, "README.md", "exec"), {})
+    printed = capsys.readouterr().out
+    assert printed.count("\n") >= 3  # the moving objects were found and printed
+    assert "np." not in printed and "float64" not in printed, printed[:300]

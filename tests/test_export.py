@@ -195,7 +195,8 @@ def test_coco_file_loads_with_pycocotools(results_dir, tmp_path, capsys):
     assert main(["export", str(results_dir), "--to", "coco", "--out", str(out)]) == 0
     gt = COCO(str(out))
     assert sorted(gt.getImgIds()) == [1, 2, 3]
-    assert gt.loadImgs(2)[0]["file_name"] == "00001" and gt.loadImgs(2)[0]["width"] == 320
+    # No summary.json names an image input here, so the file name is the frame's name as a JPEG.
+    assert gt.loadImgs(2)[0]["file_name"] == "00001.jpg" and gt.loadImgs(2)[0]["width"] == 320
     names = [c["name"] for c in gt.loadCats(gt.getCatIds())]
     assert names == [*CLASS_NAMES, "kite"]
     person = gt.loadAnns(gt.getAnnIds(imgIds=2, catIds=gt.getCatIds(catNms=["person"])))[0]
@@ -279,3 +280,23 @@ def test_exports_of_real_detect_output(difference_profile, image_folder, tmp_pat
     # no track ids from this detector: every MOT row has its own id
     ids = [line.split(",")[1] for line in (out / "mot.txt").read_text().splitlines()]
     assert len(set(ids)) == n
+
+
+def test_coco_file_names_have_the_extension(difference_profile, image_folder, tmp_path, capsys):
+    from motionscope.pipeline import OutputOptions, PipelineSettings, detect_to_folder
+    from motionscope.synthetic import make_sequence, write_video
+
+    # An image folder: the real file names, extension included.
+    out = tmp_path / "images"
+    detect_to_folder(str(image_folder), out, PipelineSettings(), OutputOptions(progress="quiet"))
+    assert main(["export", str(out), "--to", "coco"]) == 0
+    names = [i["file_name"] for i in json.loads((out / "coco.json").read_text())["images"]]
+    assert names == [f"img_{i}.png" for i in range(6)]
+    # A video: the zero-padded frame name as a JPEG (what ffmpeg -start_number 0 %05d.jpg writes).
+    video = tmp_path / "clip.avi"
+    write_video(str(video), make_sequence(4, size=(96, 64), seed=1).frames)
+    out = tmp_path / "video"
+    detect_to_folder(str(video), out, PipelineSettings(), OutputOptions(progress="quiet"))
+    assert main(["export", str(out), "--to", "coco"]) == 0
+    names = [i["file_name"] for i in json.loads((out / "coco.json").read_text())["images"]]
+    assert names == ["00000.jpg", "00001.jpg", "00002.jpg", "00003.jpg"]

@@ -62,6 +62,16 @@ class Detection:
     track_id: int | None = None
     why: str = ""
 
+    def __post_init__(self) -> None:
+        # Plain Python numbers, whatever the detector computed with, so that printing a result shows
+        # 71.25 and not np.float64(71.25).
+        self.box = tuple(float(v) for v in self.box)  # type: ignore[assignment]
+        self.score = float(self.score)
+        self.motion = tuple(float(v) for v in self.motion)  # type: ignore[assignment]
+        self.points = int(self.points)
+        self.track_id = None if self.track_id is None else int(self.track_id)
+        self.label_scores = {str(k): float(v) for k, v in self.label_scores.items()}
+
     @property
     def width(self) -> float:
         return self.box[2] - self.box[0]
@@ -168,6 +178,13 @@ class CameraMotion:
     inliers: int = 0
     reliable: bool = False
     diagnostics: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        # Plain Python numbers, as for Detection.
+        self.shift = float(self.shift)
+        self.angle = float(self.angle)
+        self.inliers = int(self.inliers)
+        self.reliable = bool(self.reliable)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, MotionscopeError
 from ..outputs.export import EXPORT_FORMATS, export_results
 from ..results import read_jsonl
+from ..sources import ImageFilesSource, open_source
 
 
 def results_file(target: Path) -> Path:
@@ -23,6 +25,22 @@ def results_file(target: Path) -> Path:
     if not target.exists():
         raise InputError(f"results not found: {target}")
     return target
+
+
+def image_file_names(results_path: Path) -> dict[str, str]:
+    """Frame name -> image file name, from the input named in the run's ``summary.json``.
+
+    Empty when there is no summary, the input was not images (a video, a stream) or is gone.
+    """
+    try:
+        spec = json.loads((results_path.parent / "summary.json").read_text(encoding="utf-8"))["input"]
+        source = open_source(spec)
+    except (OSError, ValueError, KeyError, TypeError, MotionscopeError):
+        return {}
+    source.close()
+    if not isinstance(source, ImageFilesSource):
+        return {}
+    return {path.stem: path.name for path in source.files}
 
 
 def register(sub) -> None:
@@ -52,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
     source = results_file(args.dir)
     results = read_jsonl(source)
     out = args.out if args.out is not None else source.parent / EXPORT_FORMATS[args.to]
-    written = export_results(results, args.to, out)
+    file_names = image_file_names(source) if args.to == "coco" else {}
+    written = export_results(results, args.to, out, file_names)
     if written is not None:
         n = sum(len(r.detections) for r in results)
         print(f"{n} detections in {len(results)} frames -> {written}", file=sys.stderr)

@@ -12,12 +12,14 @@ MOTChallenge (``mot``)
     into one trajectory); a track id that appears twice in one frame keeps it for the first detection
     and the others get fresh ids too, because MOT tools index rows by ``(frame, id)``.
 COCO (``coco``)
-    A detection dataset: ``images`` (``id = frame_index + 1``, ``file_name = frame_name``, ``width``,
-    ``height``, ``frame_index``), ``annotations`` (``id`` from 1, ``image_id``, ``category_id``,
+    A detection dataset: ``images`` (``id = frame_index + 1``, ``file_name``, ``width``, ``height``,
+    ``frame_index``), ``annotations`` (``id`` from 1, ``image_id``, ``category_id``,
     ``bbox = [x, y, w, h]``, ``area``, ``score``, ``iscrowd = 0``, ``track_id`` or ``null``, ``label``) and
     ``categories`` (``id = class id + 1`` over :data:`~motionscope.convert.CLASS_NAMES`, then any other
     label found, in sorted order). ``annotations`` is also a valid COCO *results* list for
-    ``COCO.loadRes``.
+    ``COCO.loadRes``. ``file_name`` is the image file of the frame when the caller knows it (``motionscope
+    export`` looks in the input folder named in ``summary.json``), else ``<frame_name>.jpg``: for a video,
+    the name the frame gets when extracted with ``ffmpeg -i clip.mp4 -start_number 0 %05d.jpg``.
 CSV (``csv``)
     A header line then one row per detection (frames without detections have no row), columns
     :data:`CSV_COLUMNS`: ``frame_index`` (0-based), ``frame_name``, ``width``, ``height``, ``track_id``
@@ -33,7 +35,7 @@ import io
 import json
 import os
 import sys
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -130,8 +132,22 @@ def coco_categories(results: Sequence[FrameResult]) -> list[dict[str, Any]]:
     return [{"id": i + 1, "name": n, "supercategory": "object"} for i, n in enumerate(names + extra)]
 
 
-def coco_document(results: Iterable[FrameResult]) -> dict[str, Any]:
+#: Extension given to ``file_name`` in COCO exports when the frame's image file is not known.
+COCO_DEFAULT_SUFFIX = ".jpg"
+
+
+def coco_document(
+    results: Iterable[FrameResult], file_names: Mapping[str, str] | None = None
+) -> dict[str, Any]:
     """A COCO detection dataset (``info``, ``images``, ``annotations``, ``categories``) for the results.
+
+    Parameters
+    ----------
+    results : iterable of FrameResult
+        The frames.
+    file_names : mapping, optional
+        Frame name -> image file name (with its extension); frames not in it get
+        ``frame_name + ".jpg"``.
 
     Returns
     -------
@@ -141,6 +157,7 @@ def coco_document(results: Iterable[FrameResult]) -> dict[str, Any]:
     from .. import __version__
 
     results = list(results)
+    file_names = file_names or {}
     categories = coco_categories(results)
     category_of = {c["name"]: c["id"] for c in categories}
     images, annotations = [], []
@@ -149,7 +166,7 @@ def coco_document(results: Iterable[FrameResult]) -> dict[str, Any]:
         images.append(
             {
                 "id": image_id,
-                "file_name": r.frame_name,
+                "file_name": file_names.get(r.frame_name, r.frame_name + COCO_DEFAULT_SUFFIX),
                 "width": r.width,
                 "height": r.height,
                 "frame_index": r.frame_index,
@@ -178,9 +195,9 @@ def coco_document(results: Iterable[FrameResult]) -> dict[str, Any]:
     }
 
 
-def coco_text(results: Iterable[FrameResult]) -> str:
+def coco_text(results: Iterable[FrameResult], file_names: Mapping[str, str] | None = None) -> str:
     """:func:`coco_document` as JSON text."""
-    return json.dumps(coco_document(results), allow_nan=False) + "\n"
+    return json.dumps(coco_document(results, file_names), allow_nan=False) + "\n"
 
 
 # ---------------------------------------------------------------------------------------------- CSV
@@ -237,14 +254,19 @@ _RENDERERS: dict[str, Callable[[Iterable[FrameResult]], str]] = {
 }
 
 
-def export_text(results: Iterable[FrameResult], fmt: str) -> str:
-    """Render ``results`` in format ``fmt`` (one of :data:`EXPORT_FORMATS`)."""
+def export_text(results: Iterable[FrameResult], fmt: str, file_names: Mapping[str, str] | None = None) -> str:
+    """Render ``results`` in format ``fmt`` (one of :data:`EXPORT_FORMATS`); ``file_names`` as for
+    :func:`coco_document` (COCO only)."""
     if fmt not in _RENDERERS:
         raise OptionError(f"unknown export format {fmt!r}; choose one of: {', '.join(EXPORT_FORMATS)}")
+    if fmt == "coco":
+        return coco_text(results, file_names)
     return _RENDERERS[fmt](results)
 
 
-def export_results(results: Iterable[FrameResult], fmt: str, out: Path | str) -> Path | None:
+def export_results(
+    results: Iterable[FrameResult], fmt: str, out: Path | str, file_names: Mapping[str, str] | None = None
+) -> Path | None:
     """Write ``results`` in format ``fmt`` to ``out`` (``"-"`` = standard output).
 
     The file is written to a temporary name and renamed, so an interrupted export never leaves a
@@ -262,7 +284,7 @@ def export_results(results: Iterable[FrameResult], fmt: str, out: Path | str) ->
     OutputError
         When the file cannot be written.
     """
-    text = export_text(results, fmt)
+    text = export_text(results, fmt, file_names)
     if str(out) == "-":
         sys.stdout.write(text)
         sys.stdout.flush()
