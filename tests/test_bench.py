@@ -37,3 +37,13 @@ def test_bench_selects_sequences_and_rejects_unknown(difference_profile, tmp_pat
     assert "b " in capsys.readouterr().out
     assert main(["bench", "--data", str(root), "--sequences", "zzz"]) != 0
     assert "unknown sequence" in capsys.readouterr().err
+
+
+def test_help_texts_show_no_rest_markup(capsys):
+    # Module docstrings double as --help text; their ``literals`` must not reach the terminal raw.
+    from motionscope.cli.main import VERBS
+
+    for verb in VERBS:
+        assert main([verb, "--help"]) == 0
+        text = capsys.readouterr().out
+        assert "``" not in text, (verb, text[:400])

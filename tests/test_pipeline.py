@@ -152,3 +152,30 @@ def test_interrupt_keeps_results(difference_profile, image_folder, tmp_path, mon
     assert code == 130 and "Traceback" not in err
     assert len(read_jsonl(out / "detections.jsonl")) == 3
     assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+
+
+def test_the_bar_and_the_closing_line_say_what_their_rates_count(
+    difference_profile, image_folder, tmp_path, capsys
+):
+    from motionscope.outputs.progress import Progress
+
+    out = tmp_path / "run"
+    code, _, err = run_cli(["detect", image_folder, "--out", out], capsys)
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    line = err.strip().splitlines()[-1]
+    assert f"{out}/detections.jsonl, {out}/summary.json" in line
+    assert f"{summary['frames'] / summary['wall_s']:.1f} frames/s wall clock (all included)" in line
+    assert f"= {summary['fps']:.1f} fps (decoding and writing excluded)" in line
+    bar = Progress("json", total=3)
+    bar.mode = "bar"  # as on a terminal
+    bar.update(0, 0, 1.0)
+    assert capsys.readouterr().err.rstrip().endswith("/s wall clock")
+
+
+def test_the_demo_names_every_file_it_wrote(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path / "demo"), "--frames", "3", "--quiet"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    listed = last.split("(", 1)[1].rstrip(")").split(", ")
+    written = sorted(p.name + ("/" if p.is_dir() else "") for p in (tmp_path / "demo" / "results").iterdir())
+    assert listed == written and "summary.json" in listed

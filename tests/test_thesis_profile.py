@@ -152,3 +152,25 @@ def test_thesis_tables_on_one_davis_pair():
     assert 0 <= rows_33["ncc_window"]["outlier_share_background"] <= 1
     text = format_tables(tables)
     assert "Table 3-1" in text and "Table 3-3" in text and "| ncc_window |" in text
+
+
+def test_the_tables_do_not_claim_one_thread_when_cpu_exceeds_wall():
+    # LK took 158 ms of CPU in 85 ms of wall time: a second core worked, whatever OpenCV was told.
+    nan = float("nan")
+    tables = {
+        "meta": {"size": [640, 360], "pairs": [["car-turn", 10, 11]], "cpu": "test", "outlier_px": 3.0},
+        "table_3_1": [],
+        "table_3_2": [
+            {"detector": "surf", "time_ms_median": 40.0, "cpu_ms_median": 39.0, "keypoints_mean": 500.0,
+             "thesis_time_s": 1.0}
+        ],
+        "table_3_3": [
+            {"method": m, "description": m, "pairs": 1, "time_ms_median": wall, "cpu_ms_median": cpu,
+             "vectors_mean": 100.0, "outlier_share_all": 0.1, "outlier_share_background": 0.05,
+             "thesis_time_s": nan}
+            for m, wall, cpu in (("lk", 85.0, 158.0), ("ncc_window", 20.0, 19.0))
+        ],
+    }  # fmt: skip
+    text = format_tables(tables)
+    assert "single thread" not in text and "one thread" not in text
+    assert "more than one core used) for: lk." in text

@@ -8,7 +8,10 @@
   share is given over all vectors and over *background* vectors only (start outside the dilated DAVIS
   object mask), because vectors on the moving object legitimately disagree with the camera.
 
-All timings are single-threaded (``cv2.setNumThreads(1)``; set ``OMP_NUM_THREADS=1`` too), medians per
+OpenCV runs single-threaded (``cv2.setNumThreads(1)``), but NumPy's BLAS keeps its own thread pool
+(``OPENBLAS_NUM_THREADS=1`` or ``OMP_NUM_THREADS=1`` before starting limits it), so the process may still
+use more than one core: the output says how many threads the process had, and which rows took more CPU
+than wall time (proof that a second core worked). Timings are medians per
 frame or per pair, as wall time and as process CPU time (the better figure on a shared machine), measured
 side by side in the same process, so ratios between rows are meaningful; absolute numbers depend on the
 CPU (:func:`cpu_model`). The thesis's numbers (Matlab, 2.5 GHz Windows 7 PC; Table 3-2 on 120x160
@@ -23,6 +26,7 @@ methods are slow, so they run on the first ``heavy_pairs`` pairs only (the table
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from pathlib import Path
@@ -65,6 +69,28 @@ def cpu_model() -> str:
     except OSError:
         pass
     return "unknown"
+
+
+def process_threads() -> int | None:
+    """Threads of this process now (OS threads, not only Python's), from ``/proc``; None elsewhere."""
+    try:
+        return len(os.listdir("/proc/self/task"))
+    except OSError:
+        return None
+
+
+def threads_note(meta: dict, rows: list[tuple[str, float, float]]) -> str:
+    """What the timing rows can claim about threads: OpenCV's setting, the process's threads, and the
+    rows (name, wall ms, CPU ms) whose CPU time exceeds their wall time, i.e. that used a second core."""
+    parts = [f"OpenCV threads: {meta.get('opencv_threads', 1)}"]
+    if meta.get("process_threads") is not None:
+        parts.append(f"process threads: {meta['process_threads']} (NumPy's BLAS pool among them)")
+    busy = [name for name, wall, cpu in rows if np.isfinite(wall) and np.isfinite(cpu) and cpu > 1.05 * wall]
+    if busy:
+        parts.append(f"CPU time > wall time (more than one core used) for: {', '.join(busy)}")
+    else:
+        parts.append("CPU time <= wall time for every row")
+    return "; ".join(parts)
 
 
 def _davis_root(data_root: str | Path) -> Path:
@@ -242,7 +268,8 @@ def thesis_tables(
         "pairs": [list(p) for p in chosen],
         "heavy_pairs": min(heavy_pairs, len(chosen)),
         "outlier_px": outlier_px,
-        "threads": 1,
+        "opencv_threads": 1,
+        "process_threads": process_threads(),
         "cpu": cpu_model(),
     }
     return {"meta": meta, "table_3_1": table_3_1, "table_3_2": table_3_2, "table_3_3": table_3_3}
@@ -258,9 +285,12 @@ def format_tables(d: dict) -> str:
     """Markdown rendering of :func:`thesis_tables` output, ours next to the thesis's numbers."""
     meta = d["meta"]
     w, h = meta["size"]
+    timed = [(r["detector"], r["time_ms_median"], r["cpu_ms_median"]) for r in d["table_3_2"]]
+    timed += [(r["method"], r["time_ms_median"], r["cpu_ms_median"]) for r in d["table_3_3"]]
     lines = [
         f"Frame pairs: {len(meta['pairs'])} DAVIS pairs at {w}x{h} "
-        f"({', '.join(f'{s} {a}-{b}' for s, a, b in meta['pairs'])}); single thread; CPU: {meta['cpu']}.",
+        f"({', '.join(f'{s} {a}-{b}' for s, a, b in meta['pairs'])}); CPU: {meta['cpu']}.",
+        threads_note(meta, timed) + ".",
         "",
         "Table 3-1: SURF keypoints per frame, without and after each edge filter",
         "",
@@ -314,7 +344,7 @@ def thesis_profile_speed(
     frames: int = 4,
     size: tuple[int, int] = (640, 360),
 ) -> dict:
-    """Time the thesis detector per frame pair, one row per flow search, in one single-threaded run.
+    """Time the thesis detector per frame pair, one row per flow search, in one run (OpenCV single-threaded).
 
     Frames are processed as a stream (``frames`` consecutive frames per sequence, ``frames - 1`` pairs),
     so each pair pays for one new frame's keypoints, as in ``motionscope detect``.
@@ -363,14 +393,25 @@ def thesis_profile_speed(
             }
     finally:
         cv2.setNumThreads(previous_threads)
-    result["meta"] = {"size": list(size), "sequences": list(sequences), "frames": frames, "cpu": cpu_model()}
+    result["meta"] = {
+        "size": list(size),
+        "sequences": list(sequences),
+        "frames": frames,
+        "cpu": cpu_model(),
+        "opencv_threads": 1,
+        "process_threads": process_threads(),
+    }
     return result
 
 
 def format_speed(d: dict) -> str:
     """Markdown table of :func:`thesis_profile_speed` output."""
+    rows = [
+        (search, row["wall_ms_median"], row["cpu_ms_median"]) for search, row in d.items() if search != "meta"
+    ]
     lines = [
-        f"Thesis profile per {d['meta']['size'][0]}x{d['meta']['size'][1]} pair, one thread, CPU: {d['meta']['cpu']}",
+        f"Thesis profile per {d['meta']['size'][0]}x{d['meta']['size'][1]} pair, CPU: {d['meta']['cpu']}",
+        threads_note(d["meta"], rows) + ".",
         "",
         "| flow search | pairs | CPU ms (median) | wall ms (median) | stage wall ms (median) |",
         "|---|---:|---:|---:|---|",

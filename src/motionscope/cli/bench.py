@@ -27,7 +27,7 @@ def register(sub) -> None:
     p = sub.add_parser(
         "bench",
         help="time a profile against OpenCV DIS flow, or reproduce the thesis tables",
-        description=__doc__,
+        description=__doc__.replace("``", "'"),  # reST literals read as plain quotes in a terminal
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(

@@ -81,8 +81,6 @@ def run(args: argparse.Namespace) -> int:
         f"objects found (IoU>=0.5) in {found:.0%} of cases, mean best IoU {mean_iou:.2f}",
         file=sys.stdout,
     )
-    print(
-        f"demo: clip {clip}, results in {out / 'results'} (detections.jsonl, masks/, annotated.mp4)",
-        file=sys.stdout,
-    )
+    written = sorted(p.name + ("/" if p.is_dir() else "") for p in (out / "results").iterdir())
+    print(f"demo: clip {clip}, results in {out / 'results'} ({', '.join(written)})", file=sys.stdout)
     return 0

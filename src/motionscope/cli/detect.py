@@ -41,6 +41,23 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def closing_line(summary: dict, out: Path) -> str:
+    """The line ``detect`` ends with: where the results are, and both speeds, each saying what it counts.
+
+    The wall-clock rate is what the progress bar showed (everything, decoding and writing included); the
+    processing rate is ``summary.json``'s ``fps`` (1000 / median ms of one frame's processing).
+    """
+    text = f"{summary['frames']} frames -> {out}/detections.jsonl, {out}/summary.json"
+    if summary["frames"] and summary.get("wall_s"):
+        text += f"; {summary['frames'] / summary['wall_s']:.1f} frames/s wall clock (all included)"
+    if summary["median_ms_per_frame"]:
+        text += (
+            f"; processing {summary['median_ms_per_frame']:.1f} ms/frame median = {summary['fps']:.1f} fps "
+            "(decoding and writing excluded)"
+        )
+    return text
+
+
 def run(args: argparse.Namespace) -> int:
     if args.camera is not None and args.input:
         raise OptionError("give INPUT or --camera, not both")
@@ -66,12 +83,7 @@ def run(args: argparse.Namespace) -> int:
         partial_images=args.partial_images,
     )
     if not args.quiet and not args.json_progress:
-        ms = summary["median_ms_per_frame"]
-        print(
-            f"{summary['frames']} frames -> {args.out}/detections.jsonl"
-            + (f" ({ms:.1f} ms/frame median, {summary['fps']:.1f} fps)" if ms else ""),
-            file=sys.stderr,
-        )
+        print(closing_line(summary, args.out), file=sys.stderr)
     elif args.json_progress:
         print(
             json.dumps(

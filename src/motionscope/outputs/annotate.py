@@ -16,6 +16,13 @@ LABEL_COLOURS = {
 }
 
 
+def _text_extent(text: str, scale: float) -> tuple[int, int]:
+    """(height above the baseline, depth below it) of ``text`` as :func:`_text` draws it, outline included."""
+    outline = max(2, int(3 * scale))
+    (_, height), baseline = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, outline)
+    return height + outline, baseline + outline
+
+
 def _text(img: np.ndarray, text: str, org: tuple[int, int], colour, scale: float) -> None:
     cv2.putText(
         img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), max(2, int(3 * scale)), cv2.LINE_AA
@@ -31,6 +38,10 @@ def annotate_frame(image: np.ndarray, result: FrameResult) -> np.ndarray:
     h, w = out.shape[:2]
     scale = max(0.4, min(w, h) / 720)
     thick = max(1, int(round(2 * scale)))
+    cam = result.camera
+    header = f"frame {result.frame_name}  camera {cam.shift:.1f}px {cam.direction}"
+    header_y = int(22 * scale)
+    header_bottom = header_y + _text_extent(header, 0.55 * scale)[1]
     for det in result.detections:
         x1, y1, x2, y2 = (int(round(v)) for v in det.box)
         colour = LABEL_COLOURS.get(det.label, LABEL_COLOURS["unknown"])
@@ -51,13 +62,12 @@ def annotate_frame(image: np.ndarray, result: FrameResult) -> np.ndarray:
         tag = det.label if det.label != "unknown" else "moving"
         if det.track_id is not None:
             tag = f"#{det.track_id} {tag}"
-        _text(out, f"{tag} {det.score:.2f}", (x1, max(12, y1 - 6)), colour, 0.5 * scale)
-    cam = result.camera
-    _text(
-        out,
-        f"frame {result.frame_name}  camera {cam.shift:.1f}px {cam.direction}",
-        (8, int(22 * scale)),
-        (255, 255, 255),
-        0.55 * scale,
-    )
+        label = f"{tag} {det.score:.2f}"
+        above, _ = _text_extent(label, 0.5 * scale)
+        y = y1 - 6  # baseline just above the box
+        if y - above <= header_bottom:
+            # It would run into the frame header (or off the top): inside the box, below the header.
+            y = max(y1, header_bottom) + above + 2
+        _text(out, label, (x1, y), colour, 0.5 * scale)
+    _text(out, header, (8, header_y), (255, 255, 255), 0.55 * scale)
     return out

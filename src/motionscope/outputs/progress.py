@@ -8,7 +8,12 @@ import time
 
 
 class Progress:
-    """``mode`` is ``bar`` (only drawn when stderr is a terminal), ``json`` or ``quiet``."""
+    """``mode`` is ``bar`` (only drawn when stderr is a terminal), ``json`` or ``quiet``.
+
+    The bar's rate is frames done per second of wall-clock time since the start: decoding, the first
+    frame's warm-up and writing files included. It is lower than the ``fps`` of ``summary.json``, which
+    is 1000 / the median processing time of one frame (decoding and writing excluded).
+    """
 
     def __init__(self, mode: str = "bar", total: int | None = None, label: str = "frames"):
         self.mode = mode if mode != "bar" or sys.stderr.isatty() else "quiet"
@@ -42,9 +47,9 @@ class Progress:
             if self.total:
                 frac = min(1.0, self.count / self.total)
                 bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-                text = f"\r[{bar}] {self.count}/{self.total} {self.label} {rate:5.1f}/s"
+                text = f"\r[{bar}] {self.count}/{self.total} {self.label} {rate:5.1f}/s wall clock"
             else:
-                text = f"\r{self.count} {self.label} {rate:5.1f}/s"
+                text = f"\r{self.count} {self.label} {rate:5.1f}/s wall clock"
             sys.stderr.write(text)
             sys.stderr.flush()
 
