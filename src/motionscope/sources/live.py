@@ -7,6 +7,11 @@ whatever is newest when it is ready. Frames overwritten before the pipeline took
 and counted (:attr:`LiveSource.dropped_frames`). Frame indices count every frame read from the
 stream, so a dropped frame shows as a gap in the indices.
 
+A connection that breaks in the middle of a frame leaves a torn frame (the top decoded, the rest
+grey). For MJPEG streams the reader therefore takes the JPEG bytes from FFmpeg undecoded and decodes
+them itself, after checking the JPEG end marker: a torn frame is skipped and counted
+(``skipped_frames``, with a warning), never passed on. Other codecs are decoded by FFmpeg as before.
+
 When the stream breaks the reader reconnects with exponential back-off; after ``reconnect``
 consecutive failed attempts the source ends, keeping everything read so far. :meth:`LiveSource.close`
 (also called by the pipeline after Ctrl-C) stops the reader thread.
@@ -22,6 +27,7 @@ import cv2
 
 from ..errors import InputError
 from .base import FrameSource, SourceFrame, to_bgr8
+from .images import is_cut_short_jpeg
 from .video import frame_name
 
 #: How long OpenCV's FFmpeg back end may wait to open a stream / for the next packet. Bounded so that
@@ -116,6 +122,7 @@ class LiveSource(FrameSource):
         self._cap = _open_capture(target)
         if self._cap is None:
             raise InputError(f"cannot open {'camera' if isinstance(target, int) else 'stream'} {target}")
+        self._raw_mjpeg = self._take_raw_mjpeg(self._cap)
         fps = self._cap.get(cv2.CAP_PROP_FPS)
         self.fps = float(fps) if fps and fps > 0 else None
         self._pending: deque[SourceFrame] = deque()  # newest last; at most one when dropping
@@ -126,6 +133,28 @@ class LiveSource(FrameSource):
         self._reported_drops = False
 
     # -- reader thread -------------------------------------------------------------------------------
+
+    def _take_raw_mjpeg(self, cap: cv2.VideoCapture) -> bool:
+        """For an MJPEG network stream, ask FFmpeg for the JPEG bytes instead of decoded images."""
+        if isinstance(self.target, int):
+            return False  # a camera driver hands over whole frames
+        fourcc = int(cap.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little")
+        return fourcc == b"MJPG" and bool(cap.set(cv2.CAP_PROP_FORMAT, -1))
+
+    def _read(self) -> tuple[bool, object]:
+        """One frame from the stream: ``(True, image)``, ``(True, None)`` for a torn or undecodable
+        frame (skipped), or ``(False, None)`` when the stream broke or ended."""
+        if self._cap is None:
+            return False, None
+        ok, data = self._cap.read()
+        if not ok or data is None:
+            return False, None
+        if not self._raw_mjpeg:
+            return True, data
+        data = data.reshape(-1)
+        if is_cut_short_jpeg(data):
+            return True, None
+        return True, cv2.imdecode(data, cv2.IMREAD_COLOR)
 
     def _publish(self, frame: SourceFrame) -> None:
         with self._cond:
@@ -155,6 +184,7 @@ class LiveSource(FrameSource):
                 return None
             self._cap = _open_capture(self.target)
             if self._cap is not None:
+                self._raw_mjpeg = self._take_raw_mjpeg(self._cap)
                 self.reconnects += 1
                 return attempts
         return None
@@ -166,10 +196,17 @@ class LiveSource(FrameSource):
             while not self._stop.is_set():
                 if self.end is not None and index >= self.end:
                     return
-                ok, image = self._cap.read() if self._cap is not None else (False, None)
+                ok, image = self._read()
                 if self._stop.is_set():
                     return
-                if not ok or image is None:
+                if ok and image is None:
+                    # A torn frame (the connection broke inside it) or undecodable bytes: never passed on.
+                    if index >= self.start and (index - self.start) % self.step == 0:
+                        self.skipped_frames.append(index)
+                    self.warn(f"{self.target}: skipped frame {index} (cut short or undecodable)")
+                    index += 1
+                    continue
+                if not ok:
                     tried = self._reopen(attempts)
                     if tried is None:
                         if index and not self._stop.is_set():
