@@ -176,3 +176,17 @@ def test_a_broken_video_is_one_line_without_library_noise_unless_verbose(tmp_pat
     ]
     verbose = _cli_stderr(["detect", str(cut), "--verbose"], tmp_path)
     assert "moov atom not found" in verbose and verbose.splitlines()[-1] == quiet.strip()
+
+
+def test_the_readme_states_the_rules_the_code_applies():
+    from motionscope.sources import live, video
+    from motionscope.sources.images import MAX_UNREADABLE_FRACTION
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("### Reliability: what a run guarantees", 1)[1].split("\n## ", 1)[0]
+    section = " ".join(section.split())
+    assert f"more than {MAX_UNREADABLE_FRACTION:.0%} of the images in the requested range" in section
+    assert f"(up to {video.MAX_CORRUPT_RUN} in a row)" in section
+    assert f"stalls for {live.READ_TIMEOUT_MS / 1000:g} s" in section
+    assert f"back-off ({live.DEFAULT_RECONNECT} tries)" in section
+    assert "--partial-images" in section and "--verbose" in section
