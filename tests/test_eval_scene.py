@@ -34,3 +34,18 @@ def test_scene_then_eval_scene_scores_sky_and_road(tmp_path, capsys):
     assert report["images"] == 1
     assert report["iou"]["sky"] > 0.8 and report["iou"]["road"] > 0.5
     assert report["setting"]["recall"]["outdoor"] == 1.0
+
+
+def test_the_readme_counts_the_indoor_images_of_the_data():
+    # The README's note on the scene-parts indoor labels must match the (corrected) data.
+    import re
+    from pathlib import Path
+
+    from .conftest import require_data
+
+    index = json.loads((require_data("scene-parts") / "index.json").read_text())
+    indoor = sum(1 for v in index["images"].values() if v.get("setting") == "indoor")
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    stated = re.search(r"leaving (\d+) indoor images", readme)
+    assert stated is not None and int(stated.group(1)) == indoor
+    assert "without 5 doubtful labels" not in readme or "measured before the data was corrected" in readme
