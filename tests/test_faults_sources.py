@@ -8,7 +8,7 @@ frame other than the one it names, and the run ends with ``summary.json`` saying
 | --- | --- | --- |
 | unreadable images among good ones | test_corrupt_images_among_good_ones | skipped and named; other frames' results as without them |
 | an undecodable video frame | test_a_corrupt_video_frame | skipped and named; other frames' results as without it |
-| a network stream that stalls | test_a_stream_that_stalls | ends after the read timeout, every frame before the stall kept |
+| a network stream that stalls | test_a_stream_that_stalls | read timeout, then reconnect; every frame before the stall kept |
 | a network stream that drops mid-frame | test_a_stream_that_drops_mid_frame | reconnects; the torn frame never reaches the results |
 
 The streams are served by this file on 127.0.0.1 only, bounded in frames and seconds.
