@@ -172,6 +172,7 @@ def detect_to_folder(
     start: int = 0,
     end: int | None = None,
     step: int = 1,
+    partial_images: bool = False,
 ) -> dict[str, Any]:
     """Run ``settings`` over ``source_spec`` and write the result files into ``out_dir``.
 
@@ -184,7 +185,7 @@ def detect_to_folder(
     options and the input have been checked, so a mistyped option never costs the last results.
     """
     engine = Engine(settings)  # validates options before any file is touched
-    source = open_source(source_spec, start=start, end=end, step=step)
+    source = open_source(source_spec, start=start, end=end, step=step, partial_images=partial_images)
     out_dir = Path(out_dir)
     try:
         ensure_dir(out_dir)

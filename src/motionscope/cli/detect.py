@@ -22,6 +22,11 @@ def register(sub) -> None:
     p.add_argument("--camera", type=int, metavar="N", help="read from camera number N instead of INPUT")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     add_frame_range_options(p)
+    p.add_argument(
+        "--partial-images",
+        action="store_true",
+        help="use the part of a cut-short JPEG that still decodes (rest grey) instead of skipping it",
+    )
     add_pipeline_options(p)
     o = p.add_argument_group("outputs")
     o.add_argument("--masks", action="store_true", help="write DIR/masks/<frame>.png (255 = moving)")
@@ -34,6 +39,23 @@ def register(sub) -> None:
     q.add_argument("--quiet", action="store_true", help="no progress output")
     q.add_argument("--json-progress", action="store_true", help="progress as JSON lines on stderr")
     p.set_defaults(func=run)
+
+
+def closing_line(summary: dict, out: Path) -> str:
+    """The line ``detect`` ends with: where the results are, and both speeds, each saying what it counts.
+
+    The wall-clock rate is what the progress bar showed (everything, decoding and writing included); the
+    processing rate is ``summary.json``'s ``fps`` (1000 / median ms of one frame's processing).
+    """
+    text = f"{summary['frames']} frames -> {out}/detections.jsonl, {out}/summary.json"
+    if summary["frames"] and summary.get("wall_s"):
+        text += f"; {summary['frames'] / summary['wall_s']:.1f} frames/s wall clock (all included)"
+    if summary["median_ms_per_frame"]:
+        text += (
+            f"; processing {summary['median_ms_per_frame']:.1f} ms/frame median = {summary['fps']:.1f} fps "
+            "(decoding and writing excluded)"
+        )
+    return text
 
 
 def run(args: argparse.Namespace) -> int:
@@ -51,15 +73,17 @@ def run(args: argparse.Namespace) -> int:
         progress="quiet" if args.quiet else "json" if args.json_progress else "bar",
     )
     summary = detect_to_folder(
-        spec, args.out, settings, outputs, start=args.start, end=args.end, step=args.step
+        spec,
+        args.out,
+        settings,
+        outputs,
+        start=args.start,
+        end=args.end,
+        step=args.step,
+        partial_images=args.partial_images,
     )
     if not args.quiet and not args.json_progress:
-        ms = summary["median_ms_per_frame"]
-        print(
-            f"{summary['frames']} frames -> {args.out}/detections.jsonl"
-            + (f" ({ms:.1f} ms/frame median, {summary['fps']:.1f} fps)" if ms else ""),
-            file=sys.stderr,
-        )
+        print(closing_line(summary, args.out), file=sys.stderr)
     elif args.json_progress:
         print(
             json.dumps(
