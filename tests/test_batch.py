@@ -57,15 +57,22 @@ def clips(tmp_path) -> list[Path]:
 
 
 def test_folder_names_are_stems_made_unique_and_stable():
+    # Equal stems in different folders: the folders name them (many <clip>/video.mp4 -> the clip names).
     assert assign_folders(["x/clip.mp4", "y/clip.mp4", "z/clip.avi", "w/other.mp4"]) == [
-        "clip", "clip-2", "clip-3", "other",
+        "x", "y", "z", "other",
     ]  # fmt: skip
+    # Equal stems whose folders do not tell them apart: -2, -3 in input order.
+    assert assign_folders(["clip.mp4", "clip.avi", "a/x/clip.mp4", "b/x/clip.mp4"]) == [
+        "clip", "clip-2", "clip-3", "clip-4",
+    ]  # fmt: skip
+    # A folder name that is already taken by another input's stem still gets a suffix.
+    assert assign_folders(["x.mp4", "x/clip.mp4", "y/clip.mp4"]) == ["x", "x-2", "y"]
     # An earlier manifest keeps its assignment even when the order changes.
     previous = {os.path.abspath("y/clip.mp4"): "clip", os.path.abspath("x/clip.mp4"): "clip-2"}
     assert assign_folders(["x/clip.mp4", "y/clip.mp4", "v/clip.mp4"], previous) == [
         "clip-2",
         "clip",
-        "clip-3",
+        "v",
     ]
     assert input_stem("frames/seq01/") == "seq01"
     assert input_stem("data/*.png") == "data_.png"
@@ -78,8 +85,8 @@ def test_batch_writes_one_folder_per_input_and_a_manifest(tmp_path, clips, stand
     assert code == 1  # the broken input failed, the others did not
     manifest = read_manifest(out)
     by_folder = {e["folder"]: e for e in manifest["inputs"]}
-    assert set(by_folder) == {"clip", "clip-2", "other", "broken"}
-    for name in ("clip", "clip-2", "other"):
+    assert set(by_folder) == {"a", "b", "other", "broken"}  # a/clip.avi, b/clip.avi: named by folder
+    for name in ("a", "b", "other"):
         assert by_folder[name]["status"] == "done" and by_folder[name]["frames"] == 10
         summary = json.loads((out / name / "summary.json").read_text())
         assert summary["status"] == "done" and summary["frames"] == 10
@@ -97,14 +104,14 @@ def test_a_second_run_skips_done_inputs_and_redoes_unfinished_ones(tmp_path, cli
     out = tmp_path / "out"
     good = [str(p) for p in clips[:3]]
     run_batch(good, out, workers=2)
-    kept = (out / "clip" / "detections.jsonl").stat().st_mtime_ns
+    kept = (out / "a" / "detections.jsonl").stat().st_mtime_ns
     # "other" was interrupted last time: its summary says so, so it is redone.
     summary_path = out / "other" / "summary.json"
     summary_path.write_text(summary_path.read_text().replace('"status": "done"', '"status": "interrupted"'))
     result = run_batch(good, out, workers=2)
     status = {i.folder: (i.status, i.skipped) for i in result.items}
-    assert status == {"clip": ("done", True), "clip-2": ("done", True), "other": ("done", False)}
-    assert (out / "clip" / "detections.jsonl").stat().st_mtime_ns == kept
+    assert status == {"a": ("done", True), "b": ("done", True), "other": ("done", False)}
+    assert (out / "a" / "detections.jsonl").stat().st_mtime_ns == kept
     assert json.loads(summary_path.read_text())["status"] == "done"
     assert read_manifest(out)["throughput"]["videos_per_min"] > 0
 
@@ -185,8 +192,8 @@ def test_ray_engine_runs_the_same_function_and_retries_a_dead_worker(tmp_path, c
     marker = tmp_path / "ray-attempts"
 
     def crash_once(spec, out_dir, folder, options):
-        # Pickled by value into the Ray worker; the first attempt at clip-2 kills its worker process.
-        if folder == "clip-2" and not marker.exists():
+        # Pickled by value into the Ray worker; the first attempt at b/clip.avi kills its worker process.
+        if folder == "b" and not marker.exists():
             marker.write_text("died once")
             os._exit(1)
         return process_input(spec, out_dir, folder, options)
@@ -202,9 +209,9 @@ def test_ray_engine_runs_the_same_function_and_retries_a_dead_worker(tmp_path, c
             ray.shutdown()
     assert marker.exists()
     assert [(i.folder, i.status, i.frames) for i in result.items] == [
-        ("clip", "done", 10),
-        ("clip-2", "done", 10),
+        ("a", "done", 10),
+        ("b", "done", 10),
     ]
-    for name in ("clip", "clip-2"):
+    for name in ("a", "b"):
         assert json.loads((tmp_path / "out" / name / "summary.json").read_text())["status"] == "done"
     assert read_manifest(tmp_path / "out")["engine"] == "ray"

@@ -10,8 +10,10 @@ Every input runs through :func:`process_input`, the same function for both engin
 :class:`concurrent.futures.ProcessPoolExecutor`, one OpenCV thread per worker) and ``ray`` (Ray tasks,
 retried when a worker dies). An input whose ``OUT/<stem>/summary.json`` says ``"status": "done"`` is
 skipped on the next run; any other (error, interrupted, never finished) is redone from the start.
-Equal stems get ``-2``, ``-3``, ... in the order they first appear; the manifest remembers the
-assignment, so a later run with more inputs keeps every folder where it was.
+Inputs whose stems are equal are named after their parent folders instead when those differ
+(``clips/biker/video.mp4`` and ``clips/gull/video.mp4`` -> ``biker/``, ``gull/``); names still equal
+get ``-2``, ``-3``, ... in the order they first appear. The manifest remembers the assignment, so a later run with more inputs
+keeps every folder where it was.
 """
 
 from __future__ import annotations
@@ -119,20 +121,41 @@ def input_stem(spec: str) -> str:
     return stem[:80]
 
 
-def assign_folders(inputs: Sequence[str], previous: dict[str, str] | None = None) -> list[str]:
-    """One folder name per input: its stem, made unique with ``-2``, ``-3``... in input order.
+def _parent_stem(spec: str) -> str | None:
+    """The cleaned-up name of a file input's parent folder (``None`` for patterns, URLs, no parent)."""
+    text = spec.rstrip("/\\")
+    if STREAM_PREFIX.match(text) or any(ch in text for ch in "*?["):
+        return None
+    parent = re.sub(r"[^A-Za-z0-9._-]+", "_", Path(os.path.abspath(text)).parent.name).strip("._")
+    return parent[:80] or None
 
-    ``previous`` (input key -> folder, from an earlier manifest) keeps earlier assignments.
+
+def assign_folders(inputs: Sequence[str], previous: dict[str, str] | None = None) -> list[str]:
+    """One folder name per input: its stem, or its parent folder's name when stems are equal.
+
+    The parent folders' names are used for a group of equal stems when they tell every input of the
+    group apart (``a/video.mp4``, ``b/video.mp4`` -> ``a``, ``b``; ``clip.mp4``, ``clip.avi`` -> ``clip``,
+    ``clip-2``).
+    Names still equal are made unique with ``-2``, ``-3``... in input order. ``previous`` (input key
+    -> folder, from an earlier manifest) keeps earlier assignments.
     """
     previous = dict(previous or {})
     keys = [input_key(s) for s in inputs]
     used = {previous[k] for k in keys if k in previous}
+    parents_by_stem: dict[str, list[str | None]] = {}
+    for spec in inputs:
+        parents_by_stem.setdefault(input_stem(spec), []).append(_parent_stem(spec))
     folders: list[str] = []
     for spec, key in zip(inputs, keys, strict=True):
         if key in previous:
             folders.append(previous[key])
             continue
-        stem, name, n = input_stem(spec), input_stem(spec), 1
+        stem = input_stem(spec)
+        parents = parents_by_stem[stem]
+        if len(parents) > 1 and None not in parents and len(set(parents)) == len(parents):
+            # e.g. many <clip>/video.mp4: the folder names the clip ("video-7" would name nothing)
+            stem = _parent_stem(spec)
+        name, n = stem, 1
         while name in used:
             n += 1
             name = f"{stem}-{n}"
