@@ -12,13 +12,20 @@ def register(sub):
         "eval",
         help="score results (detections.jsonl and/or masks/*.png per sequence) against ground truth",
         description=(
-            "Score a results folder DIR/<seq>/{detections.jsonl,masks/*.png} against DAVIS-layout masks "
-            "(ROOT/Annotations/480p/<seq>) or box files (ROOT/<seq>/groundtruth.txt): J (mask IoU), box "
-            "recall/precision/F1 at IoU >= 0.5 and class accuracy."
+            "Score a results folder DIR/<seq>/{detections.jsonl,masks/*.png} (or one folder that detect "
+            "wrote) against DAVIS-layout masks (ROOT/Annotations/480p/<seq>) or box files "
+            "(ROOT/<seq>/groundtruth.txt, x,y,w,h; ROOT/<clip>/gt.txt, x1,y1,x2,y2, one target per clip): "
+            "J (mask IoU), box recall/precision/F1 at IoU >= 0.5 and class accuracy. Results folders are "
+            "matched to sequences by the input named in their summary.json, else by folder name."
         ),
     )
     p.add_argument("--gt", required=True, metavar="ROOT", help="ground-truth root folder")
-    p.add_argument("--pred", required=True, metavar="DIR", help="results folder, one sub-folder per sequence")
+    p.add_argument(
+        "--pred",
+        required=True,
+        metavar="DIR",
+        help="results folder: one sub-folder per sequence (batch), or one detect output folder",
+    )
     p.add_argument("--labels", metavar="FILE", help="labels.json (default: ROOT/labels.json if present)")
     p.add_argument(
         "--close",

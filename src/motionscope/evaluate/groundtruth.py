@@ -9,6 +9,10 @@ Two layouts are recognised under a ground-truth root ``ROOT``:
   ``k`` = line ``k + 1``. A line is ``x,y,w,h`` (top-left corner and size) or an 8-value polygon
   ``x1,y1,...,x4,y4`` reduced to its bounding box; commas, tabs or spaces separate the values. A line of
   NaN values, ``0,0,0,0``, zero width/height, or an empty line means "no object in this frame".
+* **Corner box files** (moving-camera-boxes): ``ROOT/<clip>/gt.txt`` beside ``ROOT/<clip>/video.mp4``,
+  one line per frame, frame ``k`` = line ``k + 1``: ``x1,y1,x2,y2`` in source pixels (corners, exclusive
+  end as everywhere in motionscope), or ``nan,nan,nan,nan`` where the target is hidden or out of view.
+  Only one target per clip is annotated; other moving things are not.
 
 Each sequence has at most one object per frame (the whole mask is one object).
 """
@@ -26,6 +30,8 @@ import numpy as np
 from ..errors import InputError
 
 BOX_FILE_NAMES = ("groundtruth.txt", "groundtruth_rect.txt")
+#: Per-clip box file with corner coordinates ``x1,y1,x2,y2`` (the moving-camera-boxes layout).
+CORNER_BOX_FILE_NAME = "gt.txt"
 _SPLIT = re.compile(r"[,\s;]+")
 
 
@@ -54,7 +60,7 @@ class GTSequence:
     ----------
     name : str
     kind : str
-        ``"mask"`` (DAVIS) or ``"box"`` (box file).
+        ``"mask"`` (DAVIS) or ``"box"`` (box file, either layout).
     frame_names : list of str
         Name of each frame (the annotation file's stem for DAVIS, ``%05d`` of the index for box files).
     mask_paths : list of Path
@@ -107,7 +113,31 @@ def parse_box_line(line: str, where: str) -> np.ndarray | None:
     return box
 
 
-def read_box_file(path: Path) -> list[np.ndarray | None]:
+def parse_corner_box_line(line: str, where: str) -> np.ndarray | None:
+    """One ``gt.txt`` line ``x1,y1,x2,y2`` -> ``[x1, y1, x2, y2]``, or ``None`` (NaN: target not visible)."""
+    text = line.strip()
+    if not text:
+        return None
+    parts = [p for p in _SPLIT.split(text) if p]
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise InputError(f"{where}: expected 4 numbers x1,y1,x2,y2, got {text[:60]!r}") from None
+    if len(vals) != 4:
+        raise InputError(f"{where}: expected 4 numbers x1,y1,x2,y2, got {len(vals)}")
+    if any(math.isnan(v) for v in vals):
+        return None
+    if any(math.isinf(v) for v in vals):
+        raise InputError(f"{where}: infinite coordinate")
+    box = np.array(vals, dtype=np.float64)
+    if box[2] <= box[0] or box[3] <= box[1]:
+        raise InputError(f"{where}: x2 <= x1 or y2 <= y1 in {text[:60]!r} (expected corners x1,y1,x2,y2)")
+    return box
+
+
+def read_box_file(path: Path, corners: bool = False) -> list[np.ndarray | None]:
+    """All boxes of a box file, one per line (``corners``: ``gt.txt`` lines, else ``x,y,w,h``/polygon)."""
+    parse = parse_corner_box_line if corners else parse_box_line
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
@@ -117,7 +147,7 @@ def read_box_file(path: Path) -> list[np.ndarray | None]:
     lines = text.splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
-    return [parse_box_line(line, f"{path}:{n}") for n, line in enumerate(lines, 1)]
+    return [parse(line, f"{path}:{n}") for n, line in enumerate(lines, 1)]
 
 
 def _davis_annotation_dir(root: Path) -> Path | None:
@@ -151,10 +181,10 @@ def load_ground_truth(root) -> dict[str, GTSequence]:
     for d in sorted(p for p in root.iterdir() if p.is_dir()):
         if d.name in seqs:
             continue
-        for fname in BOX_FILE_NAMES:
+        for fname in (CORNER_BOX_FILE_NAME, *BOX_FILE_NAMES):
             f = d / fname
             if f.is_file():
-                boxes = read_box_file(f)
+                boxes = read_box_file(f, corners=fname == CORNER_BOX_FILE_NAME)
                 seqs[d.name] = GTSequence(
                     name=d.name,
                     kind="box",
@@ -166,7 +196,7 @@ def load_ground_truth(root) -> dict[str, GTSequence]:
     if not seqs:
         raise InputError(
             f"no ground truth found in {root}: expected Annotations/480p/<seq>/*.png (DAVIS) "
-            f"or <seq>/groundtruth.txt (box files)"
+            f"or <seq>/groundtruth.txt or <clip>/gt.txt (box files)"
         )
     return seqs
 

@@ -1,9 +1,19 @@
-"""Reading a results folder: ``DIR/<seq>/detections.jsonl`` and/or ``DIR/<seq>/masks/<frame>.png``."""
+"""Reading a results folder: ``DIR/<seq>/detections.jsonl`` and/or ``DIR/<seq>/masks/<frame>.png``.
+
+Which ground-truth sequence a results folder belongs to (:func:`match_sequences`): the ``input`` that
+``summary.json`` records (what ``motionscope detect``/``batch`` was run on) names it when its file stem,
+folder name or parent folder name is a ground-truth sequence (``.../bear.mp4``, ``.../480p/bear/``,
+``.../biker/video.mp4``); otherwise the results folder's own name does. So a batch over
+``<clip>/video.mp4`` files, whose folders are not named after the clips, and a single ``detect`` output
+folder of any name are both scored against the right sequence.
+"""
 
 from __future__ import annotations
 
+import json
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePath
 
 import numpy as np
 
@@ -12,6 +22,7 @@ from ..results import FrameResult, read_jsonl
 
 JSONL_NAME = "detections.jsonl"
 MASKS_NAME = "masks"
+SUMMARY_NAME = "summary.json"
 
 
 @dataclass
@@ -22,6 +33,7 @@ class PredSequence:
     folder: Path
     jsonl: Path | None = None
     masks_dir: Path | None = None
+    input: str | None = None  # the input summary.json records, if any
     _by_name: dict[str, Path] = field(default_factory=dict, repr=False)
     _by_int: dict[int, Path] = field(default_factory=dict, repr=False)
     _frames: dict[int, FrameResult] | None = field(default=None, repr=False)
@@ -87,15 +99,77 @@ def _as_pred(folder: Path, name: str) -> PredSequence | None:
     if not (has_j or has_m):
         return None
     return PredSequence(
-        name=name, folder=folder, jsonl=jsonl if has_j else None, masks_dir=masks if has_m else None
+        name=name,
+        folder=folder,
+        jsonl=jsonl if has_j else None,
+        masks_dir=masks if has_m else None,
+        input=_recorded_input(folder),
     )
+
+
+def _recorded_input(folder: Path) -> str | None:
+    """The ``input`` of ``folder/summary.json``; ``None`` when there is no readable summary."""
+    try:
+        summary = json.loads((folder / SUMMARY_NAME).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    spec = summary.get("input") if isinstance(summary, dict) else None
+    return spec if isinstance(spec, str) and spec.strip() else None
+
+
+def input_names(spec: str) -> list[str]:
+    """Sequence names an input path can stand for, most specific first.
+
+    ``data/bear.mp4`` -> ``["bear", "data"]``; ``JPEGImages/480p/bear/`` -> ``["bear", "480p"]``;
+    ``clips/biker/video.mp4`` -> ``["video", "biker"]``.
+    """
+    path = PurePath(spec.rstrip("/\\"))
+    own = path.stem if path.suffix else path.name
+    return [n for n in (own, path.parent.name) if n and n not in (".", "..")]
+
+
+def match_sequences(
+    preds: dict[str, PredSequence], gt_names: Iterable[str]
+) -> tuple[dict[str, PredSequence], list[str]]:
+    """Assign results folders to ground-truth sequences (rules in the module docstring).
+
+    Returns ``(matched, ignored)``: ``matched`` maps a ground-truth name to its predictions (their
+    ``name`` set to it), ``ignored`` lists the results folders that match no sequence. Two folders that
+    match the same sequence are an :class:`InputError`, unless exactly one of them is named after it.
+    """
+    names = set(gt_names)
+    claims: dict[str, list[PredSequence]] = {}
+    ignored: list[str] = []
+    for folder_name, ps in preds.items():
+        candidates = input_names(ps.input) if ps.input else []
+        seq = next((n for n in candidates if n in names), None)
+        if seq is None and folder_name in names:
+            seq = folder_name
+        if seq is None:
+            ignored.append(folder_name)
+            continue
+        claims.setdefault(seq, []).append(ps)
+    matched: dict[str, PredSequence] = {}
+    for seq, group in claims.items():
+        if len(group) > 1:
+            named = [ps for ps in group if ps.folder.name == seq]
+            if len(named) != 1:
+                folders = ", ".join(str(ps.folder) for ps in group)
+                raise InputError(f"several results folders are for sequence {seq!r}: {folders}")
+            ignored.extend(ps.name for ps in group if ps is not named[0])
+            group = named
+        ps = group[0]
+        ps.name = seq
+        matched[seq] = ps
+    return matched, ignored
 
 
 def load_predictions(pred_dir) -> dict[str, PredSequence]:
     """Find every predicted sequence in a results folder.
 
     ``DIR/<seq>/detections.jsonl`` and/or ``DIR/<seq>/masks/*.png``; a ``DIR`` that itself holds
-    ``detections.jsonl`` or ``masks/`` is one sequence named after the folder.
+    ``detections.jsonl`` or ``masks/`` is one sequence (the folder ``detect`` wrote). Keys and names are
+    the folder names; :func:`match_sequences` then finds each one's ground-truth sequence.
     """
     d = Path(pred_dir)
     if not d.exists():

@@ -34,6 +34,19 @@ Box recall / precision / F1 (IoU >= 0.5)
     F1 = 2 TP / (2 TP + FP + FN) (= harmonic mean of the two); a figure whose denominator is 0 is null.
     Per-sequence figures use that sequence's sums.
 
+Overall recall, three ways
+    ``box_recall`` is the micro average above (all annotated frames of all sequences pooled, so a long
+    sequence weighs more); ``mean_sequence_recall`` is the mean of the per-sequence recalls over the
+    sequences with at least one scored ground-truth box (every sequence weighs the same);
+    ``sequences_at_zero_recall`` counts those sequences whose recall is 0 (no frame found).
+
+Box-file ground truth with one annotated target (``<clip>/gt.txt``, moving-camera-boxes)
+    A ``nan`` line (target hidden or out of view) has no ground-truth box: that frame adds nothing to
+    recall, and its predicted boxes are false positives, the same rule as an empty DAVIS mask. Only one
+    target per clip is annotated, so any other mover that is found (other people in a group, other
+    cars) is also a false positive: precision (and F1) is a lower bound and says little; recall of the
+    annotated target is the figure that means something. ``motionscope eval`` prints that warning.
+
 Class accuracy
     Fraction of true-positive boxes whose ``label`` is in the sequence's accepted labels (``accept``
     in ``labels.json``, ``{seq: {"label": ..., "accept": [...], "setting": ...}}``; ``ROOT/labels.json``
@@ -42,6 +55,10 @@ Class accuracy
     of ``unknown`` is wrong. Null when no TP qualifies.
 
 Sequences
+    A results folder is matched to a ground-truth sequence through the ``input`` its ``summary.json``
+    records (file stem, folder name, or parent folder name: ``.../biker/video.mp4`` is clip ``biker``),
+    else through its own folder name (see :mod:`.predictions`); ``DIR`` may be a parent of results
+    folders (``motionscope batch``) or one results folder (``motionscope detect``).
     Only sequences present in both the ground truth and the predictions are scored. Ground-truth
     sequences without predictions are listed as missing; with ``--strict`` they are scored as empty
     predictions (J 0, every ground-truth box a FN). Predicted sequences without ground truth are listed
@@ -61,7 +78,7 @@ import numpy as np
 from ..errors import InputError, OptionError
 from .groundtruth import GTSequence, load_ground_truth, load_labels, normalise_labels, read_mask
 from .metrics import boxes_from_mask, fill_boxes, mask_bbox, mask_iou, match_boxes
-from .predictions import PredSequence, load_predictions
+from .predictions import PredSequence, load_predictions, match_sequences
 
 IOU_THRESHOLD = 0.5
 
@@ -181,10 +198,31 @@ class EvalReport(BoxFigures):
     def class_accuracy(self) -> float | None:
         return _ratio(self._sum("label_correct"), self._sum("label_tp"))
 
+    def _recalls(self) -> list[float]:
+        return [s.box_recall for s in self.sequences if s.box_recall is not None]
+
+    @property
+    def mean_sequence_recall(self) -> float | None:
+        """Mean of the per-sequence recalls (sequences with a scored ground-truth box)."""
+        recalls = self._recalls()
+        return float(np.mean(recalls)) if recalls else None
+
+    @property
+    def sequences_at_zero_recall(self) -> list[str]:
+        """Sequences with scored ground-truth boxes of which none was found."""
+        return [s.name for s in self.sequences if s.box_recall == 0.0]
+
+    @property
+    def box_ground_truth(self) -> bool:
+        """True when some scored sequence has box-file ground truth (one annotated target per frame)."""
+        return any(s.gt_kind == "box" for s in self.sequences)
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "J": _rnd(self.J),
             "box_recall": _rnd(self.box_recall),
+            "mean_sequence_recall": _rnd(self.mean_sequence_recall),
+            "sequences_at_zero_recall": self.sequences_at_zero_recall,
             "box_precision": _rnd(self.box_precision),
             "box_f1": _rnd(self.box_f1),
             "class_accuracy": _rnd(self.class_accuracy),
@@ -302,7 +340,7 @@ def evaluate_run(
     if not 0.0 < thr <= 1.0:
         raise OptionError(f"IoU threshold must be in (0, 1], got {thr}")
     gts = load_ground_truth(gt_root)
-    preds = load_predictions(pred_dir)
+    preds, unmatched = match_sequences(load_predictions(pred_dir), gts)
     labels_source = None
     if labels is None:
         default = Path(gt_root) / "labels.json"
@@ -319,7 +357,7 @@ def evaluate_run(
 
     common = [s for s in gts if s in preds]
     missing = [s for s in gts if s not in preds]
-    ignored = [s for s in preds if s not in gts]
+    ignored = unmatched
     if not common:
         raise InputError(
             f"no sequence of {pred_dir} is in the ground truth {gt_root} "
@@ -430,6 +468,19 @@ def format_report(report: EvalReport) -> str:
     lines.append(
         "J = mean over sequences of mean frame mask IoU; box figures micro-averaged over all scored frames"
     )
+    if report.box_ground_truth:
+        zero = report.sequences_at_zero_recall
+        with_gt = len([s for s in report.sequences if s.box_recall is not None])
+        lines.append(
+            f"recall: micro {_fmt(report.box_recall, 0).strip()} (all annotated frames pooled), mean over "
+            f"sequences {_fmt(report.mean_sequence_recall, 0).strip()}, {len(zero)} of {with_gt} sequences "
+            f"at 0{': ' + ', '.join(zero) if zero else ''}"
+        )
+        lines.append(
+            "warning: box ground truth annotates one target per clip: other movers found (and any box in a "
+            "frame where the target is not visible) count as false positives, so precision and F1 are "
+            "lower bounds; recall is the figure that means something"
+        )
     if report.missing:
         verb = "scored as empty (--strict)" if st.get("strict") else "not scored (use --strict to count them)"
         lines.append(
