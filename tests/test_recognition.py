@@ -87,7 +87,7 @@ def test_recogniser_is_cheap_without_models():
 
     cv2.setNumThreads(1)
     frame = cv2.resize(_street(), (854, 480))
-    rec = Recogniser()
+    rec = Recogniser(RecogniserSettings(use_object_model=False))  # the heuristics alone
     dets = [Detection(box=(400, 200, 440, 330), track_id=1)]
     rec.recognise(frame, dets, CameraMotion())
     start = time.perf_counter()

@@ -8,10 +8,11 @@ Detectors and stages never read files or parse options.
 from __future__ import annotations
 
 import platform
+import sys
 import time
 from collections import deque
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,9 @@ from .profiles import build_detector, has_setting
 from .results import CameraMotion, FrameResult
 from .sources import FrameSource, SourceFrame, open_source
 
+#: ``--recogniser`` choices: the learned evidence on top of the heuristics, or the heuristics alone.
+RECOGNISERS = ("learned", "heuristics")
+
 #: Frames larger than this on their longer side are processed scaled down unless the user chose a size.
 AUTO_MAX_SIDE = 1920
 
@@ -40,7 +44,8 @@ class PipelineSettings:
     profile : str
         Profile name (``default``, ``thesis``).
     overrides : dict
-        Profile settings to change (``--set key=value``).
+        Profile settings to change (``--set key=value``); keys that are
+        :class:`~motionscope.recognition.recogniser.RecogniserSettings` fields go to the recogniser.
     pair_gap : int
         Compare frame t with frame t - pair_gap.
     resize : (width, height) or None
@@ -51,8 +56,12 @@ class PipelineSettings:
         OpenCV threads (1 = single-threaded, for benchmarks); None leaves OpenCV's default.
     recognise : bool
         Run the recognition stage (labels and scene) after detection.
+    recogniser : str
+        ``learned`` (the colour rules and case base with the packaged FastestDet's evidence) or
+        ``heuristics`` (the thesis's colour rules and case base alone).
     models_dir : str or None
-        Folder with optional learned models for recognition.
+        Folder with learned models for recognition: its FastestDet replaces the packaged one, its
+        ADE20K scene parser is added.
     figures : bool
         Ask the detector for figure data (thesis panels).
     """
@@ -64,6 +73,7 @@ class PipelineSettings:
     max_side: int | None = None
     threads: int | None = None
     recognise: bool = True
+    recogniser: str = "learned"
     models_dir: str | None = None
     figures: bool = False
 
@@ -78,6 +88,12 @@ class PipelineSettings:
             raise OptionError("give --resize or --max-side, not both")
         if self.threads is not None and self.threads < 0:
             raise OptionError(f"--threads must be >= 0, got {self.threads}")
+        if self.recogniser not in RECOGNISERS:
+            raise OptionError(
+                f"--recogniser: choose one of {', '.join(RECOGNISERS)}, got {self.recogniser!r}"
+            )
+        if self.recogniser == "heuristics" and self.models_dir is not None:
+            raise OptionError("--models adds learned models: it cannot go with --recogniser heuristics")
 
 
 @dataclass
@@ -90,12 +106,31 @@ class ProcessedFrame:
     mask: np.ndarray | None  # source-size uint8 mask, or None
 
 
+def _recogniser_keys() -> set[str]:
+    from .recognition.recogniser import RecogniserSettings
+
+    return {f.name for f in fields(RecogniserSettings)}
+
+
 def _make_recogniser(settings: PipelineSettings):
+    """The recogniser of ``settings``, with the ``--set`` keys that are its settings applied."""
     if not settings.recognise:
         return None
+    from .profiles._overrides import apply_overrides
     from .recognition.recogniser import Recogniser, RecogniserSettings
 
-    return Recogniser(RecogniserSettings(models_dir=settings.models_dir))
+    base = RecogniserSettings(
+        models_dir=settings.models_dir,
+        use_object_model=settings.recogniser == "learned",
+        use_scene_model=settings.recogniser == "learned",
+        threads=settings.threads or 0,
+    )
+    keys = _recogniser_keys()
+    overrides = {k: v for k, v in settings.overrides.items() if k in keys}
+    recogniser = Recogniser(apply_overrides(base, overrides))
+    for message in recogniser.warnings:
+        print(f"motionscope: warning: {message}", file=sys.stderr)
+    return recogniser
 
 
 class Pipeline:
@@ -111,7 +146,8 @@ class Pipeline:
     def __init__(self, settings: PipelineSettings | None = None):
         self.settings = settings or PipelineSettings()
         self.settings.validate()
-        overrides = dict(self.settings.overrides)
+        recogniser_keys = _recogniser_keys()
+        overrides = {k: v for k, v in self.settings.overrides.items() if k not in recogniser_keys}
         if self.settings.figures and has_setting(self.settings.profile, "figures"):
             overrides.setdefault("figures", True)  # the profile can draw its own panels
         self.detector = build_detector(self.settings.profile, overrides)
@@ -178,6 +214,11 @@ class Pipeline:
             timings.update(output.timings_ms)
             timings["detect"] = detect_ms
             if self.recogniser is not None:
+                # The object model runs every few frames: its own stage time (0 on the frames between),
+                # whose mean is its amortised cost; recognition includes it.
+                timings["learned"] = (
+                    self.recogniser.last_timings_ms.get("learned", 0.0) if reference is not None else 0.0
+                )
                 timings["recognition"] = recog_ms
             timings["total"] = prepare_ms + detect_ms + recog_ms
             result = FrameResult(
@@ -333,7 +374,7 @@ def detect_to_folder(
             "frames": frames,
             "skipped_frames": list(source.skipped_frames),
             "dropped_frames": getattr(source, "dropped_frames", 0),
-            "warnings": list(source.warnings),
+            "warnings": list(source.warnings) + list(getattr(pipeline.recogniser, "warnings", [])),
             "median_ms_per_frame": None if median is None else round(median, 3),
             "stages_median_ms": {k: round(v.median(), 3) for k, v in stage_ms.items()},
             "fps": None if not median else round(1000.0 / median, 2),

@@ -21,6 +21,9 @@ from ..errors import InputError
 from ..pipeline import Pipeline, PipelineSettings
 from ..sources import open_source
 
+#: Stages that run on some frames only, reported by their mean (amortised) cost as well.
+AMORTISED = ("learned", "recognition")
+
 #: fastMCD's time per 854x480 frame as a multiple of DIS ULTRAFAST (shared/baselines/fastmcd/README.md).
 FASTMCD_DIS_RATIO = 1.9
 
@@ -103,6 +106,10 @@ def bench_profile(
         for k, v in s.stages.items():
             stages.setdefault(k, []).extend(v)
     ratio = statistics.median(all_ms) / statistics.median(all_dis)
+    mean_dis = statistics.fmean(all_dis)
+    # A stage that runs every few frames (the learned object model) has a median near 0: its cost is its
+    # mean over all frames, set against DIS's mean on the same frames.
+    amortised = {k: round(statistics.fmean(v) / mean_dis, 3) for k, v in stages.items() if k in AMORTISED}
     per_seq_ratios = [s.summary()["ratio_to_dis"] for s in timings]
     return {
         "profile": settings.profile,
@@ -114,6 +121,10 @@ def bench_profile(
         "ratio_to_fastmcd": round(ratio / FASTMCD_DIS_RATIO, 3),
         "per_sequence_ratio_range": [min(per_seq_ratios), max(per_seq_ratios)],
         "stages_median_ms": {k: round(statistics.median(v), 3) for k, v in stages.items()},
+        "stages_mean_ms": {k: round(statistics.fmean(v), 3) for k, v in stages.items()},
+        "dis_mean_ms": round(mean_dis, 3),
+        "mean_ratio_to_dis": round(statistics.fmean(all_ms) / mean_dis, 3),
+        "amortised_ratio_to_dis": amortised,
         "sequences": [s.summary() for s in timings],
         "note": "single-threaded (cv2.setNumThreads(1)); pipeline time excludes decoding; DIS ULTRAFAST on the "
         "same gray frames at source size; first frames (warm-up) not timed",
@@ -135,6 +146,11 @@ def format_report(report: dict) -> str:
         f"median {report['median_ms']:.2f} ms/frame vs DIS ULTRAFAST {report['dis_median_ms']:.2f} ms: "
         f"{report['ratio_to_dis']:.2f}x DIS = {report['ratio_to_fastmcd']:.2f}x fastMCD (which is ~{FASTMCD_DIS_RATIO}x DIS)",
         "stages (median ms): " + ", ".join(f"{k} {v:.2f}" for k, v in report["stages_median_ms"].items()),
+        f"means: {report['mean_ratio_to_dis']:.2f}x DIS per frame (DIS {report['dis_mean_ms']:.2f} ms); amortised "
+        + ", ".join(
+            f"{k} {report['stages_mean_ms'][k]:.2f} ms = {v:.3f}x DIS"
+            for k, v in report["amortised_ratio_to_dis"].items()
+        ),
         report["note"],
     ]
     return "\n".join(lines)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..errors import OptionError
-from ..pipeline import PipelineSettings
+from ..pipeline import RECOGNISERS, PipelineSettings
 from ..profiles import profile_names
 
 
@@ -57,7 +57,19 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--threads", type=int, metavar="N", help="OpenCV threads (1 = single-threaded)")
     g.add_argument("--no-recognition", action="store_true", help="skip labelling objects and the scene")
-    g.add_argument("--models", metavar="DIR", help="folder with optional learned models (see docs)")
+    g.add_argument(
+        "--recogniser",
+        choices=RECOGNISERS,
+        default="learned",
+        help="learned (default): colour rules and case base with the packaged FastestDet detector's "
+        "evidence; heuristics: the thesis's colour rules and case base alone",
+    )
+    g.add_argument(
+        "--models",
+        metavar="DIR",
+        help="folder of learned models: its FastestDet replaces the packaged one, its ADE20K scene "
+        "parser (needs ai-edge-litert) is added (e.g. ../shared/models)",
+    )
 
 
 def settings_from_args(args: argparse.Namespace) -> PipelineSettings:
@@ -69,6 +81,7 @@ def settings_from_args(args: argparse.Namespace) -> PipelineSettings:
         max_side=args.max_side,
         threads=args.threads,
         recognise=not args.no_recognition,
+        recogniser=args.recogniser,
         models_dir=args.models,
         figures=bool(getattr(args, "figures", None)),
     )

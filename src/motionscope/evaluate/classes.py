@@ -7,8 +7,9 @@ dense flow of the mask's pixels minus the background's, with the background's as
 Its label counts as correct when it is in the sequence's ``accept`` set of ``labels.json``. This
 isolates the labelling (scene context, case base, optional learned evidence) from detection quality.
 
-Run it with ``python -m motionscope.evaluate.classes [--models DIR] [--data DIR] [--step N] [--motion]``;
-it prints per-sequence and overall accuracy.
+Run it with ``python -m motionscope.evaluate.classes [--heuristics] [--models DIR] [--data DIR] [--step N]
+[--motion]``; it prints per-sequence and overall accuracy. ``--data`` may also be a folder of clips with
+box ground truth (``<clip>/video.mp4`` and ``gt.txt``, moving-camera-boxes): :func:`evaluate_box_clip_classes`.
 """
 
 from __future__ import annotations
@@ -76,15 +77,18 @@ class ClassAccuracy:
     step : int
         Every ``step``-th annotated frame was scored.
     models_dir : str or None
-        Models folder used (None: colour rules and case base only).
+        Models folder used (None: the packaged FastestDet, or nothing with ``learned=False``).
     motion : bool
         Whether the boxes carried ground-truth motion.
+    learned : bool
+        Whether the learned object model was used (False: colour rules and case base only).
     """
 
     sequences: list[SequenceClassScore]
     step: int
     models_dir: str | None = None
     motion: bool = False
+    learned: bool = True
 
     @property
     def correct(self) -> int:
@@ -109,7 +113,11 @@ class ClassAccuracy:
         """The same result restricted to the named sequences (for held-out reporting)."""
         wanted = set(names)
         return ClassAccuracy(
-            [s for s in self.sequences if s.name in wanted], self.step, self.models_dir, self.motion
+            [s for s in self.sequences if s.name in wanted],
+            self.step,
+            self.models_dir,
+            self.motion,
+            self.learned,
         )
 
 
@@ -181,18 +189,28 @@ def ground_truth_motion(
     return (float(own[0]), float(own[1])), float(np.hypot(*camera)) / s
 
 
-def default_recogniser_factory(models_dir: str | None, step: int = 1) -> Callable[[], object]:
-    """A factory of fresh recognisers that look at the scene on every frame and do not smooth labels.
+def default_recogniser_factory(
+    models_dir: str | None, step: int = 1, learned: bool = True
+) -> Callable[[], object]:
+    """A factory of fresh recognisers that look at every frame afresh and do not smooth labels.
 
-    Smoothing is off so that every scored frame is a decision of its own. The box shape over the
-    track (``track_aspect``) covers the same stretch of video as in the pipeline: the default
-    ``shape_window`` frames, of which the recogniser sees every ``step``-th.
+    Smoothing is off, and the scene and the object model run on every frame given, so that every
+    scored frame is a decision of its own. The box shape over the track (``track_aspect``) covers the
+    same stretch of video as in the pipeline: the default ``shape_window`` frames, of which the
+    recogniser sees every ``step``-th. ``learned=False``: colour rules and case base alone.
     """
     from ..recognition.recogniser import Recogniser, RecogniserSettings
 
     window = max(1, round(RecogniserSettings.shape_window / max(step, 1)))
     settings = RecogniserSettings(
-        models_dir=models_dir, scene_every_n_frames=1, smoothing_window=1, shape_window=window
+        models_dir=models_dir,
+        scene_every_n_frames=1,
+        smoothing_window=1,
+        shape_window=window,
+        use_object_model=learned,
+        use_scene_model=False,
+        object_every_n_frames=1,
+        object_min_gap=1,
     )
 
     def make():
@@ -208,6 +226,7 @@ def evaluate_object_classes(
     sequences: Sequence[str] | None = None,
     recogniser_factory: Callable[[], object] | None = None,
     motion: bool = False,
+    learned: bool = True,
 ) -> ClassAccuracy:
     """Label the ground-truth box of every ``step``-th frame and score it against ``labels.json``.
 
@@ -217,7 +236,7 @@ def evaluate_object_classes(
         DAVIS folder with ``JPEGImages/480p``, ``Annotations/480p`` and ``labels.json``; default
         :func:`default_davis_root`.
     models_dir : path, optional
-        Models folder for learned evidence (FastestDet); None = heuristics alone.
+        Models folder whose FastestDet replaces the packaged one; None = the packaged one.
     step : int
         Score frames 0, step, 2*step, ... of each sequence.
     sequences : sequence of str, optional
@@ -229,6 +248,8 @@ def evaluate_object_classes(
         Give each box the own motion and camera shift of :func:`ground_truth_motion` (flow to the next
         annotated frame, or from the previous one on the last), so that the motion cases can fire;
         False: no motion, as before.
+    learned : bool
+        Use the learned object model (False: colour rules and case base alone).
 
     Returns
     -------
@@ -243,7 +264,7 @@ def evaluate_object_classes(
     if unknown:
         raise InputError(f"sequences not in {root / 'labels.json'}: {', '.join(unknown)}")
     models = str(models_dir) if models_dir is not None else None
-    factory = recogniser_factory or default_recogniser_factory(models, step)
+    factory = recogniser_factory or default_recogniser_factory(models, step, learned)
     results = []
     for name in names:
         accept = tuple(sorted(labels[name]["accept"]))
@@ -276,12 +297,68 @@ def evaluate_object_classes(
             score.correct += label in accept
             score.predicted[label] = score.predicted.get(label, 0) + 1
         results.append(score)
-    return ClassAccuracy(results, step, models, motion)
+    return ClassAccuracy(results, step, models, motion, learned)
+
+
+def evaluate_box_clip_classes(
+    root: str | Path,
+    models_dir: str | Path | None = None,
+    step: int = 5,
+    sequences: Sequence[str] | None = None,
+    recogniser_factory: Callable[[], object] | None = None,
+    learned: bool = True,
+) -> ClassAccuracy:
+    """:func:`evaluate_object_classes` for clips with box ground truth (moving-camera-boxes).
+
+    ``root/<clip>/video.mp4`` with ``root/<clip>/gt.txt`` (one ``x1,y1,x2,y2`` line per frame, NaN
+    where the target is not visible) and ``root/labels.json``. The annotated box of every ``step``-th
+    frame where the target is visible is labelled as one track, without motion.
+    """
+    from .groundtruth import CORNER_BOX_FILE_NAME, read_box_file
+
+    if step < 1:
+        raise InputError(f"step must be >= 1, got {step}")
+    root = Path(root)
+    labels = load_labels(root / "labels.json")
+    names = sorted(labels) if sequences is None else list(sequences)
+    unknown = [n for n in names if n not in labels]
+    if unknown:
+        raise InputError(f"sequences not in {root / 'labels.json'}: {', '.join(unknown)}")
+    models = str(models_dir) if models_dir is not None else None
+    factory = recogniser_factory or default_recogniser_factory(models, step, learned)
+    results = []
+    for name in names:
+        boxes = read_box_file(root / name / CORNER_BOX_FILE_NAME, corners=True)
+        video = root / name / "video.mp4"
+        capture = cv2.VideoCapture(str(video))
+        if not capture.isOpened():
+            raise InputError(f"cannot open {video}")
+        score = SequenceClassScore(name, tuple(sorted(labels[name]["accept"])))
+        recogniser = factory()
+        try:
+            for index, box in enumerate(boxes):
+                ok, frame = capture.read()
+                if not ok:
+                    break
+                if index % step or box is None:
+                    continue
+                detection = Detection(box=tuple(float(v) for v in box), track_id=1)
+                label = recogniser.recognise(frame, [detection], CameraMotion())[0][0].label
+                score.frames += 1
+                score.correct += label in score.accept
+                score.predicted[label] = score.predicted.get(label, 0) + 1
+        finally:
+            capture.release()
+        results.append(score)
+    return ClassAccuracy(results, step, models, False, learned)
 
 
 def format_class_report(result: ClassAccuracy) -> str:
     """Per-sequence and overall accuracy as aligned text lines."""
-    source = f"models {result.models_dir}" if result.models_dir else "heuristics alone"
+    if not result.learned:
+        source = "heuristics alone"
+    else:
+        source = f"FastestDet from {result.models_dir}" if result.models_dir else "packaged FastestDet"
     if result.motion:
         source += ", with ground-truth motion"
     lines = [f"object classes on ground-truth boxes, every {result.step}th frame, {source}"]
@@ -303,8 +380,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m motionscope.evaluate.classes",
         description="Object-class accuracy of the recogniser on DAVIS ground-truth boxes.",
     )
-    parser.add_argument("--models", metavar="DIR", help="models folder (adds FastestDet evidence)")
-    parser.add_argument("--data", metavar="DIR", help="DAVIS folder (default: the shared data)")
+    parser.add_argument(
+        "--models", metavar="DIR", help="models folder whose FastestDet replaces the packaged one"
+    )
+    parser.add_argument(
+        "--heuristics", action="store_true", help="colour rules and case base alone (no learned evidence)"
+    )
+    parser.add_argument(
+        "--data",
+        metavar="DIR",
+        help="DAVIS folder, or clips with <clip>/video.mp4 and gt.txt (default: the shared DAVIS train)",
+    )
     parser.add_argument("--step", type=int, default=5, help="score every Nth frame (default 5)")
     parser.add_argument("--sequences", metavar="A,B", help="comma-separated sequences (default: all)")
     parser.add_argument(
@@ -313,14 +399,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="give each box the own motion measured with dense flow (default: no motion)",
     )
     args = parser.parse_args(argv)
+    sequences = args.sequences.split(",") if args.sequences else None
     try:
-        result = evaluate_object_classes(
-            args.data,
-            args.models,
-            args.step,
-            args.sequences.split(",") if args.sequences else None,
-            motion=args.motion,
-        )
+        if args.data and any(Path(args.data).glob("*/gt.txt")):
+            if args.motion:
+                raise InputError("--motion needs DAVIS masks; box clips are labelled without motion")
+            result = evaluate_box_clip_classes(
+                args.data, args.models, args.step, sequences, learned=not args.heuristics
+            )
+        else:
+            result = evaluate_object_classes(
+                args.data, args.models, args.step, sequences, motion=args.motion, learned=not args.heuristics
+            )
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -15,6 +15,8 @@ models folder is given:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 
 import cv2
@@ -179,29 +181,90 @@ def decode_fastestdet(
     return out
 
 
+#: Runtimes :class:`FastestDetector` can run the network with.
+RUNTIMES = ("onnxruntime", "opencv")
+
+
+def packaged_fastestdet() -> Traversable:
+    """The FastestDet folder shipped inside the package (``FastestDet.onnx``, ``coco.names``, ``LICENSE.md``)."""
+    return resources.files("motionscope").joinpath("data", "fastestdet")
+
+
 class FastestDetector:
-    """FastestDet COCO detector run through ``cv2.dnn`` (input 352x352 BGR in [0, 1])."""
+    """FastestDet COCO detector (input 352x352 BGR in [0, 1]; output 1x85x22x22).
+
+    Parameters
+    ----------
+    model_dir : path, optional
+        Folder with ``FastestDet.onnx`` and ``coco.names``; default the copy shipped in the package
+        (:func:`packaged_fastestdet`), so nothing needs downloading.
+    threshold : float
+        Score threshold of :func:`decode_fastestdet`.
+    runtime : {"onnxruntime", "opencv"}
+        ``onnxruntime`` (default: 8 ms a forward on one thread here, against 28-74 ms with OpenCV 4.14's
+        ``cv2.dnn``, same frames, same run; README) or ``cv2.dnn`` (needs nothing beyond OpenCV).
+    threads : int, optional
+        onnxruntime intra-op threads (None or 0: onnxruntime's default, all cores).
+    """
 
     input_size = 352
 
-    def __init__(self, model_dir: str | Path, threshold: float = 0.3) -> None:
-        model_dir = Path(model_dir)
-        onnx = model_dir / "FastestDet.onnx"
-        names = model_dir / "coco.names"
+    def __init__(
+        self,
+        model_dir: str | Path | None = None,
+        threshold: float = 0.3,
+        runtime: str = "onnxruntime",
+        threads: int | None = None,
+    ) -> None:
+        if runtime not in RUNTIMES:
+            raise InputError(f"unknown FastestDet runtime {runtime!r}; choose one of: {', '.join(RUNTIMES)}")
+        folder = packaged_fastestdet() if model_dir is None else Path(model_dir)
+        onnx = folder.joinpath("FastestDet.onnx")
+        names = folder.joinpath("coco.names")
         if not onnx.is_file() or not names.is_file():
-            raise InputError(f"{model_dir}: FastestDet.onnx and coco.names are needed for FastestDet")
-        try:
-            self.net = cv2.dnn.readNetFromONNX(str(onnx))
-        except cv2.error as exc:
-            raise InputError(f"cannot load {onnx}: {str(exc).strip().splitlines()[-1]}") from None
+            raise InputError(f"{folder}: FastestDet.onnx and coco.names are needed for FastestDet")
+        model = onnx.read_bytes()
+        self.runtime = runtime
+        self.source = str(folder)
         self.names = [n.strip() for n in names.read_text(encoding="utf-8").splitlines() if n.strip()]
         self.threshold = threshold
+        if runtime == "onnxruntime":
+            try:
+                import onnxruntime
+            except ImportError:
+                raise InputError(
+                    "FastestDet's onnxruntime runtime needs the onnxruntime package "
+                    "(pip install onnxruntime), or --set object_runtime=opencv"
+                ) from None
+            options = onnxruntime.SessionOptions()
+            if threads:
+                options.intra_op_num_threads = int(threads)
+                options.inter_op_num_threads = 1
+            try:
+                self.session = onnxruntime.InferenceSession(
+                    model, options, providers=["CPUExecutionProvider"]
+                )
+            except Exception as exc:  # onnxruntime raises its own exception types
+                raise InputError(f"cannot load {onnx}: {str(exc).strip().splitlines()[-1]}") from None
+            self._input = self.session.get_inputs()[0].name
+        else:
+            try:
+                self.net = cv2.dnn.readNetFromONNX(np.frombuffer(model, np.uint8))
+            except cv2.error as exc:
+                raise InputError(f"cannot load {onnx}: {str(exc).strip().splitlines()[-1]}") from None
+
+    def forward(self, bgr: np.ndarray) -> np.ndarray:
+        """The raw ``1x85x22x22`` output for a BGR uint8 frame (squashed to the square input)."""
+        size = (self.input_size, self.input_size)
+        blob = cv2.dnn.blobFromImage(bgr, 1.0 / 255.0, size, swapRB=False, crop=False)
+        if self.runtime == "onnxruntime":
+            return self.session.run(None, {self._input: blob})[0]
+        self.net.setInput(blob)
+        return self.net.forward()
 
     def detect(self, bgr: np.ndarray) -> list[LearnedBox]:
         """Objects in a BGR uint8 frame, in its pixels, best first."""
-        blob = cv2.resize(bgr, (self.input_size, self.input_size)).astype(np.float32) / 255.0
-        self.net.setInput(blob.transpose(2, 0, 1)[None])
-        out = self.net.forward()
+        out = self.forward(bgr)
         return decode_fastestdet(out[0], (bgr.shape[1], bgr.shape[0]), self.names, self.threshold)
 
 
@@ -226,6 +289,168 @@ def box_evidence(box, learned: list[LearnedBox], min_relative_area: float = 0.08
         support = lb.score * (inter / barea) * min(1.0, barea / area) ** 0.5
         evidence[lb.label] = max(evidence[lb.label], support)
     return evidence
+
+
+def object_crop(
+    frame_size: tuple[int, int], box, context: float = 1.5, min_side: int = 64
+) -> tuple[int, int, int, int]:
+    """The square window around ``box`` that the object detector looks at, in frame pixels.
+
+    The window is ``context`` times the box's longer side (at least ``min_side``), centred on the box
+    and shifted, not shrunk, to stay inside the frame where it fits. A square keeps the object's
+    aspect ratio through the detector's square input (a whole 16:9 frame squashed into it makes
+    people broad enough to pass for dogs), and a small object fills the input instead of a few cells
+    of its 22x22 grid.
+
+    Parameters
+    ----------
+    frame_size : (width, height)
+    box : (x1, y1, x2, y2)
+    context, min_side : float, int
+
+    Returns
+    -------
+    (x1, y1, x2, y2) : int
+        Integer window inside the frame.
+    """
+    width, height = frame_size
+    x1, y1, x2, y2 = box
+    side = max(max(x2 - x1, y2 - y1) * context, min_side)
+    side_x, side_y = min(side, width), min(side, height)
+    cx, cy = (x1 + x2) / 2, (y1 + y2) / 2
+    left = min(max(cx - side_x / 2, 0.0), width - side_x)
+    top = min(max(cy - side_y / 2, 0.0), height - side_y)
+    return int(round(left)), int(round(top)), int(round(left + side_x)), int(round(top + side_y))
+
+
+def shift_boxes(boxes: list[LearnedBox], dx: float, dy: float) -> list[LearnedBox]:
+    """``boxes`` moved by ``(dx, dy)`` (crop pixels -> frame pixels)."""
+    return [
+        LearnedBox(
+            (b.box[0] + dx, b.box[1] + dy, b.box[2] + dx, b.box[3] + dy), b.coco_name, b.label, b.score
+        )
+        for b in boxes
+    ]
+
+
+class TrackObjectEvidence:
+    """Which track the object detector looks at next, and each track's learned evidence in between.
+
+    A forward of FastestDet costs about one DIS ULTRAFAST flow (8 ms here), far too much for every
+    frame, and an object's class does not change from frame to frame. So the detector runs at most
+    once every ``min_gap`` frames, which bounds its amortised cost at one forward per ``min_gap``
+    frames whatever the tracker does, and each run looks at one track, through its square crop
+    (:func:`object_crop`). The track chosen is, first, one without evidence of its own (new, without
+    a track id, or whose box no longer overlaps the box its evidence was measured on: IoU below
+    ``same_box_iou``, as when two tracks merge), the largest first; otherwise the track whose evidence
+    is the oldest once it is ``every_n_frames`` old. A track's evidence is the mean of its
+    :func:`box_evidence` over its last ``history`` runs, so one missed forward (motion blur, a partly
+    hidden object) does not flip a label; a detection without evidence of its own is matched against
+    the boxes of the last run.
+
+    Parameters
+    ----------
+    every_n_frames : int
+        Refresh stride of a track's evidence (frames).
+    min_gap : int
+        Fewest frames between two runs.
+    history : int
+        Runs averaged per track.
+    same_box_iou : float
+        A track's box that overlaps the box of its last run less than this has no evidence of its own.
+    forget_after : int
+        Frames after which a track no longer seen is forgotten.
+    """
+
+    def __init__(
+        self,
+        every_n_frames: int = 8,
+        min_gap: int = 4,
+        history: int = 3,
+        same_box_iou: float = 0.5,
+        forget_after: int = 60,
+    ):
+        self.every_n_frames = max(int(every_n_frames), 1)
+        self.min_gap = max(int(min_gap), 1)
+        self.history = max(int(history), 1)
+        self.same_box_iou = same_box_iou
+        self.forget_after = forget_after
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every track and the last run (between sources)."""
+        self._tracks: dict[int, list[dict[str, float]]] = {}
+        self._run_box: dict[int, tuple[float, float, float, float]] = {}
+        self._run_frame: dict[int, int] = {}
+        self._run_count: dict[int, int] = {}
+        self._seen: dict[int, int] = {}
+        self._last_run: int | None = None
+        self._last_boxes: list[LearnedBox] | None = None
+
+    def _stale(self, detection) -> bool:
+        """Whether the detection has no evidence of its own: no track, a new track, or a changed box."""
+        track = detection.track_id
+        if track is None or track not in self._tracks:
+            return True
+        return _iou(detection.box, self._run_box[track]) < self.same_box_iou
+
+    def choose(self, frame_number: int, detections):
+        """The detection to run the detector on in this frame (numbered from 0), or None."""
+        if not detections or (self._last_run is not None and frame_number - self._last_run < self.min_gap):
+            return None
+        stale = [d for d in detections if self._stale(d)]
+        if stale:
+            return max(stale, key=lambda d: d.width * d.height)
+        age, oldest = max((frame_number - self._run_frame[d.track_id], i) for i, d in enumerate(detections))
+        return detections[oldest] if age >= self.every_n_frames else None
+
+    def update(self, frame_number: int, detections, learned: list[LearnedBox]) -> None:
+        """Record a run that looked at ``detections`` (the chosen one, or all in a whole-frame run).
+
+        ``learned`` are the boxes found, in frame pixels.
+        """
+        self._last_run = frame_number
+        self._last_boxes = learned
+        for detection in detections:
+            track = detection.track_id
+            if track is None:
+                continue
+            runs = self._tracks.setdefault(track, [])
+            if track in self._run_box and _iou(detection.box, self._run_box[track]) < self.same_box_iou:
+                runs.clear()  # a different object under the same id: the old evidence is not this one's
+            runs.append(box_evidence(detection.box, learned))
+            del runs[: -self.history]
+            self._run_box[track] = tuple(detection.box)
+            self._run_frame[track] = frame_number
+            self._run_count[track] = self._run_count.get(track, 0) + 1
+
+    def runs(self, detection) -> int:
+        """How many runs have looked at this detection's track (0 for a new or untracked one)."""
+        return 0 if self._stale(detection) else self._run_count.get(detection.track_id, 0)
+
+    def evidence(self, frame_number: int, detection) -> dict[str, float] | None:
+        """The learned evidence for one detection (None before the detector first ran)."""
+        track = detection.track_id
+        if track is not None:
+            self._seen[track] = frame_number
+            if frame_number % 32 == 0:  # forget tracks gone for a while (bounded memory on live streams)
+                for old in [t for t, f in self._seen.items() if frame_number - f > self.forget_after]:
+                    for table in (self._seen, self._tracks, self._run_box, self._run_frame, self._run_count):
+                        table.pop(old, None)
+            runs = self._tracks.get(track)
+            if runs and not self._stale(detection):
+                return {k: sum(r[k] for r in runs) / len(runs) for k in runs[0]}
+        if self._last_boxes is None:
+            return None
+        return box_evidence(detection.box, self._last_boxes)
+
+
+def _iou(a, b) -> float:
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
 
 
 @dataclass(frozen=True)
@@ -440,23 +665,50 @@ def sky_holes_to_tree(part_map: np.ndarray, max_area: float = 0.02) -> np.ndarra
     return out
 
 
-def load_object_detector(models_dir: str | Path | None) -> FastestDetector | None:
-    """FastestDet from ``models_dir/fastestdet`` (or ``models_dir`` itself); None without a folder."""
+def object_model_folder(models_dir: str | Path | None) -> Path | None:
+    """The folder of ``models_dir`` holding FastestDet (``models_dir/fastestdet`` or ``models_dir``), or None."""
     if models_dir is None:
         return None
     root = Path(models_dir)
-    sub = root / "fastestdet"
-    return FastestDetector(sub if sub.is_dir() else root)
+    for folder in (root / "fastestdet", root):
+        if (folder / "FastestDet.onnx").is_file():
+            return folder
+    return None
 
 
-def load_scene_parser(models_dir: str | Path | None, model_alone: bool = False) -> AdeSceneParser | None:
+def scene_model_folder(models_dir: str | Path | None) -> Path | None:
+    """The folder of ``models_dir`` holding the ADE20K parser, or None."""
+    if models_dir is None:
+        return None
+    root = Path(models_dir)
+    for folder in (root / "deeplabv3-mnv2-ade20k", root):
+        if (folder / "deeplabv3_mobilenetv2_ade20k.tflite").is_file():
+            return folder
+    return None
+
+
+def load_object_detector(
+    models_dir: str | Path | None = None, runtime: str = "onnxruntime", threads: int | None = None
+) -> FastestDetector:
+    """FastestDet from ``models_dir`` when it has one (:func:`object_model_folder`), else the packaged copy."""
+    return FastestDetector(object_model_folder(models_dir), runtime=runtime, threads=threads)
+
+
+def load_scene_parser(
+    models_dir: str | Path | None, model_alone: bool = False, num_threads: int = 1
+) -> AdeSceneParser | None:
     """ADE20K parser from ``models_dir/deeplabv3-mnv2-ade20k`` (or ``models_dir``); None without a folder.
 
     ``model_alone`` leaves out the combination with the colour rules' texture (:class:`SceneFusion`),
-    so the model's own map can be measured.
+    so the model's own map can be measured. Raises :class:`~motionscope.errors.InputError` when the
+    model files are missing or ``ai-edge-litert`` is not installed.
     """
     if models_dir is None:
         return None
     root = Path(models_dir)
     sub = root / "deeplabv3-mnv2-ade20k"
-    return AdeSceneParser(sub if sub.is_dir() else root, fusion=None if model_alone else SceneFusion())
+    return AdeSceneParser(
+        sub if sub.is_dir() else root,
+        num_threads=num_threads,
+        fusion=None if model_alone else SceneFusion(),
+    )

@@ -1,18 +1,24 @@
 """Recognition stage: scene, setting and a label for every detection (thesis 3.8-3.9.1, 4.2-4.3).
 
-Puts together colour measurement and scene parts (:mod:`.scene`), the case base (:mod:`.cases`) and,
-when a models folder is given, learned evidence (:mod:`.learned`). It is cheap without models: the scene
-map is computed at 160 px width and refreshed only every ``scene_every_n_frames`` frames (scenes change
-slowly compared with objects), and the case base is a handful of comparisons per detection.
+Puts together colour measurement and scene parts (:mod:`.scene`), the case base (:mod:`.cases`) and
+learned evidence (:mod:`.learned`): by default the FastestDet detector shipped in the package, run on
+one track's square crop at a time, a new track first, each track again every ``object_every_n_frames``
+frames, never more than once every ``object_min_gap`` frames (:class:`~.learned.TrackObjectEvidence`);
+a models folder can replace it and add the ADE20K scene
+parser. ``use_object_model=False`` leaves the thesis's colour rules and case base alone. The scene map is
+computed at 160 px width and refreshed only every ``scene_every_n_frames`` frames (scenes change slowly
+compared with objects), and the case base is a handful of comparisons per detection.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError, OptionError
 from ..results import CameraMotion, Detection
 from .cases import (
     CaseBase,
@@ -23,8 +29,19 @@ from .cases import (
     load_case_base,
 )
 from .colour import ColourThresholds, load_colour_thresholds
-from .learned import box_evidence, load_object_detector, load_scene_parser
+from .learned import (
+    RUNTIMES,
+    TrackObjectEvidence,
+    load_object_detector,
+    load_scene_parser,
+    object_crop,
+    scene_model_folder,
+    shift_boxes,
+)
 from .scene import SceneResult, SceneRules, part_shares, recognise_scene, upsample_map
+
+#: What the object detector looks at in one run (``RecogniserSettings.object_view``).
+OBJECT_VIEWS = ("crop", "frame", "alternate")
 
 
 @dataclass(frozen=True)
@@ -34,15 +51,33 @@ class RecogniserSettings:
     Attributes
     ----------
     models_dir : str or None
-        Folder holding ``fastestdet/`` and/or ``deeplabv3-mnv2-ade20k/``; None = colour rules only.
+        Folder holding ``fastestdet/`` and/or ``deeplabv3-mnv2-ade20k/``: its FastestDet replaces the
+        packaged one, its ADE20K parser is added. None = the packaged FastestDet only.
     scene_every_n_frames : int
-        Recompute the scene map every this many frames (1 = every frame).
+        Recompute the colour rules' scene map every this many frames (1 = every frame).
     scene_width : int
         Working width of the colour scene rules.
     use_object_model : bool
-        Use FastestDet evidence when ``models_dir`` has it.
+        Use FastestDet evidence (the packaged model unless ``models_dir`` has one); False = the
+        thesis's colour rules and case base alone (``--recogniser heuristics``).
+    object_every_n_frames : int
+        Look at each track with FastestDet again every this many frames.
+    object_min_gap : int
+        Run FastestDet at most once every this many frames (a new track first): its amortised cost is
+        at most one forward (about one DIS ULTRAFAST flow) per this many frames.
+    object_view : str
+        What FastestDet looks at in a run: ``crop`` (the chosen track's square crop), ``frame`` (the
+        whole frame, squashed into the square input; every track present gets evidence) or
+        ``alternate`` (a track's crop, then the whole frame, in turn).
+    object_runtime : str
+        ``onnxruntime`` (default; 8 ms a forward on one thread here) or ``opencv`` (``cv2.dnn``, 28-74 ms).
+    threads : int
+        onnxruntime and LiteRT threads (0 = their default; the pipeline passes ``--threads``).
     use_scene_model : bool
-        Use the ADE20K parser for the scene (needs ``ai-edge-litert``; ~0.2-1 s per frame).
+        Use the ADE20K parser for the scene when ``models_dir`` has it (needs ``ai-edge-litert``;
+        0.2-2 s a frame here, so it runs every ``scene_model_every_n_frames`` frames).
+    scene_model_every_n_frames : int
+        Recompute the scene with the ADE20K parser every this many frames (the map is kept in between).
     scene_model_alone : bool
         With the scene model, leave out its combination with the colour rules' texture (for comparison).
     smoothing_window : int
@@ -56,7 +91,13 @@ class RecogniserSettings:
     scene_every_n_frames: int = 5
     scene_width: int = 160
     use_object_model: bool = True
-    use_scene_model: bool = False
+    object_every_n_frames: int = 8
+    object_min_gap: int = 4
+    object_view: str = "alternate"
+    object_runtime: str = "onnxruntime"
+    threads: int = 0
+    use_scene_model: bool = True
+    scene_model_every_n_frames: int = 30
     scene_model_alone: bool = False
     smoothing_window: int = 15
     shape_window: int = 25
@@ -80,6 +121,12 @@ class Recogniser:
         from the working size on first access).
     last_scene : SceneResult or None
         The last scene computed (its ``map`` is at working size unless a scene model ran).
+    warnings : list of str
+        One line per model the settings asked for that could not be used (e.g. ``ai-edge-litert``
+        missing); the recogniser goes on without it.
+    last_timings_ms : dict
+        Time of the last :meth:`recognise` call's parts: ``learned`` (the object model, 0 on frames
+        it does not run) and ``scene``.
     """
 
     def __init__(
@@ -93,14 +140,22 @@ class Recogniser:
         self.thresholds = thresholds or load_colour_thresholds()
         self.rules = SceneRules(work_width=self.settings.scene_width)
         s = self.settings
+        _validate(s)
+        self.warnings: list[str] = []
         self.object_model = (
-            load_object_detector(s.models_dir) if s.models_dir and s.use_object_model else None
-        )
-        self.scene_model = (
-            load_scene_parser(s.models_dir, s.scene_model_alone)
-            if s.models_dir and s.use_scene_model
+            load_object_detector(s.models_dir, s.object_runtime, s.threads or None)
+            if s.use_object_model
             else None
         )
+        self.object_evidence = TrackObjectEvidence(s.object_every_n_frames, s.object_min_gap)
+        self.scene_model = None
+        scene_folder = scene_model_folder(s.models_dir) if s.use_scene_model else None
+        if scene_folder is not None:
+            try:
+                self.scene_model = load_scene_parser(scene_folder, s.scene_model_alone, s.threads or 1)
+            except InputError as exc:
+                self.warnings.append(f"{exc}; the scene comes from the colour rules")
+        self.last_timings_ms: dict[str, float] = {}
         self.smoother = TrackLabelSmoother(s.smoothing_window)
         self.aspects = TrackAspectHistory(s.shape_window)
         self.last_scene: SceneResult | None = None
@@ -121,16 +176,22 @@ class Recogniser:
         """Forget the cached scene and the per-track label and shape history (between sources)."""
         self.smoother.reset()
         self.aspects.reset()
+        self.object_evidence.reset()
         self.last_scene = None
         self._frame_shape = None
         self._full_map = None
         self._frames = 0
 
+    @property
+    def _scene_stride(self) -> int:
+        s = self.settings
+        return s.scene_model_every_n_frames if self.scene_model is not None else s.scene_every_n_frames
+
     def _scene(self, frame_bgr: np.ndarray) -> SceneResult:
         stale = (
             self.last_scene is None
             or self._frame_shape != frame_bgr.shape[:2]
-            or self._frames % max(self.settings.scene_every_n_frames, 1) == 0
+            or self._frames % max(self._scene_stride, 1) == 0
         )
         if stale:
             if self.scene_model is not None:
@@ -158,16 +219,30 @@ class Recogniser:
         scene : dict
             JSON-able ``setting``, ``setting_confidence`` and ``parts`` (area shares).
         """
+        t0 = time.perf_counter()
         scene = self._scene(frame_bgr)
+        t1 = time.perf_counter()
+        frame_number = self._frames
         self._frames += 1
-        learned = (
-            self.object_model.detect(frame_bgr) if self.object_model is not None and detections else None
-        )
+        target = self.object_evidence.choose(frame_number, detections) if self.object_model else None
+        if target is not None:
+            view = self.settings.object_view
+            if view == "alternate":  # a track's 1st, 3rd, ... look is its crop, the others the whole frame
+                view = "frame" if self.object_evidence.runs(target) % 2 else "crop"
+            if view == "frame":
+                self.object_evidence.update(frame_number, detections, self.object_model.detect(frame_bgr))
+            else:
+                x1, y1, x2, y2 = object_crop((frame_bgr.shape[1], frame_bgr.shape[0]), target.box)
+                found = self.object_model.detect(frame_bgr[y1:y2, x1:x2])
+                self.object_evidence.update(frame_number, [target], shift_boxes(found, x1, y1))
+        self.last_timings_ms = {"scene": (t1 - t0) * 1000, "learned": (time.perf_counter() - t1) * 1000}
         size = (frame_bgr.shape[1], frame_bgr.shape[0])
         context_map = scene.work_map if scene.work_map is not None else scene.map
         out = []
         for det in detections:
-            evidence = box_evidence(det.box, learned) if learned is not None else None
+            evidence = (
+                self.object_evidence.evidence(frame_number, det) if self.object_model is not None else None
+            )
             track_aspect = self.aspects.update(det.track_id, det.height / max(det.width, 1e-6))
             features = detection_features(
                 det, size, camera, detections, context_map, scene.setting, evidence, track_aspect
@@ -182,3 +257,21 @@ class Recogniser:
                 )
             )
         return out, scene.summary()
+
+
+def _validate(settings: RecogniserSettings) -> None:
+    """Reject recogniser settings it cannot run with, as one-line :class:`OptionError`s."""
+    if settings.object_view not in OBJECT_VIEWS:
+        raise OptionError(f"--set object_view: choose one of {', '.join(OBJECT_VIEWS)}")
+    if settings.object_runtime not in RUNTIMES:
+        raise OptionError(f"--set object_runtime: choose one of {', '.join(RUNTIMES)}")
+    for key in (
+        "scene_every_n_frames",
+        "object_every_n_frames",
+        "object_min_gap",
+        "scene_model_every_n_frames",
+    ):
+        if getattr(settings, key) < 1:
+            raise OptionError(f"--set {key}: must be >= 1, got {getattr(settings, key)}")
+    if settings.threads < 0 or settings.scene_width < 16:
+        raise OptionError("--set threads must be >= 0 and scene_width >= 16")

@@ -1,0 +1,332 @@
+"""The packaged FastestDet detector: shipped as package data, its runtimes, when it runs, and the CLI switches."""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from motionscope.cli.main import main
+from motionscope.errors import OptionError
+from motionscope.pipeline import Pipeline, PipelineSettings
+from motionscope.recognition.learned import (
+    FastestDetector,
+    LearnedBox,
+    TrackObjectEvidence,
+    box_evidence,
+    object_crop,
+    packaged_fastestdet,
+)
+from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
+from motionscope.results import CameraMotion, Detection
+from motionscope.synthetic import make_sequence
+from tests.conftest import require_data
+
+REPO = Path(__file__).resolve().parents[1]
+#: sha256 of FastestDet.onnx as published in shared/models/README.md
+FASTESTDET_SHA256 = "31cb14c017fce347cb4c846ec62fdf00d76bb3beecdf4be21e7116ac67feb880"
+PACKAGED = ("FastestDet.onnx", "LICENSE.md", "coco.names")
+
+
+@pytest.fixture
+def pan_folder(tmp_path):
+    folder = tmp_path / "clip"
+    folder.mkdir()
+    for i, f in enumerate(make_sequence(8, size=(320, 180), motion="pan", seed=5).frames):
+        cv2.imwrite(str(folder / f"{i:05d}.png"), f)
+    return folder
+
+
+def _bus_frame() -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """A DAVIS frame of a bus and the ground-truth box around it."""
+    root = require_data("davis2016-train")
+    frame = cv2.imread(str(root / "JPEGImages" / "480p" / "bus" / "00010.jpg"))
+    mask = cv2.imread(str(root / "Annotations" / "480p" / "bus" / "00010.png"), cv2.IMREAD_GRAYSCALE)
+    ys, xs = np.nonzero(mask > 127)
+    return frame, (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
+
+
+def test_packaged_model_and_licence_are_found_with_importlib_resources():
+    folder = packaged_fastestdet()
+    for name in PACKAGED:
+        assert folder.joinpath(name).is_file(), name
+    assert hashlib.sha256(folder.joinpath("FastestDet.onnx").read_bytes()).hexdigest() == FASTESTDET_SHA256
+    assert "BSD 3-Clause" in folder.joinpath("LICENSE.md").read_text(encoding="utf-8")
+    names = folder.joinpath("coco.names").read_text(encoding="utf-8").split("\n")
+    assert len([n for n in names if n.strip()]) == 80 and names[0] == "person"
+
+
+def test_package_build_copies_the_model_and_its_licence(tmp_path):
+    """What setuptools puts into a wheel or an install: the package's files after build_py."""
+    subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import setuptools; setuptools.setup()",
+            "-q",
+            "build_py",
+            "--build-lib",
+            str(tmp_path),
+        ],
+        cwd=REPO,
+        check=True,
+        capture_output=True,
+    )
+    built = tmp_path / "motionscope" / "data" / "fastestdet"
+    assert sorted(p.name for p in built.iterdir()) == sorted(PACKAGED)
+    assert (built / "FastestDet.onnx").stat().st_size == packaged_fastestdet().joinpath(
+        "FastestDet.onnx"
+    ).stat().st_size
+
+
+def test_model_outputs_are_already_sigmoid_and_softmax():
+    """decode_fastestdet uses the objectness and class channels as they are: check the model applies them."""
+    det = FastestDetector()
+    out = det.forward(np.random.default_rng(0).integers(0, 255, (240, 320, 3), dtype=np.uint8))
+    assert out.shape == (1, 85, 22, 22)
+    assert 0.0 <= out[0, 0].min() and out[0, 0].max() <= 1.0
+    np.testing.assert_allclose(out[0, 5:].sum(axis=0), 1.0, atol=1e-3)
+
+
+def test_onnxruntime_and_opencv_give_the_same_output():
+    frame = np.random.default_rng(1).integers(0, 255, (360, 640, 3), dtype=np.uint8)
+    a = FastestDetector(runtime="onnxruntime", threads=1).forward(frame)
+    b = FastestDetector(runtime="opencv").forward(frame)
+    np.testing.assert_allclose(a, b, atol=1e-3)
+
+
+def test_packaged_detector_finds_the_bus():
+    frame, box = _bus_frame()
+    found = FastestDetector(threads=1).detect(frame)
+    assert found and found[0].label == "vehicle"
+    assert box_evidence(box, found)["vehicle"] > 0.3
+
+
+def test_default_recogniser_uses_the_packaged_model_and_heuristics_switch_leaves_it_out():
+    frame, box = _bus_frame()
+    learned = Recogniser(RecogniserSettings(threads=1))
+    out, _ = learned.recognise(frame, [Detection(box=box, track_id=1)], CameraMotion())
+    assert out[0].label == "vehicle" and "learned-vehicle" in out[0].why
+    assert learned.last_timings_ms["learned"] > 0
+    heuristics = Recogniser(RecogniserSettings(use_object_model=False))
+    out, _ = heuristics.recognise(frame, [Detection(box=box, track_id=1)], CameraMotion())
+    assert heuristics.object_model is None and "learned" not in out[0].why
+
+
+class _CountingModel:
+    """Stands in for FastestDetector: a 30x90 person box at the centre of what it is shown; counts calls."""
+
+    def __init__(self):
+        self.calls = 0
+        self.shapes = []
+
+    def detect(self, image):
+        self.calls += 1
+        self.shapes.append(image.shape[:2])
+        h, w = image.shape[:2]
+        return [LearnedBox((w / 2 - 15, h / 2 - 45, w / 2 + 15, h / 2 + 45), "person", "person", 0.9)]
+
+
+def _run_schedule(schedule: TrackObjectEvidence, frames: list[list[Detection]]) -> list[tuple[int, int]]:
+    ran = []
+    for n, dets in enumerate(frames):
+        target = schedule.choose(n, dets)
+        if target is not None:
+            schedule.update(n, [target], [])
+            ran.append((n, target.track_id))
+    return ran
+
+
+def test_schedule_looks_at_a_new_track_first_then_at_the_oldest_evidence():
+    one = Detection(box=(10, 10, 50, 110), track_id=1)
+    two = Detection(box=(200, 10, 240, 110), track_id=2)
+    frames = [[one]] * 5 + [[one, two]] * 15 + [[]] * 10 + [[one]] * 3
+    ran = _run_schedule(TrackObjectEvidence(every_n_frames=8, min_gap=4), frames)
+    # 0: track 1 is new; 5: track 2 is new; then each track when its evidence is 8 frames old, never
+    # two runs within 4 frames; nothing while there are no detections; 30: track 1 is overdue.
+    assert ran == [(0, 1), (5, 2), (9, 1), (13, 2), (17, 1), (30, 1)]
+
+
+def test_schedule_min_gap_bounds_a_flickering_tracker():
+    frames = [[Detection(box=(10, 10, 50, 110), track_id=k)] for k in range(40)]  # a new id every frame
+    ran = _run_schedule(TrackObjectEvidence(every_n_frames=8, min_gap=4), frames)
+    assert [n for n, _ in ran] == list(range(0, 40, 4))
+
+
+def test_a_track_whose_box_changed_is_looked_at_again_and_loses_its_old_evidence():
+    schedule = TrackObjectEvidence(every_n_frames=50, min_gap=2)
+    small = Detection(box=(100, 100, 140, 140), track_id=1)
+    merged = Detection(box=(100, 100, 300, 200), track_id=1)  # two tracks merged under one id
+    schedule.update(0, [small], [LearnedBox((100, 100, 140, 140), "car", "vehicle", 0.8)])
+    assert schedule.choose(3, [small]) is None  # same box, evidence only 3 frames old
+    assert schedule.evidence(3, small)["vehicle"] == pytest.approx(0.8)
+    assert schedule.choose(3, [merged]) is merged
+    horse = [LearnedBox((100, 100, 300, 200), "horse", "animal", 0.7)]
+    schedule.update(3, [merged], horse)
+    ev = schedule.evidence(3, merged)
+    assert ev["animal"] == pytest.approx(0.7) and ev["vehicle"] == 0.0  # the car's run is not averaged in
+
+
+def test_track_evidence_is_the_mean_of_its_last_runs_and_untracked_boxes_use_the_last_run():
+    schedule = TrackObjectEvidence(every_n_frames=1, history=2)
+    track = Detection(box=(10, 10, 50, 110), track_id=1)
+    person = [LearnedBox((10, 10, 50, 110), "person", "person", 0.8)]
+    schedule.update(0, [track], person)
+    assert schedule.evidence(0, track)["person"] == pytest.approx(0.8)
+    schedule.update(1, [track], [])  # a missed forward
+    assert schedule.evidence(1, track)["person"] == pytest.approx(0.4)  # (0.8 + 0) / 2
+    schedule.update(2, [track], [])
+    assert schedule.evidence(2, track)["person"] == pytest.approx(0.0)  # history 2: the first run is gone
+    schedule.update(3, [track], person)
+    untracked = Detection(box=(12, 12, 50, 108))
+    assert schedule.evidence(4, untracked)["person"] > 0.6
+    assert TrackObjectEvidence().evidence(0, untracked) is None  # no run yet: no learned evidence
+
+
+@pytest.mark.parametrize(
+    "box, window",
+    [
+        ((200, 120, 225, 200), (152, 100, 272, 220)),  # 1.5x the longer side, centred
+        ((0, 0, 20, 10), (0, 0, 64, 64)),  # at least 64 px, shifted into the frame
+        ((400, 200, 420, 240), (362, 176, 426, 240)),  # shifted in from the bottom-right corner
+        ((0, 0, 426, 240), (0, 0, 426, 240)),  # larger than the frame: the frame
+    ],
+)
+def test_object_crop_is_a_square_window_around_the_box_inside_the_frame(box, window):
+    got = object_crop((426, 240), box)
+    assert got == pytest.approx(window, abs=1)
+    assert 0 <= got[0] < got[2] <= 426 and 0 <= got[1] < got[3] <= 240
+
+
+def test_recogniser_runs_the_model_on_the_track_crop_and_reuses_its_evidence():
+    from tests.test_recognition import _street
+
+    rec = Recogniser(RecogniserSettings(object_every_n_frames=5, smoothing_window=1, object_view="crop"))
+    rec.object_model = model = _CountingModel()
+    det = Detection(box=(200, 120, 225, 200), track_id=3)
+    labels = [rec.recognise(_street(), [det], CameraMotion())[0][0] for _ in range(11)]
+    assert model.calls == 3 and model.shapes == [(120, 120)] * 3  # frames 0, 5, 10, on the 120 px crop
+    assert all(d.label == "person" and "learned-person" in d.why for d in labels)
+    assert rec.last_timings_ms["learned"] > 0  # frame 10 ran the model
+
+
+def test_alternate_view_looks_at_the_crop_then_the_whole_frame():
+    from tests.test_recognition import _street
+
+    rec = Recogniser(RecogniserSettings(object_every_n_frames=4))  # object_view="alternate" by default
+    rec.object_model = model = _CountingModel()
+    first = Detection(box=(200, 120, 225, 200), track_id=1)
+    second = Detection(box=(40, 150, 70, 230), track_id=2)
+    for n in range(9):
+        rec.recognise(_street(), [first, second] if n >= 4 else [first], CameraMotion())
+    # 0: track 1's crop; 4: track 2 is new, its crop; 8: track 1's second look, the whole frame
+    assert model.shapes == [(120, 120), (120, 120), (240, 426)]
+    assert rec.object_evidence.runs(first) == 2 and rec.object_evidence.runs(second) == 2
+
+
+def test_set_routes_recogniser_settings_and_rejects_bad_ones():
+    pipe = Pipeline(PipelineSettings(overrides={"use_scene_model": "true", "object_every_n_frames": "4"}))
+    assert pipe.recogniser.settings.use_scene_model and pipe.recogniser.object_evidence.every_n_frames == 4
+    with pytest.raises(OptionError, match="object_every_n_frames"):
+        Pipeline(PipelineSettings(overrides={"object_every_n_frames": "0"}))
+    with pytest.raises(OptionError, match="object_runtime"):
+        Pipeline(PipelineSettings(overrides={"object_runtime": "tensorflow"}))
+    with pytest.raises(OptionError, match="unknown setting"):
+        Pipeline(PipelineSettings(overrides={"no_such_setting": "1"}))
+    assert Pipeline(PipelineSettings(recogniser="heuristics")).recogniser.object_model is None
+    with pytest.raises(OptionError, match="--models"):
+        Pipeline(PipelineSettings(recogniser="heuristics", models_dir="x"))
+
+
+def _fake_models(root: Path) -> Path:
+    """A models folder with an ADE20K entry (unreadable as a model) and a copy of FastestDet."""
+    ade = root / "deeplabv3-mnv2-ade20k"
+    ade.mkdir(parents=True)
+    (ade / "deeplabv3_mobilenetv2_ade20k.tflite").write_bytes(b"not a model")
+    (ade / "labels.txt").write_text("0 wall\n", encoding="utf-8")
+    fd = root / "fastestdet"
+    fd.mkdir()
+    for name in PACKAGED:
+        (fd / name).write_bytes(packaged_fastestdet().joinpath(name).read_bytes())
+    return root
+
+
+def test_detect_models_uses_the_folder_and_says_in_one_line_when_litert_is_missing(
+    pan_folder, tmp_path, capsys
+):
+    if importlib.util.find_spec("ai_edge_litert") is not None:
+        pytest.skip("ai-edge-litert is installed here: the missing-package line cannot be shown")
+    models = _fake_models(tmp_path / "models")
+    out = tmp_path / "run"
+    code = main(
+        ["detect", str(pan_folder), "--out", str(out), "--quiet", "--models", str(models), "--threads", "1"]
+    )
+    err = capsys.readouterr().err
+    assert code == 0, err
+    lines = [line for line in err.splitlines() if "ai-edge-litert" in line]
+    assert len(lines) == 1 and lines[0].startswith("motionscope: warning:")
+    summary = json.loads((out / "summary.json").read_text())
+    assert any("ai-edge-litert" in w for w in summary["warnings"])
+    assert "learned" in summary["stages_median_ms"]
+
+
+def test_detect_recogniser_heuristics_gives_no_learned_reasons(pan_folder, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["detect", str(pan_folder), "--out", str(out), "--quiet", "--recogniser", "heuristics"]) == 0
+    capsys.readouterr()
+    rows = [json.loads(line) for line in (out / "detections.jsonl").read_text().splitlines()]
+    whys = [d["why"] for r in rows for d in r["detections"]]
+    assert whys and not any("learned" in w for w in whys)
+    assert main(["detect", str(pan_folder), "--out", str(out), "--recogniser", "colour"]) == 2
+    assert "--recogniser" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_pip_install_into_a_fresh_venv_ships_a_working_detector(tmp_path):
+    """Really install the package (no path to any model given) and run the packaged detector from it.
+
+    The venv sees this interpreter's site-packages for NumPy, OpenCV and onnxruntime (no downloads of
+    those); the package itself is built and installed from the repository into the venv's own
+    site-packages, which come first on its path. pip fetches the build backend (setuptools, wheel).
+    """
+    env_dir = tmp_path / "venv"
+    venv.create(env_dir, system_site_packages=True, with_pip=True)
+    python = env_dir / ("Scripts" if os.name == "nt" else "bin") / "python"
+    install = subprocess.run(
+        [str(python), "-m", "pip", "install", "--no-deps", "--quiet", str(REPO)],
+        capture_output=True,
+        text=True,
+    )
+    if install.returncode and (
+        "connection" in install.stderr.lower() or "no matching distribution" in install.stderr.lower()
+    ):
+        pytest.skip(f"pip could not fetch the build backend: {install.stderr.strip().splitlines()[-1]}")
+    assert install.returncode == 0, install.stderr
+    probe = (
+        "import json, numpy as np, motionscope\n"
+        "from motionscope.recognition.learned import FastestDetector\n"
+        "d = FastestDetector(threads=1)\n"
+        "out = d.forward(np.zeros((240, 320, 3), np.uint8))\n"
+        "print(json.dumps({'package': motionscope.__file__, 'model': d.source, 'shape': list(out.shape)}))\n"
+    )
+    run = subprocess.run(
+        [str(python), "-c", probe],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"},
+    )
+    assert run.returncode == 0, run.stderr
+    found = json.loads(run.stdout.strip().splitlines()[-1])
+    assert Path(found["package"]).resolve().is_relative_to(env_dir.resolve())
+    assert Path(found["model"]).resolve().is_relative_to(env_dir.resolve())
+    assert found["shape"] == [1, 85, 22, 22]
