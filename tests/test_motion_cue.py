@@ -1,0 +1,134 @@
+"""The second detection cue (learned objects moving against their surroundings), on synthetic tracks and flow."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from motionscope.recognition.motion_cue import (
+    CueSettings,
+    LearnedTrackSample,
+    box_flow_motion,
+    camera_displacement,
+    learned_motion_cue,
+    relative_motion,
+    track_significance,
+)
+
+
+def _pan(dx: float, dy: float = 0.0) -> list[list[float]]:
+    return [[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]]
+
+
+def _track(
+    n: int,
+    label: str = "person",
+    score: float = 0.7,
+    camera: float = 5.0,
+    own: float = 0.0,
+    ring: bool = True,
+    noise: float = 0.5,
+    seed: int = 0,
+    box=(100.0, 100.0, 140.0, 200.0),
+) -> list[LearnedTrackSample]:
+    """``n`` frames of a learned box; the camera pans ``camera`` px/frame, the object moves ``own`` px/frame
+    on its own; the measured motions carry Gaussian noise of ``noise`` px."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        bg = np.array([camera, 0.0]) + rng.normal(0, noise, 2)
+        obj = np.array([camera + own, 0.0]) + rng.normal(0, noise, 2)
+        out.append(
+            LearnedTrackSample(
+                box=box,
+                label=label,
+                score=score,
+                object_motion=(float(obj[0]), float(obj[1])),
+                background_motion=(float(bg[0]), float(bg[1])) if ring else None,
+                noise=noise,
+                transform=_pan(camera),
+            )
+        )
+    return out
+
+
+def test_camera_displacement_of_a_pan_and_a_zoom():
+    assert camera_displacement(_pan(3, -2), (50, 60)) == pytest.approx((3, -2))
+    zoom = [[1.1, 0, 0], [0, 1.1, 0], [0, 0, 1]]
+    assert camera_displacement(zoom, (100, 0)) == pytest.approx((10, 0))
+
+
+def test_followed_subject_is_added_though_its_image_motion_is_small():
+    # The camera follows the person: its image motion is ~0 while the background streams at 5 px/frame.
+    track = _track(10, camera=5.0, own=-5.0)
+    assert abs(np.mean([s.object_motion[0] for s in track])) < 1.0
+    (cue,) = learned_motion_cue({7: track}, [])
+    assert cue.motion_index is None and cue.track_id == 7 and cue.label == "person"
+    assert cue.significance > 20 and "learned detector" in cue.why and "motion evidence alone" in cue.why
+
+
+def test_parked_car_and_standing_person_are_not_detections():
+    parked = _track(30, label="vehicle", camera=5.0, own=0.0, seed=1)
+    standing = _track(30, label="person", camera=-2.0, own=0.0, seed=2)
+    assert learned_motion_cue({1: parked, 2: standing}, []) == []
+    z, _ = track_significance(parked)
+    assert z < CueSettings().z
+
+
+def test_static_objects_stay_out_over_many_seeds():
+    # False additions from noise alone: z is |sum of n noise vectors| / (sigma sqrt n), a Rayleigh variable
+    # (P(z > 4) = exp(-8) per track); 200 static tracks should give none.
+    added = sum(len(learned_motion_cue({0: _track(15, own=0.0, seed=k)}, [])) for k in range(200))
+    assert added == 0
+
+
+def test_boat_on_textureless_water_uses_the_camera_model():
+    # No texture around the boat: the ring is not measured, the camera model is the reference.
+    boat = _track(12, label="vehicle", camera=3.0, own=1.5, ring=False, noise=0.3)
+    assert relative_motion(boat[0])[0] == pytest.approx(1.5, abs=1.5)
+    (cue,) = learned_motion_cue({3: boat}, [])
+    assert cue.label == "vehicle" and cue.motion_index is None
+
+
+def test_slow_drift_must_also_travel_a_share_of_the_box():
+    # A very precise, slowly drifting box (0.1 px/frame, noise at the floor): 15 frames give 1.5 px, far
+    # below 15 % of its 108 px diagonal, so it is not added however long the track is precise.
+    drifting = _track(15, own=0.1, noise=0.0)
+    assert track_significance(drifting)[0] > 1.0
+    assert learned_motion_cue({0: drifting}, []) == []
+
+
+def test_short_tracks_other_classes_and_weak_scores_say_nothing():
+    moving = dict(camera=5.0, own=-5.0)
+    assert learned_motion_cue({0: _track(3, **moving)}, []) == []  # fewer than min_samples
+    assert learned_motion_cue({0: _track(10, label="other", **moving)}, []) == []  # a chair does not move
+    assert learned_motion_cue({0: _track(10, score=0.2, **moving)}, []) == []
+
+
+def test_agreeing_boxes_tighten_the_motion_box_and_covered_objects_are_not_added_twice():
+    track = _track(10, camera=5.0, own=-5.0)  # learned box (100, 100, 140, 200)
+    inflated = (90.0, 95.0, 150.0, 215.0)  # the motion box around the same person, looser
+    far = (400.0, 100.0, 450.0, 200.0)
+    (cue,) = learned_motion_cue({4: track}, [far, inflated])
+    assert cue.motion_index == 1 and cue.box == (100.0, 100.0, 140.0, 200.0)
+    assert "motion" in cue.why and "learned detector" in cue.why
+    # A motion box that covers the object but does not contain the learned box: nothing added, nothing tightened.
+    shifted = (120.0, 100.0, 160.0, 200.0)
+    assert learned_motion_cue({4: track}, [shifted]) == []
+
+
+def test_box_flow_motion_measures_the_box_and_its_ring():
+    flow = np.zeros((120, 160, 2), np.float32)
+    flow[..., 0] = -1.0  # the background moves left
+    flow[40:80, 60:100] = (3.0, 0.5)  # the object
+    rng = np.random.default_rng(0)
+    flow += rng.normal(0, 0.2, flow.shape).astype(np.float32)
+    obj, bg, noise = box_flow_motion(flow, (60, 40, 100, 80))
+    assert obj == pytest.approx((3.0, 0.5), abs=0.05)
+    assert bg == pytest.approx((-1.0, 0.0), abs=0.05)
+    assert noise == pytest.approx(0.2, abs=0.05)
+    texture = np.zeros((120, 160), bool)  # textureless surroundings: the ring is not measured
+    obj, bg, noise = box_flow_motion(flow, (60, 40, 100, 80), texture=texture)
+    assert bg is None and math.isinf(noise)
