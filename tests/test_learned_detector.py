@@ -17,7 +17,7 @@ import pytest
 
 from motionscope.cli.main import main
 from motionscope.errors import OptionError
-from motionscope.pipeline import Pipeline, PipelineSettings
+from motionscope.pipeline import Pipeline, PipelineSettings, check_settings
 from motionscope.recognition.learned import (
     FastestDetector,
     LearnedBox,
@@ -242,6 +242,11 @@ def test_set_routes_recogniser_settings_and_rejects_bad_ones():
         Pipeline(PipelineSettings(overrides={"object_runtime": "tensorflow"}))
     with pytest.raises(OptionError, match="unknown setting"):
         Pipeline(PipelineSettings(overrides={"no_such_setting": "1"}))
+    check_settings(
+        PipelineSettings(overrides={"object_view": "frame", "z_high": "4.5"})
+    )  # batch checks this way
+    with pytest.raises(OptionError, match="object_view"):
+        check_settings(PipelineSettings(overrides={"object_view": "everything"}))
     assert Pipeline(PipelineSettings(recogniser="heuristics")).recogniser.object_model is None
     with pytest.raises(OptionError, match="--models"):
         Pipeline(PipelineSettings(recogniser="heuristics", models_dir="x"))

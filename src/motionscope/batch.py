@@ -461,7 +461,7 @@ def run_batch(
         if STREAM_PREFIX.match(spec) or spec.startswith("camera:"):
             raise OptionError(f"batch takes recorded inputs, not live streams: {spec}")
     # A bad profile or --set value fails here, once, not in every worker.
-    _pipeline.build_detector(options.settings.profile, options.settings.overrides)
+    _pipeline.check_settings(options.settings)
     out_dir = ensure_dir(Path(out_dir))
     old = read_manifest(out_dir) or {}
     previous = {

@@ -112,12 +112,10 @@ def _recogniser_keys() -> set[str]:
     return {f.name for f in fields(RecogniserSettings)}
 
 
-def _make_recogniser(settings: PipelineSettings):
-    """The recogniser of ``settings``, with the ``--set`` keys that are its settings applied."""
-    if not settings.recognise:
-        return None
+def _recogniser_settings(settings: PipelineSettings):
+    """The :class:`RecogniserSettings` of ``settings``, with the ``--set`` keys that are its settings."""
     from .profiles._overrides import apply_overrides
-    from .recognition.recogniser import Recogniser, RecogniserSettings
+    from .recognition.recogniser import RecogniserSettings, validate_settings
 
     base = RecogniserSettings(
         models_dir=settings.models_dir,
@@ -126,8 +124,27 @@ def _make_recogniser(settings: PipelineSettings):
         threads=settings.threads or 0,
     )
     keys = _recogniser_keys()
-    overrides = {k: v for k, v in settings.overrides.items() if k in keys}
-    recogniser = Recogniser(apply_overrides(base, overrides))
+    recogniser_settings = apply_overrides(base, {k: v for k, v in settings.overrides.items() if k in keys})
+    validate_settings(recogniser_settings)
+    return recogniser_settings
+
+
+def check_settings(settings: PipelineSettings) -> None:
+    """Raise :class:`OptionError` for a bad profile, ``--set`` value or recogniser option, loading no model."""
+    settings.validate()
+    keys = _recogniser_keys()
+    build_detector(settings.profile, {k: v for k, v in settings.overrides.items() if k not in keys})
+    if settings.recognise:
+        _recogniser_settings(settings)
+
+
+def _make_recogniser(settings: PipelineSettings):
+    """The recogniser of ``settings``; prints one line per model it could not use."""
+    if not settings.recognise:
+        return None
+    from .recognition.recogniser import Recogniser
+
+    recogniser = Recogniser(_recogniser_settings(settings))
     for message in recogniser.warnings:
         print(f"motionscope: warning: {message}", file=sys.stderr)
     return recogniser

@@ -140,7 +140,7 @@ class Recogniser:
         self.thresholds = thresholds or load_colour_thresholds()
         self.rules = SceneRules(work_width=self.settings.scene_width)
         s = self.settings
-        _validate(s)
+        validate_settings(s)
         self.warnings: list[str] = []
         self.object_model = (
             load_object_detector(s.models_dir, s.object_runtime, s.threads or None)
@@ -259,7 +259,7 @@ class Recogniser:
         return out, scene.summary()
 
 
-def _validate(settings: RecogniserSettings) -> None:
+def validate_settings(settings: RecogniserSettings) -> None:
     """Reject recogniser settings it cannot run with, as one-line :class:`OptionError`s."""
     if settings.object_view not in OBJECT_VIEWS:
         raise OptionError(f"--set object_view: choose one of {', '.join(OBJECT_VIEWS)}")
