@@ -23,6 +23,7 @@ from motionscope.recognition.learned import (
     LearnedBox,
     TrackObjectEvidence,
     box_evidence,
+    crop_fits,
     object_crop,
     packaged_fastestdet,
 )
@@ -207,6 +208,17 @@ def test_object_crop_is_a_square_window_around_the_box_inside_the_frame(box, win
     assert 0 <= got[0] < got[2] <= 426 and 0 <= got[1] < got[3] <= 240
 
 
+def test_auto_view_crops_a_box_whose_window_fits_and_looks_at_the_whole_frame_otherwise():
+    from tests.test_recognition import _street
+
+    assert crop_fits((426, 240), (200, 120, 225, 200)) and not crop_fits((426, 240), (100, 40, 300, 200))
+    rec = Recogniser(RecogniserSettings(object_min_gap=1))  # object_view="auto" by default
+    rec.object_model = model = _CountingModel()
+    rec.recognise(_street(), [Detection(box=(200, 120, 225, 200), track_id=1)], CameraMotion())
+    rec.recognise(_street(), [Detection(box=(100, 40, 300, 200), track_id=2)], CameraMotion())
+    assert model.shapes == [(120, 120), (240, 426)]
+
+
 def test_recogniser_runs_the_model_on_the_track_crop_and_reuses_its_evidence():
     from tests.test_recognition import _street
 
@@ -222,7 +234,7 @@ def test_recogniser_runs_the_model_on_the_track_crop_and_reuses_its_evidence():
 def test_alternate_view_looks_at_the_crop_then_the_whole_frame():
     from tests.test_recognition import _street
 
-    rec = Recogniser(RecogniserSettings(object_every_n_frames=4))  # object_view="alternate" by default
+    rec = Recogniser(RecogniserSettings(object_every_n_frames=4, object_view="alternate"))
     rec.object_model = model = _CountingModel()
     first = Detection(box=(200, 120, 225, 200), track_id=1)
     second = Detection(box=(40, 150, 70, 230), track_id=2)

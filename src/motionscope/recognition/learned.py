@@ -323,6 +323,12 @@ def object_crop(
     return int(round(left)), int(round(top)), int(round(left + side_x)), int(round(top + side_y))
 
 
+def crop_fits(frame_size: tuple[int, int], box, context: float = 1.5, min_side: int = 64) -> bool:
+    """Whether :func:`object_crop`'s square window around ``box`` fits inside the frame uncut."""
+    x1, y1, x2, y2 = box
+    return max(max(x2 - x1, y2 - y1) * context, min_side) <= min(frame_size)
+
+
 def shift_boxes(boxes: list[LearnedBox], dx: float, dy: float) -> list[LearnedBox]:
     """``boxes`` moved by ``(dx, dy)`` (crop pixels -> frame pixels)."""
     return [

@@ -32,6 +32,7 @@ from .colour import ColourThresholds, load_colour_thresholds
 from .learned import (
     RUNTIMES,
     TrackObjectEvidence,
+    crop_fits,
     load_object_detector,
     load_scene_parser,
     object_crop,
@@ -41,7 +42,7 @@ from .learned import (
 from .scene import SceneResult, SceneRules, part_shares, recognise_scene, upsample_map
 
 #: What the object detector looks at in one run (``RecogniserSettings.object_view``).
-OBJECT_VIEWS = ("crop", "frame", "alternate")
+OBJECT_VIEWS = ("auto", "crop", "frame", "alternate")
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,8 @@ class RecogniserSettings:
         at most one forward (about one DIS ULTRAFAST flow) per this many frames.
     object_view : str
         What FastestDet looks at in a run: ``crop`` (the chosen track's square crop), ``frame`` (the
-        whole frame, squashed into the square input; every track present gets evidence) or
+        whole frame, squashed into the square input; every track present gets evidence), ``auto``
+        (default: the crop where its square window fits inside the frame, else the whole frame) or
         ``alternate`` (a track's crop, then the whole frame, in turn).
     object_runtime : str
         ``onnxruntime`` (default; 8 ms a forward on one thread here) or ``opencv`` (``cv2.dnn``, 28-74 ms).
@@ -93,7 +95,7 @@ class RecogniserSettings:
     use_object_model: bool = True
     object_every_n_frames: int = 8
     object_min_gap: int = 4
-    object_view: str = "alternate"
+    object_view: str = "auto"
     object_runtime: str = "onnxruntime"
     threads: int = 0
     use_scene_model: bool = True
@@ -227,12 +229,15 @@ class Recogniser:
         target = self.object_evidence.choose(frame_number, detections) if self.object_model else None
         if target is not None:
             view = self.settings.object_view
-            if view == "alternate":  # a track's 1st, 3rd, ... look is its crop, the others the whole frame
+            size = (frame_bgr.shape[1], frame_bgr.shape[0])
+            if view == "auto":  # the crop where its square window fits in the frame, else the whole frame
+                view = "crop" if crop_fits(size, target.box) else "frame"
+            elif view == "alternate":  # a track's 1st, 3rd, ... look is its crop, the others the whole frame
                 view = "frame" if self.object_evidence.runs(target) % 2 else "crop"
             if view == "frame":
                 self.object_evidence.update(frame_number, detections, self.object_model.detect(frame_bgr))
             else:
-                x1, y1, x2, y2 = object_crop((frame_bgr.shape[1], frame_bgr.shape[0]), target.box)
+                x1, y1, x2, y2 = object_crop(size, target.box)
                 found = self.object_model.detect(frame_bgr[y1:y2, x1:x2])
                 self.object_evidence.update(frame_number, [target], shift_boxes(found, x1, y1))
         self.last_timings_ms = {"scene": (t1 - t0) * 1000, "learned": (time.perf_counter() - t1) * 1000}
