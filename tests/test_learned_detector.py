@@ -6,6 +6,7 @@ import hashlib
 import importlib.util
 import json
 import os
+import shutil
 import subprocess
 import sys
 import venv
@@ -66,8 +67,18 @@ def test_packaged_model_and_licence_are_found_with_importlib_resources():
     assert len([n for n in names if n.strip()]) == 80 and names[0] == "person"
 
 
+def _copy_project(dst: Path) -> Path:
+    """The files a build reads (pyproject.toml, README.md, src/), copied so a build writes nothing here."""
+    dst.mkdir(parents=True)
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(REPO / name, dst / name)
+    shutil.copytree(REPO / "src", dst / "src", ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    return dst
+
+
 def test_package_build_copies_the_model_and_its_licence(tmp_path):
     """What setuptools puts into a wheel or an install: the package's files after build_py."""
+    project = _copy_project(tmp_path / "project")
     subprocess.run(
         [
             sys.executable,
@@ -76,13 +87,13 @@ def test_package_build_copies_the_model_and_its_licence(tmp_path):
             "-q",
             "build_py",
             "--build-lib",
-            str(tmp_path),
+            str(tmp_path / "lib"),
         ],
-        cwd=REPO,
+        cwd=project,
         check=True,
         capture_output=True,
     )
-    built = tmp_path / "motionscope" / "data" / "fastestdet"
+    built = tmp_path / "lib" / "motionscope" / "data" / "fastestdet"
     assert sorted(p.name for p in built.iterdir()) == sorted(PACKAGED)
     assert (built / "FastestDet.onnx").stat().st_size == packaged_fastestdet().joinpath(
         "FastestDet.onnx"
@@ -312,14 +323,23 @@ def test_pip_install_into_a_fresh_venv_ships_a_working_detector(tmp_path):
     """Really install the package (no path to any model given) and run the packaged detector from it.
 
     The venv sees this interpreter's site-packages for NumPy, OpenCV and onnxruntime (no downloads of
-    those); the package itself is built and installed from the repository into the venv's own
+    those); the package itself is built from a copy of pyproject.toml, README.md and src/ (the build
+    writes nothing into the repository) and installed into the venv's own
     site-packages, which come first on its path. pip fetches the build backend (setuptools, wheel).
     """
     env_dir = tmp_path / "venv"
     venv.create(env_dir, system_site_packages=True, with_pip=True)
     python = env_dir / ("Scripts" if os.name == "nt" else "bin") / "python"
     install = subprocess.run(
-        [str(python), "-m", "pip", "install", "--no-deps", "--quiet", str(REPO)],
+        [
+            str(python),
+            "-m",
+            "pip",
+            "install",
+            "--no-deps",
+            "--quiet",
+            str(_copy_project(tmp_path / "project")),
+        ],
         capture_output=True,
         text=True,
     )
