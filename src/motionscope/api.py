@@ -67,7 +67,7 @@ def settings_from_options(profile: str = "default", **options: Any) -> PipelineS
         Profile name.
     **options
         Any :data:`SETTING_OPTIONS` field (``overrides``, ``pair_gap``, ``resize``, ``max_side``,
-        ``threads``, ``recognise``, ``models_dir``, ``figures``).
+        ``threads``, ``recognise``, ``recogniser``, ``models_dir``, ``figures``).
 
     Raises
     ------
@@ -193,9 +193,10 @@ def detect(
     start, end, step : int
         Process frames ``start, start+step, ...`` before ``end``.
     **options
-        :class:`~motionscope.pipeline.PipelineSettings` fields: ``overrides`` (dict of profile
-        settings, as ``--set``), ``pair_gap``, ``resize`` (``(w, h)``), ``max_side``, ``threads``,
-        ``recognise``, ``models_dir``, ``figures``.
+        :class:`~motionscope.pipeline.PipelineSettings` fields: ``overrides`` (dict of profile and
+        recogniser settings, as ``--set``), ``pair_gap``, ``resize`` (``(w, h)``), ``max_side``,
+        ``threads``, ``recognise``, ``recogniser`` (``"learned"``, the default, or ``"heuristics"``),
+        ``models_dir``, ``figures``.
 
     Returns
     -------
