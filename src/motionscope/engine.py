@@ -20,10 +20,11 @@ Examples
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from functools import partial
 from typing import Any, Protocol
 
@@ -40,6 +41,9 @@ from .sources import FrameSource, SourceFrame
 #: Frames larger than this on their longer side are processed scaled down unless the user chose a size.
 AUTO_MAX_SIDE = 1920
 
+#: ``--recogniser`` choices: the learned evidence on top of the heuristics, or the heuristics alone.
+RECOGNISERS = ("learned", "heuristics")
+
 
 @dataclass
 class EngineSettings:
@@ -50,7 +54,8 @@ class EngineSettings:
     profile : str
         Profile name (``default``, ``thesis``).
     overrides : dict
-        Profile settings to change (``--set key=value``).
+        Profile settings to change (``--set key=value``); keys that are
+        :class:`~motionscope.recognition.recogniser.RecogniserSettings` fields go to the recogniser.
     pair_gap : int
         Compare frame t with frame t - pair_gap.
     resize : (width, height) or None
@@ -61,8 +66,12 @@ class EngineSettings:
         OpenCV threads (1 = single-threaded, for benchmarks); None leaves OpenCV's default.
     recognise : bool
         Run the recognition stage (labels and scene) after detection.
+    recogniser : str
+        ``learned`` (the colour rules and case base with the packaged FastestDet's evidence) or
+        ``heuristics`` (the thesis's colour rules and case base alone).
     models_dir : str or None
-        Folder with optional learned models for recognition.
+        Folder with learned models for recognition: its FastestDet replaces the packaged one, its
+        ADE20K scene parser is added.
     figures : bool
         Ask the detector for figure data (thesis panels).
     """
@@ -74,6 +83,7 @@ class EngineSettings:
     max_side: int | None = None
     threads: int | None = None
     recognise: bool = True
+    recogniser: str = "learned"
     models_dir: str | None = None
     figures: bool = False
 
@@ -88,6 +98,12 @@ class EngineSettings:
             raise OptionError("give --resize or --max-side, not both")
         if self.threads is not None and self.threads < 0:
             raise OptionError(f"--threads must be >= 0, got {self.threads}")
+        if self.recogniser not in RECOGNISERS:
+            raise OptionError(
+                f"--recogniser: choose one of {', '.join(RECOGNISERS)}, got {self.recogniser!r}"
+            )
+        if self.recogniser == "heuristics" and self.models_dir is not None:
+            raise OptionError("--models adds learned models: it cannot go with --recogniser heuristics")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able settings (for ``summary.json`` and manifests)."""
@@ -126,13 +142,54 @@ class EngineStep:
         return self.result.mask
 
 
+def recogniser_keys() -> set[str]:
+    """The ``--set`` keys that are recogniser settings (the others go to the profile's detector)."""
+    from .recognition.recogniser import RecogniserSettings
+
+    return {f.name for f in fields(RecogniserSettings)}
+
+
+def recogniser_settings(settings: EngineSettings):
+    """The :class:`RecogniserSettings` of ``settings``, with the ``--set`` keys that are its settings."""
+    from .profiles._overrides import apply_overrides
+    from .recognition.recogniser import RecogniserSettings, validate_settings
+
+    base = RecogniserSettings(
+        models_dir=settings.models_dir,
+        use_object_model=settings.recogniser == "learned",
+        use_scene_model=settings.recogniser == "learned",
+        threads=settings.threads or 0,
+    )
+    keys = recogniser_keys()
+    chosen = apply_overrides(base, {k: v for k, v in settings.overrides.items() if k in keys})
+    validate_settings(chosen)
+    return chosen
+
+
+def detector_overrides(settings: EngineSettings) -> dict[str, str]:
+    """The ``--set`` keys of ``settings`` that belong to the profile's detector."""
+    keys = recogniser_keys()
+    return {k: v for k, v in settings.overrides.items() if k not in keys}
+
+
+def check_settings(settings: EngineSettings) -> None:
+    """Raise :class:`OptionError` for a bad profile, ``--set`` value or recogniser option, loading no model."""
+    settings.validate()
+    build_detector(settings.profile, detector_overrides(settings))
+    if settings.recognise:
+        recogniser_settings(settings)
+
+
 def make_recogniser(settings: EngineSettings):
-    """The recognition stage the settings ask for, or None."""
+    """The recognition stage the settings ask for, or None; prints one line per model it cannot use."""
     if not settings.recognise:
         return None
-    from .recognition.recogniser import Recogniser, RecogniserSettings
+    from .recognition.recogniser import Recogniser
 
-    return Recogniser(RecogniserSettings(models_dir=settings.models_dir))
+    recogniser = Recogniser(recogniser_settings(settings))
+    for message in recogniser.warnings:
+        print(f"motionscope: warning: {message}", file=sys.stderr)
+    return recogniser
 
 
 class Engine:
@@ -162,7 +219,7 @@ class Engine:
             self.detector = None
             self.recogniser = None
             return
-        overrides = dict(self.settings.overrides)
+        overrides = detector_overrides(self.settings)
         if self.settings.figures and has_setting(self.settings.profile, "figures"):
             overrides.setdefault("figures", True)  # the profile can draw its own panels
         self.detector = build_detector(self.settings.profile, overrides)
@@ -269,6 +326,11 @@ class Engine:
             timings.update(output.timings_ms)
             timings["detect"] = detect_ms
             if self.recogniser is not None:
+                # The object model runs every few frames: its own stage time (0 on the frames between),
+                # whose mean is its amortised cost; recognition includes it.
+                timings["learned"] = (
+                    self.recogniser.last_timings_ms.get("learned", 0.0) if reference is not None else 0.0
+                )
                 timings["recognition"] = recog_ms
             timings["total"] = prepare_ms + detect_ms + recog_ms
             mask = None
@@ -310,6 +372,8 @@ class Engine:
             ``status`` ``done`` (other endings raise).
         """
         info = info or RunInfo(input=str(getattr(source, "spec", source.kind)), source=source)
+        if self.recogniser is not None:
+            info.warnings.extend(self.recogniser.warnings)
         opened: list[Sink] = []
         end = RunEnd()
         try:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .engine import AUTO_MAX_SIDE, Engine, EngineSettings, EngineStep
+from .engine import AUTO_MAX_SIDE, RECOGNISERS, Engine, EngineSettings, EngineStep, check_settings
 from .errors import Interrupted, OutputError
 from .outputs.export import EXPORT_FORMATS
 from .outputs.sinks import (
@@ -45,6 +45,8 @@ __all__ = [
     "Pipeline",
     "PipelineSettings",
     "ProcessedFrame",
+    "RECOGNISERS",
+    "check_settings",
     "clear_owned",
     "clear_results",
     "detect_to_folder",

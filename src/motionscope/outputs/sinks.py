@@ -43,11 +43,14 @@ class RunInfo:
         ``warnings``).
     settings : dict
         JSON-able settings of the run (for the summary).
+    warnings : list of str
+        Warnings of the run's own set-up (a model that could not be used), for the summary.
     """
 
     input: str
     source: FrameSource
     settings: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -352,7 +355,7 @@ class SummarySink:
             "frames": self._frames,
             "skipped_frames": list(source.skipped_frames),
             "dropped_frames": getattr(source, "dropped_frames", 0),
-            "warnings": list(source.warnings),
+            "warnings": list(run.warnings) + list(source.warnings),
             "median_ms_per_frame": None if median is None else round(median, 3),
             "stages_median_ms": {k: round(v.median(), 3) for k, v in self._stages.items()},
             "fps": None if not median else round(1000.0 / median, 2),
