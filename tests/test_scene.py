@@ -10,6 +10,8 @@ from motionscope.stages.scene import (
     SceneRules,
     decide_setting,
     indoor_layout,
+    level_surfaces,
+    orientation_coherence,
     part_shares,
     recognise_scene,
     vertical_edge_share,
@@ -144,3 +146,65 @@ def test_blue_sky_with_some_warm_lit_cloud_stays_sky():
     assert result.setting == "outdoor"
     strict = recognise_scene(img, rules=SceneRules(sky_blue_max_b=-100.0))  # exception off
     assert strict.parts.get("sky", 0) < 0.05
+
+
+def test_orientation_coherence_is_high_on_stripes_low_on_speckle():
+    rng = np.random.default_rng(3)
+    stripes = np.tile((np.arange(80) % 6 < 3).astype(np.uint8) * 200, (60, 1))
+    speckle = rng.integers(0, 255, (60, 80)).astype(np.uint8)
+    assert orientation_coherence(stripes)[10:-10, 10:-10].mean() > 0.95
+    assert orientation_coherence(speckle)[10:-10, 10:-10].mean() < 0.3
+
+
+def _level_test_value(shape, level=True, seed=1):
+    """Ripples: level streaks (horizontal) or upright streaks, with a little noise."""
+    h, w = shape
+    rng = np.random.default_rng(seed)
+    rows, cols = np.mgrid[0:h, 0:w]
+    wave = np.sin(rows * 1.3) if level else np.sin(cols * 1.3)
+    return np.clip(120 + 40 * wave + rng.normal(0, 3, shape), 0, 255).astype(np.uint8)
+
+
+def test_level_surface_keeps_its_width_and_has_level_ripples():
+    h, w = 60, 80
+    rows, cols = np.mgrid[0:h, 0:w]
+    lower = rows >= 30
+    # A road seen from on it narrows to its vanishing point: 8 px wide at its top, 80 at the bottom.
+    half_width = 4 + (rows - 30) * (36 / 29)
+    road = lower & (np.abs(cols - 40) <= half_width)
+    found = level_surfaces(lower, _level_test_value((h, w)), 0.04, 0.8, 0.65)
+    assert found[lower].all() and not found[~lower].any()
+    assert not level_surfaces(road, _level_test_value((h, w)), 0.04, 0.8, 0.65).any()
+    # Same full-width region, upright streaks (a fence, a facade): not level.
+    assert not level_surfaces(lower, _level_test_value((h, w), level=False), 0.04, 0.8, 0.65).any()
+    # Not touching the bottom: not a ground surface.
+    assert not level_surfaces(lower & (rows < 50), _level_test_value((h, w)), 0.04, 0.8, 0.65).any()
+
+
+def test_gray_rippled_ground_as_wide_as_the_frame_is_water():
+    h, w = 120, 160
+    img = _bands([(135, 190, 235), (128, 128, 130)], height=h, width=w)
+    ripples = _level_test_value((h, w)).astype(np.float32) - 120
+    img[h // 2 :] = np.clip(img[h // 2 :] + ripples[h // 2 :, :, None] * 0.5, 0, 255).astype(np.uint8)
+    result = recognise_scene(img)
+    assert _share(result.map, slice(h // 2 + 8, h), "water") > 0.9
+    # The setting keeps the colour evidence: the same scene is outdoors with or without the water rule.
+    no_level = recognise_scene(img, rules=SceneRules(water_min_level_share=1.01))
+    assert _share(no_level.map, slice(h // 2 + 8, h), "water") < 0.1
+    assert result.setting == no_level.setting == "outdoor"
+
+
+def test_crown_textured_every_way_is_tree_a_facade_is_building():
+    h, w = 120, 240
+    rng = np.random.default_rng(5)
+    img = _bands([(135, 190, 235), (130, 120, 110), (130, 120, 110), (110, 110, 112)], height=h, width=w)
+    band = slice(h // 4, 2 * h // 3)
+    # Left half: bare branches against the sky (speckle); right half: a facade of upright window edges.
+    twigs = rng.integers(60, 230, (2 * h // 3 - h // 4, w // 2))
+    img[band, : w // 2] = twigs[:, :, None].astype(np.uint8)
+    facade = np.where((np.arange(w // 2) % 8) < 4, 80, 170)[None, :].repeat(2 * h // 3 - h // 4, 0)
+    img[band, w // 2 :] = facade[:, :, None].astype(np.uint8)
+    result = recognise_scene(img)
+    inner = slice(h // 4 + 6, 2 * h // 3 - 6)
+    assert (result.map[inner, 30 : w // 2 - 30] == CLASS_IDS["tree"]).mean() > 0.8
+    assert (result.map[inner, w // 2 + 30 : w - 30] == CLASS_IDS["building"]).mean() > 0.8
