@@ -113,18 +113,51 @@ class ClassAccuracy:
         )
 
 
-def _annotated_frames(root: Path, sequence: str) -> list[tuple[Path, Path]]:
-    """(image, annotation) pairs of a DAVIS sequence, in frame order; InputError if the folder is missing."""
+def _annotated_frames(root: Path, sequence: str) -> list[tuple[Path | int, Path]]:
+    """(image, annotation) pairs of a DAVIS sequence, in frame order; InputError if the folder is missing.
+
+    The image is a JPEG path (``JPEGImages/480p/<seq>/``, davis2016-train) or, where the sequence comes
+    as a video (``Videos/<seq>.mp4``, davis2016-train-more), the frame index the annotation names.
+    """
     ann_dir = root / "Annotations" / "480p" / sequence
     img_dir = root / "JPEGImages" / "480p" / sequence
-    if not ann_dir.is_dir() or not img_dir.is_dir():
-        raise InputError(f"sequence {sequence}: {img_dir} or {ann_dir} does not exist")
-    pairs = []
+    video = root / "Videos" / f"{sequence}.mp4"
+    if not ann_dir.is_dir() or not (img_dir.is_dir() or video.is_file()):
+        raise InputError(f"sequence {sequence}: {img_dir} (or {video}) or {ann_dir} does not exist")
+    pairs: list[tuple[Path | int, Path]] = []
     for ann in sorted(ann_dir.glob("*.png")):
-        img = img_dir / f"{ann.stem}.jpg"
-        if img.is_file():
-            pairs.append((img, ann))
+        if img_dir.is_dir():
+            img = img_dir / f"{ann.stem}.jpg"
+            if img.is_file():
+                pairs.append((img, ann))
+        elif ann.stem.isdigit():
+            pairs.append((int(ann.stem), ann))
     return pairs
+
+
+class _FrameReader:
+    """Reads a sequence's frames by JPEG path or, for a video, by frame index (decoded once, in order)."""
+
+    def __init__(self, root: Path, sequence: str, wanted: set[int]) -> None:
+        self._frames: dict[int, np.ndarray] = {}
+        video = root / "Videos" / f"{sequence}.mp4"
+        if not wanted or (root / "JPEGImages" / "480p" / sequence).is_dir():
+            return
+        cap = cv2.VideoCapture(str(video))
+        index, last = 0, max(wanted)
+        while index <= last:
+            ok, frame = cap.read()
+            if not ok:
+                break
+            if index in wanted:
+                self._frames[index] = frame
+            index += 1
+        cap.release()
+
+    def read(self, ref: Path | int) -> np.ndarray | None:
+        if isinstance(ref, Path):
+            return cv2.imread(str(ref), cv2.IMREAD_COLOR)
+        return self._frames.get(ref)
 
 
 #: Working scale of the dense flow in :func:`ground_truth_motion` (half size: 427x240 for DAVIS 480p).
@@ -214,7 +247,8 @@ def evaluate_object_classes(
     Parameters
     ----------
     root : path, optional
-        DAVIS folder with ``JPEGImages/480p``, ``Annotations/480p`` and ``labels.json``; default
+        DAVIS folder with ``JPEGImages/480p`` (or ``Videos/<seq>.mp4``), ``Annotations/480p`` and
+        ``labels.json``; default
         :func:`default_davis_root`.
     models_dir : path, optional
         Models folder for learned evidence (FastestDet); None = heuristics alone.
@@ -250,9 +284,14 @@ def evaluate_object_classes(
         score = SequenceClassScore(name, accept)
         recogniser = factory()
         pairs = _annotated_frames(root, name)
-        for index in range(0, len(pairs), step):
+        scored = range(0, len(pairs), step)
+        wanted = {pairs[i][0] for i in scored if isinstance(pairs[i][0], int)}
+        if motion:
+            wanted |= {pairs[j][0] for i in scored for j in (i - 1, i + 1) if 0 <= j < len(pairs)}
+        reader = _FrameReader(root, name, {int(w) for w in wanted})
+        for index in scored:
             img_path, ann_path = pairs[index]
-            frame = cv2.imread(str(img_path), cv2.IMREAD_COLOR)
+            frame = reader.read(img_path)
             mask = cv2.imread(str(ann_path), cv2.IMREAD_GRAYSCALE)
             if frame is None or mask is None:
                 raise InputError(f"cannot read {img_path} or {ann_path}")
@@ -263,7 +302,7 @@ def evaluate_object_classes(
             if motion and len(pairs) > 1:
                 forward = index + 1 < len(pairs)
                 other_path = pairs[index + 1 if forward else index - 1][0]
-                other = cv2.imread(str(other_path), cv2.IMREAD_COLOR)
+                other = reader.read(other_path)
                 if other is None or other.shape != frame.shape:
                     raise InputError(f"cannot read {other_path} or its size differs from {img_path}")
                 own, shift = ground_truth_motion(frame, other, mask, forward)
