@@ -162,3 +162,33 @@ def test_motion_option_passes_measured_motion_to_the_recogniser(tmp_path):
     assert len(seen) == 3 and result.motion
     assert all(np.isfinite(m).all() and np.isfinite(s) for m, s in seen)
     assert "with ground-truth motion" in format_class_report(result)
+
+
+def test_sequences_given_as_videos_are_read_by_frame_index(tmp_path):
+    # davis2016-train-more layout: Videos/<seq>.mp4 and Annotations/480p/<seq>/%05d.png, no JPEG folder.
+    seq, n, size = "clip", 4, (64, 48)
+    ann = tmp_path / "Annotations" / "480p" / seq
+    ann.mkdir(parents=True)
+    (tmp_path / "Videos").mkdir()
+    writer = cv2.VideoWriter(
+        str(tmp_path / "Videos" / f"{seq}.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, size
+    )
+    for k in range(n):
+        frame = np.full((size[1], size[0], 3), 40 * k, np.uint8)
+        writer.write(frame)
+        mask = np.zeros((size[1], size[0]), np.uint8)
+        mask[10:30, 5 + k : 25 + k] = 255
+        cv2.imwrite(str(ann / f"{k:05d}.png"), mask)
+    writer.release()
+    (tmp_path / "labels.json").write_text(json.dumps({seq: {"label": "person", "accept": ["person"]}}))
+    seen = []
+
+    class _Brightness:
+        def recognise(self, frame, detections, camera):
+            seen.append(int(frame.mean()))
+            return [dataclasses.replace(d, label="person") for d in detections], {}
+
+    result = evaluate_object_classes(tmp_path, step=1, recogniser_factory=_Brightness)
+    assert result.frames == n and result.correct == n
+    # Frame k is the video's k-th frame (brightness 40 k), not a repeat of one frame.
+    assert [round(b / 40) for b in seen] == list(range(n))

@@ -285,10 +285,9 @@ def evaluate_object_classes(
         recogniser = factory()
         pairs = _annotated_frames(root, name)
         scored = range(0, len(pairs), step)
-        wanted = {pairs[i][0] for i in scored if isinstance(pairs[i][0], int)}
-        if motion:
-            wanted |= {pairs[j][0] for i in scored for j in (i - 1, i + 1) if 0 <= j < len(pairs)}
-        reader = _FrameReader(root, name, {int(w) for w in wanted})
+        needed = {j for i in scored for j in ((i - 1, i, i + 1) if motion else (i,)) if 0 <= j < len(pairs)}
+        wanted = {pairs[j][0] for j in needed if isinstance(pairs[j][0], int)}
+        reader = _FrameReader(root, name, wanted)  # type: ignore[arg-type]
         for index in scored:
             img_path, ann_path = pairs[index]
             frame = reader.read(img_path)
