@@ -10,7 +10,6 @@ from motionscope.stages.scene import (
     SceneRules,
     decide_setting,
     indoor_layout,
-    level_surfaces,
     orientation_coherence,
     part_shares,
     recognise_scene,
@@ -156,44 +155,6 @@ def test_orientation_coherence_is_high_on_stripes_low_on_speckle():
     assert orientation_coherence(speckle)[10:-10, 10:-10].mean() < 0.3
 
 
-def _level_test_value(shape, level=True, seed=1):
-    """Ripples: level streaks (horizontal) or upright streaks, with a little noise."""
-    h, w = shape
-    rng = np.random.default_rng(seed)
-    rows, cols = np.mgrid[0:h, 0:w]
-    wave = np.sin(rows * 1.3) if level else np.sin(cols * 1.3)
-    return np.clip(120 + 40 * wave + rng.normal(0, 3, shape), 0, 255).astype(np.uint8)
-
-
-def test_level_surface_keeps_its_width_and_has_level_ripples():
-    h, w = 60, 80
-    rows, cols = np.mgrid[0:h, 0:w]
-    lower = rows >= 30
-    # A road seen from on it narrows to its vanishing point: 8 px wide at its top, 80 at the bottom.
-    half_width = 4 + (rows - 30) * (36 / 29)
-    road = lower & (np.abs(cols - 40) <= half_width)
-    found = level_surfaces(lower, _level_test_value((h, w)), 0.04, 0.8, 0.65)
-    assert found[lower].all() and not found[~lower].any()
-    assert not level_surfaces(road, _level_test_value((h, w)), 0.04, 0.8, 0.65).any()
-    # Same full-width region, upright streaks (a fence, a facade): not level.
-    assert not level_surfaces(lower, _level_test_value((h, w), level=False), 0.04, 0.8, 0.65).any()
-    # Not touching the bottom: not a ground surface.
-    assert not level_surfaces(lower & (rows < 50), _level_test_value((h, w)), 0.04, 0.8, 0.65).any()
-
-
-def test_gray_rippled_ground_as_wide_as_the_frame_is_water():
-    h, w = 120, 160
-    img = _bands([(135, 190, 235), (128, 128, 130)], height=h, width=w)
-    ripples = _level_test_value((h, w)).astype(np.float32) - 120
-    img[h // 2 :] = np.clip(img[h // 2 :] + ripples[h // 2 :, :, None] * 0.5, 0, 255).astype(np.uint8)
-    result = recognise_scene(img)
-    assert _share(result.map, slice(h // 2 + 8, h), "water") > 0.9
-    # The setting keeps the colour evidence: the same scene is outdoors with or without the water rule.
-    no_level = recognise_scene(img, rules=SceneRules(water_min_level_share=1.01))
-    assert _share(no_level.map, slice(h // 2 + 8, h), "water") < 0.1
-    assert result.setting == no_level.setting == "outdoor"
-
-
 def test_crown_textured_every_way_is_tree_a_facade_is_building():
     h, w = 120, 240
     rng = np.random.default_rng(5)
@@ -208,3 +169,15 @@ def test_crown_textured_every_way_is_tree_a_facade_is_building():
     inner = slice(h // 4 + 6, 2 * h // 3 - 6)
     assert (result.map[inner, 30 : w // 2 - 30] == CLASS_IDS["tree"]).mean() > 0.8
     assert (result.map[inner, w // 2 + 30 : w - 30] == CLASS_IDS["building"]).mean() > 0.8
+    no_crown = recognise_scene(img, rules=SceneRules(crown_max_coherence=-1.0))
+    assert (no_crown.map[inner, 30 : w // 2 - 30] == CLASS_IDS["tree"]).mean() < 0.2
+
+
+def test_facade_in_shadow_is_still_building():
+    h, w = 120, 160
+    img = _bands([(135, 190, 235), (150, 140, 130), (150, 140, 130), (110, 110, 112)], height=h, width=w)
+    img[h // 4 : h // 2, w // 2 :] = (22, 24, 25)  # the shaded half of the facade (HSV value < 0.16)
+    result = recognise_scene(img)
+    shade = result.map[h // 4 + 4 : h // 2 - 4, w // 2 + 4 : w - 4]
+    assert (shade == CLASS_IDS["building"]).mean() > 0.9
+    assert result.setting == "outdoor"

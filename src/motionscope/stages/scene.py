@@ -105,9 +105,7 @@ class SceneRules:
     crown_min_texture: float = 8.0  # a leafy or bare crown is textured ...
     crown_max_coherence: float = 0.5  # ... in every direction (buildings: straight edges)
     coherence_window: int = 7
-    water_min_top_width: float = 0.8  # a water region is as wide at its top as at its bottom ...
-    water_min_level_share: float = 0.62  # ... and its gradient energy is mostly across level ripples
-    water_min_area: float = 0.04
+    coherence_min_texture: float = 3.0  # above sensor noise (flat sky: median texture 1)
     crown_window: int = 41  # coherence and texture are averaged over this window
 
 
@@ -229,49 +227,6 @@ def _blue_components(mask: np.ndarray, bgr: np.ndarray, max_b: float) -> np.ndar
     keep = b_sum <= max_b * np.maximum(area, 1)
     keep[0] = False
     return keep[labels]
-
-
-def level_surfaces(
-    candidate: np.ndarray,
-    value: np.ndarray,
-    min_area: float,
-    min_top_width: float,
-    min_level_share: float,
-) -> np.ndarray:
-    """Regions of ``candidate`` that look like a level water surface rather than a road.
-
-    A road seen from on it narrows towards its vanishing point: its rows near the region's top are a
-    fraction of the width of its bottom rows (scene-parts road regions: 90th percentile 0.49). Water
-    seen to the horizon, or from above, keeps its width, and its ripples are level, so most of its
-    gradient energy is vertical (share of ``gy**2`` over 0.7 in 17 of 19 water regions). A region
-    qualifies when it covers ``min_area`` of the image, touches the bottom tenth, the mean width of its
-    top fifth of rows is at least ``min_top_width`` times that of its bottom fifth, and the share of
-    vertical gradient energy inside it (its outline eroded away) is at least ``min_level_share``.
-    """
-    h, w = candidate.shape
-    out = np.zeros((h, w), bool)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(candidate.astype(np.uint8), connectivity=8)
-    if n <= 1:
-        return out
-    v = value.astype(np.float32)
-    gx2 = cv2.Sobel(v, cv2.CV_32F, 1, 0, ksize=3) ** 2
-    gy2 = cv2.Sobel(v, cv2.CV_32F, 0, 1, ksize=3) ** 2
-    # The ripples inside the region, not its outline: a horizon or a kerb is level too.
-    interior = cv2.erode(candidate.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-    flat = np.where(interior, labels, 0).ravel()
-    ex = np.bincount(flat, weights=gx2.ravel(), minlength=n)
-    ey = np.bincount(flat, weights=gy2.ravel(), minlength=n)
-    for k in range(1, n):
-        x, y, bw, bh, area = stats[k]
-        if area < min_area * h * w or y + bh < 0.9 * h or ey[k] < min_level_share * (ex[k] + ey[k] + 1e-3):
-            continue
-        region = labels[y : y + bh, x : x + bw] == k
-        band = max(2, bh // 5)
-        top_width = region[:band].sum() / band
-        bottom_width = region[-band:].sum() / band
-        if top_width >= min_top_width * max(bottom_width, 1.0):
-            out[y : y + bh, x : x + bw] |= region
-    return out
 
 
 def _components_touching_bottom(mask: np.ndarray, bottom_rows: int) -> np.ndarray:
@@ -403,23 +358,21 @@ def _outdoor_layout(
         & ~water
     )
     road = _components_touching_bottom(road_cand, max(1, int(0.1 * h)))
-    # The setting keeps the colour evidence for water and road: a level surface is found by geometry,
-    # and indoors a face or a table can be as level and as wide (msrc_13_*).
-    colour_water, colour_road = water, road
-    surface = ~sky & ~grass & ~m["dark"]
-    level = level_surfaces(surface, val, r.water_min_area, r.water_min_top_width, r.water_min_level_share)
-    water = water | level
-    road = road & ~level
-    tree &= ~level
     upper_rest = (rows < r.building_max_row) & ~sky & ~greenish & ~water & ~road
     # A tree crown, leafy or bare, is textured in every direction; a facade's texture is its straight
     # edges (scene-parts even half: median coherence 0.42 in trees, 0.63 in buildings).
-    coherence = orientation_coherence(val, r.coherence_window)
+    # Coherence is averaged over textured pixels only: in flat areas (a shadow, a plain wall) the
+    # gradient is noise and points every way.
     k = (int(r.crown_window), int(r.crown_window))
-    crown = (cv2.blur(coherence, k) <= r.crown_max_coherence) & (cv2.blur(texture, k) >= r.crown_min_texture)
+    textured = (texture >= r.coherence_min_texture).astype(np.float32)
+    coherence = orientation_coherence(val, r.coherence_window)
+    mean_coherence = cv2.blur(coherence * textured, k) / np.maximum(cv2.blur(textured, k), 1e-3)
+    crown = (mean_coherence <= r.crown_max_coherence) & (cv2.blur(texture, k) >= r.crown_min_texture)
     crown &= upper_rest
     tree |= crown
-    building_cand = upper_rest & ~crown & ~m["dark"]
+    # Dark pixels count too: a facade in shadow is still a building (scene-parts even half: building
+    # IoU 0.39 -> 0.47 when they are no longer left unlabelled).
+    building_cand = upper_rest & ~crown
     building = _components_touching_top(building_cand, int(r.building_top_reach * h))
     out[building] = CLASS_IDS["building"]
     out[road] = CLASS_IDS["road"]
@@ -431,8 +384,8 @@ def _outdoor_layout(
         "warm_surface": float(warm_surface.mean()),
         "sky": float(sky.mean()),
         "green": float(greenish.mean()),
-        "road": float(colour_road.mean()),
-        "water": float(colour_water.mean()),
+        "road": float(road.mean()),
+        "water": float(water.mean()),
     }
     return out, shares
 
