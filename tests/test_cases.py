@@ -341,3 +341,14 @@ def test_condition_operators():
     assert Condition("v", "between", (1.0, 2.0)).holds(x) is True
     assert Condition("v", "between", (2.5, 3.0)).holds(x) is False
     assert Condition("w", ">", 0.0).holds(x) is None
+
+
+def test_low_wide_mover_indoors_is_animal_not_vehicle(case_base):
+    # A rhino or bear filling the lower frame of an enclosure the colour rules call indoor: 220 x 120.
+    det = Detection(box=(80, 140, 300, 260))
+    indoors, _ = _decide(case_base, det, _scene("ceiling", "wall", "floor"), setting="indoor")
+    assert indoors.label == "animal" and "low-wide-indoors" in indoors.why
+    assert "short-wide-shape" not in [name for name, _, _ in indoors.fired]
+    # The same box outdoors on a road is still a vehicle.
+    outdoors, _ = _decide(case_base, det, _scene(middle="road"))
+    assert outdoors.label == "vehicle" and "short-wide-shape" in outdoors.why
