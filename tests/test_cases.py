@@ -352,3 +352,27 @@ def test_low_wide_mover_indoors_is_animal_not_vehicle(case_base):
     # The same box outdoors on a road is still a vehicle.
     outdoors, _ = _decide(case_base, det, _scene(middle="road"))
     assert outdoors.label == "vehicle" and "short-wide-shape" in outdoors.why
+
+
+def test_squat_frame_of_an_upright_track_is_not_a_vehicle(case_base):
+    # 160 x 100 on a road: one frame catches a dancer or a player squat; over the track they are upright.
+    det = Detection(box=(100, 130, 260, 230))
+    scene = _scene(middle="road")
+    car = evaluate_cases(case_base, detection_features(det, (W, H), None, None, scene, "outdoor", None, 0.6))
+    assert car.label == "vehicle" and "short-wide-shape" in car.why and "wide-on-road" in car.why
+    dancer = evaluate_cases(
+        case_base, detection_features(det, (W, H), None, None, scene, "outdoor", None, 1.1)
+    )
+    fired = [name for name, _, _ in dancer.fired]
+    assert "short-wide-shape" not in fired and "wide-on-road" not in fired
+    assert dancer.label != "vehicle"
+
+
+def test_tall_box_on_a_road_is_not_wide_on_road(case_base):
+    # 100 x 115 (aspect 1.15) with road below and around: three of the four conditions hold, but the
+    # case is about a wide shape.
+    det = Detection(box=(150, 115, 250, 230))
+    decision, f = _decide(case_base, det, _scene(middle="road"))
+    assert f["under_road"] >= 0.3 and f["around_road"] >= 0.2 and f["aspect"] > 0.8
+    assert "wide-on-road" not in [name for name, _, _ in decision.fired]
+    assert decision.label == "person"
