@@ -376,3 +376,16 @@ def test_tall_box_on_a_road_is_not_wide_on_road(case_base):
     assert f["under_road"] >= 0.3 and f["around_road"] >= 0.2 and f["aspect"] > 0.8
     assert "wide-on-road" not in [name for name, _, _ in decision.fired]
     assert decision.label == "person"
+
+
+def test_upright_track_among_greenery_is_not_a_low_animal(case_base):
+    # A cyclist seen side-on from a drone: a square box (aspect 1.05) with trees and grass around.
+    det = Detection(box=(180, 160, 220, 202))
+    scene = _scene(top="tree", middle="grass", bottom="grass")
+    dog = evaluate_cases(case_base, detection_features(det, (W, H), None, None, scene, "outdoor", None, 0.8))
+    assert dog.label == "animal" and "low-among-greenery" in dog.why
+    rider = evaluate_cases(
+        case_base, detection_features(det, (W, H), None, None, scene, "outdoor", None, 1.05)
+    )
+    assert "low-among-greenery" not in [name for name, _, _ in rider.fired]
+    assert rider.label == "person"
