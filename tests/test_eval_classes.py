@@ -192,3 +192,27 @@ def test_sequences_given_as_videos_are_read_by_frame_index(tmp_path):
     assert result.frames == n and result.correct == n
     # Frame k is the video's k-th frame (brightness 40 k), not a repeat of one frame.
     assert [round(b / 40) for b in seen] == list(range(n))
+
+
+def test_clips_with_one_box_per_frame_are_scored_on_their_boxes(tmp_path):
+    # moving-camera-boxes layout: <clip>/video.mp4 and <clip>/gt.txt (x1,y1,x2,y2 or nan where hidden).
+    clip, n, size = "drone", 4, (64, 48)
+    (tmp_path / clip).mkdir()
+    writer = cv2.VideoWriter(str(tmp_path / clip / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, size)
+    lines = []
+    for k in range(n):
+        writer.write(np.full((size[1], size[0], 3), 40 * k, np.uint8))
+        lines.append("nan,nan,nan,nan" if k == 2 else f"{5 + k},10,{25 + k},30")
+    writer.release()
+    (tmp_path / clip / "gt.txt").write_text("\n".join(lines) + "\n")
+    (tmp_path / "labels.json").write_text(json.dumps({clip: {"label": "vehicle", "accept": ["vehicle"]}}))
+    seen = []
+
+    class _Boxes:
+        def recognise(self, frame, detections, camera):
+            seen.append((round(frame.mean() / 40), detections[0].box))
+            return [dataclasses.replace(d, label="vehicle") for d in detections], {}
+
+    result = evaluate_object_classes(tmp_path, step=1, recogniser_factory=_Boxes, motion=True)
+    assert result.frames == 3 and result.correct == 3  # the hidden frame is not scored
+    assert seen == [(0, (5.0, 10.0, 25.0, 30.0)), (1, (6.0, 10.0, 26.0, 30.0)), (3, (8.0, 10.0, 28.0, 30.0))]

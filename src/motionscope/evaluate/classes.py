@@ -6,6 +6,8 @@ it carries the motion a detector would report for that object (:func:`ground_tru
 dense flow of the mask's pixels minus the background's, with the background's as the camera shift).
 Its label counts as correct when it is in the sequence's ``accept`` set of ``labels.json``. This
 isolates the labelling (scene context, case base, optional learned evidence) from detection quality.
+Sequences may be JPEG folders (davis2016-train), videos with masks (davis2016-train-more) or clips
+with one box per frame (``<clip>/video.mp4`` and ``<clip>/gt.txt``, moving-camera-boxes).
 
 Run it with ``python -m motionscope.evaluate.classes [--models DIR] [--data DIR] [--step N] [--motion]``;
 it prints per-sequence and overall accuracy.
@@ -113,18 +115,43 @@ class ClassAccuracy:
         )
 
 
-def _annotated_frames(root: Path, sequence: str) -> list[tuple[Path | int, Path]]:
-    """(image, annotation) pairs of a DAVIS sequence, in frame order; InputError if the folder is missing.
+def _video_path(root: Path, sequence: str) -> Path:
+    """The sequence's video: ``Videos/<seq>.mp4`` (davis2016-train-more) or ``<seq>/video.mp4`` (clips)."""
+    clip = root / sequence / "video.mp4"
+    return clip if clip.is_file() else root / "Videos" / f"{sequence}.mp4"
+
+
+def _clip_boxes(root: Path, sequence: str) -> list[tuple[int, tuple[float, ...] | None]]:
+    """(frame index, box or None) per line of ``<seq>/gt.txt`` (``x1,y1,x2,y2``; ``nan`` = not in view)."""
+    out: list[tuple[int, tuple[float, ...] | None]] = []
+    for index, line in enumerate((root / sequence / "gt.txt").read_text().splitlines()):
+        try:
+            box = tuple(float(v) for v in line.split(","))
+        except ValueError:
+            raise InputError(f"{root / sequence / 'gt.txt'} line {index + 1}: expected x1,y1,x2,y2") from None
+        if len(box) != 4:
+            raise InputError(f"{root / sequence / 'gt.txt'} line {index + 1}: expected x1,y1,x2,y2")
+        ok = all(np.isfinite(box)) and box[2] > box[0] and box[3] > box[1]
+        out.append((index, box if ok else None))
+    return out
+
+
+def _annotated_frames(root: Path, sequence: str) -> list[tuple[Path | int, Path | tuple[float, ...] | None]]:
+    """(image, annotation) pairs of a sequence, in frame order; InputError if the folder is missing.
 
     The image is a JPEG path (``JPEGImages/480p/<seq>/``, davis2016-train) or, where the sequence comes
-    as a video (``Videos/<seq>.mp4``, davis2016-train-more), the frame index the annotation names.
+    as a video (``Videos/<seq>.mp4``, davis2016-train-more; ``<seq>/video.mp4``, moving-camera-boxes),
+    the frame index. The annotation is a mask path, or for a clip with ``<seq>/gt.txt`` the box (None
+    where the target is out of view).
     """
+    if (root / sequence / "gt.txt").is_file() and (root / sequence / "video.mp4").is_file():
+        return list(_clip_boxes(root, sequence))
     ann_dir = root / "Annotations" / "480p" / sequence
     img_dir = root / "JPEGImages" / "480p" / sequence
     video = root / "Videos" / f"{sequence}.mp4"
     if not ann_dir.is_dir() or not (img_dir.is_dir() or video.is_file()):
         raise InputError(f"sequence {sequence}: {img_dir} (or {video}) or {ann_dir} does not exist")
-    pairs: list[tuple[Path | int, Path]] = []
+    pairs: list[tuple[Path | int, Path | tuple[float, ...] | None]] = []
     for ann in sorted(ann_dir.glob("*.png")):
         if img_dir.is_dir():
             img = img_dir / f"{ann.stem}.jpg"
@@ -140,7 +167,7 @@ class _FrameReader:
 
     def __init__(self, root: Path, sequence: str, wanted: set[int]) -> None:
         self._frames: dict[int, np.ndarray] = {}
-        video = root / "Videos" / f"{sequence}.mp4"
+        video = _video_path(root, sequence)
         if not wanted or (root / "JPEGImages" / "480p" / sequence).is_dir():
             return
         cap = cv2.VideoCapture(str(video))
@@ -289,14 +316,21 @@ def evaluate_object_classes(
         wanted = {pairs[j][0] for j in needed if isinstance(pairs[j][0], int)}
         reader = _FrameReader(root, name, wanted)  # type: ignore[arg-type]
         for index in scored:
-            img_path, ann_path = pairs[index]
+            img_path, ann = pairs[index]
             frame = reader.read(img_path)
-            mask = cv2.imread(str(ann_path), cv2.IMREAD_GRAYSCALE)
-            if frame is None or mask is None:
-                raise InputError(f"cannot read {img_path} or {ann_path}")
-            box = mask_bbox(mask)
+            if isinstance(ann, Path):
+                mask = cv2.imread(str(ann), cv2.IMREAD_GRAYSCALE)
+                box = mask_bbox(mask) if mask is not None else None
+            else:
+                mask, box = None, ann
+            if frame is None or (isinstance(ann, Path) and mask is None):
+                raise InputError(f"cannot read {img_path} or {ann}")
             if box is None:  # the object is out of view in this frame: nothing to label
                 continue
+            if mask is None:  # a box annotation: its motion is that of the pixels in the box
+                mask = np.zeros(frame.shape[:2], np.uint8)
+                x1, y1, x2, y2 = (int(round(v)) for v in box)
+                mask[max(y1, 0) : max(y2, 0), max(x1, 0) : max(x2, 0)] = 255
             own, camera = (0.0, 0.0), CameraMotion()
             if motion and len(pairs) > 1:
                 forward = index + 1 < len(pairs)
