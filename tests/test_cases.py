@@ -341,3 +341,51 @@ def test_condition_operators():
     assert Condition("v", "between", (1.0, 2.0)).holds(x) is True
     assert Condition("v", "between", (2.5, 3.0)).holds(x) is False
     assert Condition("w", ">", 0.0).holds(x) is None
+
+
+def test_low_wide_mover_indoors_is_animal_not_vehicle(case_base):
+    # A rhino or bear filling the lower frame of an enclosure the colour rules call indoor: 220 x 120.
+    det = Detection(box=(80, 140, 300, 260))
+    indoors, _ = _decide(case_base, det, _scene("ceiling", "wall", "floor"), setting="indoor")
+    assert indoors.label == "animal" and "low-wide-indoors" in indoors.why
+    assert "short-wide-shape" not in [name for name, _, _ in indoors.fired]
+    # The same box outdoors on a road is still a vehicle.
+    outdoors, _ = _decide(case_base, det, _scene(middle="road"))
+    assert outdoors.label == "vehicle" and "short-wide-shape" in outdoors.why
+
+
+def test_squat_frame_of_an_upright_track_is_not_a_vehicle(case_base):
+    # 160 x 100 on a road: one frame catches a dancer or a player squat; over the track they are upright.
+    det = Detection(box=(100, 130, 260, 230))
+    scene = _scene(middle="road")
+    car = evaluate_cases(case_base, detection_features(det, (W, H), None, None, scene, "outdoor", None, 0.6))
+    assert car.label == "vehicle" and "short-wide-shape" in car.why and "wide-on-road" in car.why
+    dancer = evaluate_cases(
+        case_base, detection_features(det, (W, H), None, None, scene, "outdoor", None, 1.1)
+    )
+    fired = [name for name, _, _ in dancer.fired]
+    assert "short-wide-shape" not in fired and "wide-on-road" not in fired
+    assert dancer.label != "vehicle"
+
+
+def test_tall_box_on_a_road_is_not_wide_on_road(case_base):
+    # 100 x 115 (aspect 1.15) with road below and around: three of the four conditions hold, but the
+    # case is about a wide shape.
+    det = Detection(box=(150, 115, 250, 230))
+    decision, f = _decide(case_base, det, _scene(middle="road"))
+    assert f["under_road"] >= 0.3 and f["around_road"] >= 0.2 and f["aspect"] > 0.8
+    assert "wide-on-road" not in [name for name, _, _ in decision.fired]
+    assert decision.label == "person"
+
+
+def test_upright_track_among_greenery_is_not_a_low_animal(case_base):
+    # A cyclist seen side-on from a drone: a square box (aspect 1.05) with trees and grass around.
+    det = Detection(box=(180, 160, 220, 202))
+    scene = _scene(top="tree", middle="grass", bottom="grass")
+    dog = evaluate_cases(case_base, detection_features(det, (W, H), None, None, scene, "outdoor", None, 0.8))
+    assert dog.label == "animal" and "low-among-greenery" in dog.why
+    rider = evaluate_cases(
+        case_base, detection_features(det, (W, H), None, None, scene, "outdoor", None, 1.05)
+    )
+    assert "low-among-greenery" not in [name for name, _, _ in rider.fired]
+    assert rider.label == "person"

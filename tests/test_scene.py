@@ -10,6 +10,7 @@ from motionscope.recognition.scene import (
     SceneRules,
     decide_setting,
     indoor_layout,
+    orientation_coherence,
     part_shares,
     recognise_scene,
     vertical_edge_share,
@@ -144,3 +145,39 @@ def test_blue_sky_with_some_warm_lit_cloud_stays_sky():
     assert result.setting == "outdoor"
     strict = recognise_scene(img, rules=SceneRules(sky_blue_max_b=-100.0))  # exception off
     assert strict.parts.get("sky", 0) < 0.05
+
+
+def test_orientation_coherence_is_high_on_stripes_low_on_speckle():
+    rng = np.random.default_rng(3)
+    stripes = np.tile((np.arange(80) % 6 < 3).astype(np.uint8) * 200, (60, 1))
+    speckle = rng.integers(0, 255, (60, 80)).astype(np.uint8)
+    assert orientation_coherence(stripes)[10:-10, 10:-10].mean() > 0.95
+    assert orientation_coherence(speckle)[10:-10, 10:-10].mean() < 0.3
+
+
+def test_crown_textured_every_way_is_tree_a_facade_is_building():
+    h, w = 120, 240
+    rng = np.random.default_rng(5)
+    img = _bands([(135, 190, 235), (130, 120, 110), (130, 120, 110), (110, 110, 112)], height=h, width=w)
+    band = slice(h // 4, 2 * h // 3)
+    # Left half: bare branches against the sky (speckle); right half: a facade of upright window edges.
+    twigs = rng.integers(60, 230, (2 * h // 3 - h // 4, w // 2))
+    img[band, : w // 2] = twigs[:, :, None].astype(np.uint8)
+    facade = np.where((np.arange(w // 2) % 8) < 4, 80, 170)[None, :].repeat(2 * h // 3 - h // 4, 0)
+    img[band, w // 2 :] = facade[:, :, None].astype(np.uint8)
+    result = recognise_scene(img)
+    inner = slice(h // 4 + 6, 2 * h // 3 - 6)
+    assert (result.map[inner, 30 : w // 2 - 30] == CLASS_IDS["tree"]).mean() > 0.8
+    assert (result.map[inner, w // 2 + 30 : w - 30] == CLASS_IDS["building"]).mean() > 0.8
+    no_crown = recognise_scene(img, rules=SceneRules(crown_max_coherence=-1.0))
+    assert (no_crown.map[inner, 30 : w // 2 - 30] == CLASS_IDS["tree"]).mean() < 0.2
+
+
+def test_facade_in_shadow_is_still_building():
+    h, w = 120, 160
+    img = _bands([(135, 190, 235), (150, 140, 130), (150, 140, 130), (110, 110, 112)], height=h, width=w)
+    img[h // 4 : h // 2, w // 2 :] = (22, 24, 25)  # the shaded half of the facade (HSV value < 0.16)
+    result = recognise_scene(img)
+    shade = result.map[h // 4 + 4 : h // 2 - 4, w // 2 + 4 : w - 4]
+    assert (shade == CLASS_IDS["building"]).mean() > 0.9
+    assert result.setting == "outdoor"

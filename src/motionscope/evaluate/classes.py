@@ -6,10 +6,12 @@ it carries the motion a detector would report for that object (:func:`ground_tru
 dense flow of the mask's pixels minus the background's, with the background's as the camera shift).
 Its label counts as correct when it is in the sequence's ``accept`` set of ``labels.json``. This
 isolates the labelling (scene context, case base, optional learned evidence) from detection quality.
+Sequences may be JPEG folders (davis2016-train), videos with masks (davis2016-train-more) or clips
+with one box per frame (``<clip>/video.mp4`` and ``<clip>/gt.txt``, moving-camera-boxes).
 
 Run it with ``python -m motionscope.evaluate.classes [--heuristics] [--models DIR] [--data DIR] [--step N]
 [--motion]``; it prints per-sequence and overall accuracy. ``--data`` may also be a folder of clips with
-box ground truth (``<clip>/video.mp4`` and ``gt.txt``, moving-camera-boxes): :func:`evaluate_box_clip_classes`.
+box ground truth (``<clip>/video.mp4`` and ``gt.txt``, moving-camera-boxes), where the box stands in for the mask.
 """
 
 from __future__ import annotations
@@ -121,18 +123,69 @@ class ClassAccuracy:
         )
 
 
-def _annotated_frames(root: Path, sequence: str) -> list[tuple[Path, Path]]:
-    """(image, annotation) pairs of a DAVIS sequence, in frame order; InputError if the folder is missing."""
+def _video_path(root: Path, sequence: str) -> Path:
+    """The sequence's video: ``Videos/<seq>.mp4`` (davis2016-train-more) or ``<seq>/video.mp4`` (clips)."""
+    clip = root / sequence / "video.mp4"
+    return clip if clip.is_file() else root / "Videos" / f"{sequence}.mp4"
+
+
+def _clip_boxes(root: Path, sequence: str) -> list[tuple[int, tuple[float, ...] | None]]:
+    """(frame index, box or None) per line of ``<seq>/gt.txt`` (``x1,y1,x2,y2``; ``nan`` = not in view)."""
+    from .groundtruth import CORNER_BOX_FILE_NAME, read_box_file
+
+    boxes = read_box_file(root / sequence / CORNER_BOX_FILE_NAME, corners=True)
+    return [(i, None if box is None else tuple(float(v) for v in box)) for i, box in enumerate(boxes)]
+
+
+def _annotated_frames(root: Path, sequence: str) -> list[tuple[Path | int, Path | tuple[float, ...] | None]]:
+    """(image, annotation) pairs of a sequence, in frame order; InputError if the folder is missing.
+
+    The image is a JPEG path (``JPEGImages/480p/<seq>/``, davis2016-train) or, where the sequence comes
+    as a video (``Videos/<seq>.mp4``, davis2016-train-more; ``<seq>/video.mp4``, moving-camera-boxes),
+    the frame index. The annotation is a mask path, or for a clip with ``<seq>/gt.txt`` the box (None
+    where the target is out of view).
+    """
+    if (root / sequence / "gt.txt").is_file() and (root / sequence / "video.mp4").is_file():
+        return list(_clip_boxes(root, sequence))
     ann_dir = root / "Annotations" / "480p" / sequence
     img_dir = root / "JPEGImages" / "480p" / sequence
-    if not ann_dir.is_dir() or not img_dir.is_dir():
-        raise InputError(f"sequence {sequence}: {img_dir} or {ann_dir} does not exist")
-    pairs = []
+    video = root / "Videos" / f"{sequence}.mp4"
+    if not ann_dir.is_dir() or not (img_dir.is_dir() or video.is_file()):
+        raise InputError(f"sequence {sequence}: {img_dir} (or {video}) or {ann_dir} does not exist")
+    pairs: list[tuple[Path | int, Path | tuple[float, ...] | None]] = []
     for ann in sorted(ann_dir.glob("*.png")):
-        img = img_dir / f"{ann.stem}.jpg"
-        if img.is_file():
-            pairs.append((img, ann))
+        if img_dir.is_dir():
+            img = img_dir / f"{ann.stem}.jpg"
+            if img.is_file():
+                pairs.append((img, ann))
+        elif ann.stem.isdigit():
+            pairs.append((int(ann.stem), ann))
     return pairs
+
+
+class _FrameReader:
+    """Reads a sequence's frames by JPEG path or, for a video, by frame index (decoded once, in order)."""
+
+    def __init__(self, root: Path, sequence: str, wanted: set[int]) -> None:
+        self._frames: dict[int, np.ndarray] = {}
+        video = _video_path(root, sequence)
+        if not wanted or (root / "JPEGImages" / "480p" / sequence).is_dir():
+            return
+        cap = cv2.VideoCapture(str(video))
+        index, last = 0, max(wanted)
+        while index <= last:
+            ok, frame = cap.read()
+            if not ok:
+                break
+            if index in wanted:
+                self._frames[index] = frame
+            index += 1
+        cap.release()
+
+    def read(self, ref: Path | int) -> np.ndarray | None:
+        if isinstance(ref, Path):
+            return cv2.imread(str(ref), cv2.IMREAD_COLOR)
+        return self._frames.get(ref)
 
 
 #: Working scale of the dense flow in :func:`ground_truth_motion` (half size: 427x240 for DAVIS 480p).
@@ -233,7 +286,8 @@ def evaluate_object_classes(
     Parameters
     ----------
     root : path, optional
-        DAVIS folder with ``JPEGImages/480p``, ``Annotations/480p`` and ``labels.json``; default
+        DAVIS folder with ``JPEGImages/480p`` (or ``Videos/<seq>.mp4``), ``Annotations/480p`` and
+        ``labels.json``; default
         :func:`default_davis_root`.
     models_dir : path, optional
         Models folder whose FastestDet replaces the packaged one; None = the packaged one.
@@ -271,20 +325,31 @@ def evaluate_object_classes(
         score = SequenceClassScore(name, accept)
         recogniser = factory()
         pairs = _annotated_frames(root, name)
-        for index in range(0, len(pairs), step):
-            img_path, ann_path = pairs[index]
-            frame = cv2.imread(str(img_path), cv2.IMREAD_COLOR)
-            mask = cv2.imread(str(ann_path), cv2.IMREAD_GRAYSCALE)
-            if frame is None or mask is None:
-                raise InputError(f"cannot read {img_path} or {ann_path}")
-            box = mask_bbox(mask)
+        scored = range(0, len(pairs), step)
+        needed = {j for i in scored for j in ((i - 1, i, i + 1) if motion else (i,)) if 0 <= j < len(pairs)}
+        wanted = {pairs[j][0] for j in needed if isinstance(pairs[j][0], int)}
+        reader = _FrameReader(root, name, wanted)  # type: ignore[arg-type]
+        for index in scored:
+            img_path, ann = pairs[index]
+            frame = reader.read(img_path)
+            if isinstance(ann, Path):
+                mask = cv2.imread(str(ann), cv2.IMREAD_GRAYSCALE)
+                box = mask_bbox(mask) if mask is not None else None
+            else:
+                mask, box = None, ann
+            if frame is None or (isinstance(ann, Path) and mask is None):
+                raise InputError(f"cannot read {img_path} or {ann}")
             if box is None:  # the object is out of view in this frame: nothing to label
                 continue
+            if mask is None:  # a box annotation: its motion is that of the pixels in the box
+                mask = np.zeros(frame.shape[:2], np.uint8)
+                x1, y1, x2, y2 = (int(round(v)) for v in box)
+                mask[max(y1, 0) : max(y2, 0), max(x1, 0) : max(x2, 0)] = 255
             own, camera = (0.0, 0.0), CameraMotion()
             if motion and len(pairs) > 1:
                 forward = index + 1 < len(pairs)
                 other_path = pairs[index + 1 if forward else index - 1][0]
-                other = cv2.imread(str(other_path), cv2.IMREAD_COLOR)
+                other = reader.read(other_path)
                 if other is None or other.shape != frame.shape:
                     raise InputError(f"cannot read {other_path} or its size differs from {img_path}")
                 own, shift = ground_truth_motion(frame, other, mask, forward)
@@ -298,59 +363,6 @@ def evaluate_object_classes(
             score.predicted[label] = score.predicted.get(label, 0) + 1
         results.append(score)
     return ClassAccuracy(results, step, models, motion, learned)
-
-
-def evaluate_box_clip_classes(
-    root: str | Path,
-    models_dir: str | Path | None = None,
-    step: int = 5,
-    sequences: Sequence[str] | None = None,
-    recogniser_factory: Callable[[], object] | None = None,
-    learned: bool = True,
-) -> ClassAccuracy:
-    """:func:`evaluate_object_classes` for clips with box ground truth (moving-camera-boxes).
-
-    ``root/<clip>/video.mp4`` with ``root/<clip>/gt.txt`` (one ``x1,y1,x2,y2`` line per frame, NaN
-    where the target is not visible) and ``root/labels.json``. The annotated box of every ``step``-th
-    frame where the target is visible is labelled as one track, without motion.
-    """
-    from .groundtruth import CORNER_BOX_FILE_NAME, read_box_file
-
-    if step < 1:
-        raise InputError(f"step must be >= 1, got {step}")
-    root = Path(root)
-    labels = load_labels(root / "labels.json")
-    names = sorted(labels) if sequences is None else list(sequences)
-    unknown = [n for n in names if n not in labels]
-    if unknown:
-        raise InputError(f"sequences not in {root / 'labels.json'}: {', '.join(unknown)}")
-    models = str(models_dir) if models_dir is not None else None
-    factory = recogniser_factory or default_recogniser_factory(models, step, learned)
-    results = []
-    for name in names:
-        boxes = read_box_file(root / name / CORNER_BOX_FILE_NAME, corners=True)
-        video = root / name / "video.mp4"
-        capture = cv2.VideoCapture(str(video))
-        if not capture.isOpened():
-            raise InputError(f"cannot open {video}")
-        score = SequenceClassScore(name, tuple(sorted(labels[name]["accept"])))
-        recogniser = factory()
-        try:
-            for index, box in enumerate(boxes):
-                ok, frame = capture.read()
-                if not ok:
-                    break
-                if index % step or box is None:
-                    continue
-                detection = Detection(box=tuple(float(v) for v in box), track_id=1)
-                label = recogniser.recognise(frame, [detection], CameraMotion())[0][0].label
-                score.frames += 1
-                score.correct += label in score.accept
-                score.predicted[label] = score.predicted.get(label, 0) + 1
-        finally:
-            capture.release()
-        results.append(score)
-    return ClassAccuracy(results, step, models, False, learned)
 
 
 def format_class_report(result: ClassAccuracy) -> str:
@@ -401,16 +413,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     sequences = args.sequences.split(",") if args.sequences else None
     try:
-        if args.data and any(Path(args.data).glob("*/gt.txt")):
-            if args.motion:
-                raise InputError("--motion needs DAVIS masks; box clips are labelled without motion")
-            result = evaluate_box_clip_classes(
-                args.data, args.models, args.step, sequences, learned=not args.heuristics
-            )
-        else:
-            result = evaluate_object_classes(
-                args.data, args.models, args.step, sequences, motion=args.motion, learned=not args.heuristics
-            )
+        result = evaluate_object_classes(
+            args.data, args.models, args.step, sequences, motion=args.motion, learned=not args.heuristics
+        )
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

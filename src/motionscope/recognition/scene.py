@@ -102,6 +102,11 @@ class SceneRules:
     indoor_wall_max_texture: float = 14.0
     setting_vertical_edge_floor: float = 0.12  # above the outdoor 90th percentile (0.09-0.10)
     setting_vertical_edge_weight: float = 2.0
+    crown_min_texture: float = 8.0  # a leafy or bare crown is textured ...
+    crown_max_coherence: float = 0.5  # ... in every direction (buildings: straight edges)
+    coherence_window: int = 7
+    coherence_min_texture: float = 3.0  # above sensor noise (flat sky: median texture 1)
+    crown_window: int = 41  # coherence and texture are averaged over this window
 
 
 @dataclass
@@ -153,6 +158,23 @@ def texture_map(value: np.ndarray) -> np.ndarray:
     gx = cv2.Sobel(v, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(v, cv2.CV_32F, 0, 1, ksize=3)
     return cv2.blur((np.abs(gx) + np.abs(gy)) * 0.125, (5, 5))
+
+
+def orientation_coherence(value: np.ndarray, window: int = 7) -> np.ndarray:
+    """Structure-tensor coherence of V over ``window`` x ``window`` pixels (float32, 0-1).
+
+    1 where the local gradients share one direction (an edge, a window frame, a lane marking), near 0
+    where they point every way (leaves, twigs against the sky, gravel). Flat areas give noise-level
+    values; use it together with :func:`texture_map`.
+    """
+    v = value.astype(np.float32)
+    gx = cv2.Sobel(v, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(v, cv2.CV_32F, 0, 1, ksize=3)
+    k = (int(window), int(window))
+    jxx = cv2.blur(gx * gx, k)
+    jyy = cv2.blur(gy * gy, k)
+    jxy = cv2.blur(gx * gy, k)
+    return np.sqrt((jxx - jyy) ** 2 + 4.0 * jxy * jxy) / (jxx + jyy + 1e-3)
 
 
 def vertical_edge_share(gray: np.ndarray, min_gradient: float = 60.0, max_angle_deg: float = 10.0) -> float:
@@ -336,7 +358,21 @@ def _outdoor_layout(
         & ~water
     )
     road = _components_touching_bottom(road_cand, max(1, int(0.1 * h)))
-    building_cand = (rows < r.building_max_row) & ~sky & ~greenish & ~water & ~road & ~m["dark"]
+    upper_rest = (rows < r.building_max_row) & ~sky & ~greenish & ~water & ~road
+    # A tree crown, leafy or bare, is textured in every direction; a facade's texture is its straight
+    # edges (scene-parts even half: median coherence 0.42 in trees, 0.63 in buildings).
+    # Coherence is averaged over textured pixels only: in flat areas (a shadow, a plain wall) the
+    # gradient is noise and points every way.
+    k = (int(r.crown_window), int(r.crown_window))
+    textured = (texture >= r.coherence_min_texture).astype(np.float32)
+    coherence = orientation_coherence(val, r.coherence_window)
+    mean_coherence = cv2.blur(coherence * textured, k) / np.maximum(cv2.blur(textured, k), 1e-3)
+    crown = (mean_coherence <= r.crown_max_coherence) & (cv2.blur(texture, k) >= r.crown_min_texture)
+    crown &= upper_rest
+    tree |= crown
+    # Dark pixels count too: a facade in shadow is still a building (scene-parts even half: building
+    # IoU 0.39 -> 0.47 when they are no longer left unlabelled).
+    building_cand = upper_rest & ~crown
     building = _components_touching_top(building_cand, int(r.building_top_reach * h))
     out[building] = CLASS_IDS["building"]
     out[road] = CLASS_IDS["road"]
