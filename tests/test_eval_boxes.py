@@ -235,3 +235,46 @@ def test_real_moving_camera_boxes_oracle_and_a_detect_folder(tmp_path):
     assert [s.name for s in r.sequences] == [clip] and r.sequences[0].frames_scored == 73
     assert r.sequences[0].fn >= 73 - 4  # frames 6.. have no predictions: missed
     assert not math.isnan(r.sequences[0].box_recall)
+
+
+def test_setting_accuracy_per_clip_by_hand(tmp_path, capsys):
+    """Each scored frame's scene.setting against labels.json's setting: frame share and majority per clip."""
+    gt = gt_txt(tmp_path / "gt", "hall", [BOX] * 6)
+    gt_txt(gt, "road", [BOX] * 6)
+    (gt / "labels.json").write_text(
+        json.dumps(
+            {
+                "hall": {"label": "person", "setting": "indoor"},
+                "road": {"label": "vehicle", "setting": "outdoor"},
+            }
+        )
+    )
+
+    def frames(settings):
+        lines = []
+        for k, setting in enumerate(settings):
+            record = json.loads(frame_line(k, [(BOX, "person")]))
+            if setting is not None:
+                record["scene"] = {"setting": setting}
+            lines.append(json.dumps(record) + "\n")
+        return "".join(lines)
+
+    runs = tmp_path / "runs"
+    for clip, said in [
+        ("hall", ["indoor", "indoor", "indoor", "outdoor", "indoor", None]),  # frames 0-1 warm-up
+        ("road", ["outdoor", "outdoor", "indoor", "indoor", "indoor", "outdoor"]),
+    ]:
+        (runs / clip).mkdir(parents=True)
+        (runs / clip / "detections.jsonl").write_text(frames(said))
+    report = evaluate_run(gt, runs)
+    by_name = {s.name: s for s in report.sequences}
+    assert by_name["hall"].setting_accuracy == pytest.approx(2 / 3)  # frames 2-4 rated; 5 has no scene
+    assert by_name["hall"].setting_majority == "indoor"
+    assert by_name["road"].setting_accuracy == pytest.approx(1 / 4)
+    assert by_name["road"].setting_majority == "indoor"
+    assert report.setting_sequences == (1, 2, ["road"])
+    assert report.setting_accuracy == pytest.approx(3 / 7)
+    assert main(["eval", "--gt", str(gt), "--pred", str(runs)]) == 0
+    assert "1 of 2 sequences right by the majority of their frames, 0.429 of the frames; wrong: road" in (
+        capsys.readouterr().out
+    )

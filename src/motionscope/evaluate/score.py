@@ -129,6 +129,10 @@ class SequenceScore(BoxFigures):
     fn: int = 0
     label_tp: int = 0
     label_correct: int = 0
+    setting: str | None = None
+    setting_frames: int = 0
+    setting_correct: int = 0
+    setting_votes: dict[str, int] = field(default_factory=dict)
     missing: bool = False
 
     @property
@@ -140,6 +144,16 @@ class SequenceScore(BoxFigures):
     @property
     def class_accuracy(self) -> float | None:
         return _ratio(self.label_correct, self.label_tp)
+
+    @property
+    def setting_accuracy(self) -> float | None:
+        """Share of scored frames whose ``scene.setting`` is the sequence's ``setting`` in ``labels.json``."""
+        return _ratio(self.setting_correct, self.setting_frames)
+
+    @property
+    def setting_majority(self) -> str | None:
+        """The setting most frames were given (None when no frame has one)."""
+        return max(sorted(self.setting_votes), key=self.setting_votes.get) if self.setting_votes else None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -161,6 +175,9 @@ class SequenceScore(BoxFigures):
             "fn": self.fn,
             "label_tp": self.label_tp,
             "label_correct": self.label_correct,
+            "setting": self.setting,
+            "setting_accuracy": _rnd(self.setting_accuracy),
+            "setting_majority": self.setting_majority,
             "missing": self.missing,
         }
 
@@ -213,6 +230,18 @@ class EvalReport(BoxFigures):
         return [s.name for s in self.sequences if s.box_recall == 0.0]
 
     @property
+    def setting_accuracy(self) -> float | None:
+        """Frames given the right indoor/outdoor setting, pooled over the sequences that have one."""
+        return _ratio(self._sum("setting_correct"), self._sum("setting_frames"))
+
+    @property
+    def setting_sequences(self) -> tuple[int, int, list[str]]:
+        """(sequences whose majority setting is right, sequences with a setting, the wrong ones)."""
+        rated = [s for s in self.sequences if s.setting is not None and s.setting_frames]
+        wrong = [s.name for s in rated if s.setting_majority != s.setting]
+        return len(rated) - len(wrong), len(rated), wrong
+
+    @property
     def box_ground_truth(self) -> bool:
         """True when some scored sequence has box-file ground truth (one annotated target per frame)."""
         return any(s.gt_kind == "box" for s in self.sequences)
@@ -236,6 +265,10 @@ class EvalReport(BoxFigures):
             "fn": self.fn,
             "label_tp": self._sum("label_tp"),
             "label_correct": self._sum("label_correct"),
+            "setting_accuracy": _rnd(self.setting_accuracy),
+            "setting_sequences_right": self.setting_sequences[0],
+            "setting_sequences": self.setting_sequences[1],
+            "setting_sequences_wrong": self.setting_sequences[2],
             "missing": list(self.missing),
             "ignored": list(self.ignored),
             "settings": dict(self.settings),
@@ -251,9 +284,15 @@ def score_sequence(
     min_area: float = 0.0,
     warmup: int = 2,
     thr: float = IOU_THRESHOLD,
+    setting: str | None = None,
 ) -> SequenceScore:
-    """Score one sequence (``pred=None``: no predictions at all, as ``--strict`` counts a missing one)."""
+    """Score one sequence (``pred=None``: no predictions at all, as ``--strict`` counts a missing one).
+
+    ``setting`` (indoor | outdoor, from ``labels.json``) is compared with each scored frame's
+    ``scene.setting`` where the results file has one.
+    """
     sc = SequenceScore(name=gt.name, gt_kind=gt.kind, pred_kind=pred.kind if pred else "none", frames=len(gt))
+    sc.setting = setting
     sc.missing = pred is None
     shape: tuple[int, int] | None = None
     frames = pred.frames() if pred is not None else {}
@@ -292,6 +331,13 @@ def score_sequence(
         else:
             pboxes = np.zeros((0, 4))
         sc.frames_scored += 1
+        if setting is not None and use_jsonl:
+            frame = frames.get(k)
+            said = frame.scene.get("setting") if frame is not None and frame.scene else None
+            if said in ("indoor", "outdoor"):
+                sc.setting_frames += 1
+                sc.setting_correct += int(said == setting)
+                sc.setting_votes[said] = sc.setting_votes.get(said, 0) + 1
         if g is not None and gbox is not None:
             if pmask is None:
                 pmask = fill_boxes(pboxes, *g.shape) if use_jsonl and len(pboxes) else None
@@ -368,7 +414,14 @@ def evaluate_run(
     def one(seq: str) -> SequenceScore:
         entry = labels.get(seq)
         return score_sequence(
-            gts[seq], preds.get(seq), entry["accept"] if entry else None, close_px, min_area, warmup, thr
+            gts[seq],
+            preds.get(seq),
+            entry["accept"] if entry else None,
+            close_px,
+            min_area,
+            warmup,
+            thr,
+            setting=entry.get("setting") if entry else None,
         )
 
     n = workers if workers is not None else min(8, os.cpu_count() or 1, len(todo))
@@ -468,6 +521,13 @@ def format_report(report: EvalReport) -> str:
     lines.append(
         "J = mean over sequences of mean frame mask IoU; box figures micro-averaged over all scored frames"
     )
+    right, rated, wrong = report.setting_sequences
+    if rated:
+        lines.append(
+            f"setting (indoor/outdoor, labels.json): {right} of {rated} sequences right by the majority of "
+            f"their frames, {_fmt(report.setting_accuracy, 0).strip()} of the frames"
+            + (f"; wrong: {', '.join(wrong)}" if wrong else "")
+        )
     if report.box_ground_truth:
         zero = report.sequences_at_zero_recall
         with_gt = len([s for s in report.sequences if s.box_recall is not None])
