@@ -85,22 +85,29 @@ class GTSequence:
         return read_mask(self.mask_paths[k], shape)
 
 
-def parse_box_line(line: str, where: str) -> np.ndarray | None:
-    """One box-file line -> ``[x1, y1, x2, y2]`` or ``None`` (no object)."""
-    text = line.strip()
+def _line_numbers(text: str, where: str, counts: tuple[int, ...], expected: str) -> list[float] | None:
+    """The numbers of one box-file line (``counts`` of them), or None for an empty line or a NaN (no box)."""
     if not text:
         return None
-    parts = [p for p in _SPLIT.split(text) if p]
     try:
-        vals = [float(p) for p in parts]
+        vals = [float(p) for p in _SPLIT.split(text) if p]
     except ValueError:
-        raise InputError(f"{where}: expected 4 (x,y,w,h) or 8 (polygon) numbers, got {text[:60]!r}") from None
-    if len(vals) not in (4, 8):
-        raise InputError(f"{where}: expected 4 (x,y,w,h) or 8 (polygon) numbers, got {len(vals)}")
+        raise InputError(f"{where}: expected {expected}, got {text[:60]!r}") from None
+    if len(vals) not in counts:
+        raise InputError(f"{where}: expected {expected}, got {len(vals)}")
     if any(math.isnan(v) for v in vals):
         return None
     if any(math.isinf(v) for v in vals):
         raise InputError(f"{where}: infinite coordinate")
+    return vals
+
+
+def parse_box_line(line: str, where: str) -> np.ndarray | None:
+    """One box-file line -> ``[x1, y1, x2, y2]`` or ``None`` (no object)."""
+    text = line.strip()
+    vals = _line_numbers(text, where, (4, 8), "4 (x,y,w,h) or 8 (polygon) numbers")
+    if vals is None:
+        return None
     if len(vals) == 4:
         x, y, w, h = vals
         if w <= 0 or h <= 0:
@@ -116,19 +123,9 @@ def parse_box_line(line: str, where: str) -> np.ndarray | None:
 def parse_corner_box_line(line: str, where: str) -> np.ndarray | None:
     """One ``gt.txt`` line ``x1,y1,x2,y2`` -> ``[x1, y1, x2, y2]``, or ``None`` (NaN: target not visible)."""
     text = line.strip()
-    if not text:
+    vals = _line_numbers(text, where, (4,), "4 numbers x1,y1,x2,y2")
+    if vals is None:
         return None
-    parts = [p for p in _SPLIT.split(text) if p]
-    try:
-        vals = [float(p) for p in parts]
-    except ValueError:
-        raise InputError(f"{where}: expected 4 numbers x1,y1,x2,y2, got {text[:60]!r}") from None
-    if len(vals) != 4:
-        raise InputError(f"{where}: expected 4 numbers x1,y1,x2,y2, got {len(vals)}")
-    if any(math.isnan(v) for v in vals):
-        return None
-    if any(math.isinf(v) for v in vals):
-        raise InputError(f"{where}: infinite coordinate")
     box = np.array(vals, dtype=np.float64)
     if box[2] <= box[0] or box[3] <= box[1]:
         raise InputError(f"{where}: x2 <= x1 or y2 <= y1 in {text[:60]!r} (expected corners x1,y1,x2,y2)")

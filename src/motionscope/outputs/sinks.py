@@ -90,6 +90,19 @@ class Sink(Protocol):
     def close(self, end: RunEnd) -> None: ...
 
 
+class FolderSink:
+    """Base of the sinks that write one file per frame into a folder: made on open, nothing to close."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+
+    def open(self, run: RunInfo) -> None:
+        ensure_dir(self.folder)
+
+    def close(self, end: RunEnd) -> None:
+        pass
+
+
 class JsonlSink:
     """``detections.jsonl``: one :meth:`FrameResult.to_json` line per frame, flushed as it goes."""
 
@@ -117,31 +130,16 @@ def box_mask(result: FrameResult) -> np.ndarray:
     return mask
 
 
-class MaskSink:
+class MaskSink(FolderSink):
     """``masks/<frame>.png``: the frame's motion mask (255 = moving); the boxes filled when it has none."""
-
-    def __init__(self, folder: Path):
-        self.folder = Path(folder)
-
-    def open(self, run: RunInfo) -> None:
-        ensure_dir(self.folder)
 
     def write(self, result: FrameResult, frame: SourceFrame) -> None:
         mask = result.mask if result.mask is not None else box_mask(result)
         write_png_atomic(self.folder / f"{result.frame_name}.png", mask)
 
-    def close(self, end: RunEnd) -> None:
-        pass
 
-
-class SceneMapSink:
+class SceneMapSink(FolderSink):
     """``scene/<frame>.png``: the scene-part class ids at frame size, for frames that have a scene map."""
-
-    def __init__(self, folder: Path):
-        self.folder = Path(folder)
-
-    def open(self, run: RunInfo) -> None:
-        ensure_dir(self.folder)
 
     def write(self, result: FrameResult, frame: SourceFrame) -> None:
         smap = result.scene.map
@@ -151,18 +149,9 @@ class SceneMapSink:
             smap = cv2.resize(smap, (result.width, result.height), interpolation=cv2.INTER_NEAREST)
         write_png_atomic(self.folder / f"{result.frame_name}.png", smap.astype(np.uint8))
 
-    def close(self, end: RunEnd) -> None:
-        pass
 
-
-class SceneLegendSink:
+class SceneLegendSink(FolderSink):
     """``legend/<frame>.png``: the frame with its scene parts coloured and named (``scene --legend``)."""
-
-    def __init__(self, folder: Path):
-        self.folder = Path(folder)
-
-    def open(self, run: RunInfo) -> None:
-        ensure_dir(self.folder)
 
     def write(self, result: FrameResult, frame: SourceFrame) -> None:
         from ..recognition.figures import render_scene_legend
@@ -174,9 +163,6 @@ class SceneLegendSink:
             frame.image, scene.map, scene.setting or "", scene.setting_confidence or 0.0
         )
         write_png_atomic(self.folder / f"{result.frame_name}.png", legend)
-
-    def close(self, end: RunEnd) -> None:
-        pass
 
 
 class SceneRecordSink:
@@ -225,7 +211,7 @@ FIGURE_RENDERERS: dict[str, tuple[str, FigureRenderer]] = {
 }
 
 
-class FigureSink:
+class FigureSink(FolderSink):
     """``FIGDIR/<frame>_<suffix>.png``: one figure per kind of figure data the frame carries.
 
     By default ``<frame>_detection.png`` (the thesis profile's panels) and ``<frame>_recognition.png``
@@ -236,9 +222,6 @@ class FigureSink:
         self.folder = Path(folder)
         self.renderers = FIGURE_RENDERERS if renderers is None else renderers
 
-    def open(self, run: RunInfo) -> None:
-        ensure_dir(self.folder)
-
     def write(self, result: FrameResult, frame: SourceFrame) -> None:
         for key, (suffix, render) in self.renderers.items():
             data = result.figures.get(key)
@@ -246,9 +229,6 @@ class FigureSink:
                 write_png_atomic(
                     self.folder / f"{result.frame_name}_{suffix}.png", render(frame, result, data)
                 )
-
-    def close(self, end: RunEnd) -> None:
-        pass
 
 
 class VideoSink:
