@@ -367,3 +367,14 @@ def test_pip_install_into_a_fresh_venv_ships_a_working_detector(tmp_path):
     assert Path(found["package"]).resolve().is_relative_to(env_dir.resolve())
     assert Path(found["model"]).resolve().is_relative_to(env_dir.resolve())
     assert found["shape"] == [1, 85, 22, 22]
+
+
+def test_each_profile_has_its_own_recogniser_unless_told():
+    """The thesis profile keeps the thesis's heuristics; the default profile uses the learned detector."""
+    from motionscope.engine import EngineSettings
+
+    assert EngineSettings(profile="thesis").recogniser == "heuristics"
+    assert EngineSettings(profile="default").recogniser == "learned"
+    assert EngineSettings(profile="thesis", recogniser="learned").recogniser == "learned"
+    assert EngineSettings(profile="default", recogniser="heuristics").recogniser == "heuristics"
+    assert EngineSettings(profile="thesis", models_dir="models").recogniser == "learned"

@@ -34,7 +34,7 @@ import numpy as np
 from .detector import DetectorOutput, FrameInput
 from .errors import InputError, MotionscopeError, OptionError
 from .outputs.sinks import RunEnd, RunInfo, Sink
-from .profiles import build_detector, has_setting
+from .profiles import DEFAULT_RECOGNISER, build_detector, has_setting
 from .results import CameraMotion, FrameResult, Scene
 from .sources import FrameSource, SourceFrame
 
@@ -66,9 +66,11 @@ class EngineSettings:
         OpenCV threads (1 = single-threaded, for benchmarks); None leaves OpenCV's default.
     recognise : bool
         Run the recognition stage (labels and scene) after detection.
-    recogniser : str
+    recogniser : str or None
         ``learned`` (the colour rules and case base with the packaged FastestDet's evidence) or
-        ``heuristics`` (the thesis's colour rules and case base alone).
+        ``heuristics`` (the thesis's colour rules and case base alone); None (the default) takes the
+        profile's own (:data:`~motionscope.profiles.DEFAULT_RECOGNISER`: ``heuristics`` for ``thesis``,
+        ``learned`` otherwise, and ``learned`` when ``models_dir`` is given).
     models_dir : str or None
         Folder with learned models for recognition: its FastestDet replaces the packaged one, its
         ADE20K scene parser is added.
@@ -83,9 +85,15 @@ class EngineSettings:
     max_side: int | None = None
     threads: int | None = None
     recognise: bool = True
-    recogniser: str = "learned"
+    recogniser: str | None = None
     models_dir: str | None = None
     figures: bool = False
+
+    def __post_init__(self) -> None:
+        if self.recogniser is None:  # the profile's own; a --models folder asks for the learned one
+            self.recogniser = (
+                "learned" if self.models_dir else DEFAULT_RECOGNISER.get(self.profile, "learned")
+            )
 
     def validate(self) -> None:
         if self.pair_gap < 1:

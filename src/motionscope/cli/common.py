@@ -60,9 +60,9 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--recogniser",
         choices=RECOGNISERS,
-        default="learned",
-        help="learned (default): colour rules and case base with the packaged FastestDet detector's "
-        "evidence; heuristics: the thesis's colour rules and case base alone",
+        default=None,
+        help="learned (the default profile's): colour rules and case base with the packaged FastestDet "
+        "detector's evidence; heuristics (the thesis profile's): the thesis's colour rules and case base alone",
     )
     g.add_argument(
         "--models",

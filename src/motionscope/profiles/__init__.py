@@ -17,6 +17,10 @@ PROFILES: dict[str, str] = {
     "thesis": "motionscope.profiles.thesis",
 }
 
+#: The recogniser a profile uses unless ``--recogniser`` says otherwise: the thesis's method keeps the
+#: thesis's colour rules and case base alone; the default profile adds the packaged learned detector.
+DEFAULT_RECOGNISER: dict[str, str] = {"default": "learned", "thesis": "heuristics"}
+
 
 def profile_names() -> list[str]:
     return sorted(PROFILES)
