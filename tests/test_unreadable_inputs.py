@@ -183,7 +183,7 @@ def test_the_readme_states_the_rules_the_code_applies():
     from motionscope.sources.images import MAX_UNREADABLE_FRACTION
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = readme.split("### Reliability: what a run guarantees", 1)[1].split("\n## ", 1)[0]
+    section = readme.split("\n## Reliability\n", 1)[1].split("\n## ", 1)[0]
     section = " ".join(section.split())
     assert f"more than {MAX_UNREADABLE_FRACTION:.0%} of the images in the requested range" in section
     assert f"(up to {video.MAX_CORRUPT_RUN} in a row)" in section
