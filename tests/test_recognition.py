@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from motionscope.cli.main import main
+from motionscope.errors import OptionError
 from motionscope.evaluate.scene_parts import balanced_setting_accuracy, evaluate_scene_parts
 from motionscope.recognition.cases import parse_case_base
 from motionscope.recognition.figures import render_recognition_panels, render_scene_legend
@@ -342,3 +343,33 @@ def test_track_shape_keeps_a_person_in_a_squat_frame():
     assert out[0].label == "person" and "tall-over-track" in out[0].why
     alone, _ = Recogniser(RecogniserSettings(smoothing_window=1)).recognise(frame, [squat], CameraMotion())
     assert alone[0].label != "person"  # the same box without its track
+
+
+def _pink_bedroom(height=240, width=426, seed=1):
+    """A warm pink-white wall above a white bed: an indoor frame by its colours alone."""
+    rng = np.random.default_rng(seed)
+    img = np.zeros((height, width, 3), np.float32)
+    img[: 2 * height // 3] = (222, 222, 240)  # BGR
+    img[2 * height // 3 :] = (195, 200, 205)
+    img += rng.normal(0, 2, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def test_video_setting_is_decided_over_the_frames_so_far():
+    frames = [_street(seed=k) for k in range(4)] + [_pink_bedroom()]
+    assert recognise_scene(frames[-1]).setting == "indoor"  # alone, the last frame looks indoor
+    rec = Recogniser(RecogniserSettings(use_object_model=False, scene_every_n_frames=1))
+    scenes = [rec.recognise(f, [])[1] for f in frames]
+    assert [s["setting"] for s in scenes] == ["outdoor"] * 5
+    assert not {"wall", "ceiling", "floor"} & set(scenes[-1]["parts"])  # laid out as outdoors
+    per_frame = Recogniser(
+        RecogniserSettings(use_object_model=False, scene_every_n_frames=1, setting_memory=1)
+    )
+    assert [per_frame.recognise(f, [])[1]["setting"] for f in frames][-1] == "indoor"
+    rec.reset()  # a new video starts afresh
+    assert rec.recognise(frames[-1], [])[1]["setting"] == "indoor"
+
+
+def test_setting_memory_must_be_positive():
+    with pytest.raises(OptionError, match="setting_memory"):
+        Recogniser(RecogniserSettings(use_object_model=False, setting_memory=0))

@@ -8,6 +8,7 @@ import pytest
 from motionscope.recognition.scene import (
     CLASS_IDS,
     SceneRules,
+    SequenceSetting,
     decide_setting,
     indoor_layout,
     orientation_coherence,
@@ -181,3 +182,39 @@ def test_facade_in_shadow_is_still_building():
     shade = result.map[h // 4 + 4 : h // 2 - 4, w // 2 + 4 : w - 4]
     assert (shade == CLASS_IDS["building"]).mean() > 0.9
     assert result.setting == "outdoor"
+
+
+def test_brown_earth_on_the_ground_counts_as_ground_not_against_outdoors():
+    # greenery above bare brown earth (dull enough to be ground): the earth is outdoor ground
+    img = _bands([(34, 139, 34), (150, 122, 95), (150, 122, 95)], height=120, width=160)
+    result = recognise_scene(img)
+    assert result.parts.get("road", 0.0) > 0.3
+    assert result.setting == "outdoor"
+    assert result.outdoor_evidence is not None and result.outdoor_evidence > SceneRules().indoor_threshold
+
+
+def test_brown_wood_above_the_floor_still_speaks_for_indoors():
+    # the same brown as wooden panelling filling the frame above a grey floor: indoor
+    img = _bands([(150, 122, 95), (150, 122, 95), (110, 110, 112)], height=120, width=160)
+    result = recognise_scene(img)
+    assert result.setting == "indoor"
+
+
+def test_sequence_setting_keeps_the_video_setting_through_one_odd_frame():
+    seq = SequenceSetting(threshold=0.15, memory=12)
+    decided = [seq.update(e)[0] for e in (0.5, 0.4, 0.6, -0.2, 0.5)]
+    assert decided == ["outdoor"] * 5  # the -0.2 frame alone would be indoor
+    assert decide_setting(-0.2, 0.15)[0] == "indoor"
+    assert seq.mean == pytest.approx(np.mean([0.5, 0.4, 0.6, -0.2, 0.5]))  # plain mean within memory
+
+
+def test_sequence_setting_follows_a_lasting_change_and_resets():
+    seq = SequenceSetting(threshold=0.15, memory=4)
+    for _ in range(8):
+        seq.update(0.6)
+    after = [seq.update(-0.4)[0] for _ in range(8)]  # walked indoors
+    assert after[0] == "outdoor" and after[-1] == "indoor"
+    seq.reset()
+    assert seq.update(-0.4)[0] == "indoor"
+    per_frame = SequenceSetting(threshold=0.15, memory=1)
+    assert [per_frame.update(e)[0] for e in (0.6, -0.4, 0.6)] == ["outdoor", "indoor", "outdoor"]

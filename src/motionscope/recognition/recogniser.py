@@ -39,7 +39,7 @@ from .learned import (
     scene_model_folder,
     shift_boxes,
 )
-from .scene import SceneResult, SceneRules, part_shares, recognise_scene, upsample_map
+from .scene import SceneResult, SceneRules, SequenceSetting, part_shares, recognise_scene, upsample_map
 
 #: What the object detector looks at in one run (``RecogniserSettings.object_view``).
 OBJECT_VIEWS = ("auto", "crop", "frame", "alternate")
@@ -87,6 +87,9 @@ class RecogniserSettings:
     shape_window : int
         Frames over which the box aspect's median is taken per track id (feature ``track_aspect``;
         1 = this frame's aspect).
+    setting_memory : int
+        Scene refreshes over which the colour rules' outdoor evidence is averaged to decide the video's
+        indoor/outdoor setting (:class:`~.scene.SequenceSetting`; 1 = each refresh decides alone).
     """
 
     models_dir: str | None = None
@@ -103,6 +106,7 @@ class RecogniserSettings:
     scene_model_alone: bool = False
     smoothing_window: int = 15
     shape_window: int = 25
+    setting_memory: int = 12
 
 
 class Recogniser:
@@ -160,6 +164,7 @@ class Recogniser:
         self.last_timings_ms: dict[str, float] = {}
         self.smoother = TrackLabelSmoother(s.smoothing_window)
         self.aspects = TrackAspectHistory(s.shape_window)
+        self.sequence_setting = SequenceSetting(self.rules.indoor_threshold, s.setting_memory)
         self.last_scene: SceneResult | None = None
         self._frame_shape: tuple[int, int] | None = None
         self._full_map: np.ndarray | None = None
@@ -185,6 +190,7 @@ class Recogniser:
         self.smoother.reset()
         self.aspects.reset()
         self.object_evidence.reset()
+        self.sequence_setting.reset()
         self.last_scene = None
         self._frame_shape = None
         self._full_map = None
@@ -208,12 +214,22 @@ class Recogniser:
                     part_map, part_shares(part_map), setting, confidence, work_map=part_map
                 )
             else:
-                self.last_scene = recognise_scene(
-                    frame_bgr, self.thresholds, self.rules, full_size_map=False, all_colours=False
-                )
+                self.last_scene = self._colour_scene(frame_bgr)
             self._frame_shape = frame_bgr.shape[:2]
             self._full_map = None
         return self.last_scene  # type: ignore[return-value]
+
+    def _colour_scene(self, frame_bgr: np.ndarray) -> SceneResult:
+        """The colour rules' scene with the setting decided over the video so far."""
+        scene = recognise_scene(
+            frame_bgr, self.thresholds, self.rules, full_size_map=False, all_colours=False
+        )
+        setting, confidence = self.sequence_setting.update(scene.outdoor_evidence)
+        if setting != scene.setting:  # lay the parts out for the video's setting (ceiling, not sky)
+            scene = recognise_scene(
+                frame_bgr, self.thresholds, self.rules, setting, full_size_map=False, all_colours=False
+            )
+        return dataclasses.replace(scene, setting=setting, setting_confidence=confidence)
 
     def recognise(
         self, frame_bgr: np.ndarray, detections: list[Detection], camera: CameraMotion | None = None
@@ -315,6 +331,7 @@ def validate_settings(settings: RecogniserSettings) -> None:
         "object_every_n_frames",
         "object_min_gap",
         "scene_model_every_n_frames",
+        "setting_memory",
     ):
         if getattr(settings, key) < 1:
             raise OptionError(f"--set {key}: must be >= 1, got {getattr(settings, key)}")

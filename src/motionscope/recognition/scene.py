@@ -132,6 +132,9 @@ class SceneResult:
     texture : ndarray or None
         The texture measure (:func:`texture_map`) at working resolution, for the combination with a
         scene model (:func:`~motionscope.stages.learned.textured_sky_to_tree`).
+    outdoor_evidence : float or None
+        The frame's :func:`outdoor_evidence` (None when a scene model decided), for accumulating the
+        setting over a video (:class:`SequenceSetting`).
     """
 
     map: np.ndarray
@@ -142,6 +145,7 @@ class SceneResult:
     colour_masks: dict[str, np.ndarray] = field(default_factory=dict)
     work_map: np.ndarray | None = None
     texture: np.ndarray | None = None
+    outdoor_evidence: float | None = None
 
     def summary(self) -> dict:
         """JSON-able summary: setting, confidence and part shares (rounded)."""
@@ -266,7 +270,7 @@ def outdoor_evidence(
 ) -> float:
     """Evidence that a scene is outdoors, from area shares (0-1 each).
 
-    Sky, greenery, road and water speak for outdoors; brown (wood, warm indoor light), bright smooth
+    Sky, greenery, road and water speak for outdoors; brown off the ground (wood, warm indoor light), bright smooth
     warm-tinted surfaces at the top (walls, ceilings) and a density of straight vertical edges above
     what outdoor frames show (``vertical_edges`` over ``vertical_edge_floor``, see
     :func:`vertical_edge_share`) against it.
@@ -286,6 +290,41 @@ def decide_setting(evidence: float, threshold: float) -> tuple[str, float]:
     margin = (evidence - threshold) / max(threshold, 1e-6)
     confidence = 1.0 / (1.0 + np.exp(-4.0 * abs(margin)))
     return ("outdoor" if evidence >= threshold else "indoor"), float(confidence)
+
+
+class SequenceSetting:
+    """Indoor/outdoor of a video decided online from the outdoor evidence of its frames so far.
+
+    A video's setting rarely changes, while one frame's colour evidence swings with what the camera
+    points at (a wall of brown rock, a bright patch of overcast sky). The decision is taken on a running
+    mean of the evidence: the plain mean of the first ``memory`` frames, then an exponential mean with
+    weight ``1 / memory``, so a real change (walking out of a door) still wins after a few ``memory``
+    frames.
+
+    Parameters
+    ----------
+    threshold : float
+        Decision threshold of :func:`decide_setting` (``SceneRules.indoor_threshold``).
+    memory : int
+        Frames (scene refreshes) the mean spans; 1 = every frame decides alone.
+    """
+
+    def __init__(self, threshold: float, memory: int) -> None:
+        self.threshold = float(threshold)
+        self.memory = max(int(memory), 1)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the evidence (a new video)."""
+        self.mean: float | None = None
+        self.count = 0
+
+    def update(self, evidence: float) -> tuple[str, float]:
+        """Add one frame's outdoor evidence; the setting and confidence of the sequence so far."""
+        self.count += 1
+        weight = 1.0 / min(self.count, self.memory)
+        self.mean = evidence if self.mean is None else self.mean + weight * (evidence - self.mean)
+        return decide_setting(self.mean, self.threshold)
 
 
 def _outdoor_layout(
@@ -358,6 +397,9 @@ def _outdoor_layout(
         & ~water
     )
     road = _components_touching_bottom(road_cand, max(1, int(0.1 * h)))
+    # Brown speaks for indoors as wood and warm lamp light above the floor; brown that the layout calls
+    # ground (a dirt track, earth, paving seen from a drone) is outdoor ground and is not counted.
+    brown_off_ground = float((m["brown"] & ~road).mean()) if "brown" in m else 0.0
     upper_rest = (rows < r.building_max_row) & ~sky & ~greenish & ~water & ~road
     # A tree crown, leafy or bare, is textured in every direction; a facade's texture is its straight
     # edges (scene-parts even half: median coherence 0.42 in trees, 0.63 in buildings).
@@ -386,6 +428,7 @@ def _outdoor_layout(
         "green": float(greenish.mean()),
         "road": float(road.mean()),
         "water": float(water.mean()),
+        "brown": brown_off_ground,
     }
     return out, shares
 
@@ -518,13 +561,12 @@ def recognise_scene(
     texture = texture_map(hsv[..., 2])
     rows = ((np.arange(h, dtype=np.float32) + 0.5) / h)[:, None] * np.ones((1, w), np.float32)
     outdoor_map, shares = _outdoor_layout(masks, hsv, texture, rows, rules, small)
-    brown = float((masks["brown"] > 0).mean()) if "brown" in masks else 0.0
     evidence = outdoor_evidence(
         shares["sky"],
         shares["green"],
         shares["road"],
         shares["water"],
-        brown,
+        shares["brown"],
         rules.setting_green_weight,
         rules.setting_brown_weight,
         shares["warm_surface"],
@@ -548,6 +590,7 @@ def recognise_scene(
         colour_masks=masks,
         work_map=small_map,
         texture=texture,
+        outdoor_evidence=evidence,
     )
 
 
