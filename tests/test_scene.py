@@ -218,3 +218,13 @@ def test_sequence_setting_follows_a_lasting_change_and_resets():
     assert seq.update(-0.4)[0] == "indoor"
     per_frame = SequenceSetting(threshold=0.15, memory=1)
     assert [per_frame.update(e)[0] for e in (0.6, -0.4, 0.6)] == ["outdoor", "indoor", "outdoor"]
+
+
+def test_bright_warm_paving_filling_the_frame_is_ground_seen_from_above():
+    # a drone looking straight down at beige paving: no sky, one dull smooth surface top to bottom
+    paving = _bands([(215, 200, 180)], height=120, width=160)
+    result = recognise_scene(paving)
+    assert result.setting == "outdoor"
+    # the same warm surface above a bed, cut from it by an edge, is still a wall (indoors)
+    wall = _bands([(215, 200, 180), (215, 200, 180), (150, 150, 150)], height=120, width=160)
+    assert recognise_scene(wall).setting == "indoor"

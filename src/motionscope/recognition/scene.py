@@ -397,6 +397,18 @@ def _outdoor_layout(
         & ~water
     )
     road = _components_touching_bottom(road_cand, max(1, int(0.1 * h)))
+    if warm_surface.any():
+        # A bright warm surface at the top that is one dull smooth surface with the ground at the bottom
+        # is ground seen from above (paving under a drone), not a wall or a ceiling.
+        # Surfaces are cut along Canny edges and joined 4-connected (as in :func:`indoor_layout`), so a
+        # wall and the bed or floor below it stay apart.
+        dull = (sat < r.road_max_saturation) & (texture < r.road_texture_max) & ~greenish & ~water
+        dull &= cv2.Canny(val, 30, 90) == 0
+        n, labels = cv2.connectedComponents(dull.astype(np.uint8), connectivity=4)
+        reaching = np.zeros(n, bool)
+        reaching[np.unique(labels[h - max(1, int(0.1 * h)) :])] = True
+        reaching[0] = False
+        warm_surface = warm_surface & ~reaching[labels]
     # Brown speaks for indoors as wood and warm lamp light above the floor; brown that the layout calls
     # ground (a dirt track, earth, paving seen from a drone) is outdoor ground and is not counted.
     brown_off_ground = float((m["brown"] & ~road).mean()) if "brown" in m else 0.0
