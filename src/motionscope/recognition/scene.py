@@ -404,9 +404,11 @@ def _outdoor_layout(
         # wall and the bed or floor below it stay apart.
         dull = (sat < r.road_max_saturation) & (texture < r.road_texture_max) & ~greenish & ~water
         dull &= cv2.Canny(val, 30, 90) == 0
+        # Ground fills the bottom of the frame: the surface must cover half of the bottom band (a wall
+        # that reaches the bottom edge beside the bed, bedroom frame 0, covers a few columns).
         n, labels = cv2.connectedComponents(dull.astype(np.uint8), connectivity=4)
-        reaching = np.zeros(n, bool)
-        reaching[np.unique(labels[h - max(1, int(0.1 * h)) :])] = True
+        band = labels[h - max(1, int(0.1 * h)) :]
+        reaching = np.bincount(band.ravel(), minlength=n) >= 0.5 * band.size
         reaching[0] = False
         warm_surface = warm_surface & ~reaching[labels]
     # Brown speaks for indoors as wood and warm lamp light above the floor; brown that the layout calls
