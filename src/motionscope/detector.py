@@ -35,6 +35,38 @@ class FrameInput:
 
 
 @dataclass
+class MotionField:
+    """A detector's dense image motion of one frame, at its working size (references, not copies).
+
+    What a second cue above the methods needs to measure any box's motion against its surroundings
+    (:mod:`motionscope.recognition.motion_cue`) without knowing how the detector computed it.
+
+    Attributes
+    ----------
+    flow : ndarray
+        ``(h, w, 2)`` float32 flow, current -> reference, where the reference was first warped by
+        ``prewarp``: pixel ``p`` of the current frame is at ``prewarp^-1 (p + flow[p])`` in the reference.
+    residual : ndarray
+        ``(h, w, 2)`` the part of ``flow`` the camera model does not explain (0 on the background).
+    prewarp : ndarray
+        ``(3, 3)`` homography the reference was warped by before the flow (identity when none).
+    gray : ndarray
+        ``(h, w)`` uint8 working-size gray frame (for a texture measure: flow is noise where it is flat).
+    noise : float
+        Spread of the background's residual (working px), for boxes whose surroundings are flat.
+    scale : (sx, sy)
+        Output pixels per working pixel (the engine multiplies in its own scale to source pixels).
+    """
+
+    flow: np.ndarray
+    residual: np.ndarray
+    prewarp: np.ndarray
+    gray: np.ndarray
+    noise: float
+    scale: tuple[float, float] = (1.0, 1.0)
+
+
+@dataclass
 class DetectorOutput:
     """What a detector returns for one frame, in processing-size pixel coordinates.
 
@@ -51,6 +83,8 @@ class DetectorOutput:
         Scene summary (setting, parts) when a recogniser ran.
     figures : dict
         Optional arrays for figure panels (flow vectors, clusters, ...), only when asked for.
+    motion : MotionField or None
+        The dense motion the detector measured (None for detectors without one).
     """
 
     detections: list[Detection] = field(default_factory=list)
@@ -59,6 +93,7 @@ class DetectorOutput:
     timings_ms: dict[str, float] = field(default_factory=dict)
     scene: dict[str, Any] = field(default_factory=dict)
     figures: dict[str, Any] = field(default_factory=dict)
+    motion: MotionField | None = None
 
 
 class Detector(Protocol):

@@ -24,7 +24,7 @@ import sys
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from functools import partial
 from typing import Any, Protocol
 
@@ -315,7 +315,14 @@ class Engine:
             recog_ms = 0.0
             if self.recogniser is not None and reference is not None:
                 t2 = time.perf_counter()
-                detections, scene_summary = self.recogniser.recognise(frame.image, detections, camera)
+                motion_field = output.motion
+                if motion_field is not None:  # its scale to source pixels
+                    motion_field = replace(
+                        motion_field, scale=(motion_field.scale[0] * sx, motion_field.scale[1] * sy)
+                    )
+                detections, scene_summary = self.recogniser.recognise(
+                    frame.image, detections, camera, motion=motion_field
+                )
                 scene = Scene.from_dict({**output.scene, **scene_summary})
                 last = self.recogniser.last_scene
                 # Upsampled to frame size only when a sink or a user reads it.
@@ -340,6 +347,13 @@ class Engine:
                     if output.mask.shape[:2] == (h, w)
                     else cv2.resize(output.mask, (w, h), interpolation=cv2.INTER_NEAREST)
                 )
+                cue_ids = self.recogniser.cue_track_ids if self.recogniser is not None else set()
+                if cue_ids and self.recogniser.settings.cue_mask == "box":
+                    mask = mask.copy()  # a cue-found object has no motion mask: its box stands in
+                    for d in detections:
+                        if d.track_id in cue_ids:
+                            x1, y1, x2, y2 = d.pixel_box(w, h)
+                            mask[y1:y2, x1:x2] = 255
                 for d in detections:  # each detection's view of the frame mask inside its box
                     x1, y1, x2, y2 = d.pixel_box(w, h)
                     d.mask = mask[y1:y2, x1:x2]

@@ -45,7 +45,7 @@ import time
 
 import numpy as np
 
-from ..detector import DetectorOutput, FrameInput
+from ..detector import DetectorOutput, FrameInput, MotionField
 from ..results import CameraMotion, Detection
 from .camera import HOMOGRAPHY_METHODS, CameraFit, scale_transform, summarise_transform
 from .flow import DIS_PRESETS
@@ -167,7 +167,17 @@ class DefaultDetector:
         mask = report_mask(score, evidence.accumulated, tracked.boxes, frames.full_size, s.mask)
         camera = camera_motion(short.fit, frames)
         timings["upsample"] = (time.perf_counter() - t5) * 1000
-        return DetectorOutput(detections=tracked.detections, camera=camera, mask=mask, timings_ms=timings)
+        field = MotionField(
+            flow=short.flow,
+            residual=short.residual,
+            prewarp=short.prewarp,
+            gray=frames.gray,
+            noise=float(short.fit.residual_scale),
+            scale=frames.scale,
+        )
+        return DetectorOutput(
+            detections=tracked.detections, camera=camera, mask=mask, timings_ms=timings, motion=field
+        )
 
     def _track(
         self,

@@ -23,6 +23,7 @@ Pure functions over arrays and small records: no I/O, no imports from ``motion/`
 from __future__ import annotations
 
 import math
+import statistics
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -32,6 +33,9 @@ Box = tuple[float, float, float, float]
 
 #: Classes that move by themselves; anything else the detector names is not a second-cue object.
 MOVING_LABELS = ("person", "vehicle", "animal")
+
+#: The camera transform of samples measured on residual flow (the camera already taken out).
+IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
 @dataclass(frozen=True)
@@ -93,6 +97,9 @@ class CueSettings:
         the motion box (when it lies inside it) instead of being added.
     inside : float
         Share of the learned box that must lie inside the motion box for it to tighten it.
+    temporal_noise : bool
+        ``z`` against the frame-to-frame spread of the track's relative motion instead of its ring's
+        pixel spread (:func:`track_significance`).
     """
 
     min_score: float = 0.4
@@ -103,6 +110,7 @@ class CueSettings:
     min_travel: float = 0.15
     agree_iou: float = 0.3
     inside: float = 0.85
+    temporal_noise: bool = False
 
 
 @dataclass(frozen=True)
@@ -140,6 +148,8 @@ class CueBox:
 
 def camera_displacement(transform, point: tuple[float, float]) -> tuple[float, float]:
     """Image motion of a static point at ``point`` (reference frame) under the camera ``transform``."""
+    if transform is IDENTITY:
+        return 0.0, 0.0
     h = np.asarray(transform, np.float64).reshape(3, 3)
     x, y = point
     px, py, pw = h @ np.array([x, y, 1.0])
@@ -159,19 +169,29 @@ def relative_motion(sample: LearnedTrackSample) -> tuple[float, float]:
 
 
 def track_significance(
-    samples: Sequence[LearnedTrackSample], noise_floor: float = 0.25
+    samples: Sequence[LearnedTrackSample], noise_floor: float = 0.25, temporal: bool = False
 ) -> tuple[float, float]:
     """``(z, travel)`` of a track's accumulated relative displacement.
 
     ``travel = |sum r_i|`` (px) and ``z = travel / (sigma * sqrt(n))``, with ``sigma`` the root mean
-    square of the samples' ``noise`` (each at least ``noise_floor``).
+    square of the samples' ``noise`` (each at least ``noise_floor``). With ``temporal``, ``sigma`` is
+    instead the spread of the ``r_i`` about their mean over the track (per component; at least
+    ``noise_floor``): ``z`` is then a t statistic of the mean relative motion. The samples' ``noise``
+    is the spread of single ring pixels, far larger than the error of the box's median motion, so on
+    a rippled or noisy background (water) it hides a slow but steady object; the frame-to-frame
+    spread of the measurement itself does not.
     """
     n = len(samples)
     if n == 0:
         return 0.0, 0.0
     rel = np.array([relative_motion(s) for s in samples], np.float64)
-    travel = float(np.hypot(*rel.sum(axis=0)))
-    sigma = math.sqrt(float(np.mean([max(s.noise, noise_floor) ** 2 for s in samples])))
+    total = rel.sum(axis=0)
+    travel = float(np.hypot(*total))
+    if temporal and n > 1:
+        spread = math.sqrt(float(((rel - total / n) ** 2).sum()) / (2 * (n - 1)))
+        sigma = max(spread, noise_floor)
+    else:
+        sigma = math.sqrt(float(np.mean([max(s.noise, noise_floor) ** 2 for s in samples])))
     return travel / (sigma * math.sqrt(n)), travel
 
 
@@ -220,7 +240,7 @@ def learned_motion_cue(
         if not samples:
             continue
         last = samples[-1]
-        score = float(np.median([x.score for x in samples]))
+        score = float(statistics.median([x.score for x in samples]))
         labels = [x.label for x in samples]
         label = max(sorted(set(labels)), key=labels.count)
         if label not in MOVING_LABELS or score < s.min_score:
@@ -248,7 +268,7 @@ def learned_motion_cue(
             continue  # the motion evidence has this object already, in a box the learned one does not tighten
         if len(samples) < s.min_samples:
             continue
-        z, travel = track_significance(samples, s.noise_floor)
+        z, travel = track_significance(samples, s.noise_floor, s.temporal_noise)
         x1, y1, x2, y2 = last.box
         if z < s.z or travel < s.min_travel * math.hypot(x2 - x1, y2 - y1):
             continue
@@ -266,6 +286,14 @@ def learned_motion_cue(
             )
         )
     return out
+
+
+def _median_xy(values: np.ndarray) -> np.ndarray:
+    """Per-column median of an ``(N, 2)`` array (the upper middle value for even N: np.median's call
+    overhead is most of the cost on the few hundred vectors of a box)."""
+    cols = np.ascontiguousarray(values.T)
+    mid = cols.shape[1] // 2
+    return np.partition(cols, mid, axis=1)[:, mid]
 
 
 def box_flow_motion(
@@ -308,7 +336,7 @@ def box_flow_motion(
     if bx2 <= bx1 or by2 <= by1:
         return (0.0, 0.0), None, math.inf
     inner = flow[by1:by2, bx1:bx2].reshape(-1, 2)
-    obj = np.median(inner, axis=0)
+    obj = _median_xy(inner)
     mx, my = (x2 - x1) * ring, (y2 - y1) * ring
     rx1, ry1 = max(int(math.floor(x1 - mx)), 0), max(int(math.floor(y1 - my)), 0)
     rx2, ry2 = min(int(math.ceil(x2 + mx)), w), min(int(math.ceil(y2 + my)), h)
@@ -319,6 +347,274 @@ def box_flow_motion(
     ring_flow = flow[ry1:ry2, rx1:rx2][keep]
     if len(ring_flow) < min_ring_pixels:
         return (float(obj[0]), float(obj[1])), None, math.inf
-    bg = np.median(ring_flow, axis=0)
-    mad = np.median(np.abs(ring_flow - bg), axis=0) * 1.4826
+    bg = _median_xy(ring_flow)
+    mad = _median_xy(np.abs(ring_flow - bg)) * 1.4826
     return (float(obj[0]), float(obj[1])), (float(bg[0]), float(bg[1])), float(mad.max())
+
+
+# -- learned tracks: the detector's boxes followed between its runs -------------------------------------
+
+
+@dataclass
+class LearnedTrack:
+    """One learned object followed between detector runs.
+
+    Attributes
+    ----------
+    track_id : int
+    box : (x1, y1, x2, y2)
+        The box in the current frame (output pixels): the detector's in a frame it ran, else the last
+        one moved by the flow inside it.
+    label : str
+    score : float
+        The detector's score at its last sighting.
+    samples : list of LearnedTrackSample
+        One per frame, oldest first, at most ``window`` of them.
+    missed : int
+        Detector runs in a row that did not see it.
+    """
+
+    track_id: int
+    box: Box
+    label: str
+    score: float
+    samples: list[LearnedTrackSample]
+    missed: int = 0
+
+
+def box_iou(a: Box, b: Box) -> float:
+    """Intersection over union of two ``(x1, y1, x2, y2)`` boxes."""
+    return _iou_inside(a, b)[0]
+
+
+def sample_stride(area: float, max_pixels: int) -> int:
+    """Even pixel stride giving a box of ``area`` working px about ``max_pixels`` samples (2 at least)."""
+    return 2 * max(1, int(math.sqrt(area / (4 * max_pixels))))
+
+
+def propagate_box(field, box: Box, max_pixels: int = 400, back: np.ndarray | None = None) -> Box:
+    """``box`` (previous frame, output pixels) moved by the median flow inside it to the current frame.
+
+    ``field`` is a :class:`~motionscope.detector.MotionField`; the flow maps the current frame to the
+    pre-warped reference, so a point ``c`` of the current frame was at ``prewarp^-1 (c + f)`` and the
+    object moved by ``c - prewarp^-1 (c + f)``, with ``f`` the median flow in the box (measured where the
+    box was: the object moves little between two frames), over every ``k``-th pixel (``max_pixels``).
+    ``back`` is ``prewarp``'s inverse when the caller has it.
+    """
+    sx, sy = field.scale
+    work = (box[0] / sx, box[1] / sy, box[2] / sx, box[3] / sy)
+    h, w = field.flow.shape[:2]
+    x1, y1 = max(int(work[0]), 0), max(int(work[1]), 0)
+    x2, y2 = min(int(math.ceil(work[2])), w), min(int(math.ceil(work[3])), h)
+    if x2 <= x1 or y2 <= y1:
+        return box
+    step = sample_stride((x2 - x1) * (y2 - y1), max_pixels)
+    f = _median_xy(field.flow[y1:y2:step, x1:x2:step].reshape(-1, 2))
+    cx, cy = (work[0] + work[2]) / 2, (work[1] + work[3]) / 2
+    if back is None:
+        back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
+    px, py, pw = back @ np.array([cx + f[0], cy + f[1], 1.0])
+    if abs(pw) < 1e-12:
+        return box
+    dx, dy = (cx - px / pw) * sx, (cy - py / pw) * sy
+    return box[0] + dx, box[1] + dy, box[2] + dx, box[3] + dy
+
+
+def texture_mask(gray: np.ndarray, level: float) -> np.ndarray:
+    """Where a gray image has texture enough for flow to mean something: ``|gx| + |gy| >= level``."""
+    import cv2
+
+    gx = cv2.Sobel(gray, cv2.CV_16S, 1, 0, ksize=3)
+    gy = cv2.Sobel(gray, cv2.CV_16S, 0, 1, ksize=3)
+    return (cv2.convertScaleAbs(gx).astype(np.uint16) + cv2.convertScaleAbs(gy)) >= level
+
+
+def measure_sample(
+    field, texture: np.ndarray, box: Box, label: str, score: float, max_pixels: int = 400
+) -> LearnedTrackSample:
+    """One :class:`LearnedTrackSample` of ``box`` (output pixels) from a motion field.
+
+    Measured on the field's *residual* flow (what the camera model does not explain), so the camera
+    reference of the sample is the identity; displacements and noise are returned in output pixels.
+    ``texture`` is :func:`texture_mask` of the field's gray at half size. The medians are taken on every
+    ``k``-th pixel (views, no copies), ``k`` chosen so a box has about ``max_pixels`` of them: a median
+    of a thousand flow vectors is as good as one of a hundred thousand.
+    """
+    sx, sy = field.scale
+    work = (box[0] / sx, box[1] / sy, box[2] / sx, box[3] / sy)
+    area = max((work[2] - work[0]) * (work[3] - work[1]), 1.0)
+    step = sample_stride(area, max_pixels)  # even: texture is at half size
+    k = step // 2
+    obj, bg, noise = box_flow_motion(
+        field.residual[::step, ::step],
+        tuple(v / step for v in work),
+        texture=texture[::k, ::k],
+        min_ring_pixels=max(30 // (k * k), 8),
+    )
+    if bg is None:
+        noise = field.noise
+    mean_scale = (sx + sy) / 2
+    return LearnedTrackSample(
+        box=box,
+        label=label,
+        score=score,
+        object_motion=(obj[0] * sx, obj[1] * sy),
+        background_motion=None if bg is None else (bg[0] * sx, bg[1] * sy),
+        noise=noise * mean_scale,
+        transform=IDENTITY,
+    )
+
+
+#: The cue's settings in the engine: against the frame-to-frame spread (water ripples inflate the ring's
+#: pixel spread far beyond the error of a median), and a travel of 4 % of the box diagonal over the
+#: window (the DAVIS boat and mallard move 4-6 % relative to the water in 15 frames).
+#: Eight samples at least (the spread is estimated from the track itself) and a floor of half a pixel.
+ENGINE_CUE = CueSettings(temporal_noise=True, min_travel=0.04, min_samples=8, noise_floor=0.5)
+
+
+class LearnedTracks:
+    """The learned detector's boxes of moving classes, kept as tracks between its runs (second cue).
+
+    :meth:`observe` takes the boxes of a detector run on the whole frame: each is matched to the
+    track whose current box overlaps it most (IoU >= ``match_iou``, same label), the others start
+    tracks; a track no run has seen ``max_missed`` times in a row is dropped. :meth:`advance` is called
+    on every frame with the detector's motion field: tracks the run did not just place are moved by
+    their own flow (:func:`propagate_box`), and every track gets this frame's
+    :class:`LearnedTrackSample` (:func:`measure_sample`). :meth:`cue` is :func:`learned_motion_cue`
+    over the tracks seen this frame.
+
+    Parameters
+    ----------
+    settings : CueSettings, optional
+        Default :data:`ENGINE_CUE`.
+    match_iou : float
+    max_missed : int
+    first_id : int
+        Track ids start here, so they do not clash with the motion tracker's.
+    texture_level : float
+        Gradient (``|gx| + |gy|``, gray levels) above which a ring pixel's flow is trusted.
+    min_score : float
+        Boxes scored lower do not start or continue a track (the cue needs a median of
+        ``settings.min_score`` anyway).
+    max_tracks : int
+        Boxes kept per run, best first (bounds the per-frame cost).
+    covered : float
+        Share of an added box inside a motion box above which it is that object's part (not added).
+    border : float
+        Margin (share of the frame's size) an added box must keep from the frame's border.
+    """
+
+    def __init__(
+        self,
+        settings: CueSettings | None = None,
+        match_iou: float = 0.3,
+        max_missed: int = 2,
+        first_id: int = 1_000_000,
+        texture_level: float = 24.0,
+        min_score: float = 0.3,
+        max_tracks: int = 4,
+        covered: float = 0.5,
+        border: float = 0.01,
+    ) -> None:
+        self.covered = covered
+        self.border = border
+        self.min_score = min_score
+        self.max_tracks = max_tracks
+        self.settings = settings or ENGINE_CUE
+        self.match_iou = match_iou
+        self.max_missed = max(int(max_missed), 1)
+        self.first_id = first_id
+        self.texture_level = texture_level
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every track (between sources)."""
+        self.tracks: dict[int, LearnedTrack] = {}
+        self._next_id = self.first_id
+        self._placed: set[int] = set()
+        self._frame_size: tuple[float, float] | None = None
+
+    def observe(self, learned) -> None:
+        """Match a whole-frame run's boxes (objects with ``box``, ``label``, ``score``) to the tracks."""
+        moving = [b for b in learned if b.label in MOVING_LABELS and b.score >= self.min_score]
+        moving = sorted(moving, key=lambda b: -b.score)[: self.max_tracks]
+        pairs = sorted(
+            (
+                (box_iou(t.box, b.box), tid, k)
+                for tid, t in self.tracks.items()
+                for k, b in enumerate(moving)
+                if t.label == b.label
+            ),
+            reverse=True,
+        )
+        used_tracks: set[int] = set()
+        used_boxes: set[int] = set()
+        for iou, tid, k in pairs:
+            if iou < self.match_iou:
+                break
+            if tid in used_tracks or k in used_boxes:
+                continue
+            used_tracks.add(tid)
+            used_boxes.add(k)
+            track = self.tracks[tid]
+            track.box, track.score, track.missed = tuple(moving[k].box), moving[k].score, 0
+        for tid in list(self.tracks):
+            if tid not in used_tracks:
+                self.tracks[tid].missed += 1
+                if self.tracks[tid].missed >= self.max_missed:
+                    del self.tracks[tid]
+        for k, b in enumerate(moving):
+            if k not in used_boxes:
+                self.tracks[self._next_id] = LearnedTrack(self._next_id, tuple(b.box), b.label, b.score, [])
+                used_tracks.add(self._next_id)
+                self._next_id += 1
+        self._placed = used_tracks
+
+    def advance(self, field) -> None:
+        """Move the tracks the last :meth:`observe` did not place to this frame and sample each one."""
+        fh, fw = field.residual.shape[:2]
+        self._frame_size = (fw * field.scale[0], fh * field.scale[1])
+        if not self.tracks:
+            self._placed = set()
+            return
+        texture = texture_mask(field.gray[::2, ::2], self.texture_level)
+        window = self.settings.window
+        back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
+        for tid, track in self.tracks.items():
+            if tid not in self._placed:
+                track.box = propagate_box(field, track.box, back=back)
+            track.samples.append(measure_sample(field, texture, track.box, track.label, track.score))
+            del track.samples[:-window]
+        self._placed = set()
+
+    def cue(self, motion_boxes: Sequence[Box]) -> list[CueBox]:
+        """:func:`learned_motion_cue` over the current tracks and the motion evidence's boxes.
+
+        Of the objects it adds (``motion_index`` None), three kinds are left out: a box lying mostly
+        (``covered``) inside a motion box (a part of an object the motion evidence has, as a person
+        behind a bus window), a box touching the frame's border (part of it is outside, and there the
+        reference frame did not see the scene, so its residual is not measured), and a box overlapping
+        a better-scored added one (two learned boxes on one object).
+        """
+        tracks = {tid: t.samples for tid, t in self.tracks.items() if t.samples}
+        out = []
+        added: list[Box] = []
+        found = learned_motion_cue(tracks, motion_boxes, self.settings)
+        for cue in sorted(found, key=lambda c: -c.score):
+            if cue.motion_index is None:
+                if any(_iou_inside(cue.box, m)[1] >= self.covered for m in motion_boxes):
+                    continue
+                if self._touches_border(cue.box):
+                    continue
+                if any(_iou_inside(cue.box, b)[0] >= 0.3 or _iou_inside(cue.box, b)[1] >= 0.5 for b in added):
+                    continue
+                added.append(cue.box)
+            out.append(cue)
+        return sorted(out, key=lambda c: c.track_id)
+
+    def _touches_border(self, box: Box) -> bool:
+        if self._frame_size is None:
+            return False
+        w, h = self._frame_size
+        mx, my = self.border * w, self.border * h
+        return box[0] < mx or box[1] < my or box[2] > w - mx or box[3] > h - my

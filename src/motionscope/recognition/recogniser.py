@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..detector import MotionField
 from ..errors import InputError, OptionError
 from ..results import CameraMotion, Detection, Scene
 from .cases import (
@@ -39,10 +40,14 @@ from .learned import (
     scene_model_folder,
     shift_boxes,
 )
+from .motion_cue import LearnedTracks
 from .scene import SceneResult, SceneRules, part_shares, recognise_scene, upsample_map
 
 #: What the object detector looks at in one run (``RecogniserSettings.object_view``).
 OBJECT_VIEWS = ("auto", "crop", "frame", "alternate")
+
+#: What a cue-found object adds to the mask (``RecogniserSettings.cue_mask``).
+CUE_MASKS = ("none", "box")
 
 
 @dataclass(frozen=True)
@@ -87,6 +92,17 @@ class RecogniserSettings:
     shape_window : int
         Frames over which the box aspect's median is taken per track id (feature ``track_aspect``;
         1 = this frame's aspect).
+    motion_cue : bool
+        The second detection cue (:mod:`.motion_cue`): with the object model and a detector that
+        exposes its motion field, learned objects of a moving class that move against their
+        surroundings are reported even where the motion evidence missed them.
+    cue_every_n_frames : int
+        The object model looks at the whole frame every this many frames for the cue (these runs also
+        give every track its learned evidence, and count towards ``object_min_gap``).
+    cue_tighten : bool
+        Replace a motion box by the learned box of the same object where the two agree.
+    cue_mask : str
+        What a cue-found object adds to the mask: ``box`` (its box filled) or ``none``.
     """
 
     models_dir: str | None = None
@@ -103,6 +119,10 @@ class RecogniserSettings:
     scene_model_alone: bool = False
     smoothing_window: int = 15
     shape_window: int = 25
+    motion_cue: bool = True
+    cue_every_n_frames: int = 8
+    cue_tighten: bool = False
+    cue_mask: str = "none"
 
 
 class Recogniser:
@@ -157,6 +177,9 @@ class Recogniser:
                 self.scene_model = load_scene_parser(scene_folder, s.scene_model_alone, s.threads or 1)
             except InputError as exc:
                 self.warnings.append(f"{exc}; the scene comes from the colour rules")
+        self.learned_tracks = LearnedTracks() if s.motion_cue and self.object_model is not None else None
+        #: Track ids of the detections the second cue added in the last frame.
+        self.cue_track_ids: set[int] = set()
         self.last_timings_ms: dict[str, float] = {}
         self.smoother = TrackLabelSmoother(s.smoothing_window)
         self.aspects = TrackAspectHistory(s.shape_window)
@@ -185,6 +208,9 @@ class Recogniser:
         self.smoother.reset()
         self.aspects.reset()
         self.object_evidence.reset()
+        if self.learned_tracks is not None:
+            self.learned_tracks.reset()
+        self.cue_track_ids = set()
         self.last_scene = None
         self._frame_shape = None
         self._full_map = None
@@ -216,9 +242,17 @@ class Recogniser:
         return self.last_scene  # type: ignore[return-value]
 
     def recognise(
-        self, frame_bgr: np.ndarray, detections: list[Detection], camera: CameraMotion | None = None
+        self,
+        frame_bgr: np.ndarray,
+        detections: list[Detection],
+        camera: CameraMotion | None = None,
+        motion: MotionField | None = None,
     ) -> tuple[list[Detection], dict]:
         """Label ``detections`` (boxes in ``frame_bgr`` pixels) and summarise the scene.
+
+        With a ``motion`` field (its ``scale`` to ``frame_bgr`` pixels) and the second cue on, the
+        learned objects of a moving class that move against their surroundings are added
+        (:class:`~.motion_cue.LearnedTracks`; their ids are in :attr:`cue_track_ids`).
 
         Returns
         -------
@@ -232,7 +266,15 @@ class Recogniser:
         t1 = time.perf_counter()
         frame_number = self._frames
         self._frames += 1
-        target = self.object_evidence.choose(frame_number, detections) if self.object_model else None
+        cue = self.learned_tracks if motion is not None else None
+        target = None
+        if cue is not None and frame_number % self.settings.cue_every_n_frames == 0:
+            # One whole-frame run feeds the cue and gives every track its evidence.
+            found = self.object_model.detect(frame_bgr)
+            self.object_evidence.update(frame_number, detections, found)
+            cue.observe(found)
+        elif self.object_model:
+            target = self.object_evidence.choose(frame_number, detections)
         if target is not None:
             view = self.settings.object_view
             size = (frame_bgr.shape[1], frame_bgr.shape[0])
@@ -246,6 +288,29 @@ class Recogniser:
                 x1, y1, x2, y2 = object_crop(size, target.box)
                 found = self.object_model.detect(frame_bgr[y1:y2, x1:x2])
                 self.object_evidence.update(frame_number, [target], shift_boxes(found, x1, y1))
+        added: list[Detection] = []
+        self.cue_track_ids = set()
+        if cue is not None:
+            cue.advance(motion)
+            for found in cue.cue([d.box for d in detections]):
+                if found.motion_index is not None:
+                    if self.settings.cue_tighten:
+                        detections = list(detections)
+                        detections[found.motion_index] = dataclasses.replace(
+                            detections[found.motion_index], box=found.box
+                        )
+                    continue
+                self.cue_track_ids.add(found.track_id)
+                added.append(
+                    Detection(
+                        box=found.box,
+                        score=found.score,
+                        label=found.label,
+                        label_scores={found.label: round(found.score, 4)},
+                        track_id=found.track_id,
+                        why=found.why,
+                    )
+                )
         self.last_timings_ms = {"scene": (t1 - t0) * 1000, "learned": (time.perf_counter() - t1) * 1000}
         size = (frame_bgr.shape[1], frame_bgr.shape[0])
         context_map = scene.work_map if scene.work_map is not None else scene.map
@@ -267,7 +332,7 @@ class Recogniser:
                     det, label=label, label_scores={k: round(v, 4) for k, v in scores.items()}, why=why
                 )
             )
-        return out, scene.summary()
+        return out + added, scene.summary()
 
 
 class StillSceneRecogniser:
@@ -306,6 +371,8 @@ class StillSceneRecogniser:
 
 def validate_settings(settings: RecogniserSettings) -> None:
     """Reject recogniser settings it cannot run with, as one-line :class:`OptionError`s."""
+    if settings.cue_mask not in CUE_MASKS:
+        raise OptionError(f"--set cue_mask: choose one of {', '.join(CUE_MASKS)}")
     if settings.object_view not in OBJECT_VIEWS:
         raise OptionError(f"--set object_view: choose one of {', '.join(OBJECT_VIEWS)}")
     if settings.object_runtime not in RUNTIMES:
@@ -315,6 +382,7 @@ def validate_settings(settings: RecogniserSettings) -> None:
         "object_every_n_frames",
         "object_min_gap",
         "scene_model_every_n_frames",
+        "cue_every_n_frames",
     ):
         if getattr(settings, key) < 1:
             raise OptionError(f"--set {key}: must be >= 1, got {getattr(settings, key)}")

@@ -1,0 +1,135 @@
+"""The second detection cue wired in: learned tracks followed by their flow, and the engine's use of them.
+
+The learned detector is replaced by a stub that returns the objects' true boxes, so that these tests do
+not depend on FastestDet recognising drawn shapes; the motion field is the default detector's own.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import cv2
+import numpy as np
+import pytest
+
+from motionscope.detector import MotionField
+from motionscope.engine import Engine, EngineSettings
+from motionscope.recognition.learned import LearnedBox
+from motionscope.recognition.motion_cue import LearnedTracks, propagate_box
+from motionscope.sources import open_source
+from motionscope.synthetic import SyntheticObject, make_sequence
+
+
+def _field(flow=(0.0, 0.0), residual=(0.0, 0.0), prewarp=None, size=(200, 160), scale=(1.0, 1.0)):
+    w, h = size
+    rng = np.random.default_rng(0)
+    return MotionField(
+        flow=np.broadcast_to(np.float32(flow), (h, w, 2)).copy(),
+        residual=np.broadcast_to(np.float32(residual), (h, w, 2)).copy(),
+        prewarp=np.eye(3) if prewarp is None else np.asarray(prewarp, float),
+        gray=(rng.random((h, w)) * 255).astype(np.uint8),
+        noise=0.5,
+        scale=scale,
+    )
+
+
+def test_propagation_follows_the_flow_and_undoes_the_prewarp():
+    # The current frame's pixel p is at p + flow in the pre-warped reference: the object moved by -flow.
+    moved = propagate_box(_field(flow=(-3.0, 1.0)), (50.0, 40.0, 90.0, 100.0))
+    assert moved == pytest.approx((53.0, 39.0, 93.0, 99.0), abs=1e-4)
+    # Reference pre-warped by a 5 px pan and no flow left: the object moved with the pan.
+    pan = [[1, 0, 5.0], [0, 1, 0], [0, 0, 1]]
+    moved = propagate_box(_field(prewarp=pan), (50.0, 40.0, 90.0, 100.0))
+    assert moved == pytest.approx((55.0, 40.0, 95.0, 100.0), abs=1e-4)
+    # Working size half the output size: the box is measured at working size, moved in output pixels.
+    moved = propagate_box(_field(flow=(-2.0, 0.0), scale=(2.0, 2.0)), (100.0, 80.0, 180.0, 200.0))
+    assert moved == pytest.approx((104.0, 80.0, 184.0, 200.0), abs=1e-4)
+
+
+def test_tracks_match_by_overlap_keep_their_id_and_are_dropped_after_missed_runs():
+    tracks = LearnedTracks(first_id=500, max_missed=2)
+    person = LearnedBox((50.0, 40.0, 90.0, 120.0), "person", "person", 0.8)
+    chair = LearnedBox((120.0, 40.0, 160.0, 80.0), "chair", "other", 0.9)
+    tracks.observe([person, chair])
+    assert list(tracks.tracks) == [500]  # only classes that move start tracks
+    field = _field(flow=(-1.0, 0.0), residual=(-1.0, 0.0))
+    for _ in range(3):
+        tracks.advance(field)
+    track = tracks.tracks[500]
+    assert len(track.samples) == 3
+    assert track.box == pytest.approx((52.0, 40.0, 92.0, 120.0), abs=1e-4)  # placed, then moved twice
+    # The next run sees it a little further on: same track, the detector's box.
+    tracks.observe([LearnedBox((53.0, 41.0, 93.0, 121.0), "person", "person", 0.7)])
+    assert list(tracks.tracks) == [500] and tracks.tracks[500].box == (53.0, 41.0, 93.0, 121.0)
+    # A box far away is a new track; the old one survives one missed run, not two.
+    far = LearnedBox((150.0, 60.0, 190.0, 140.0), "person", "person", 0.7)
+    tracks.observe([far])
+    assert sorted(tracks.tracks) == [500, 501]
+    tracks.observe([far])
+    assert sorted(tracks.tracks) == [501]
+    tracks.reset()
+    assert tracks.tracks == {}
+
+
+class BoxStub:
+    """A learned detector that knows each frame's true boxes (by the frame's content) and finds
+    nothing in a crop."""
+
+    def __init__(self, frames, boxes, label="vehicle"):
+        self.by_frame = {hashlib.sha1(f.tobytes()).hexdigest(): b for f, b in zip(frames, boxes, strict=True)}
+        self.label = label
+        self.calls = 0
+
+    def detect(self, bgr):
+        self.calls += 1
+        found = self.by_frame.get(hashlib.sha1(np.ascontiguousarray(bgr).tobytes()).hexdigest(), [])
+        return [LearnedBox(tuple(map(float, b)), "car", self.label, 0.8) for b in found]
+
+
+def _run(tmp_path, velocity, overrides=None):
+    """A panning camera (3 px/frame) over a textured world with one textured car moving at ``velocity``
+    (frame pixels per frame); the motion tracker's gate raised out of reach unless ``overrides`` say
+    otherwise, so that only the second cue can report anything."""
+    objects = [SyntheticObject(centre=(160.0, 120.0), size=(70.0, 50.0), velocity=velocity, shape="rect")]
+    seq = make_sequence(n_frames=28, size=(320, 240), motion="pan", objects=objects, seed=3, speed=3.0)
+    for i, frame in enumerate(seq.frames):
+        cv2.imwrite(str(tmp_path / f"{i:04d}.png"), frame)
+    settings = EngineSettings(overrides=overrides if overrides is not None else {"min_track_score": "99"})
+    engine = Engine(settings)
+    stub = BoxStub(seq.frames, seq.boxes)
+    engine.recogniser.object_model = stub
+    results = list(engine.run(open_source(tmp_path)))
+    return results, stub, seq
+
+
+def test_a_followed_object_is_reported_by_the_appearance_cue(tmp_path):
+    # Static in the image while the background streams past: the camera model explains it least.
+    results, stub, seq = _run(tmp_path, velocity=(0.0, 0.0))
+    assert stub.calls >= 3
+    found = [(r.frame_index, d) for r in results for d in r.detections]
+    assert found, "the followed car was not reported"
+    assert all(d.track_id >= 1_000_000 for _, d in found)  # the cue's ids, apart from the tracker's
+    first = min(i for i, _ in found)
+    assert first <= 12  # a few frames of track are enough
+    last_frame = [d for i, d in found if i == results[-1].frame_index]
+    assert len(last_frame) == 1
+    d = last_frame[0]
+    assert d.label == "vehicle" and "learned detector" in d.why and "z " in d.why
+    x1, y1, x2, y2 = seq.boxes[-1][0]
+    assert d.box == pytest.approx((x1, y1, x2, y2), abs=4)
+
+
+def test_a_parked_car_under_a_panning_camera_is_not_reported(tmp_path):
+    # The car is fixed in the world: it moves in the image exactly as the background does.
+    results, stub, _ = _run(tmp_path, velocity=(-3.0, -0.9))
+    assert stub.calls >= 3
+    assert [d for r in results for d in r.detections] == []
+
+
+def test_heuristics_recogniser_has_no_second_cue(tmp_path):
+    frame = np.zeros((48, 64, 3), np.uint8)
+    engine = Engine(EngineSettings(recogniser="heuristics"))
+    assert engine.recogniser.learned_tracks is None and engine.recogniser.object_model is None
+    cv2.imwrite(str(tmp_path / "0.png"), frame)
+    cv2.imwrite(str(tmp_path / "1.png"), frame)
+    assert all(r.detections == [] for r in engine.run(open_source(tmp_path)))
