@@ -40,7 +40,7 @@ from .learned import (
     scene_model_folder,
     shift_boxes,
 )
-from .motion_cue import LearnedTracks
+from .motion_cue import ENGINE_CUE, LearnedTracks
 from .scene import SceneResult, SceneRules, part_shares, recognise_scene, upsample_map
 
 #: What the object detector looks at in one run (``RecogniserSettings.object_view``).
@@ -102,7 +102,16 @@ class RecogniserSettings:
     cue_tighten : bool
         Replace a motion box by the learned box of the same object where the two agree.
     cue_mask : str
-        What a cue-found object adds to the mask: ``box`` (its box filled) or ``none``.
+        What a cue-found object adds to the mask: ``box`` (its box filled; default: DAVIS train J
+        0.600 against 0.586 with ``none``, train-more 0.544 against 0.532) or ``none``.
+    cue_z : float
+        Significance a learned track's relative motion needs (:class:`~.motion_cue.CueSettings` ``z``).
+        8, not the 4 of independent samples: a track's samples are correlated from frame to frame
+        (the box moves by the same flow it is measured on), so there are fewer independent ones than
+        frames; 4 doubled the false positives on the odd DAVIS sequences (228 against 119 without
+        the cue), 8 adds 16.
+    cue_min_score : float
+        Median detector score a learned track needs (``CueSettings.min_score``).
     """
 
     models_dir: str | None = None
@@ -122,7 +131,9 @@ class RecogniserSettings:
     motion_cue: bool = True
     cue_every_n_frames: int = 8
     cue_tighten: bool = False
-    cue_mask: str = "none"
+    cue_mask: str = "box"
+    cue_z: float = 8.0
+    cue_min_score: float = 0.4
 
 
 class Recogniser:
@@ -177,7 +188,11 @@ class Recogniser:
                 self.scene_model = load_scene_parser(scene_folder, s.scene_model_alone, s.threads or 1)
             except InputError as exc:
                 self.warnings.append(f"{exc}; the scene comes from the colour rules")
-        self.learned_tracks = LearnedTracks() if s.motion_cue and self.object_model is not None else None
+        self.learned_tracks = (
+            LearnedTracks(dataclasses.replace(ENGINE_CUE, z=s.cue_z, min_score=s.cue_min_score))
+            if s.motion_cue and self.object_model is not None
+            else None
+        )
         #: Track ids of the detections the second cue added in the last frame.
         self.cue_track_ids: set[int] = set()
         self.last_timings_ms: dict[str, float] = {}
