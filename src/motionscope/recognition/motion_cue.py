@@ -392,7 +392,7 @@ def sample_stride(area: float, max_pixels: int) -> int:
     return 2 * max(1, int(math.sqrt(area / (4 * max_pixels))))
 
 
-def propagate_box(field, box: Box, max_pixels: int = 400, back: np.ndarray | None = None) -> Box:
+def propagate_box(field, box: Box, max_pixels: int = 250, back: np.ndarray | None = None) -> Box:
     """``box`` (previous frame, output pixels) moved by the median flow inside it to the current frame.
 
     ``field`` is a :class:`~motionscope.detector.MotionField`; the flow maps the current frame to the
@@ -430,7 +430,7 @@ def texture_mask(gray: np.ndarray, level: float) -> np.ndarray:
 
 
 def measure_sample(
-    field, texture: np.ndarray, box: Box, label: str, score: float, max_pixels: int = 400
+    field, texture: np.ndarray, box: Box, label: str, score: float, max_pixels: int = 250
 ) -> LearnedTrackSample:
     """One :class:`LearnedTrackSample` of ``box`` (output pixels) from a motion field.
 
@@ -570,25 +570,37 @@ class LearnedTracks:
                 self._next_id += 1
         self._placed = used_tracks
 
-    def advance(self, field) -> None:
-        """Move the tracks the last :meth:`observe` did not place to this frame and sample each one."""
+    def advance(self, field, motion_boxes: Sequence[Box] = ()) -> None:
+        """Move the tracks the last :meth:`observe` did not place to this frame and sample them.
+
+        A track lying mostly (``covered``) inside one of ``motion_boxes`` is moved but not sampled:
+        the motion evidence has that object, so the cue would not add it (this keeps the cost down
+        where motion and the detector agree, as on most DAVIS frames).
+        """
         fh, fw = field.residual.shape[:2]
         self._frame_size = (fw * field.scale[0], fh * field.scale[1])
         if not self.tracks:
             self._placed = set()
             return
-        texture = texture_mask(field.gray[::2, ::2], self.texture_level)
+        texture = None
         window = self.settings.window
         back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
         for tid, track in self.tracks.items():
             if tid not in self._placed:
                 track.box = propagate_box(field, track.box, back=back)
+            if any(_iou_inside(track.box, m)[1] >= self.covered for m in motion_boxes):
+                continue
+            if texture is None:
+                texture = texture_mask(field.gray[::2, ::2], self.texture_level)
             track.samples.append(measure_sample(field, texture, track.box, track.label, track.score))
             del track.samples[:-window]
         self._placed = set()
 
-    def cue(self, motion_boxes: Sequence[Box]) -> list[CueBox]:
+    def cue(self, motion_boxes: Sequence[Box], tighten: bool = False) -> list[CueBox]:
         """:func:`learned_motion_cue` over the current tracks and the motion evidence's boxes.
+
+        Without ``tighten`` only the tracks that could be added are looked at (the agreeing ones,
+        ``motion_index`` set, are not needed then).
 
         Of the objects it adds (``motion_index`` None), three kinds are left out: a box lying mostly
         (``covered``) inside a motion box (a part of an object the motion evidence has, as a person
@@ -596,7 +608,17 @@ class LearnedTracks:
         reference frame did not see the scene, so its residual is not measured), and a box overlapping
         a better-scored added one (two learned boxes on one object).
         """
-        tracks = {tid: t.samples for tid, t in self.tracks.items() if t.samples}
+        if tighten:
+            tracks = {tid: t.samples for tid, t in self.tracks.items() if t.samples}
+        else:  # only tracks that could be added: enough samples, not inside a motion box
+            tracks = {
+                tid: t.samples
+                for tid, t in self.tracks.items()
+                if len(t.samples) >= self.settings.min_samples
+                and not any(_iou_inside(t.box, m)[1] >= self.covered for m in motion_boxes)
+            }
+        if not tracks:
+            return []
         out = []
         added: list[Box] = []
         found = learned_motion_cue(tracks, motion_boxes, self.settings)

@@ -306,8 +306,8 @@ class Recogniser:
         added: list[Detection] = []
         self.cue_track_ids = set()
         if cue is not None:
-            cue.advance(motion)
-            for found in cue.cue([d.box for d in detections]):
+            cue.advance(motion, [d.box for d in detections])
+            for found in cue.cue([d.box for d in detections], tighten=self.settings.cue_tighten):
                 if found.motion_index is not None:
                     if self.settings.cue_tighten:
                         detections = list(detections)
