@@ -103,13 +103,13 @@ class RecogniserSettings:
         Replace a motion box by the learned box of the same object where the two agree.
     cue_mask : str
         What a cue-found object adds to the mask: ``box`` (its box filled; default: DAVIS train J
-        0.600 against 0.586 with ``none``, train-more 0.544 against 0.532) or ``none``.
+        0.606 against 0.586 with ``none``, train-more 0.545 against 0.532) or ``none``.
     cue_z : float
         Significance a learned track's relative motion needs (:class:`~.motion_cue.CueSettings` ``z``).
         8, not the 4 of independent samples: a track's samples are correlated from frame to frame
         (the box moves by the same flow it is measured on), so there are fewer independent ones than
         frames; 4 doubled the false positives on the odd DAVIS sequences (228 against 119 without
-        the cue), 8 adds 16.
+        the cue), 8 adds 3.
     cue_min_score : float
         Median detector score a learned track needs (``CueSettings.min_score``).
     """
