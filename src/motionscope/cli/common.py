@@ -55,6 +55,13 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
     size.add_argument(
         "--max-side", type=int, metavar="N", help="process frames scaled to at most N px on the longer side"
     )
+    g.add_argument(
+        "--min-object",
+        type=float,
+        metavar="PX",
+        help="default profile: smallest object to find, in frame px (default 12): sets the working "
+        "scale (smaller = finds smaller objects, slower; see docs/default_profile.md)",
+    )
     g.add_argument("--threads", type=int, metavar="N", help="OpenCV threads (1 = single-threaded)")
     g.add_argument("--no-recognition", action="store_true", help="skip labelling objects and the scene")
     g.add_argument(
@@ -73,9 +80,17 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
 
 
 def settings_from_args(args: argparse.Namespace) -> EngineSettings:
+    overrides = parse_overrides(args.set)
+    min_object = getattr(args, "min_object", None)
+    if min_object is not None:
+        if args.profile != "default":
+            raise OptionError(f"--min-object applies to the default profile, not {args.profile!r}")
+        if not min_object > 0:
+            raise OptionError(f"--min-object must be a positive number of pixels, got {min_object:g}")
+        overrides["min_object"] = str(min_object)
     settings = EngineSettings(
         profile=args.profile,
-        overrides=parse_overrides(args.set),
+        overrides=overrides,
         pair_gap=args.pair_gap,
         resize=args.resize,
         max_side=args.max_side,

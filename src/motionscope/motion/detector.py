@@ -34,13 +34,22 @@ upsampled at the end.
    times the frame's mean evidence outside all regions (the gate rises on a noisy background);
 7. report the mask (``mask``): parts much weaker than the frame's strongest are dropped
    (``component_level``; the best part inside each reported box is kept, hence after tracking), and the
-   score is interpolated to full size and thresholded there. None of the mask steps changes the boxes.
+   score is interpolated to full size and thresholded there. None of the mask steps changes the boxes;
+8. fit the boxes (``boxes_from_mask``, after tracking: the tracker's state keeps the evidence boxes):
+   each reported box becomes the bounding box of the reported mask inside it, and with
+   ``split_parts`` each separate part of that mask its own box
+   (:func:`~motionscope.motion.regions.fit_boxes_to_mask`).
+
+The working size follows the frame: an object of ``min_object`` frame px is ``object_work_px``
+working px (:func:`~motionscope.motion.steps.working_size`). A frame that repeats the last distinct
+one (``duplicate_level``) gets its result again.
 
 Online: the output for frame ``t`` depends only on frames up to ``t``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -49,7 +58,7 @@ from ..detector import DetectorOutput, FrameInput
 from ..results import CameraMotion, Detection
 from .camera import HOMOGRAPHY_METHODS, CameraFit, scale_transform, summarise_transform
 from .flow import DIS_PRESETS
-from .regions import Region
+from .regions import Region, fit_boxes_to_mask
 from .settings import (
     GROUPS,
     SETTING_GROUP,
@@ -68,9 +77,11 @@ from .steps import (
     WorkingFrames,
     accumulate_evidence,
     find_regions,
+    forget_old,
     history_length,
     prepare_frames,
     refine_mask,
+    repeats_frame,
     report_mask,
     track_regions,
 )
@@ -122,7 +133,34 @@ class DefaultDetector:
         self.state = self._fresh_state()
 
     def process(self, current: FrameInput, reference: FrameInput | None) -> DetectorOutput:
-        """Detect moving objects in ``current`` given the ``reference`` frame (see the Detector protocol)."""
+        """Detect moving objects in ``current`` given the ``reference`` frame (see the Detector protocol).
+
+        A frame that repeats the last distinct one (``duplicate_level``) gets that frame's result; a
+        reference that was such a repeat is replaced by the frame it repeated.
+        """
+        state = self.state
+        level = self.settings.frame.duplicate_level
+        if reference is not None and reference.index in state.repeated:
+            reference = state.repeated[reference.index]
+        last = state.distinct
+        if (
+            level > 0
+            and reference is not None
+            and last is not None
+            and state.distinct_output is not None
+            and repeats_frame(current.gray, last.gray, level)
+        ):
+            state.repeated[current.index] = last
+            forget_old(state.repeated, history_length(self.settings.motion))
+            previous = state.distinct_output
+            return dataclasses.replace(
+                previous, detections=list(previous.detections), timings_ms={"resize": 0.0}
+            )
+        out = self._process(current, reference)
+        state.distinct, state.distinct_output = current, out
+        return out
+
+    def _process(self, current: FrameInput, reference: FrameInput | None) -> DetectorOutput:
         s = self.settings
         state = self.state
         timings: dict[str, float] = {}
@@ -165,9 +203,12 @@ class DefaultDetector:
         timings["tracking"] = (t5 - t4) * 1000
 
         mask = report_mask(score, evidence.accumulated, tracked.boxes, frames.full_size, s.mask)
+        detections = tracked.detections
+        if s.regions.boxes_from_mask and detections:
+            detections = boxes_from_mask(detections, mask, frames, s.regions)
         camera = camera_motion(short.fit, frames)
         timings["upsample"] = (time.perf_counter() - t5) * 1000
-        return DetectorOutput(detections=tracked.detections, camera=camera, mask=mask, timings_ms=timings)
+        return DetectorOutput(detections=detections, camera=camera, mask=mask, timings_ms=timings)
 
     def _track(
         self,
@@ -185,6 +226,28 @@ class DefaultDetector:
             found, residual, transform, (sx, sy), evidence, self.state.tracker, self.settings.tracking
         )
         return tracked.detections, tracked.boxes
+
+
+def boxes_from_mask(
+    detections: list[Detection], mask: np.ndarray, frames: WorkingFrames, settings: RegionSettings
+) -> list[Detection]:
+    """The reported boxes fitted to the full-size reported ``mask`` (``boxes_from_mask``, ``split_parts``).
+
+    Parts are joined across gaps of the smallest object's size (``object_work_px`` working px, at
+    least 3) and must hold at least the smallest region's area, both in frame px.
+    """
+    sx, sy = frames.scale
+    object_px = frames.object_px if frames.object_px > 0 else 4.0
+    close_px = max(3, int(round(object_px * sx)))
+    min_pixels = max(4, int(round(0.5 * object_px**2 * sx * sy)))
+    return fit_boxes_to_mask(
+        detections,
+        mask,
+        min_pixels=min_pixels,
+        split=settings.split_parts,
+        close_px=close_px,
+        min_fraction=settings.split_min_fraction,
+    )
 
 
 def camera_motion(fit: CameraFit, frames: WorkingFrames) -> CameraMotion:

@@ -9,10 +9,12 @@ colour-refined mask inside it (:func:`tighten_region`) and towards its confident
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
+
+from ..results import Detection
 
 
 @dataclass
@@ -180,3 +182,96 @@ def core_region(
     blended = core_box + rim_weight * (np.array(region.box, np.float64) - core_box)
     box = tuple(int(v) for v in np.round(blended))
     return Region(box=box, area=region.area, score=region.score, label=region.label)
+
+
+def fit_boxes_to_mask(
+    detections: list[Detection],
+    mask: np.ndarray,
+    min_pixels: int = 4,
+    split: bool = False,
+    close_px: int = 0,
+    min_fraction: float = 0.0,
+) -> list[Detection]:
+    """Each box made the bounding box of ``mask``'s pixels inside it; with ``split``, one box per part.
+
+    The reported mask is decided after the boxes (a second colour model, per-box levels) and is tighter
+    than the evidence they come from: it leaves out the flow's halo and the smeared rim.
+
+    Parameters
+    ----------
+    detections : list of Detection
+        Boxes in ``mask`` pixels.
+    mask : ndarray
+        ``(H, W)`` uint8, nonzero = object.
+    min_pixels : int
+        A box with fewer mask pixels inside is kept as it is; with ``split`` also the smallest part
+        split off.
+    split : bool
+        Every 8-connected part of the mask inside a box (after a closing of ``close_px``) with at least
+        ``min_fraction`` of the largest part's area and ``min_pixels`` pixels becomes its own box; the
+        largest keeps the detection's ``track_id``, the others get none. Parts below that stay in the
+        largest part's box.
+    close_px : int
+        Closing (square, px) before the parts are found: a part's pieces a few px apart stay together.
+    min_fraction : float
+
+    Returns
+    -------
+    list of Detection
+    """
+    h, w = mask.shape[:2]
+    out: list[Detection] = []
+    for d in detections:
+        x1, y1, x2, y2 = (int(round(v)) for v in d.box)
+        x1, y1, x2, y2 = max(0, x1), max(0, y1), min(w, x2), min(h, y2)
+        if x2 <= x1 or y2 <= y1:
+            out.append(d)
+            continue
+        inside = (mask[y1:y2, x1:x2] > 0).view(np.uint8)
+        if int(np.count_nonzero(inside)) < min_pixels:
+            out.append(d)
+            continue
+        if not split:
+            rows = np.flatnonzero(inside.any(axis=1))
+            cols = np.flatnonzero(inside.any(axis=0))
+            box = (
+                float(x1 + cols[0]),
+                float(y1 + rows[0]),
+                float(x1 + cols[-1] + 1),
+                float(y1 + rows[-1] + 1),
+            )
+            out.append(replace(d, box=box))
+            continue
+        joined = inside
+        if close_px > 1:
+            joined = cv2.morphologyEx(inside, cv2.MORPH_CLOSE, np.ones((close_px, close_px), np.uint8))
+            joined &= 1  # closing may add pixels only between parts; areas below count the mask's own
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
+        areas = np.bincount(labels[inside > 0], minlength=n)[1:]  # the mask's own pixels per part
+        order = np.argsort(-areas)
+        largest = areas[order[0]]
+        keep = [i for i in order if areas[i] >= max(min_pixels, min_fraction * largest)]
+        small = [i for i in order if i not in keep]
+        for rank, i in enumerate(keep):
+            px, py, pw, ph = stats[i + 1, :4]
+            bx1, by1, bx2, by2 = px, py, px + pw, py + ph
+            if rank == 0:
+                for j in small:  # small parts stay with the largest
+                    qx, qy, qw, qh = stats[j + 1, :4]
+                    bx1, by1 = min(bx1, qx), min(by1, qy)
+                    bx2, by2 = max(bx2, qx + qw), max(by2, qy + qh)
+            box = (float(x1 + bx1), float(y1 + by1), float(x1 + bx2), float(y1 + by2))
+            if rank == 0:
+                out.append(replace(d, box=box))
+            else:
+                share = float(areas[i]) / float(areas[keep].sum())
+                out.append(
+                    replace(
+                        d,
+                        box=box,
+                        track_id=None,
+                        points=int(round(d.points * share)),
+                        why=d.why + ", split off",
+                    )
+                )
+    return out

@@ -21,21 +21,51 @@ from typing import Any
 class FrameSettings:
     """Sizes the frames are worked at, and their contrast (:func:`prepare_frames`).
 
+    The working scale follows the frame and the smallest object asked for: the working width is the
+    frame width times ``object_work_px / min_object`` (an object of ``min_object`` frame px is then
+    ``object_work_px`` working px, about the least the flow, the 3x3 opening of the motion mask and
+    the region size limit let through), clipped to [``work_width``, ``max_work_width``] and to the
+    frame (:func:`~motionscope.motion.steps.working_size`). The flow is computed ``flow_factor``
+    times finer (at least ``flow_width``, at most the frame).
+
     Attributes
     ----------
     work_width : int
-        Width of the internal working image, px (height keeps the aspect ratio); frames narrower are
-        used as they are.
+        Smallest width of the internal working image, px (height keeps the aspect ratio); frames
+        narrower are used as they are. With ``min_object`` 0 it is the working width.
+    min_object : float
+        Smallest object to find, frame px (its shorter side): sets the working scale (see above) and
+        the smallest region (:attr:`RegionSettings.min_area_frac`). Smaller finds smaller objects at
+        a finer, slower working size (``--min-object`` on the command line); 0 = a fixed
+        ``work_width``.
+    object_work_px : float
+        Working px an object of ``min_object`` frame px spans.
+    max_work_width : int
+        Largest working width, px (bounds the cost on large frames; reach beyond it needs a smaller
+        ``min_object`` on a cropped or ``--resize``d input).
     flow_width : int
-        Width the short-baseline optical flow is computed at (finer than the working size gives
-        sharper object boundaries); below 1.4x the working width the flow uses the working size.
+        Smallest width the short-baseline optical flow is computed at (finer than the working size
+        gives sharper object boundaries); below 1.4x the working width the flow uses the working size.
+    flow_factor : float
+        The short-baseline flow is computed at this many times the working width (at least
+        ``flow_width``, at most the frame width).
     contrast : bool
         Equalise dark frames before the flow.
+    duplicate_level : float
+        A frame whose mean absolute gray difference (on a 4x subsampled grid, 0-255 levels) to the last
+        distinct frame is below this repeats it (a low-rate clip stored at a higher rate): it gets the
+        last distinct frame's result, and the next distinct frame is compared with that one, so a
+        repeated frame is neither "no motion" nor the next pair a double step; 0 = off.
     """
 
     work_width: int = 256
+    min_object: float = 12.0
+    object_work_px: float = 4.0
+    max_work_width: int = 640
     flow_width: int = 427
+    flow_factor: float = 1.67
     contrast: bool = True
+    duplicate_level: float = 0.5
 
 
 @dataclass
@@ -163,7 +193,9 @@ class RegionSettings:
     colour_bins : int
         Histogram bins per channel of the colour model.
     min_area_frac : float
-        Smallest region, as a fraction of the working frame area.
+        Smallest region, as a fraction of the working frame area; with
+        :attr:`FrameSettings.min_object` set, regions down to the area of that object
+        (``object_work_px`` squared working px) are kept too where that is smaller.
     merge_frac : float
         Blobs closer than this fraction of the frame diagonal are merged into one object.
     tighten_boxes : bool
@@ -173,6 +205,19 @@ class RegionSettings:
         confidently moving core; the weaker rim is smeared flow, ground parallax, splashes); 0 = off.
     core_rim_weight : float
         How far (fraction) each side of the core's box is moved back towards the full region's box.
+    boxes_from_mask : bool
+        After tracking, each reported box becomes the bounding box of the reported (full-size) mask's
+        pixels inside it (:func:`~motionscope.motion.regions.fit_boxes_to_mask`): the mask leaves out
+        the flow's halo and the smeared rim the evidence boxes still hold. The tracker's state is
+        unchanged; a box with too few mask pixels is kept as it is.
+    split_parts : bool
+        With ``boxes_from_mask``, each separate part of the mask inside a reported box (8-connected,
+        after a closing of ``object_work_px`` working px) becomes its own box: neighbours the regions
+        or the tracker merged (a group, two cars) are reported apart. The largest part keeps the
+        track's identity, the others are reported without one.
+    split_min_fraction : float
+        A part is split off only with at least this fraction of the box's largest part's area (and at
+        least the smallest region's area); smaller parts stay inside the largest part's box.
     """
 
     mask_threshold: float = 0.35
@@ -184,6 +229,9 @@ class RegionSettings:
     tighten_boxes: bool = True
     core_level: float = 0.7
     core_rim_weight: float = 0.4
+    boxes_from_mask: bool = True
+    split_parts: bool = True
+    split_min_fraction: float = 0.0
 
 
 @dataclass
@@ -327,7 +375,8 @@ class DefaultSettings:
     Attributes
     ----------
     frame : FrameSettings
-        ``work_width``, ``flow_width``, ``contrast``.
+        ``work_width``, ``min_object``, ``object_work_px``, ``max_work_width``, ``flow_width``,
+        ``flow_factor``, ``contrast``, ``duplicate_level``.
     motion : MotionSettings
         ``flow_preset``, ``flow_preset_coarse``, ``aux_flow_preset``, ``long_flow_fine``,
         ``back_flow_preset``, ``occlusion_check``, ``prewarp``, ``long_gap``, ``camera_method``,
@@ -339,7 +388,8 @@ class DefaultSettings:
         ``guided_radius``, ``guided_eps``.
     regions : RegionSettings
         ``mask_threshold``, ``min_area_frac``, ``merge_frac``, ``colour_fill``, ``colour_weight``,
-        ``colour_bins``, ``tighten_boxes``, ``core_level``, ``core_rim_weight``.
+        ``colour_bins``, ``tighten_boxes``, ``core_level``, ``core_rim_weight``, ``boxes_from_mask``,
+        ``split_parts``, ``split_min_fraction``.
     mask : MaskSettings
         ``colour_threshold``, ``clip_mask_to_boxes``, ``mask_hug``, ``hug_weight``, ``hug_bins``,
         ``hug_bands``, ``hug_radius``, ``hug_threshold``, ``mask_core_level``, ``hug_relative``,

@@ -140,6 +140,11 @@ class SequenceState:
         Tracks and their identities.
     last_mask : ndarray or None
         Last frame's object mask at working size (left out of the next camera fit).
+    distinct, distinct_output : FrameInput, DetectorOutput or None
+        The last frame that did not repeat its predecessor (``duplicate_level``) and its result.
+    repeated : dict
+        Index of a recent frame that repeated -> the distinct frame it repeated (its stand-in as a
+        reference).
     """
 
     frames: FrameStore
@@ -147,6 +152,9 @@ class SequenceState:
     tracker: tracking.BoxTracker
     transforms: dict[int, tuple[int, np.ndarray]] = field(default_factory=dict)
     last_mask: np.ndarray | None = None
+    distinct: FrameInput | None = None
+    distinct_output: object | None = None
+    repeated: dict[int, FrameInput] = field(default_factory=dict)
 
     @classmethod
     def fresh(cls, evidence: EvidenceSettings, track: TrackSettings) -> SequenceState:
@@ -182,21 +190,49 @@ def shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 
 def working_size(shape: tuple[int, int], settings: FrameSettings) -> tuple[int, int]:
-    """(w, h) of the working image for a frame of ``shape`` (h, w)."""
+    """(w, h) of the working image for a frame of ``shape`` (h, w).
+
+    With ``min_object`` set, the width at which an object of ``min_object`` frame px spans
+    ``object_work_px`` working px, clipped to [``work_width``, ``max_work_width``]; else
+    ``work_width``. Never wider than the frame.
+    """
     h, w = shape
-    ww = min(w, int(settings.work_width))
+    ww = float(settings.work_width)
+    if settings.min_object > 0:
+        ww = w * settings.object_work_px / settings.min_object
+        ww = min(max(ww, settings.work_width), max(settings.max_work_width, settings.work_width))
+    ww = min(w, int(round(ww)))
     return ww, max(8, int(round(h * ww / w)))
 
 
 def flow_size(
     shape: tuple[int, int], work: tuple[int, int], settings: FrameSettings
 ) -> tuple[int, int] | None:
-    """Size the short-baseline flow is computed at, or ``None`` when it is the working size."""
+    """Size the short-baseline flow is computed at, or ``None`` when it is the working size.
+
+    ``flow_factor`` times the working width, at least ``flow_width``, at most the frame's width.
+    """
     h, w = shape
-    fw = min(w, int(settings.flow_width))
+    fw = min(w, max(int(settings.flow_width), int(settings.flow_factor * work[0])))
     if fw < 1.4 * work[0]:
         return None  # a marginally finer flow is not worth a second image pyramid
     return fw, max(8, int(round(h * fw / w)))
+
+
+def smallest_object_px(shape: tuple[int, int], size: tuple[int, int], settings: FrameSettings) -> float:
+    """Working px of an object of ``min_object`` frame px at working ``size`` (0 when not set)."""
+    if settings.min_object <= 0:
+        return 0.0
+    return float(settings.min_object) * size[0] / shape[1]
+
+
+def repeats_frame(current: np.ndarray, last: np.ndarray, level: float) -> bool:
+    """Whether gray frame ``current`` repeats ``last``: mean absolute difference on a 4x subsampled
+    grid below ``level`` gray levels (a low-rate clip stored at a higher frame rate)."""
+    if level <= 0 or current.shape != last.shape:
+        return False
+    a = current[::4, ::4].astype(np.int16)
+    return float(np.abs(a - last[::4, ::4]).mean()) < level
 
 
 @dataclass
@@ -219,6 +255,8 @@ class WorkingFrames:
         Size of the finer short-baseline flow (None: the working size).
     fine : (ndarray, ndarray) or None
         Current and reference gray at ``fine_size``.
+    object_px : float
+        Working px of the smallest object asked for (``min_object``; 0 = not set).
     """
 
     index: int
@@ -230,6 +268,7 @@ class WorkingFrames:
     bgr: np.ndarray | None
     fine_size: tuple[int, int] | None
     fine: tuple[np.ndarray, np.ndarray] | None
+    object_px: float = 0.0
 
     @property
     def scale(self) -> tuple[float, float]:
@@ -294,6 +333,7 @@ def prepare_frames(
         bgr=bgr_small,
         fine_size=fine_size,
         fine=fine,
+        object_px=smallest_object_px((h, w), size, settings),
     )
 
 
@@ -698,6 +738,10 @@ def find_regions(evidence: Evidence, frames: WorkingFrames, settings: RegionSett
     motion_mask = cv2.morphologyEx(motion_mask.view(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     motion_mask = cv2.morphologyEx(motion_mask, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)).view(bool)
     min_area = max(4, int(s.min_area_frac * ww * wh))
+    if frames.object_px > 0:
+        # A region as small as the smallest object asked for is kept (a fraction of the frame would
+        # drop small objects on large frames).
+        min_area = max(4, min(min_area, int(frames.object_px**2)))
     merge_radius = max(1, int(s.merge_frac * np.hypot(ww, wh)))
     # Boxes come from the motion mask alone: the colour fill makes masks fuller but its stray
     # pixels would stretch boxes.

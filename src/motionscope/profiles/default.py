@@ -42,6 +42,10 @@ def _validate(settings: Settings) -> None:
         raise OptionError("--set sample_step must be >= 1 and camera_threshold > 0")
     if settings.long_gap < 0 or settings.min_hits < 1 or settings.max_misses < 0:
         raise OptionError("--set long_gap and max_misses must be >= 0, min_hits >= 1")
+    if settings.min_object < 0 or settings.object_work_px <= 0 or settings.max_work_width < 32:
+        raise OptionError("--set min_object must be >= 0, object_work_px > 0 and max_work_width >= 32")
+    if settings.flow_factor <= 0 or settings.duplicate_level < 0:
+        raise OptionError("--set flow_factor must be > 0 and duplicate_level >= 0")
     if settings.colour_bins < 2 or settings.colour_bins > 32:
         raise OptionError(f"--set colour_bins: must be in 2..32, got {settings.colour_bins}")
 

@@ -1,0 +1,156 @@
+"""The default profile on the failure kinds of real footage (issue 11), one synthetic sequence each.
+
+Every sequence is rendered here, by pure translation of textured layers (no border reflection: the
+world is wide enough for the whole pan), so the answer is known exactly:
+
+- a 12-px object under a panning camera (small objects vanished at a fixed 256-px working width);
+- an object the camera follows (still in the frame) over a textured background;
+- a static 3-D scene with strong parallax (a near wall moving 3x faster than the far background);
+- two objects a few pixels apart moving differently (they were merged into one box);
+- a 120 px/frame pan (fast pans lost the object).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from motionscope.detector import FrameInput
+from motionscope.motion.detector import DefaultDetector, DefaultSettings
+from motionscope.motion.tracking import box_iou
+from motionscope.synthetic import textured_image
+
+WARM_UP = 4
+
+
+def _run(frames: list[np.ndarray], settings: DefaultSettings | None = None):
+    detector = DefaultDetector(settings)
+    outputs, previous = [], None
+    for i, bgr in enumerate(frames):
+        frame = FrameInput(i, bgr, cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+        outputs.append(detector.process(frame, previous))
+        previous = frame
+    return outputs
+
+
+def _render(
+    size: tuple[int, int],
+    n_frames: int,
+    pan: float,
+    objects: list[tuple[tuple[float, float], tuple[int, int], tuple[float, float]]],
+    seed: int,
+    near: tuple[float, float] | None = None,
+) -> tuple[list[np.ndarray], list[list[tuple[int, int, int, int]]]]:
+    """Frames of a camera panning ``pan`` px/frame to the right over a wide textured world.
+
+    ``objects``: (frame-space top-left at t=0, (w, h), frame-space velocity px/frame) of textured
+    rectangles drawn over the scene. ``near``: (fraction of the frame width, speed factor) of a near
+    wall on the left part of the frame whose texture moves ``speed factor`` times faster (parallax).
+    Returns the frames and, per frame, each object's box (x1, y1, x2, y2), x2/y2 exclusive.
+    """
+    width, height = size
+    rng = np.random.default_rng(seed)
+    travel = int(abs(pan) * n_frames * (near[1] if near else 1.0)) + 8
+    world = textured_image(height, width + travel, rng)
+    wall = textured_image(height, width + travel, rng, tint=(90, 140, 90)) if near else None
+    sprites = [
+        textured_image(h, w, rng, tint=(40 + 80 * i, 200 - 60 * i, 230))
+        for i, (_, (w, h), _) in enumerate(objects)
+    ]
+    frames, boxes = [], []
+    for t in range(n_frames):
+        x0 = int(round(pan * t))
+        frame = world[:, x0 : x0 + width].copy()
+        if near is not None:
+            wall_w = int(near[0] * width)
+            xw = int(round(pan * near[1] * t))
+            frame[:, :wall_w] = wall[:, xw : xw + wall_w]
+        frame_boxes = []
+        for (pos, (w, h), vel), sprite in zip(objects, sprites, strict=True):
+            x = int(round(pos[0] + vel[0] * t))
+            y = int(round(pos[1] + vel[1] * t))
+            frame[y : y + h, x : x + w] = sprite
+            frame_boxes.append((x, y, x + w, y + h))
+        noise = rng.normal(0, 1.5, frame.shape)
+        frames.append(np.clip(frame.astype(np.float32) + noise, 0, 255).astype(np.uint8))
+        boxes.append(frame_boxes)
+    return frames, boxes
+
+
+def _boxes(output) -> np.ndarray:
+    return np.array([d.box for d in output.detections], float).reshape(-1, 4)
+
+
+def _found_fraction(outputs, truth, iou_level: float, which: int = 0) -> float:
+    """Fraction of frames after the warm-up with a box at ``iou_level`` or more on object ``which``."""
+    hits = []
+    for t in range(WARM_UP, len(outputs)):
+        boxes = _boxes(outputs[t])
+        gt = np.array([truth[t][which]], float)
+        hits.append(len(boxes) > 0 and box_iou(gt, boxes).max() >= iou_level)
+    return float(np.mean(hits))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="at the default working scale (min_object 12: the object is 4 working px, ~7 px in the "
+    "flow) DIS's 8-px patches do not resolve it, and even at the finest scale (--min-object 4) the "
+    "evidence builds up only after ~10 frames: a small object needs a cue of its own (a fine pass on "
+    "the camera-compensated frame difference), not built yet",
+)
+def test_a_12_px_object_under_a_panning_camera_is_found():
+    # 960x540 (the size of the night and junction clips); the object is 12 px, moving 4 px/frame
+    # against a camera panning 6 px/frame. At the old fixed 256-px working width it was 3 px.
+    frames, truth = _render((960, 540), 14, pan=6.0, objects=[((300, 260), (12, 12), (4.0, 1.0))], seed=11)
+    outputs = _run(frames)
+    assert _found_fraction(outputs, truth, 0.5) >= 0.7
+    for t in range(WARM_UP, len(outputs)):
+        # Nothing on the (camera-moving) background: every box touches the object.
+        iou = box_iou(np.array(truth[t], float), _boxes(outputs[t]))
+        assert (iou.max(axis=0) > 0.0).all(), f"frame {t}: false box"
+
+
+def test_an_object_the_camera_follows_is_found_with_a_tight_box():
+    # The camera pans 8 px/frame after the object: it stays put in the frame, the background moves.
+    frames, truth = _render((640, 360), 14, pan=8.0, objects=[((280, 140), (60, 80), (0.0, 0.0))], seed=12)
+    outputs = _run(frames)
+    for t in range(WARM_UP, len(outputs)):
+        boxes = _boxes(outputs[t])
+        assert len(boxes) >= 1, f"frame {t}: object missed"
+        iou = box_iou(np.array(truth[t], float), boxes)
+        assert iou.max() >= 0.7, f"frame {t}: best box IoU {iou.max():.2f}"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="one homography per frame explains one plane: a near wall moving 3x faster than the far "
+    "background is residual motion and becomes an object (no plane+parallax model over a long baseline "
+    "yet; second_plane handles a ground plane spanning the frame width only)",
+)
+def test_a_static_scene_with_strong_parallax_gives_no_box():
+    frames, _ = _render((640, 360), 14, pan=4.0, objects=[], seed=13, near=(0.35, 3.0))
+    outputs = _run(frames)
+    for t in range(WARM_UP, len(outputs)):
+        assert outputs[t].detections == [], f"frame {t}: false boxes {_boxes(outputs[t]).tolist()}"
+
+
+def test_two_objects_a_few_pixels_apart_give_two_boxes():
+    # 6 px apart at the start, one moving right, the other up (camera panning 3 px/frame).
+    objects = [((250, 150), (40, 50), (2.0, 0.0)), ((296, 150), (40, 50), (5.0, -3.0))]
+    frames, truth = _render((640, 360), 12, pan=3.0, objects=objects, seed=14)
+    outputs = _run(frames)
+    for k in range(2):
+        assert _found_fraction(outputs, truth, 0.5, which=k) >= 0.75, f"object {k} not boxed apart"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a 120 px/frame pan is beyond the flow's reach from a still start (DIS at the working "
+    "scale finds ~1/4 of the working width at most, and the constant-velocity prediction needs a "
+    "good first fit): the camera fit fails and the object is not found",
+)
+def test_a_120_px_per_frame_pan_keeps_the_object():
+    frames, truth = _render((960, 540), 14, pan=120.0, objects=[((420, 220), (90, 90), (6.0, 0.0))], seed=15)
+    outputs = _run(frames)
+    assert _found_fraction(outputs, truth, 0.5) >= 0.7
