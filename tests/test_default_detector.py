@@ -101,12 +101,20 @@ def test_two_objects_two_tracks_with_stable_ids():
 
 
 def test_mask_settings_leave_the_boxes_alone():
-    # The reported mask's steps decide the mask only: boxes, ids and the camera fit (which excludes
-    # last frame's mask) are the same with all of them off.
+    # The reported mask's steps decide the mask only: the tracked boxes, ids and the camera fit (which
+    # excludes last frame's mask) are the same with all of them off. (The last step, boxes_from_mask,
+    # fits the reported boxes to the mask by design: it is off here to compare the tracked boxes.)
     seq = make_sequence(N_FRAMES, size=(480, 270), motion="pan", seed=3)
-    on = _run(seq)
+    on = _run(seq, DefaultSettings(boxes_from_mask=False))
     off = _run(
-        seq, DefaultSettings(mask_core_level=0.0, component_level=0.0, hug_relative=0.0, hole_fraction=0.0)
+        seq,
+        DefaultSettings(
+            mask_core_level=0.0,
+            component_level=0.0,
+            hug_relative=0.0,
+            hole_fraction=0.0,
+            boxes_from_mask=False,
+        ),
     )
     masks_differ = False
     for a, b in zip(on, off, strict=True):

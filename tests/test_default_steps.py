@@ -12,7 +12,7 @@ import pytest
 from motionscope.detector import FrameInput
 from motionscope.motion import settings as settings_module
 from motionscope.motion import steps
-from motionscope.motion.detector import DefaultDetector, DefaultSettings, camera_motion
+from motionscope.motion.detector import DefaultDetector, DefaultSettings, boxes_from_mask, camera_motion
 from motionscope.motion.settings import GROUPS, SETTING_GROUP, MaskSettings, TrackSettings
 from motionscope.profiles import build_detector, has_setting
 from motionscope.synthetic import make_sequence
@@ -122,9 +122,13 @@ def test_steps_hand_each_other_typed_values_and_compose_to_the_detector():
         mask = steps.report_mask(
             score, evidence.accumulated, tracked.boxes, prepared.full_size, settings.mask
         )
+        # The boxes are fitted to the reported mask last (after tracking).
+        detections = boxes_from_mask(
+            tracked.detections, mask, prepared, settings.regions, motion.short.residual
+        )
         # The steps composed by hand give what the detector gives.
         np.testing.assert_array_equal(mask, want.mask)
-        assert tracked.detections == want.detections
+        assert detections == want.detections
         assert camera_motion(motion.short.fit, prepared) == want.camera
 
 

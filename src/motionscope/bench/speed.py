@@ -47,16 +47,28 @@ class SequenceTiming:
         }
 
 
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
+
+
 def find_sequences(root: Path) -> list[tuple[str, Path]]:
-    """Sequences of a dataset root: DAVIS layout (JPEGImages/480p/<seq>) or plain sub-folders of images."""
+    """Sequences of a dataset root: DAVIS layout (JPEGImages/480p/<seq>), sub-folders of images, videos
+    in a Videos/ folder or in the root, or sub-folders holding one ``video.mp4`` each (moving-camera-boxes)."""
     root = Path(root)
     if not root.exists():
         raise InputError(f"dataset not found: {root}")
     davis = root / "JPEGImages" / "480p"
     base = davis if davis.is_dir() else root
-    seqs = sorted((p.name, p) for p in base.iterdir() if p.is_dir())
+    if (root / "Videos").is_dir() and not davis.is_dir():
+        base = root / "Videos"
+    seqs = []
+    for p in sorted(base.iterdir()):
+        if p.is_dir():
+            clip = p / "video.mp4"
+            seqs.append((p.name, clip if clip.is_file() else p))
+        elif p.suffix.lower() in VIDEO_SUFFIXES:
+            seqs.append((p.stem, p))
     if not seqs:
-        raise InputError(f"no sequences (sub-folders of images) in {base}")
+        raise InputError(f"no sequences (sub-folders of images or videos) in {base}")
     return seqs
 
 

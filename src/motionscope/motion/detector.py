@@ -205,7 +205,7 @@ class DefaultDetector:
         mask = report_mask(score, evidence.accumulated, tracked.boxes, frames.full_size, s.mask)
         detections = tracked.detections
         if s.regions.boxes_from_mask and detections:
-            detections = boxes_from_mask(detections, mask, frames, s.regions)
+            detections = boxes_from_mask(detections, mask, frames, s.regions, short.residual)
         camera = camera_motion(short.fit, frames)
         timings["upsample"] = (time.perf_counter() - t5) * 1000
         return DetectorOutput(detections=detections, camera=camera, mask=mask, timings_ms=timings)
@@ -229,12 +229,17 @@ class DefaultDetector:
 
 
 def boxes_from_mask(
-    detections: list[Detection], mask: np.ndarray, frames: WorkingFrames, settings: RegionSettings
+    detections: list[Detection],
+    mask: np.ndarray,
+    frames: WorkingFrames,
+    settings: RegionSettings,
+    residual: np.ndarray | None = None,
 ) -> list[Detection]:
     """The reported boxes fitted to the full-size reported ``mask`` (``boxes_from_mask``, ``split_parts``).
 
     Parts are joined across gaps of the smallest object's size (``object_work_px`` working px, at
-    least 3) and must hold at least the smallest region's area, both in frame px.
+    least 3) and must hold at least the smallest region's area, both in frame px; with ``residual``
+    (working size) a part is split off only when it moves unlike the largest part.
     """
     sx, sy = frames.scale
     object_px = frames.object_px if frames.object_px > 0 else 4.0
@@ -247,6 +252,10 @@ def boxes_from_mask(
         split=settings.split_parts,
         close_px=close_px,
         min_fraction=settings.split_min_fraction,
+        residual=residual if settings.split_motion_px >= 0 else None,
+        motion_px=settings.split_motion_px,
+        motion_fraction=settings.split_motion_fraction,
+        rim_weight=settings.mask_box_rim_weight,
     )
 
 

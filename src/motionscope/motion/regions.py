@@ -191,6 +191,10 @@ def fit_boxes_to_mask(
     split: bool = False,
     close_px: int = 0,
     min_fraction: float = 0.0,
+    residual: np.ndarray | None = None,
+    motion_px: float = 1.0,
+    motion_fraction: float = 0.3,
+    rim_weight: float = 0.0,
 ) -> list[Detection]:
     """Each box made the bounding box of ``mask``'s pixels inside it; with ``split``, one box per part.
 
@@ -214,6 +218,17 @@ def fit_boxes_to_mask(
     close_px : int
         Closing (square, px) before the parts are found: a part's pieces a few px apart stay together.
     min_fraction : float
+    residual : ndarray, optional
+        ``(h, w, 2)`` residual flow (the motion the camera does not explain) at a working size that
+        divides ``mask``'s. Given, a part is split off only when its own motion differs from the
+        largest part's by more than ``motion_px`` working px and ``motion_fraction`` of the larger of
+        the two motions: parts of one object (a paraglider and its wing, a rider and the bike's
+        wheels) move together; neighbours that a group or the tracker merged rarely do.
+    motion_px, motion_fraction : float
+    rim_weight : float
+        Without ``split``, each side of the mask's bounding box is moved back this fraction of the way
+        to the detection's box (as :func:`core_region`'s ``rim_weight``): where the mask under-covers
+        the object (a weak, early track), the box keeps part of its extent.
 
     Returns
     -------
@@ -234,13 +249,9 @@ def fit_boxes_to_mask(
         if not split:
             rows = np.flatnonzero(inside.any(axis=1))
             cols = np.flatnonzero(inside.any(axis=0))
-            box = (
-                float(x1 + cols[0]),
-                float(y1 + rows[0]),
-                float(x1 + cols[-1] + 1),
-                float(y1 + rows[-1] + 1),
-            )
-            out.append(replace(d, box=box))
+            fitted = np.array([x1 + cols[0], y1 + rows[0], x1 + cols[-1] + 1, y1 + rows[-1] + 1], float)
+            box = fitted + rim_weight * (np.asarray(d.box, float) - fitted)
+            out.append(replace(d, box=tuple(float(v) for v in box)))
             continue
         joined = inside
         if close_px > 1:
@@ -251,7 +262,16 @@ def fit_boxes_to_mask(
         order = np.argsort(-areas)
         largest = areas[order[0]]
         keep = [i for i in order if areas[i] >= max(min_pixels, min_fraction * largest)]
-        small = [i for i in order if i not in keep]
+        if residual is not None and len(keep) > 1:
+            motions = [_part_motion(residual, labels, i + 1, x1, y1, mask.shape) for i in keep]
+            first = motions[0]
+            keep = [keep[0]] + [
+                i
+                for i, m in zip(keep[1:], motions[1:], strict=True)
+                if float(np.hypot(*(m - first)))
+                > max(motion_px, motion_fraction * max(float(np.hypot(*m)), float(np.hypot(*first))))
+            ]
+        small = [i for i in order if i not in keep and areas[i] > 0]
         for rank, i in enumerate(keep):
             px, py, pw, ph = stats[i + 1, :4]
             bx1, by1, bx2, by2 = px, py, px + pw, py + ph
@@ -275,3 +295,16 @@ def fit_boxes_to_mask(
                     )
                 )
     return out
+
+
+def _part_motion(
+    residual: np.ndarray, labels: np.ndarray, label: int, x0: int, y0: int, shape: tuple[int, ...]
+) -> np.ndarray:
+    """Own motion (working px, the residual's negative mean) of part ``label`` of a box's ``labels``
+    at (``x0``, ``y0``) in a frame of ``shape``, read from the working-size ``residual``."""
+    rh, rw = residual.shape[:2]
+    ys, xs = np.nonzero(labels == label)
+    step = max(1, len(xs) // 400)  # a few hundred pixels give the mean
+    wx = np.clip(((xs[::step] + x0) * rw) // shape[1], 0, rw - 1)
+    wy = np.clip(((ys[::step] + y0) * rh) // shape[0], 0, rh - 1)
+    return -residual[wy, wx].astype(np.float64).mean(axis=0)

@@ -210,6 +210,9 @@ class RegionSettings:
         pixels inside it (:func:`~motionscope.motion.regions.fit_boxes_to_mask`): the mask leaves out
         the flow's halo and the smeared rim the evidence boxes still hold. The tracker's state is
         unchanged; a box with too few mask pixels is kept as it is.
+    mask_box_rim_weight : float
+        Each side of a box fitted to the mask is moved back this fraction of the way to the tracked
+        box (the mask under-covers weak or newly found objects; the halo it cuts is mostly kept out).
     split_parts : bool
         With ``boxes_from_mask``, each separate part of the mask inside a reported box (8-connected,
         after a closing of ``object_work_px`` working px) becomes its own box: neighbours the regions
@@ -218,6 +221,11 @@ class RegionSettings:
     split_min_fraction : float
         A part is split off only with at least this fraction of the box's largest part's area (and at
         least the smallest region's area); smaller parts stay inside the largest part's box.
+    split_motion_px, split_motion_fraction : float
+        ... and only when its own motion (the residual flow over it) differs from the largest part's
+        by more than ``split_motion_px`` working px and ``split_motion_fraction`` of the larger of the
+        two: the parts of one object move together (a paraglider and its wing), neighbours seldom do.
+        ``split_motion_px`` < 0 = split by the gap alone.
     """
 
     mask_threshold: float = 0.35
@@ -230,8 +238,11 @@ class RegionSettings:
     core_level: float = 0.7
     core_rim_weight: float = 0.4
     boxes_from_mask: bool = True
-    split_parts: bool = True
+    mask_box_rim_weight: float = 0.5
+    split_parts: bool = False
     split_min_fraction: float = 0.0
+    split_motion_px: float = 1.0
+    split_motion_fraction: float = 0.3
 
 
 @dataclass
@@ -389,7 +400,7 @@ class DefaultSettings:
     regions : RegionSettings
         ``mask_threshold``, ``min_area_frac``, ``merge_frac``, ``colour_fill``, ``colour_weight``,
         ``colour_bins``, ``tighten_boxes``, ``core_level``, ``core_rim_weight``, ``boxes_from_mask``,
-        ``split_parts``, ``split_min_fraction``.
+        ``mask_box_rim_weight``, ``split_parts``, ``split_min_fraction``, ``split_motion_px``, ``split_motion_fraction``.
     mask : MaskSettings
         ``colour_threshold``, ``clip_mask_to_boxes``, ``mask_hug``, ``hug_weight``, ``hug_bins``,
         ``hug_bands``, ``hug_radius``, ``hug_threshold``, ``mask_core_level``, ``hug_relative``,
