@@ -255,7 +255,7 @@ def boxes_from_mask(
         residual=residual if settings.split_motion_px >= 0 else None,
         motion_px=settings.split_motion_px,
         motion_fraction=settings.split_motion_fraction,
-        rim_weight=settings.mask_box_rim_weight,
+        rim_weight=settings.mask_box_rim,
     )
 
 

@@ -226,9 +226,10 @@ def fit_boxes_to_mask(
         wheels) move together; neighbours that a group or the tracker merged rarely do.
     motion_px, motion_fraction : float
     rim_weight : float
-        Without ``split``, each side of the mask's bounding box is moved back this fraction of the way
-        to the detection's box (as :func:`core_region`'s ``rim_weight``): where the mask under-covers
-        the object (a weak, early track), the box keeps part of its extent.
+        Without ``split``, each side of the mask's bounding box is moved back towards the detection's
+        box by at most this fraction of the mask box's own width (height): where the mask under-covers
+        the object (a weak or new track) the box keeps a little of its extent, while a halo many times
+        the object's size (small objects under a moving camera) is still cut off.
 
     Returns
     -------
@@ -250,7 +251,10 @@ def fit_boxes_to_mask(
             rows = np.flatnonzero(inside.any(axis=1))
             cols = np.flatnonzero(inside.any(axis=0))
             fitted = np.array([x1 + cols[0], y1 + rows[0], x1 + cols[-1] + 1, y1 + rows[-1] + 1], float)
-            box = fitted + rim_weight * (np.asarray(d.box, float) - fitted)
+            extent = np.tile(fitted[2:] - fitted[:2], 2)
+            box = fitted + np.clip(
+                np.asarray(d.box, float) - fitted, -rim_weight * extent, rim_weight * extent
+            )
             out.append(replace(d, box=tuple(float(v) for v in box)))
             continue
         joined = inside

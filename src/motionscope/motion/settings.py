@@ -210,9 +210,10 @@ class RegionSettings:
         pixels inside it (:func:`~motionscope.motion.regions.fit_boxes_to_mask`): the mask leaves out
         the flow's halo and the smeared rim the evidence boxes still hold. The tracker's state is
         unchanged; a box with too few mask pixels is kept as it is.
-    mask_box_rim_weight : float
-        Each side of a box fitted to the mask is moved back this fraction of the way to the tracked
-        box (the mask under-covers weak or newly found objects; the halo it cuts is mostly kept out).
+    mask_box_rim : float
+        Each side of a box fitted to the mask is moved back towards the tracked box by at most this
+        fraction of the fitted box's width (height): the mask under-covers weak or new objects by a
+        fraction of their size, while the halo it cuts can be several times a small object's size.
     split_parts : bool
         With ``boxes_from_mask``, each separate part of the mask inside a reported box (8-connected,
         after a closing of ``object_work_px`` working px) becomes its own box: neighbours the regions
@@ -238,7 +239,7 @@ class RegionSettings:
     core_level: float = 0.7
     core_rim_weight: float = 0.4
     boxes_from_mask: bool = True
-    mask_box_rim_weight: float = 0.5
+    mask_box_rim: float = 0.1
     split_parts: bool = False
     split_min_fraction: float = 0.0
     split_motion_px: float = 1.0
@@ -400,7 +401,7 @@ class DefaultSettings:
     regions : RegionSettings
         ``mask_threshold``, ``min_area_frac``, ``merge_frac``, ``colour_fill``, ``colour_weight``,
         ``colour_bins``, ``tighten_boxes``, ``core_level``, ``core_rim_weight``, ``boxes_from_mask``,
-        ``mask_box_rim_weight``, ``split_parts``, ``split_min_fraction``, ``split_motion_px``, ``split_motion_fraction``.
+        ``mask_box_rim``, ``split_parts``, ``split_min_fraction``, ``split_motion_px``, ``split_motion_fraction``.
     mask : MaskSettings
         ``colour_threshold``, ``clip_mask_to_boxes``, ``mask_hug``, ``hug_weight``, ``hug_bins``,
         ``hug_bands``, ``hug_radius``, ``hug_threshold``, ``mask_core_level``, ``hug_relative``,
