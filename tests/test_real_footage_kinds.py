@@ -161,3 +161,71 @@ def test_a_120_px_per_frame_pan_keeps_the_object():
     frames, truth = _render((960, 540), 14, pan=120.0, objects=[((420, 220), (90, 90), (6.0, 0.0))], seed=15)
     outputs = _run(frames)
     assert _found_fraction(outputs, truth, 0.5) >= 0.7
+
+
+# -- the pieces: working scale, box fit, repeated frames, --min-object ---------------------------------
+
+
+def test_working_scale_follows_the_frame_and_min_object():
+    from motionscope.motion.settings import FrameSettings
+    from motionscope.motion.steps import flow_size, working_size
+
+    s = FrameSettings()
+    assert working_size((720, 1280), s) == (427, 240)  # 12-px objects are 4 working px
+    assert working_size((360, 640), s)[0] == 256  # never below work_width
+    assert working_size((2160, 3840), s)[0] == 640  # never above max_work_width
+    assert working_size((720, 1280), FrameSettings(min_object=24))[0] == 256
+    assert working_size((720, 1280), FrameSettings(min_object=0))[0] == 256  # fixed, as before
+    assert working_size((100, 160), s)[0] == 160  # never wider than the frame
+    assert flow_size((720, 1280), (427, 240), s) == (713, 401)
+
+
+def test_boxes_fitted_to_the_mask_keep_a_bounded_rim_and_split_parts():
+    from motionscope.motion.regions import fit_boxes_to_mask
+    from motionscope.results import Detection
+
+    mask = np.zeros((100, 200), np.uint8)
+    mask[40:60, 50:70] = 255  # the object inside a loose (halo) box
+    mask[40:60, 120:140] = 255  # a second part in the same box
+    loose = Detection(box=(20.0, 10.0, 100.0, 90.0), score=0.9, track_id=3)
+    (fitted,) = fit_boxes_to_mask([loose], mask)
+    assert fitted.box == (50.0, 40.0, 70.0, 60.0) and fitted.track_id == 3
+    (rimmed,) = fit_boxes_to_mask([loose], mask, rim_weight=0.1)
+    assert rimmed.box == (48.0, 38.0, 72.0, 62.0)  # back 10 % of the fitted size, not to the halo
+    both = Detection(box=(40.0, 30.0, 150.0, 70.0), score=0.9, track_id=4)
+    parts = fit_boxes_to_mask([both], mask, split=True)
+    assert sorted(p.box for p in parts) == [(50.0, 40.0, 70.0, 60.0), (120.0, 40.0, 140.0, 60.0)]
+    assert sorted(p.track_id is None for p in parts) == [False, True]
+    empty = Detection(box=(0.0, 0.0, 30.0, 30.0), score=0.5)
+    assert fit_boxes_to_mask([empty], mask) == [empty]  # no mask inside: kept as it is
+
+
+def test_a_repeated_frame_gets_the_last_distinct_frames_result():
+    frames, _ = _render((320, 180), 8, pan=3.0, objects=[((100, 60), (40, 40), (3.0, 0.0))], seed=16)
+    repeated = frames[:5] + [frames[4]] + frames[6:]  # a low-rate clip: frame 5 repeats frame 4
+    detector = DefaultDetector()
+    outputs, previous = [], None
+    for i, bgr in enumerate(repeated):
+        frame = FrameInput(i, bgr, cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+        outputs.append(detector.process(frame, previous))
+        previous = frame
+    assert [d.box for d in outputs[5].detections] == [d.box for d in outputs[4].detections]
+    assert np.array_equal(outputs[5].mask, outputs[4].mask)
+    # Frame 6 is two camera steps after the last distinct frame: its pair shows both.
+    assert outputs[6].camera.shift == pytest.approx(2 * outputs[4].camera.shift, abs=1.0)
+
+
+def test_min_object_option(tmp_path):
+    import argparse
+
+    from motionscope.cli.common import add_pipeline_options, settings_from_args
+    from motionscope.errors import OptionError
+
+    parser = argparse.ArgumentParser()
+    add_pipeline_options(parser)
+    settings = settings_from_args(parser.parse_args(["--min-object", "6"]))
+    assert settings.overrides["min_object"] == "6.0"
+    with pytest.raises(OptionError, match="default profile"):
+        settings_from_args(parser.parse_args(["--min-object", "6", "--profile", "thesis"]))
+    with pytest.raises(OptionError, match="positive"):
+        settings_from_args(parser.parse_args(["--min-object", "0"]))
