@@ -103,7 +103,9 @@ def test_recall_precision_class_accuracy_by_hand(two_clips, capsys):
     assert "1 of 2 sequences at 0: c2" in out
     assert "warning: box ground truth annotates one target per clip" in out
     assert main(["eval", "--gt", str(gt), "--pred", str(runs), "--json"]) == 0
-    d = json.loads(capsys.readouterr().out)
+    out, err = capsys.readouterr()
+    d = json.loads(out)
+    assert "warning: box ground truth annotates one target per clip" in err
     assert d["mean_sequence_recall"] == pytest.approx(1 / 3, abs=1e-6)
     assert d["sequences_at_zero_recall"] == ["c2"]
 

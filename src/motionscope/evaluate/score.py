@@ -81,6 +81,11 @@ from .metrics import boxes_from_mask, fill_boxes, mask_bbox, mask_iou, match_box
 from .predictions import PredSequence, load_predictions, match_sequences
 
 IOU_THRESHOLD = 0.5
+BOX_PRECISION_WARNING = (
+    "box ground truth annotates one target per clip: other movers found (and any box in a frame where the "
+    "target is not visible) count as false positives, so precision and F1 are lower bounds; recall is the "
+    "figure that means something"
+)
 
 
 def _ratio(num: int, den: int) -> float | None:
@@ -476,11 +481,7 @@ def format_report(report: EvalReport) -> str:
             f"sequences {_fmt(report.mean_sequence_recall, 0).strip()}, {len(zero)} of {with_gt} sequences "
             f"at 0{': ' + ', '.join(zero) if zero else ''}"
         )
-        lines.append(
-            "warning: box ground truth annotates one target per clip: other movers found (and any box in a "
-            "frame where the target is not visible) count as false positives, so precision and F1 are "
-            "lower bounds; recall is the figure that means something"
-        )
+        lines.append("warning: " + BOX_PRECISION_WARNING)
     if report.missing:
         verb = "scored as empty (--strict)" if st.get("strict") else "not scored (use --strict to count them)"
         lines.append(
