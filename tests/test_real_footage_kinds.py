@@ -94,7 +94,7 @@ def _found_fraction(outputs, truth, iou_level: float, which: int = 0) -> float:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="at the default working scale (min_object 12: the object is 4 working px, ~7 px in the "
+    reason="at the working scale of min_object 12 (the object is 4 working px, ~7 px in the "
     "flow) DIS's 8-px patches do not resolve it, and even at the finest scale (--min-object 4) the "
     "evidence builds up only after ~10 frames: a small object needs a cue of its own (a fine pass on "
     "the camera-compensated frame difference), not built yet",
@@ -170,8 +170,9 @@ def test_working_scale_follows_the_frame_and_min_object():
     from motionscope.motion.settings import FrameSettings
     from motionscope.motion.steps import flow_size, working_size
 
-    s = FrameSettings()
+    s = FrameSettings(min_object=12)
     assert working_size((720, 1280), s) == (427, 240)  # 12-px objects are 4 working px
+    assert working_size((720, 1280), FrameSettings()) == (320, 180)  # the default, 16-px objects
     assert working_size((360, 640), s)[0] == 256  # never below work_width
     assert working_size((2160, 3840), s)[0] == 640  # never above max_work_width
     assert working_size((720, 1280), FrameSettings(min_object=24))[0] == 256

@@ -37,7 +37,9 @@ class FrameSettings:
         Smallest object to find, frame px (its shorter side): sets the working scale (see above) and
         the smallest region (:attr:`RegionSettings.min_area_frac`). Smaller finds smaller objects at
         a finer, slower working size (``--min-object`` on the command line); 0 = a fixed
-        ``work_width``.
+        ``work_width``. 16 (a 320 x 180 working size at 1280 x 720) keeps the profile within 2x DIS
+        ULTRAFAST at 854 x 480 and 720p; 12 finds a little more (moving-camera-boxes recall 0.152
+        against 0.138, DAVIS J 0.607 against 0.585) at about 2.3x (docs/default_profile.md).
     object_work_px : float
         Working px an object of ``min_object`` frame px spans.
     max_work_width : int
@@ -59,7 +61,7 @@ class FrameSettings:
     """
 
     work_width: int = 256
-    min_object: float = 12.0
+    min_object: float = 16.0
     object_work_px: float = 4.0
     max_work_width: int = 640
     flow_width: int = 427
