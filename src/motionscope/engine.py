@@ -35,7 +35,7 @@ from .detector import DetectorOutput, FrameInput
 from .errors import InputError, MotionscopeError, OptionError
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_RECOGNISER, build_detector, has_setting
-from .results import CameraMotion, FrameResult, Scene
+from .results import CameraMotion, FrameResult, Scene, fill_boxes
 from .sources import FrameSource, SourceFrame
 
 #: Frames larger than this on their longer side are processed scaled down unless the user chose a size.
@@ -318,7 +318,8 @@ class Engine:
             sx, sy = w / proc_size[0], h / proc_size[1]
             detections = [d.scaled(sx, sy) for d in output.detections]
             camera = _camera_to_source(output.camera, sx, sy)
-            scene = Scene.from_dict(output.scene)
+            scene_record = output.scene
+            scene_map = None
             figures = dict(output.figures)
             recog_ms = 0.0
             if self.recogniser is not None and reference is not None:
@@ -331,12 +332,15 @@ class Engine:
                 detections, scene_summary = self.recogniser.recognise(
                     frame.image, detections, camera, motion=motion_field
                 )
-                scene = Scene.from_dict({**output.scene, **scene_summary})
+                scene_record = {**output.scene, **scene_summary}
                 last = self.recogniser.last_scene
                 # Upsampled to frame size only when a sink or a user reads it.
-                scene.map = partial(self.recogniser.full_map, last, (h, w))
+                scene_map = partial(self.recogniser.full_map, last, (h, w))
                 figures["recognition"] = last
                 recog_ms = (time.perf_counter() - t2) * 1000
+            scene = Scene.from_dict(scene_record)
+            if scene_map is not None:
+                scene.map = scene_map
             timings = {"decode": decode_ms, "prepare": prepare_ms}
             timings.update(output.timings_ms)
             timings["detect"] = detect_ms
@@ -355,13 +359,9 @@ class Engine:
                     if output.mask.shape[:2] == (h, w)
                     else cv2.resize(output.mask, (w, h), interpolation=cv2.INTER_NEAREST)
                 )
-                cue_ids = self.recogniser.cue_track_ids if self.recogniser is not None else set()
-                if cue_ids and self.recogniser.settings.cue_mask == "box":
-                    mask = mask.copy()  # a cue-found object has no motion mask: its box stands in
-                    for d in detections:
-                        if d.track_id in cue_ids:
-                            x1, y1, x2, y2 = d.pixel_box(w, h)
-                            mask[y1:y2, x1:x2] = 255
+                boxed = self.recogniser.mask_boxes(detections) if self.recogniser is not None else []
+                if boxed:  # objects the appearance cue found: their boxes stand in for a mask
+                    mask = fill_boxes(mask.copy(), boxed)
                 for d in detections:  # each detection's view of the frame mask inside its box
                     x1, y1, x2, y2 = d.pixel_box(w, h)
                     d.mask = mask[y1:y2, x1:x2]

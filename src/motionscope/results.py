@@ -175,6 +175,15 @@ class Detection:
             raise InputError(f"malformed detection: {exc!s}") from None
 
 
+def fill_boxes(mask: np.ndarray, detections, value: int = 255) -> np.ndarray:
+    """Set every detection's box (whole pixels, clipped to the mask) to ``value`` in ``mask``, in place."""
+    h, w = mask.shape[:2]
+    for d in detections:
+        x1, y1, x2, y2 = d.pixel_box(w, h)
+        mask[y1:y2, x1:x2] = value
+    return mask
+
+
 def identity_transform() -> list[list[float]]:
     return np.eye(3).tolist()
 

@@ -238,8 +238,7 @@ def fit_boxes_to_mask(
     h, w = mask.shape[:2]
     out: list[Detection] = []
     for d in detections:
-        x1, y1, x2, y2 = (int(round(v)) for v in d.box)
-        x1, y1, x2, y2 = max(0, x1), max(0, y1), min(w, x2), min(h, y2)
+        x1, y1, x2, y2 = d.pixel_box(w, h)
         if x2 <= x1 or y2 <= y1:
             out.append(d)
             continue

@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from .. import __version__
-from ..results import FrameResult
+from ..results import FrameResult, fill_boxes
 from ..sources import FrameSource, SourceFrame
 from .progress import Progress
 from .writers import JsonlWriter, VideoWriter, ensure_dir, write_json_atomic, write_png_atomic
@@ -123,11 +123,7 @@ class JsonlSink:
 
 def box_mask(result: FrameResult) -> np.ndarray:
     """A frame mask from the boxes alone, for detectors that make no mask."""
-    mask = np.zeros((result.height, result.width), np.uint8)
-    for d in result.detections:
-        x1, y1, x2, y2 = (int(round(v)) for v in d.box)
-        mask[max(0, y1) : max(0, y2), max(0, x1) : max(0, x2)] = 255
-    return mask
+    return fill_boxes(np.zeros((result.height, result.width), np.uint8), result.detections)
 
 
 class MaskSink(FolderSink):
@@ -165,22 +161,11 @@ class SceneLegendSink(FolderSink):
         write_png_atomic(self.folder / f"{result.frame_name}.png", legend)
 
 
-class SceneRecordSink:
+class SceneRecordSink(JsonlSink):
     """``scene.jsonl``: one :meth:`Scene.to_record` line per image (``motionscope scene``)."""
-
-    def __init__(self, path: Path):
-        self.path = Path(path)
-        self._writer: JsonlWriter | None = None
-
-    def open(self, run: RunInfo) -> None:
-        self._writer = JsonlWriter(self.path)
 
     def write(self, result: FrameResult, frame: SourceFrame) -> None:
         self._writer.write_line(result.scene.to_record(result.frame_name))  # type: ignore[union-attr]
-
-    def close(self, end: RunEnd) -> None:
-        if self._writer is not None:
-            self._writer.close()
 
 
 def render_thesis_figure(frame: SourceFrame, result: FrameResult, data: Any) -> np.ndarray:

@@ -272,6 +272,15 @@ class Recogniser:
             )
         return dataclasses.replace(scene, setting=setting, setting_confidence=confidence)
 
+    def mask_boxes(self, detections: list[Detection]) -> list[Detection]:
+        """The detections of the last frame found by the second cue whose box stands in for a mask.
+
+        A cue-found object has no motion mask; with ``cue_mask=box`` its box, filled, is its mask.
+        """
+        if self.settings.cue_mask != "box" or not self.cue_track_ids:
+            return []
+        return [d for d in detections if d.track_id in self.cue_track_ids]
+
     def recognise(
         self,
         frame_bgr: np.ndarray,
@@ -283,7 +292,8 @@ class Recogniser:
 
         With a ``motion`` field (its ``scale`` to ``frame_bgr`` pixels) and the second cue on, the
         learned objects of a moving class that move against their surroundings are added
-        (:class:`~.motion_cue.LearnedTracks`; their ids are in :attr:`cue_track_ids`).
+        (:class:`~.motion_cue.LearnedTracks`; their ids are in :attr:`cue_track_ids`, and
+        :meth:`mask_boxes` says which of them the mask should show).
 
         Returns
         -------
