@@ -1,4 +1,4 @@
-"""Box geometry shared by the tracker, the evaluation and the demo: boxes are ``[x1, y1, x2, y2]``."""
+"""Box geometry shared by the tracker, recognition, the evaluation and the demo: boxes are ``[x1, y1, x2, y2]``."""
 
 from __future__ import annotations
 
@@ -38,3 +38,17 @@ def pairwise_containment(a, b) -> np.ndarray:
     inter, area_a, area_b = intersections_and_areas(a, b)
     smaller = np.minimum(area_a[:, None], area_b[None, :])
     return np.where(smaller > 0, inter / np.where(smaller > 0, smaller, 1.0), 0.0)
+
+
+def iou_and_inside(a, b) -> tuple[float, float]:
+    """IoU of two single boxes ``a`` and ``b``, and the share of ``a`` inside ``b``.
+
+    Plain floats for the per-box loops of recognition (cheaper than the array functions above on one
+    pair); a zero-area box has IoU 0 with anything.
+    """
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    area_a = max((a[2] - a[0]) * (a[3] - a[1]), 1e-9)
+    area_b = max((b[2] - b[0]) * (b[3] - b[1]), 1e-9)
+    return inter / (area_a + area_b - inter), inter / area_a

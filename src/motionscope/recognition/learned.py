@@ -22,6 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..boxes import iou_and_inside
 from ..errors import InputError
 from .colour import ColourThresholds
 from .scene import CLASS_IDS, SceneRules
@@ -398,7 +399,7 @@ class TrackObjectEvidence:
         track = detection.track_id
         if track is None or track not in self._tracks:
             return True
-        return _iou(detection.box, self._run_box[track]) < self.same_box_iou
+        return iou_and_inside(detection.box, self._run_box[track])[0] < self.same_box_iou
 
     def choose(self, frame_number: int, detections):
         """The detection to run the detector on in this frame (numbered from 0), or None."""
@@ -422,7 +423,10 @@ class TrackObjectEvidence:
             if track is None:
                 continue
             runs = self._tracks.setdefault(track, [])
-            if track in self._run_box and _iou(detection.box, self._run_box[track]) < self.same_box_iou:
+            if (
+                track in self._run_box
+                and iou_and_inside(detection.box, self._run_box[track])[0] < self.same_box_iou
+            ):
                 runs.clear()  # a different object under the same id: the old evidence is not this one's
             runs.append(box_evidence(detection.box, learned))
             del runs[: -self.history]
@@ -449,14 +453,6 @@ class TrackObjectEvidence:
         if self._last_boxes is None:
             return None
         return box_evidence(detection.box, self._last_boxes)
-
-
-def _iou(a, b) -> float:
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..boxes import iou_and_inside
+
 Box = tuple[float, float, float, float]
 
 #: Classes that move by themselves; anything else the detector names is not a second-cue object.
@@ -195,16 +197,6 @@ def track_significance(
     return travel / (sigma * math.sqrt(n)), travel
 
 
-def _iou_inside(a: Box, b: Box) -> tuple[float, float]:
-    """IoU of ``a`` and ``b``, and the share of ``a`` inside ``b``."""
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    area_a = max((a[2] - a[0]) * (a[3] - a[1]), 1e-9)
-    area_b = max((b[2] - b[0]) * (b[3] - b[1]), 1e-9)
-    return inter / (area_a + area_b - inter), inter / area_a
-
-
 def learned_motion_cue(
     tracks: Mapping[int, Sequence[LearnedTrackSample]],
     motion_boxes: Sequence[Box],
@@ -247,7 +239,7 @@ def learned_motion_cue(
             continue
         best, best_iou = None, 0.0
         for k, mbox in enumerate(motion_boxes):
-            iou, inside = _iou_inside(last.box, mbox)
+            iou, inside = iou_and_inside(last.box, mbox)
             if iou >= s.agree_iou and inside >= s.inside and iou > best_iou:
                 best, best_iou = k, iou
         if best is not None:
@@ -264,7 +256,7 @@ def learned_motion_cue(
                 )
             )
             continue
-        if any(_iou_inside(last.box, m)[0] >= s.agree_iou for m in motion_boxes):
+        if any(iou_and_inside(last.box, m)[0] >= s.agree_iou for m in motion_boxes):
             continue  # the motion evidence has this object already, in a box the learned one does not tighten
         if len(samples) < s.min_samples:
             continue
@@ -380,11 +372,6 @@ class LearnedTrack:
     score: float
     samples: list[LearnedTrackSample]
     missed: int = 0
-
-
-def box_iou(a: Box, b: Box) -> float:
-    """Intersection over union of two ``(x1, y1, x2, y2)`` boxes."""
-    return _iou_inside(a, b)[0]
 
 
 def sample_stride(area: float, max_pixels: int) -> int:
@@ -540,7 +527,7 @@ class LearnedTracks:
         moving = sorted(moving, key=lambda b: -b.score)[: self.max_tracks]
         pairs = sorted(
             (
-                (box_iou(t.box, b.box), tid, k)
+                (iou_and_inside(t.box, b.box)[0], tid, k)
                 for tid, t in self.tracks.items()
                 for k, b in enumerate(moving)
                 if t.label == b.label
@@ -588,7 +575,7 @@ class LearnedTracks:
         for tid, track in self.tracks.items():
             if tid not in self._placed:
                 track.box = propagate_box(field, track.box, back=back)
-            if any(_iou_inside(track.box, m)[1] >= self.covered for m in motion_boxes):
+            if any(iou_and_inside(track.box, m)[1] >= self.covered for m in motion_boxes):
                 continue
             if texture is None:
                 texture = texture_mask(field.gray[::2, ::2], self.texture_level)
@@ -615,7 +602,7 @@ class LearnedTracks:
                 tid: t.samples
                 for tid, t in self.tracks.items()
                 if len(t.samples) >= self.settings.min_samples
-                and not any(_iou_inside(t.box, m)[1] >= self.covered for m in motion_boxes)
+                and not any(iou_and_inside(t.box, m)[1] >= self.covered for m in motion_boxes)
             }
         if not tracks:
             return []
@@ -624,11 +611,14 @@ class LearnedTracks:
         found = learned_motion_cue(tracks, motion_boxes, self.settings)
         for cue in sorted(found, key=lambda c: -c.score):
             if cue.motion_index is None:
-                if any(_iou_inside(cue.box, m)[1] >= self.covered for m in motion_boxes):
+                if any(iou_and_inside(cue.box, m)[1] >= self.covered for m in motion_boxes):
                     continue
                 if self._touches_border(cue.box):
                     continue
-                if any(_iou_inside(cue.box, b)[0] >= 0.3 or _iou_inside(cue.box, b)[1] >= 0.5 for b in added):
+                if any(
+                    iou_and_inside(cue.box, b)[0] >= 0.3 or iou_and_inside(cue.box, b)[1] >= 0.5
+                    for b in added
+                ):
                     continue
                 added.append(cue.box)
             out.append(cue)
