@@ -59,7 +59,7 @@ def test_a_lower_layer_importing_a_higher_one_is_caught(tmp_path):
     assert "motionscope.results -> motionscope.pipeline" in proc.stdout
 
 
-@pytest.mark.parametrize("old", ["motionscope.stages.ego_motion", "motionscope.detectors.default"])
+@pytest.mark.parametrize("old", ["motionscope.stages.tracking", "motionscope.detectors.default"])
 def test_old_module_paths_are_the_moved_modules(old):
     import importlib
 

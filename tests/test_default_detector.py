@@ -13,7 +13,10 @@ import pytest
 
 from motionscope.detector import FrameInput
 from motionscope.errors import OptionError
-from motionscope.motion import ego_motion, motion_segmentation
+from motionscope.motion import camera as motion_camera
+from motionscope.motion import evidence as motion_evidence
+from motionscope.motion import refine as motion_refine
+from motionscope.motion import regions as motion_regions
 from motionscope.motion.detector import DefaultDetector, DefaultSettings
 from motionscope.motion.tracking import box_iou
 from motionscope.profiles import build_detector
@@ -179,23 +182,23 @@ def test_homography_fit_recovers_rotation_and_flags_garbage():
         ],
         axis=2,
     ).astype(np.float32)
-    fit = ego_motion.fit_camera_homography(flow, step=6)
+    fit = motion_camera.fit_camera_homography(flow, step=6)
     assert fit.reliable and fit.inlier_ratio > 0.95
     assert np.allclose(fit.transform, true, atol=1e-3)
-    residual = ego_motion.residual_flow(flow, fit.transform)
+    residual = motion_camera.residual_flow(flow, fit.transform)
     assert np.abs(residual).max() < 0.05
     noise = np.random.default_rng(0).normal(0, 8, flow.shape).astype(np.float32)
-    assert not ego_motion.fit_camera_homography(noise, step=6).reliable
+    assert not motion_camera.fit_camera_homography(noise, step=6).reliable
 
 
 def test_motion_probability_is_normalised_by_noise():
     residual = np.zeros((10, 10, 2), np.float32)
     residual[0, 0] = (3.0, 4.0)  # length 5
-    p = motion_segmentation.motion_probability(residual, noise_scale=1.0, low=2.0, high=6.0)
+    p = motion_evidence.motion_probability(residual, noise_scale=1.0, low=2.0, high=6.0)
     assert p[0, 0] == pytest.approx(0.75)
     assert p[5, 5] == 0.0
     # The same residual is unremarkable where the background itself is noisy.
-    assert motion_segmentation.motion_probability(residual, noise_scale=5.0)[0, 0] == 0.0
+    assert motion_evidence.motion_probability(residual, noise_scale=5.0)[0, 0] == 0.0
 
 
 def test_long_baseline_gate_passes_steady_motion_not_trails():
@@ -211,7 +214,7 @@ def test_long_baseline_gate_passes_steady_motion_not_trails():
     short[3, 3] = (4.0, 0.0)
 
     def gate(ratio_high):
-        return motion_segmentation.long_baseline_gate(
+        return motion_evidence.long_baseline_gate(
             short, long, 1.0, 1 / 3, low=2.0, high=6.0, ratio_low=0.3, ratio_high=ratio_high
         )
 
@@ -254,7 +257,7 @@ def test_track_gate_rises_with_background_evidence():
     # held back where the rest of the frame carries evidence 0.1 (gate 0.45 + 2 * 0.1 = 0.65).
     labels = np.zeros((60, 80), np.int32)
     labels[20:40, 20:40] = 1
-    region = motion_segmentation.Region(box=(20, 20, 40, 40), area=400, score=0.5, label=1)
+    region = motion_regions.Region(box=(20, 20, 40, 40), area=400, score=0.5, label=1)
     residual = np.zeros((60, 80, 2), np.float32)
     for background, reported in ((0.0, True), (0.1, False)):
         evidence = np.full((60, 80), background, np.float32)
@@ -275,7 +278,7 @@ def test_regions_merge_nearby_blobs():
     mask[10:20, 10:20] = True
     mask[10:20, 23:30] = True  # 3 px gap: same object
     mask[40:48, 70:78] = True  # far away: another
-    regions, labels = motion_segmentation.extract_regions(
+    regions, labels = motion_regions.extract_regions(
         mask, mask.astype(np.float32), min_area=5, merge_radius=2
     )
     assert sorted(r.box for r in regions) == [(10, 10, 30, 20), (70, 40, 78, 48)]
@@ -288,11 +291,11 @@ def test_core_region_drops_the_weak_rim_but_keeps_part_of_it():
     evidence[10:30, 10:50] = 0.4  # weak rim (e.g. ground parallax next to the object)
     evidence[10:30, 10:30] = 0.9  # confidently moving object
     mask = evidence > 0.35
-    region = motion_segmentation.Region(box=(10, 10, 50, 30), area=int(mask.sum()), score=0.6, label=1)
-    core = motion_segmentation.core_region(region, mask, evidence, level=0.7, rim_weight=0.25)
+    region = motion_regions.Region(box=(10, 10, 50, 30), area=int(mask.sum()), score=0.6, label=1)
+    core = motion_regions.core_region(region, mask, evidence, level=0.7, rim_weight=0.25)
     assert core.box == (10, 10, 35, 30)
     # No confident core: the box is left as it is.
-    weak = motion_segmentation.core_region(region, mask, evidence * 0.5, level=0.7)
+    weak = motion_regions.core_region(region, mask, evidence * 0.5, level=0.7)
     assert weak.box == region.box
 
 
@@ -304,12 +307,12 @@ def test_colour_refine_threshold_trims_ambiguous_pixels():
     evidence[12:28, 12:28] = 0.9
     evidence[28:32, 12:28] = 0.33  # middling evidence, e.g. the flow's blurry rim
     labels = (evidence > 0.3).astype(np.int32)
-    region = motion_segmentation.Region(box=(12, 12, 28, 32), area=int(labels.sum()), score=0.8, label=1)
-    loose = motion_segmentation.colour_refine(bgr, evidence, labels, [region], threshold=0.5)
-    strict = motion_segmentation.colour_refine(bgr, evidence, labels, [region], threshold=0.55)
+    region = motion_regions.Region(box=(12, 12, 28, 32), area=int(labels.sum()), score=0.8, label=1)
+    loose = motion_refine.colour_refine(bgr, evidence, labels, [region], threshold=0.5)
+    strict = motion_refine.colour_refine(bgr, evidence, labels, [region], threshold=0.55)
     assert loose[12:28, 12:28].all() and strict[12:28, 12:28].all()  # the object stays
     # The rim's blend of colour and evidence lies between the two thresholds.
-    rim = motion_segmentation.colour_blend(bgr, evidence, labels, [region])[28:32, 12:28]
+    rim = motion_refine.colour_blend(bgr, evidence, labels, [region])[28:32, 12:28]
     assert (rim > 0.5).all() and (rim <= 0.55).all()
     assert loose[28:32, 12:28].all() and not strict[28:32, 12:28].any()
     assert not (strict & ~loose).any()
@@ -356,14 +359,14 @@ def test_is_identity_agrees_with_allclose():
     rng = np.random.default_rng(5)
     for _ in range(500):
         m = np.eye(3) + rng.normal(0, 10 ** rng.uniform(-10, -3), (3, 3)) * (rng.random((3, 3)) < 0.5)
-        assert ego_motion.is_identity(m) == np.allclose(m, np.eye(3))
-    assert ego_motion.is_identity(np.eye(3))
+        assert motion_camera.is_identity(m) == np.allclose(m, np.eye(3))
+    assert motion_camera.is_identity(np.eye(3))
     shifted = np.eye(3)
     shifted[0, 2] = 1e-3  # a thousandth of a pixel of pan is a motion
-    assert not ego_motion.is_identity(shifted)
+    assert not motion_camera.is_identity(shifted)
     broken = np.eye(3)
     broken[1, 1] = np.nan
-    assert not ego_motion.is_identity(broken)
+    assert not motion_camera.is_identity(broken)
 
 
 def test_scale_transform_equals_the_matrix_product_bit_for_bit():
@@ -374,16 +377,16 @@ def test_scale_transform_equals_the_matrix_product_bit_for_bit():
             t = np.eye(3) + rng.normal(0, [[1e-2, 1e-2, 3], [1e-2, 1e-2, 3], [1e-5, 1e-5, 0]])
             expected = s @ t @ np.linalg.inv(s)
             expected /= expected[2, 2]
-            assert np.array_equal(ego_motion.scale_transform(t, fx, fy), expected)
+            assert np.array_equal(motion_camera.scale_transform(t, fx, fy), expected)
 
 
 def test_grid_samples_are_cached_read_only_and_stay_inside_the_border():
-    rows, cols = ego_motion.grid_samples((144, 256), 10, 5)
-    assert ego_motion.grid_samples((144, 256), 10, 5)[0] is rows
+    rows, cols = motion_camera.grid_samples((144, 256), 10, 5)
+    assert motion_camera.grid_samples((144, 256), 10, 5)[0] is rows
     assert not rows.flags.writeable and not cols.flags.writeable
     assert rows.min() == 5 and rows.max() < 144 - 5 and cols.max() < 256 - 5
     assert len(rows) == len(range(5, 139, 10)) * len(range(5, 251, 10))
-    other_rows, _ = ego_motion.grid_samples((144, 256), 20, 10)
+    other_rows, _ = motion_camera.grid_samples((144, 256), 20, 10)
     assert len(other_rows) < len(rows)
 
 
@@ -391,22 +394,22 @@ def test_residual_length_and_precomputed_lengths_give_the_same_maps():
     rng = np.random.default_rng(7)
     short = rng.normal(0, 1, (20, 30, 2)).astype(np.float32)
     long = rng.normal(0, 3, (20, 30, 2)).astype(np.float32)
-    length = motion_segmentation.residual_length(short)
+    length = motion_evidence.residual_length(short)
     assert length.shape == (20, 30) and length.dtype == np.float32
     assert np.allclose(length, np.hypot(short[..., 0], short[..., 1]), atol=1e-5)
-    p = motion_segmentation.motion_probability(short, 0.5)
-    assert np.array_equal(p, motion_segmentation.motion_probability(short, 0.5, length=length))
-    long_length = motion_segmentation.residual_length(long)
+    p = motion_evidence.motion_probability(short, 0.5)
+    assert np.array_equal(p, motion_evidence.motion_probability(short, 0.5, length=length))
+    long_length = motion_evidence.residual_length(long)
     kept = long_length.copy()
-    gate = motion_segmentation.long_baseline_gate(short, long, 0.5, 1 / 3)
-    given = motion_segmentation.long_baseline_gate(
+    gate = motion_evidence.long_baseline_gate(short, long, 0.5, 1 / 3)
+    given = motion_evidence.long_baseline_gate(
         short, long, 0.5, 1 / 3, short_length=length, long_length=long_length
     )
     assert np.array_equal(gate, given)
     assert np.array_equal(long_length, kept)  # the caller's lengths are not changed
     # The given lengths are the ones used: twice the lengths act like twice the residuals.
-    doubled = motion_segmentation.motion_probability(short, 0.5, length=2 * length)
-    assert np.allclose(doubled, motion_segmentation.motion_probability(2 * short, 0.5), atol=1e-6)
+    doubled = motion_evidence.motion_probability(short, 0.5, length=2 * length)
+    assert np.allclose(doubled, motion_evidence.motion_probability(2 * short, 0.5), atol=1e-6)
     assert not np.array_equal(doubled, p)
 
 

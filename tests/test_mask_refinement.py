@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 
 from motionscope.detector import FrameInput
-from motionscope.motion import motion_segmentation, refine
+from motionscope.motion import refine
 from motionscope.motion.detector import DefaultDetector, DefaultSettings
 from motionscope.synthetic import make_sequence
 
@@ -42,7 +42,7 @@ def test_hug_score_removes_the_halo_and_keeps_the_object():
     bgr, score, obj, box = _scene()
     before = score > 0.55
     assert _iou(before, obj) < 0.75  # the halo makes the unrefined mask much too big
-    refined = motion_segmentation.hug_score(bgr, score, [box])
+    refined = refine.hug_score(bgr, score, [box])
     after = refined > 0.65
     assert _iou(after, obj) > 0.9
     # Recall is kept: nearly all of the object survives.
@@ -52,20 +52,20 @@ def test_hug_score_removes_the_halo_and_keeps_the_object():
 def test_hug_score_is_zero_outside_the_boxes():
     bgr, score, obj, box = _scene(1)
     score[:10, :10] = 1.0  # confident pixels outside every box are not reported
-    refined = motion_segmentation.hug_score(bgr, score, [box])
+    refined = refine.hug_score(bgr, score, [box])
     inside = np.zeros(score.shape, bool)
     x1, y1, x2, y2 = box
     inside[y1:y2, x1:x2] = True
     assert refined.dtype == np.float32
     assert (refined[~inside] == 0).all()
     assert refined[inside].max() > 0.65
-    assert not motion_segmentation.hug_score(bgr, score, []).any()
+    assert not refine.hug_score(bgr, score, []).any()
 
 
 def test_hug_score_without_enough_training_pixels_only_blurs():
     bgr, score, obj, box = _scene(2)
     flat = np.full(score.shape, 0.25, np.float32)  # nothing object-like (below bg_level): no colour model
-    refined = motion_segmentation.hug_score(bgr, flat, [box], radius=2)
+    refined = refine.hug_score(bgr, flat, [box], radius=2)
     x1, y1, x2, y2 = box
     np.testing.assert_allclose(refined[y1:y2, x1:x2], 0.25, atol=1e-5)
 
@@ -83,7 +83,7 @@ def test_hug_score_weights_the_undecided_rim_by_its_score():
     score[10:30, 10:30] = 0.9
     bgr[10:20, 10:30] = (0, 250, 0)  # A
     score[10:20, 10:30] = 0.4
-    refined = motion_segmentation.hug_score(bgr, score, [box], bins=4, weight=1.0, radius=0, margin=0.5)
+    refined = refine.hug_score(bgr, score, [box], bins=4, weight=1.0, radius=0, margin=0.5)
     n_codes = 4**3
     object_a = (50 + 0.1) / (50 + 200 + 0.1 * n_codes)  # A's share of the object model's weight
     background_a = (150 + 0.1) / (150 + 1200 + 0.1 * n_codes)
@@ -113,9 +113,9 @@ def _swapped_colours_scene(seed: int = 0):
 def test_hug_score_bands_learn_the_colours_of_their_own_rows():
     bgr, score, obj, box = _swapped_colours_scene()
     # One model for the whole box sees both colours as much in the background as in the object.
-    single = motion_segmentation.hug_score(bgr, score, [box], bins=20, weight=0.65, bands=1)
+    single = refine.hug_score(bgr, score, [box], bins=20, weight=0.65, bands=1)
     assert _iou(single > 0.65, obj) < 0.5
-    banded = motion_segmentation.hug_score(bgr, score, [box], bins=20, weight=0.65, bands=2)
+    banded = refine.hug_score(bgr, score, [box], bins=20, weight=0.65, bands=2)
     assert _iou(banded > 0.65, obj) > 0.95
     x1, y1, x2, y2 = box
     outside = np.ones(score.shape, bool)
@@ -128,8 +128,8 @@ def test_hug_score_keeps_one_model_for_a_low_box():
     x1, y1, x2, y2 = box
     low = (x1, y1, x2, y1 + 15)  # under two bands of min_band_rows (10) rows
     np.testing.assert_array_equal(
-        motion_segmentation.hug_score(bgr, score, [low], bands=2),
-        motion_segmentation.hug_score(bgr, score, [low], bands=1),
+        refine.hug_score(bgr, score, [low], bands=2),
+        refine.hug_score(bgr, score, [low], bands=1),
     )
 
 
@@ -138,7 +138,7 @@ def test_upsample_threshold_gives_a_smooth_full_size_outline():
     big = np.zeros((480, 854), np.uint8)
     cv2.circle(big, (400, 240), 100, 1, -1)
     small = cv2.resize(big.astype(np.float32), (256, 144), interpolation=cv2.INTER_AREA)
-    mask = motion_segmentation.upsample_threshold(small, (854, 480), 0.5)
+    mask = refine.upsample_threshold(small, (854, 480), 0.5)
     assert mask.shape == (480, 854) and mask.dtype == np.uint8
     assert set(np.unique(mask)) <= {0, 255}
     blocky = cv2.resize((small > 0.5).view(np.uint8), (854, 480), interpolation=cv2.INTER_NEAREST)
@@ -146,7 +146,7 @@ def test_upsample_threshold_gives_a_smooth_full_size_outline():
     assert _iou(mask > 0, truth) > 0.98
     assert _iou(mask > 0, truth) > _iou(blocky > 0, truth)
     # The level is the score's: a higher one gives a smaller mask.
-    assert (motion_segmentation.upsample_threshold(small, (854, 480), 0.9) > 0).sum() < (mask > 0).sum()
+    assert (refine.upsample_threshold(small, (854, 480), 0.9) > 0).sum() < (mask > 0).sum()
     # Exactly the pixels whose bilinearly interpolated score exceeds the level.
     interpolated = cv2.resize(small, (854, 480), interpolation=cv2.INTER_LINEAR)
     assert np.array_equal(mask > 0, interpolated > 0.5)
@@ -173,7 +173,7 @@ def test_box_relative_levels_trims_a_confident_halo_and_keeps_a_weak_object():
     fixed = score > 0.65
     assert _iou(fixed, strong) < 0.8  # the halo is in the fixed-level mask
     assert not (fixed & weak).any()  # and the weak object is lost
-    relative = motion_segmentation.box_relative_levels(score, boxes, 0.65)
+    relative = refine.box_relative_levels(score, boxes, 0.65)
     assert relative.dtype == np.float32
     assert _iou(relative > 0.65, strong | weak) > 0.99
     # The weak object's own level (0.75 * 0.6 = 0.45) is clipped to the floor of 0.55.
@@ -188,9 +188,9 @@ def test_box_relative_levels_trims_a_confident_halo_and_keeps_a_weak_object():
 def test_box_relative_levels_keeps_boxes_without_support():
     score, _, _, boxes = _two_objects()
     faint = np.where(score > 0, 0.3, 0).astype(np.float32)  # no pixel above the support level
-    np.testing.assert_array_equal(motion_segmentation.box_relative_levels(faint, boxes, 0.65), faint)
+    np.testing.assert_array_equal(refine.box_relative_levels(faint, boxes, 0.65), faint)
     # Clipped levels: a fraction of 1 would ask for the quantile itself, here capped at ``high``.
-    capped = motion_segmentation.box_relative_levels(score, boxes[:1], 0.65, fraction=1.0, high=0.9)
+    capped = refine.box_relative_levels(score, boxes[:1], 0.65, fraction=1.0, high=0.9)
     x1, y1, x2, y2 = boxes[0]
     np.testing.assert_allclose(capped[y1:y2, x1:x2], score[y1:y2, x1:x2] * 0.65 / 0.9, rtol=1e-6)
 
@@ -240,7 +240,7 @@ def _holed_disc():
 
 def test_fill_holes_fills_missed_parts_but_not_gaps_or_border_holes():
     refined, score, missed, gap, edge = _holed_disc()
-    filled = motion_segmentation.fill_holes(refined, score, 0.65, max_fraction=0.1, min_score=0.55)
+    filled = refine.fill_holes(refined, score, 0.65, max_fraction=0.1, min_score=0.55)
     assert (filled[missed] > 0.65).all()
     assert (refined[missed] == np.float32(0.3)).all()  # the input is left as it was
     # A hole the coarse score calls background is a real gap; one on the border is not enclosed.
@@ -256,7 +256,7 @@ def test_fill_holes_leaves_large_holes_open():
     area = int((refined > 0.65).sum())
     # The missed part (100 px) is over the size limit: it stays a hole.
     small_limit = 0.5 * missed.sum() / area
-    filled = motion_segmentation.fill_holes(refined, score, 0.65, max_fraction=small_limit, min_score=0.55)
+    filled = refine.fill_holes(refined, score, 0.65, max_fraction=small_limit, min_score=0.55)
     np.testing.assert_array_equal(filled, refined)
 
 
@@ -289,13 +289,13 @@ def _two_blobs(weak_evidence: float):
 
 def test_drop_weak_components_removes_a_weakly_moving_blob():
     score, evidence = _two_blobs(0.45)
-    kept = motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.7)
+    kept = refine.drop_weak_components(score, evidence, 0.65, 0.7)
     assert (kept[40:80, 30:70] == score[40:80, 30:70]).all()
     assert not kept[60:90, 150:200].any()
     assert (score[60:90, 150:200] == 0.9).all()  # the input is left as it is
     # Below the strong blob's rating only by a little, or with the filter off: both are kept.
-    np.testing.assert_array_equal(motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.4), score)
-    np.testing.assert_array_equal(motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.0), score)
+    np.testing.assert_array_equal(refine.drop_weak_components(score, evidence, 0.65, 0.4), score)
+    np.testing.assert_array_equal(refine.drop_weak_components(score, evidence, 0.65, 0.0), score)
 
 
 def test_drop_weak_components_keeps_the_best_part_of_each_reported_object():
@@ -303,13 +303,13 @@ def test_drop_weak_components_keeps_the_best_part_of_each_reported_object():
     # A small weak speck inside the slow object's box, beside it: only the object's own part is kept.
     score[62:66, 204:207] = 0.9
     evidence[62:66, 204:207] = 0.2
-    kept = motion_segmentation.drop_weak_components(
+    kept = refine.drop_weak_components(
         score, evidence, 0.65, 0.7, keep_boxes=[(30, 40, 70, 80), (148, 58, 210, 92)]
     )
     assert (kept[60:90, 150:200] == 0.9).all()
     assert not kept[62:66, 204:207].any()
     # A box over empty background protects nothing.
-    dropped = motion_segmentation.drop_weak_components(
+    dropped = refine.drop_weak_components(
         score, evidence, 0.65, 0.7, keep_boxes=[(0, 100, 20, 120)]
     )
     assert not dropped[60:90, 150:200].any()
@@ -319,15 +319,15 @@ def test_drop_weak_components_rates_by_a_high_percentile_and_is_relative():
     # A blob whose middle moves strongly but whose rim is weak is a real object: kept.
     score, evidence = _two_blobs(0.3)
     evidence[65:85, 160:190] = 1.0
-    kept = motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.7)
+    kept = refine.drop_weak_components(score, evidence, 0.65, 0.7)
     np.testing.assert_array_equal(kept, score)
     # Two equally weak blobs (a slowly moving frame) both stay: the rating is relative.
     score, evidence = _two_blobs(0.4)
     evidence[40:80, 30:70] = 0.4
-    np.testing.assert_array_equal(motion_segmentation.drop_weak_components(score, evidence, 0.65, 0.7), score)
+    np.testing.assert_array_equal(refine.drop_weak_components(score, evidence, 0.65, 0.7), score)
     # A single blob is never dropped, however weak.
     single = score.copy()
     single[60:90, 150:200] = 0.0
     np.testing.assert_array_equal(
-        motion_segmentation.drop_weak_components(single, evidence, 0.65, 0.7), single
+        refine.drop_weak_components(single, evidence, 0.65, 0.7), single
     )

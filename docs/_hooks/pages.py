@@ -26,8 +26,6 @@ METHODS: dict[str, tuple[str, tuple[str, ...]]] = {
             "refine",
             "tracking",
             "detector",
-            "ego_motion",
-            "motion_segmentation",
         ),
     ),
     "thesis": (

@@ -3,7 +3,9 @@
 0.2 moved the flat ``stages/`` and ``detectors/`` packages into one package per method (``motion/``,
 ``thesis/``, ``recognition/``). Each old module is a two-line file that calls :func:`alias_module`, which
 puts the new module object itself under the old name in ``sys.modules``: the old and new paths are
-one module, so ``monkeypatch.setattr`` and ``isinstance`` behave the same through either.
+one module, so ``monkeypatch.setattr`` and ``isinstance`` behave the same through either. The two
+modules that were split in several (``stages.ego_motion``, ``stages.motion_segmentation``) are
+re-export modules of their own instead.
 """
 
 from __future__ import annotations
@@ -14,8 +16,6 @@ import warnings
 
 #: Old dotted path -> new dotted path.
 MOVED: dict[str, str] = {
-    "motionscope.stages.ego_motion": "motionscope.motion.ego_motion",
-    "motionscope.stages.motion_segmentation": "motionscope.motion.motion_segmentation",
     "motionscope.stages.tracking": "motionscope.motion.tracking",
     "motionscope.stages.surf": "motionscope.thesis.surf",
     "motionscope.stages.keypoints": "motionscope.thesis.keypoints",

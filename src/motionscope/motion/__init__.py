@@ -13,8 +13,8 @@ Steps, in the order the detector (:mod:`motionscope.motion.detector`) runs them:
   upsampling).
 - ``tracking``: a box tracker that keeps identities and suppresses one-frame flickers.
 
-``ego_motion`` and ``motion_segmentation`` are the modules these were split from (0.1 names), kept as
-re-exports.
+``motionscope.stages.ego_motion`` and ``motionscope.stages.motion_segmentation`` (0.1) are re-exports of
+the modules they were split into, for one release.
 
 Imports only the ground floor (``results``, ``boxes``, ``contrast``, ``geometry``, ``detector``, ``errors``),
 never ``thesis`` or ``recognition``.
