@@ -132,3 +132,59 @@ def test_box_flow_motion_measures_the_box_and_its_ring():
     texture = np.zeros((120, 160), bool)  # textureless surroundings: the ring is not measured
     obj, bg, noise = box_flow_motion(flow, (60, 40, 100, 80), texture=texture)
     assert bg is None and math.isinf(noise)
+
+
+def _textured(h: int, w: int, seed: int) -> np.ndarray:
+    """A smooth random texture (blurred noise) DIS can follow."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    return cv2.GaussianBlur(rng.integers(0, 255, (h, w)).astype(np.uint8), (5, 5), 1.5)
+
+
+def _small_mover_pair(own: float, pan: float = 6.0):
+    """A 1280x720 frame pair: the camera pans ``pan`` px; a 24x24 textured patch moves ``own`` px more."""
+    scene = _textured(720, 1400, 1)
+    patch = _textured(24, 24, 2)
+    previous = scene[:, 40:1320].copy()
+    current = scene[:, 40 + int(pan) : 1320 + int(pan)].copy()
+    previous[400:424, 600:624] = patch
+    current[400:424, 600 - int(pan) + int(own) : 624 - int(pan) + int(own)] = patch
+    box = (600 - pan + own, 400.0, 624 - pan + own, 424.0)
+    return current, previous, _pan(-pan), box
+
+
+@pytest.mark.parametrize("own", [0.0, 4.0])
+def test_fine_box_motion_sees_a_small_object_move_against_its_ring(own):
+    from motionscope.recognition.motion_cue import fine_box_motion
+
+    current, previous, transform, box = _small_mover_pair(own)
+    obj, bg, noise = fine_box_motion(current, previous, transform, box)
+    # Flow maps the current frame to the (camera-compensated) previous one: the object's is -own.
+    assert bg == pytest.approx((0.0, 0.0), abs=0.3)
+    assert obj[0] - bg[0] == pytest.approx(-own, abs=0.6)
+    assert abs(obj[1] - bg[1]) < 0.6
+    assert noise < 0.5
+
+
+def test_fine_box_motion_refuses_crops_off_the_frame():
+    from motionscope.recognition.motion_cue import fine_box_motion
+
+    frame = _textured(100, 100, 3)
+    assert fine_box_motion(frame, frame, _pan(0.0), (-50.0, -50.0, -40.0, -40.0)) is None
+
+
+@pytest.mark.parametrize("size", [(128, 31), (300, 16), (96, 20), (20, 8)])
+def test_dis_flow_survives_short_wide_images(size):
+    """OpenCV's DIS kills the process on e.g. 128x31 images; the padded call returns a flow of the input's size."""
+    import cv2
+
+    from motionscope.dis import dis_flow
+
+    w, h = size
+    image = _textured(h, w, 4)
+    flow = dis_flow(
+        cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST), image, np.roll(image, 1, 1)
+    )
+    assert flow.shape == (h, w, 2) and flow.dtype == np.float32
+    assert np.isfinite(flow).all()

@@ -133,3 +133,34 @@ def test_heuristics_recogniser_has_no_second_cue(tmp_path):
     cv2.imwrite(str(tmp_path / "0.png"), frame)
     cv2.imwrite(str(tmp_path / "1.png"), frame)
     assert all(r.detections == [] for r in engine.run(open_source(tmp_path)))
+
+
+def _run_small(tmp_path, velocity, fine_gain=None):
+    """As :func:`_run`, on a 1280x720 frame with a 32x24 px car: 8x6 working px, smoothed into the
+    road by the working-size flow."""
+    objects = [SyntheticObject(centre=(640.0, 360.0), size=(32.0, 24.0), velocity=velocity, shape="rect")]
+    seq = make_sequence(n_frames=24, size=(1280, 720), motion="pan", objects=objects, seed=5, speed=4.0)
+    for i, frame in enumerate(seq.frames):
+        cv2.imwrite(str(tmp_path / f"{i:04d}.png"), frame)
+    # The detector runs on every frame: between runs the working-size flow moves a box this small
+    # with the road, off the car (see LearnedTracks.advance); what is tested is the measurement.
+    engine = Engine(EngineSettings(overrides={"min_track_score": "99", "cue_every_n_frames": "1"}))
+    engine.recogniser.object_model = BoxStub(seq.frames, seq.boxes)
+    if fine_gain is not None:
+        engine.recogniser.learned_tracks.fine_gain = fine_gain
+    return list(engine.run(open_source(tmp_path))), seq
+
+
+def test_a_small_moving_car_is_measured_on_its_own_crop_and_reported(tmp_path):
+    results, seq = _run_small(tmp_path, velocity=(3.0, 0.0))
+    found = [r for r in results[12:] if any("learned detector" in d.why for d in r.detections)]
+    assert len(found) >= 8
+    # Measured on the working-size flow alone, the same car never moves against the road.
+    coarse, _ = _run_small(tmp_path, velocity=(3.0, 0.0), fine_gain=float("inf"))
+    assert not any("learned detector" in d.why for r in coarse for d in r.detections)
+
+
+def test_a_small_parked_car_measured_finely_is_not_reported(tmp_path):
+    # Fixed in the world: it moves in the image as the background does (the pan at speed 4).
+    results, _ = _run_small(tmp_path, velocity=(-4.0, -1.2))
+    assert not any(d.why and "learned detector" in d.why for r in results for d in r.detections)

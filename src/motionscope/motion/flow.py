@@ -16,12 +16,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-#: DIS presets by name.
-DIS_PRESETS = {
-    "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
-    "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
-    "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
-}
+from ..dis import DIS_PRESETS, dis_flow
 
 
 class FlowEngine(Protocol):
@@ -54,7 +49,7 @@ class DenseFlow:
         """
         if current_gray.shape != reference_gray.shape:
             raise ValueError(f"frame sizes differ: {current_gray.shape} vs {reference_gray.shape}")
-        return self._dis.calc(current_gray, reference_gray, None)
+        return dis_flow(self._dis, current_gray, reference_gray)
 
 
 @functools.lru_cache(maxsize=8)

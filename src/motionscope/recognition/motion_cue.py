@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..boxes import iou_and_inside
+from ..dis import DIS_PRESETS, dis_flow
 
 Box = tuple[float, float, float, float]
 
@@ -344,6 +345,99 @@ def box_flow_motion(
     return (float(obj[0]), float(obj[1])), (float(bg[0]), float(bg[1])), float(mad.max())
 
 
+def fine_box_motion(
+    current: np.ndarray,
+    previous: np.ndarray,
+    transform,
+    box: Box,
+    ring: float = 0.5,
+    max_side: int = 128,
+    inner: float = 0.2,
+    flow=None,
+) -> tuple[tuple[float, float], tuple[float, float], float] | None:
+    """A box's motion against its ring, from a flow computed around the box at up to frame resolution.
+
+    The working-size flow of the motion field smooths a box of a few working px into its
+    surroundings, so a small object's median flow is its background's and it never moves against
+    it. Here the flow is computed on a crop of the box and its ring only, at the frame's own
+    resolution (or reduced so the crop's longer side is ``max_side``), between the current frame and
+    the previous one warped by the camera model: what is left is the residual motion.
+
+    Parameters
+    ----------
+    current, previous : ndarray
+        ``(H, W)`` uint8 gray frames (frame pixels).
+    transform : 3x3 array-like
+        Camera model, previous -> current frame (frame pixels; ``CameraMotion.transform``).
+    box : (x1, y1, x2, y2)
+        The box in the current frame.
+    ring : float
+        Width of the ring around the box, as a share of the box's size on each side.
+    max_side : int
+        Longest side of the crop the flow is computed on (px).
+    inner : float
+        Share of the box's size left out at each side of the object's median (the corners of a box
+        are background).
+    flow : CropFlow, optional
+        Any ``compute(current, reference)`` flow engine; default a new :class:`CropFlow`.
+
+    Returns
+    -------
+    (object_motion, background_motion, noise) or None
+        As :func:`box_flow_motion`, in frame px; None when the crop is too small or the ring falls
+        outside the frame.
+    """
+    import cv2
+
+    h, w = current.shape[:2]
+    x1, y1, x2, y2 = box
+    mx, my = (x2 - x1) * ring, (y2 - y1) * ring
+    rx1, ry1 = max(math.floor(x1 - mx), 0), max(math.floor(y1 - my), 0)
+    rx2, ry2 = min(math.ceil(x2 + mx), w), min(math.ceil(y2 + my), h)
+    if rx2 - rx1 < 16 or ry2 - ry1 < 16:
+        return None
+    f = min(1.0, max_side / max(rx2 - rx1, ry2 - ry1))
+    size = (max(16, int(round((rx2 - rx1) * f))), max(16, int(round((ry2 - ry1) * f))))
+    to_crop = np.array([[f, 0.0, -rx1 * f], [0.0, f, -ry1 * f], [0.0, 0.0, 1.0]])
+    cur = cv2.warpPerspective(current, to_crop, size, flags=cv2.INTER_LINEAR)
+    prev = cv2.warpPerspective(
+        previous,
+        to_crop @ np.asarray(transform, np.float64).reshape(3, 3),
+        size,
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
+    field = (flow or CropFlow()).compute(cur, prev)
+    bx1, by1 = (x1 - rx1) * f, (y1 - ry1) * f
+    bx2, by2 = (x2 - rx1) * f, (y2 - ry1) * f
+    ix, iy = (bx2 - bx1) * inner, (by2 - by1) * inner
+    core = field[
+        int(by1 + iy) : max(int(math.ceil(by2 - iy)), int(by1 + iy) + 1),
+        int(bx1 + ix) : max(int(math.ceil(bx2 - ix)), int(bx1 + ix) + 1),
+    ].reshape(-1, 2)
+    keep = np.ones(field.shape[:2], bool)
+    keep[max(int(by1), 0) : int(math.ceil(by2)), max(int(bx1), 0) : int(math.ceil(bx2))] = False
+    ring_flow = field[keep]
+    if len(core) == 0 or len(ring_flow) < 30:
+        return None
+    obj = _median_xy(core) / f
+    bg = _median_xy(ring_flow) / f
+    noise = float((_median_xy(np.abs(ring_flow / f - bg)) * 1.4826).max())
+    return (float(obj[0]), float(obj[1])), (float(bg[0]), float(bg[1])), noise
+
+
+class CropFlow:
+    """OpenCV DIS ULTRAFAST as a ``compute(current, reference)`` flow engine, built once per owner."""
+
+    def __init__(self) -> None:
+        import cv2
+
+        self._dis = cv2.DISOpticalFlow_create(DIS_PRESETS["ultrafast"])
+
+    def compute(self, current: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        return dis_flow(self._dis, current, reference)
+
+
 # -- learned tracks: the detector's boxes followed between its runs -------------------------------------
 
 
@@ -489,6 +583,12 @@ class LearnedTracks:
         Share of an added box inside a motion box above which it is that object's part (not added).
     border : float
         Margin (share of the frame's size) an added box must keep from the frame's border.
+    fine_gain : float
+        A box is measured on its own crop's flow (:func:`fine_box_motion`) where that sees it at
+        least this many times finer than the working-size flow (small objects on large frames);
+        ``inf`` = never.
+    fine_max_side : int
+        Longest side of that crop (px): the crop of a larger box is reduced to it.
     """
 
     def __init__(
@@ -502,7 +602,12 @@ class LearnedTracks:
         max_tracks: int = 4,
         covered: float = 0.5,
         border: float = 0.01,
+        fine_gain: float = 1.5,
+        fine_max_side: int = 128,
     ) -> None:
+        self.fine_gain = fine_gain
+        self.fine_max_side = fine_max_side
+        self._crop_flow = CropFlow()
         self.covered = covered
         self.border = border
         self.min_score = min_score
@@ -520,6 +625,7 @@ class LearnedTracks:
         self._next_id = self.first_id
         self._placed: set[int] = set()
         self._frame_size: tuple[float, float] | None = None
+        self._previous_gray: np.ndarray | None = None
 
     def observe(self, learned) -> None:
         """Match a whole-frame run's boxes (objects with ``box``, ``label``, ``score``) to the tracks."""
@@ -557,31 +663,65 @@ class LearnedTracks:
                 self._next_id += 1
         self._placed = used_tracks
 
-    def advance(self, field, motion_boxes: Sequence[Box] = ()) -> None:
+    def advance(
+        self,
+        field,
+        motion_boxes: Sequence[Box] = (),
+        gray: np.ndarray | None = None,
+        transform=None,
+    ) -> None:
         """Move the tracks the last :meth:`observe` did not place to this frame and sample them.
 
         A track lying mostly (``covered``) inside one of ``motion_boxes`` is moved but not sampled:
         the motion evidence has that object, so the cue would not add it (this keeps the cost down
         where motion and the detector agree, as on most DAVIS frames).
+
+        With the frame's ``gray`` (frame pixels) and the camera ``transform`` from the last frame
+        given to :meth:`advance` (frame pixels), a box that the working-size flow sees coarsely
+        (``fine_gain`` times finer at the frame's resolution, or more) is measured on a flow of
+        its own crop (:func:`fine_box_motion`); the others, and every box without ``gray``, on the
+        field's residual (:func:`measure_sample`). Every box is moved by the field's flow between
+        detector runs. (Moving small boxes by their crop's flow as well kept the synthetic car of
+        the tests in its box between runs, but lost recall on moving-camera-boxes, 0.224 against
+        0.230, and added false boxes on DAVIS train, 241 against 231.)
         """
         fh, fw = field.residual.shape[:2]
         self._frame_size = (fw * field.scale[0], fh * field.scale[1])
+        previous, self._previous_gray = self._previous_gray, gray
+        if previous is not None and (gray is None or previous.shape != gray.shape or transform is None):
+            previous = None
         if not self.tracks:
             self._placed = set()
             return
         texture = None
         window = self.settings.window
         back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
+        coarse = min(field.scale)  # frame px per working px
         for tid, track in self.tracks.items():
             if tid not in self._placed:
                 track.box = propagate_box(field, track.box, back=back)
             if any(iou_and_inside(track.box, m)[1] >= self.covered for m in motion_boxes):
                 continue
-            if texture is None:
-                texture = texture_mask(field.gray[::2, ::2], self.texture_level)
-            track.samples.append(measure_sample(field, texture, track.box, track.label, track.score))
+            sample = None
+            if previous is not None and self._fine_gain_of(track.box, coarse) >= self.fine_gain:
+                measured = fine_box_motion(gray, previous, transform, track.box, flow=self._crop_flow)
+                if measured is not None:
+                    obj, bg, noise = measured
+                    sample = LearnedTrackSample(
+                        track.box, track.label, track.score, obj, bg, noise, transform=IDENTITY
+                    )
+            if sample is None:
+                if texture is None:
+                    texture = texture_mask(field.gray[::2, ::2], self.texture_level)
+                sample = measure_sample(field, texture, track.box, track.label, track.score)
+            track.samples.append(sample)
             del track.samples[:-window]
         self._placed = set()
+
+    def _fine_gain_of(self, box: Box, coarse: float) -> float:
+        """How many times finer :func:`fine_box_motion` sees ``box`` than a working px of ``coarse`` frame px."""
+        side = max(box[2] - box[0], box[3] - box[1]) * 2.0  # the box and its ring (0.5 on each side)
+        return min(1.0, self.fine_max_side / max(side, 1.0)) * coarse
 
     def cue(self, motion_boxes: Sequence[Box], tighten: bool = False) -> list[CueBox]:
         """:func:`learned_motion_cue` over the current tracks and the motion evidence's boxes.
@@ -593,7 +733,10 @@ class LearnedTracks:
         (``covered``) inside a motion box (a part of an object the motion evidence has, as a person
         behind a bus window), a box touching the frame's border (part of it is outside, and there the
         reference frame did not see the scene, so its residual is not measured), and a box overlapping
-        a better-scored added one (two learned boxes on one object).
+        a better-scored added one at all: two learned boxes on one object, or a person on a boat,
+        touching and moving with it, are one object (as the thesis merges overlapping clusters,
+        3.7; DAVIS boat: 78 false boxes with the rule at IoU 0.3 / half inside, 56 with it at any
+        overlap, 8 without the fine measurement, where the person was never seen to move).
         """
         if tighten:
             tracks = {tid: t.samples for tid, t in self.tracks.items() if t.samples}
@@ -615,10 +758,7 @@ class LearnedTracks:
                     continue
                 if self._touches_border(cue.box):
                     continue
-                if any(
-                    iou_and_inside(cue.box, b)[0] >= 0.3 or iou_and_inside(cue.box, b)[1] >= 0.5
-                    for b in added
-                ):
+                if any(iou_and_inside(cue.box, b)[1] > 0.0 for b in added):  # any overlap
                     continue
                 added.append(cue.box)
             out.append(cue)

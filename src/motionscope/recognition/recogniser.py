@@ -16,6 +16,7 @@ import dataclasses
 import time
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from ..detector import MotionField
@@ -332,7 +333,9 @@ class Recogniser:
         added: list[Detection] = []
         self.cue_track_ids = set()
         if cue is not None:
-            cue.advance(motion, [d.box for d in detections])
+            gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY) if frame_bgr.ndim == 3 else frame_bgr
+            transform = camera.transform if camera is not None and camera.reliable else None
+            cue.advance(motion, [d.box for d in detections], gray=gray, transform=transform)
             for found in cue.cue([d.box for d in detections], tighten=self.settings.cue_tighten):
                 if found.motion_index is not None:
                     if self.settings.cue_tighten:
