@@ -135,7 +135,7 @@ def test_heuristics_recogniser_has_no_second_cue(tmp_path):
     assert all(r.detections == [] for r in engine.run(open_source(tmp_path)))
 
 
-def _run_small(tmp_path, velocity, fine_gain=None):
+def _run_small(tmp_path, velocity, fine_work_px=None):
     """As :func:`_run`, on a 1280x720 frame with a 32x24 px car: 8x6 working px, smoothed into the
     road by the working-size flow."""
     objects = [SyntheticObject(centre=(640.0, 360.0), size=(32.0, 24.0), velocity=velocity, shape="rect")]
@@ -146,8 +146,8 @@ def _run_small(tmp_path, velocity, fine_gain=None):
     # with the road, off the car (see LearnedTracks.advance); what is tested is the measurement.
     engine = Engine(EngineSettings(overrides={"min_track_score": "99", "cue_every_n_frames": "1"}))
     engine.recogniser.object_model = BoxStub(seq.frames, seq.boxes)
-    if fine_gain is not None:
-        engine.recogniser.learned_tracks.fine_gain = fine_gain
+    if fine_work_px is not None:
+        engine.recogniser.learned_tracks.fine_work_px = fine_work_px
     return list(engine.run(open_source(tmp_path))), seq
 
 
@@ -156,7 +156,7 @@ def test_a_small_moving_car_is_measured_on_its_own_crop_and_reported(tmp_path):
     found = [r for r in results[12:] if any("learned detector" in d.why for d in r.detections)]
     assert len(found) >= 8
     # Measured on the working-size flow alone, the same car never moves against the road.
-    coarse, _ = _run_small(tmp_path, velocity=(3.0, 0.0), fine_gain=float("inf"))
+    coarse, _ = _run_small(tmp_path, velocity=(3.0, 0.0), fine_work_px=0.0)
     assert not any("learned detector" in d.why for r in coarse for d in r.detections)
 
 

@@ -420,6 +420,9 @@ def fine_box_motion(
     ring_flow = field[keep]
     if len(core) == 0 or len(ring_flow) < 30:
         return None
+    # A median of a few hundred vectors is as good as one of thousands, at a fraction of the cost.
+    core = core[:: max(1, len(core) // 300)]
+    ring_flow = ring_flow[:: max(1, len(ring_flow) // 300)]
     obj = _median_xy(core) / f
     bg = _median_xy(ring_flow) / f
     noise = float((_median_xy(np.abs(ring_flow / f - bg)) * 1.4826).max())
@@ -583,10 +586,12 @@ class LearnedTracks:
         Share of an added box inside a motion box above which it is that object's part (not added).
     border : float
         Margin (share of the frame's size) an added box must keep from the frame's border.
-    fine_gain : float
-        A box is measured on its own crop's flow (:func:`fine_box_motion`) where that sees it at
-        least this many times finer than the working-size flow (small objects on large frames);
-        ``inf`` = never.
+    fine_work_px : float
+        A box whose longer side is at most this many working px is measured on its own crop's flow
+        (:func:`fine_box_motion`): two of the working flow's 8 px patches, below which the flow
+        smooths the object into its surroundings; 0 = never. (Measuring every box the crop sees 1.5x
+        finer than the working flow found more, moving-camera-boxes recall 0.230 against 0.211, but
+        the learned stage cost 0.74x DIS at 854x480; with 16, 0.39x, against 0.30x without it.)
     fine_max_side : int
         Longest side of that crop (px): the crop of a larger box is reduced to it.
     """
@@ -602,10 +607,10 @@ class LearnedTracks:
         max_tracks: int = 4,
         covered: float = 0.5,
         border: float = 0.01,
-        fine_gain: float = 1.5,
+        fine_work_px: float = 16.0,
         fine_max_side: int = 128,
     ) -> None:
-        self.fine_gain = fine_gain
+        self.fine_work_px = fine_work_px
         self.fine_max_side = fine_max_side
         self._crop_flow = CropFlow()
         self.covered = covered
@@ -677,9 +682,8 @@ class LearnedTracks:
         where motion and the detector agree, as on most DAVIS frames).
 
         With the frame's ``gray`` (frame pixels) and the camera ``transform`` from the last frame
-        given to :meth:`advance` (frame pixels), a box that the working-size flow sees coarsely
-        (``fine_gain`` times finer at the frame's resolution, or more) is measured on a flow of
-        its own crop (:func:`fine_box_motion`); the others, and every box without ``gray``, on the
+        given to :meth:`advance` (frame pixels), a box of at most ``fine_work_px`` working px is
+        measured on a flow of its own crop (:func:`fine_box_motion`); the others, and every box without ``gray``, on the
         field's residual (:func:`measure_sample`). Every box is moved by the field's flow between
         detector runs. (Moving small boxes by their crop's flow as well kept the synthetic car of
         the tests in its box between runs, but lost recall on moving-camera-boxes, 0.224 against
@@ -703,7 +707,8 @@ class LearnedTracks:
             if any(iou_and_inside(track.box, m)[1] >= self.covered for m in motion_boxes):
                 continue
             sample = None
-            if previous is not None and self._fine_gain_of(track.box, coarse) >= self.fine_gain:
+            side = max(track.box[2] - track.box[0], track.box[3] - track.box[1]) / coarse
+            if previous is not None and side <= self.fine_work_px:
                 measured = fine_box_motion(gray, previous, transform, track.box, flow=self._crop_flow)
                 if measured is not None:
                     obj, bg, noise = measured
@@ -717,11 +722,6 @@ class LearnedTracks:
             track.samples.append(sample)
             del track.samples[:-window]
         self._placed = set()
-
-    def _fine_gain_of(self, box: Box, coarse: float) -> float:
-        """How many times finer :func:`fine_box_motion` sees ``box`` than a working px of ``coarse`` frame px."""
-        side = max(box[2] - box[0], box[3] - box[1]) * 2.0  # the box and its ring (0.5 on each side)
-        return min(1.0, self.fine_max_side / max(side, 1.0)) * coarse
 
     def cue(self, motion_boxes: Sequence[Box], tighten: bool = False) -> list[CueBox]:
         """:func:`learned_motion_cue` over the current tracks and the motion evidence's boxes.
