@@ -175,16 +175,20 @@ def test_fine_box_motion_refuses_crops_off_the_frame():
 
 
 @pytest.mark.parametrize("size", [(128, 31), (300, 16), (96, 20), (20, 8)])
-def test_dis_flow_survives_short_wide_images(size):
-    """OpenCV's DIS kills the process on e.g. 128x31 images; the padded call returns a flow of the input's size."""
-    import cv2
-
-    from motionscope.dis import dis_flow
+def test_dense_flow_survives_short_wide_images(size):
+    """OpenCV's DIS kills the process on e.g. 128x31 images; DenseFlow pads them and returns a flow of the input's size."""
+    from motionscope.dis import DenseFlow
 
     w, h = size
     image = _textured(h, w, 4)
-    flow = dis_flow(
-        cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST), image, np.roll(image, 1, 1)
-    )
+    flow = DenseFlow("ultrafast").compute(image, np.roll(image, 1, 1))
     assert flow.shape == (h, w, 2) and flow.dtype == np.float32
     assert np.isfinite(flow).all()
+
+
+def test_box_flow_motion_core_of_a_box_past_the_field_edge_is_not_empty():
+    # The box reaches past the field's right edge: its core (inner share left out) would start
+    # beyond the last column; the median is taken over the last column instead of nothing.
+    flow = np.full((40, 40, 2), 2.0, np.float32)
+    obj, _, _ = box_flow_motion(flow, (39.0, 10.0, 60.0, 20.0), inner=0.2)
+    assert obj == pytest.approx((2.0, 2.0))

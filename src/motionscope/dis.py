@@ -1,9 +1,11 @@
-"""OpenCV's DIS optical flow, called safely: both methods' dense flow goes through :func:`dis_flow`.
+"""Dense optical flow with OpenCV's DIS (:class:`DenseFlow`): the one wrapper both methods' dense flow uses.
 
-OpenCV 4.14's DIS crashes the process (a segmentation fault, not an exception) on images whose
-shorter side is under 32 px while the longer one is 96 px or more (e.g. 128 x 31): its coarsest
-pyramid level is chosen from the longer side. :func:`dis_flow` pads such images to 32 px by
-repeating their edge rows or columns and crops the flow back, so no frame size or crop can crash it.
+The default profile's flow engine (:mod:`motionscope.motion.flow`) and the appearance cue's crop flow
+(:mod:`motionscope.recognition.motion_cue`) are both :class:`DenseFlow`. It also keeps OpenCV 4.14's
+DIS from crashing the process (a segmentation fault, not an exception) on images whose shorter side
+is under 32 px while the longer one is 96 px or more (e.g. 128 x 31; its coarsest pyramid level is
+chosen from the longer side): such images are padded to 32 px by repeating their edge rows or
+columns, and the flow is cropped back.
 """
 
 from __future__ import annotations
@@ -22,23 +24,38 @@ DIS_PRESETS = {
 MIN_SIDE = 32
 
 
-def dis_flow(dis: cv2.DISOpticalFlow, current: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """``dis.calc(current, reference)``, with images under :data:`MIN_SIDE` px on a side padded first.
+class DenseFlow:
+    """Dense optical flow (DIS) from the current frame to the reference frame.
 
     Parameters
     ----------
-    dis : cv2.DISOpticalFlow
-    current, reference : ndarray
-        ``(H, W)`` uint8 gray images of the same size.
-
-    Returns
-    -------
-    ndarray
-        ``(H, W, 2)`` float32 flow with ``current(x) ~ reference(x + flow(x))``.
+    preset : str
+        DIS preset: ``ultrafast``, ``fast`` or ``medium``.
     """
-    h, w = current.shape[:2]
-    pad_y, pad_x = max(MIN_SIDE - h, 0), max(MIN_SIDE - w, 0)
-    if not pad_y and not pad_x:
-        return dis.calc(current, reference, None)
-    padded = [cv2.copyMakeBorder(i, 0, pad_y, 0, pad_x, cv2.BORDER_REPLICATE) for i in (current, reference)]
-    return np.ascontiguousarray(dis.calc(padded[0], padded[1], None)[:h, :w])
+
+    def __init__(self, preset: str = "fast") -> None:
+        if preset not in DIS_PRESETS:
+            raise ValueError(f"unknown DIS preset {preset!r}; choose one of {sorted(DIS_PRESETS)}")
+        self._dis = cv2.DISOpticalFlow_create(DIS_PRESETS[preset])
+
+    def compute(self, current_gray: np.ndarray, reference_gray: np.ndarray) -> np.ndarray:
+        """Return the ``(H, W, 2)`` float32 flow with ``current(x) ~ reference(x + flow(x))``.
+
+        Images under :data:`MIN_SIDE` px on a side are padded first (see the module docstring).
+
+        Parameters
+        ----------
+        current_gray, reference_gray : ndarray
+            ``(H, W)`` uint8 grayscale frames of the same size.
+        """
+        if current_gray.shape != reference_gray.shape:
+            raise ValueError(f"frame sizes differ: {current_gray.shape} vs {reference_gray.shape}")
+        h, w = current_gray.shape[:2]
+        pad_y, pad_x = max(MIN_SIDE - h, 0), max(MIN_SIDE - w, 0)
+        if not pad_y and not pad_x:
+            return self._dis.calc(current_gray, reference_gray, None)
+        padded = [
+            cv2.copyMakeBorder(i, 0, pad_y, 0, pad_x, cv2.BORDER_REPLICATE)
+            for i in (current_gray, reference_gray)
+        ]
+        return np.ascontiguousarray(self._dis.calc(padded[0], padded[1], None)[:h, :w])

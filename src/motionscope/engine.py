@@ -330,7 +330,11 @@ class Engine:
                         motion_field, scale=(motion_field.scale[0] * sx, motion_field.scale[1] * sy)
                     )
                 detections, scene_summary = self.recogniser.recognise(
-                    frame.image, detections, camera, motion=motion_field
+                    frame.image,
+                    detections,
+                    camera,
+                    motion=motion_field,
+                    gray=current.gray if proc_size == (w, h) else None,  # the detector's, when unscaled
                 )
                 scene_record = {**output.scene, **scene_summary}
                 last = self.recogniser.last_scene

@@ -1,4 +1,5 @@
-"""Dense optical flow: one interface (:class:`FlowEngine`), OpenCV DIS behind it (:class:`DenseFlow`).
+"""Dense optical flow: one interface (:class:`FlowEngine`), OpenCV DIS behind it (:class:`DenseFlow`, from
+:mod:`motionscope.dis`, which the appearance cue shares).
 
 The default profile's flow engine (the thesis's NCC keypoint flow is :mod:`motionscope.thesis.flow`).
 
@@ -16,40 +17,15 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-from ..dis import DIS_PRESETS, dis_flow
+from ..dis import DIS_PRESETS, DenseFlow
+
+__all__ = ["DIS_PRESETS", "DenseFlow", "FlowEngine", "flow_consistency", "pixel_grid", "warp_by_flow"]
 
 
 class FlowEngine(Protocol):
     """What the detector needs of a dense flow: ``compute(current, reference) -> (H, W, 2)`` float32."""
 
     def compute(self, current_gray: np.ndarray, reference_gray: np.ndarray) -> np.ndarray: ...
-
-
-class DenseFlow:
-    """Dense optical flow (DIS) from the current frame to the reference frame.
-
-    Parameters
-    ----------
-    preset : str
-        DIS preset: ``ultrafast``, ``fast`` or ``medium``.
-    """
-
-    def __init__(self, preset: str = "fast") -> None:
-        if preset not in DIS_PRESETS:
-            raise ValueError(f"unknown DIS preset {preset!r}; choose one of {sorted(DIS_PRESETS)}")
-        self._dis = cv2.DISOpticalFlow_create(DIS_PRESETS[preset])
-
-    def compute(self, current_gray: np.ndarray, reference_gray: np.ndarray) -> np.ndarray:
-        """Return the ``(H, W, 2)`` float32 flow with ``current(x) ~ reference(x + flow(x))``.
-
-        Parameters
-        ----------
-        current_gray, reference_gray : ndarray
-            ``(H, W)`` uint8 grayscale frames of the same size.
-        """
-        if current_gray.shape != reference_gray.shape:
-            raise ValueError(f"frame sizes differ: {current_gray.shape} vs {reference_gray.shape}")
-        return dis_flow(self._dis, current_gray, reference_gray)
 
 
 @functools.lru_cache(maxsize=8)

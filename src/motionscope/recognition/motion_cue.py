@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..boxes import iou_and_inside
-from ..dis import DIS_PRESETS, dis_flow
+from ..dis import DenseFlow
 
 Box = tuple[float, float, float, float]
 
@@ -295,6 +295,7 @@ def box_flow_motion(
     ring: float = 0.5,
     texture: np.ndarray | None = None,
     min_ring_pixels: int = 30,
+    inner: float = 0.0,
 ) -> tuple[tuple[float, float], tuple[float, float] | None, float]:
     """Measure a box's image motion and its surroundings' from a dense flow field.
 
@@ -310,11 +311,13 @@ def box_flow_motion(
         only counts those pixels. None: every pixel counts.
     min_ring_pixels : int
         Fewer trusted ring pixels than this: the background motion is not measured (None).
+    inner : float
+        Share of the box's size left out at each side of the object's median (0: the whole box).
 
     Returns
     -------
     object_motion : (dx, dy)
-        Median flow inside the box.
+        Median flow inside the box (its core, with ``inner``).
     background_motion : (dx, dy) or None
         Median flow of the ring's trusted pixels.
     noise : float
@@ -328,8 +331,13 @@ def box_flow_motion(
     bx2, by2 = min(int(math.ceil(x2)), w), min(int(math.ceil(y2)), h)
     if bx2 <= bx1 or by2 <= by1:
         return (0.0, 0.0), None, math.inf
-    inner = flow[by1:by2, bx1:bx2].reshape(-1, 2)
-    obj = _median_xy(inner)
+    ix, iy = (x2 - x1) * inner, (y2 - y1) * inner
+    cx1, cy1 = min(max(int(x1 + ix), bx1), bx2 - 1), min(max(int(y1 + iy), by1), by2 - 1)
+    cx2, cy2 = (
+        max(min(int(math.ceil(x2 - ix)), bx2), cx1 + 1),
+        max(min(int(math.ceil(y2 - iy)), by2), cy1 + 1),
+    )
+    obj = _median_xy(flow[cy1:cy2, cx1:cx2].reshape(-1, 2))
     mx, my = (x2 - x1) * ring, (y2 - y1) * ring
     rx1, ry1 = max(int(math.floor(x1 - mx)), 0), max(int(math.floor(y1 - my)), 0)
     rx2, ry2 = min(int(math.ceil(x2 + mx)), w), min(int(math.ceil(y2 + my)), h)
@@ -354,6 +362,7 @@ def fine_box_motion(
     max_side: int = 128,
     inner: float = 0.2,
     flow=None,
+    max_pixels: int = 250,
 ) -> tuple[tuple[float, float], tuple[float, float], float] | None:
     """A box's motion against its ring, from a flow computed around the box at up to frame resolution.
 
@@ -378,8 +387,11 @@ def fine_box_motion(
     inner : float
         Share of the box's size left out at each side of the object's median (the corners of a box
         are background).
-    flow : CropFlow, optional
-        Any ``compute(current, reference)`` flow engine; default a new :class:`CropFlow`.
+    max_pixels : int
+        About this many of the box's flow vectors are used for its median (as :func:`measure_sample`).
+    flow : DenseFlow, optional
+        Any ``compute(current, reference)`` flow engine; default a new DIS ULTRAFAST
+        :class:`~motionscope.dis.DenseFlow` (pass one in: building it costs more than a crop's flow).
 
     Returns
     -------
@@ -407,38 +419,20 @@ def fine_box_motion(
         flags=cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REPLICATE,
     )
-    field = (flow or CropFlow()).compute(cur, prev)
-    bx1, by1 = (x1 - rx1) * f, (y1 - ry1) * f
-    bx2, by2 = (x2 - rx1) * f, (y2 - ry1) * f
-    ix, iy = (bx2 - bx1) * inner, (by2 - by1) * inner
-    core = field[
-        int(by1 + iy) : max(int(math.ceil(by2 - iy)), int(by1 + iy) + 1),
-        int(bx1 + ix) : max(int(math.ceil(bx2 - ix)), int(bx1 + ix) + 1),
-    ].reshape(-1, 2)
-    keep = np.ones(field.shape[:2], bool)
-    keep[max(int(by1), 0) : int(math.ceil(by2)), max(int(bx1), 0) : int(math.ceil(bx2))] = False
-    ring_flow = field[keep]
-    if len(core) == 0 or len(ring_flow) < 30:
+    field = (flow or DenseFlow("ultrafast")).compute(cur, prev)
+    crop_box = ((x1 - rx1) * f, (y1 - ry1) * f, (x2 - rx1) * f, (y2 - ry1) * f)
+    # As measure_sample: medians over every k-th pixel, about max_pixels of the box's.
+    step = sample_stride((crop_box[2] - crop_box[0]) * (crop_box[3] - crop_box[1]), max_pixels)
+    obj, bg, noise = box_flow_motion(
+        field[::step, ::step],
+        tuple(v / step for v in crop_box),
+        ring=ring,
+        min_ring_pixels=max(30 // (step * step), 8),
+        inner=inner,
+    )
+    if bg is None:
         return None
-    # A median of a few hundred vectors is as good as one of thousands, at a fraction of the cost.
-    core = core[:: max(1, len(core) // 300)]
-    ring_flow = ring_flow[:: max(1, len(ring_flow) // 300)]
-    obj = _median_xy(core) / f
-    bg = _median_xy(ring_flow) / f
-    noise = float((_median_xy(np.abs(ring_flow / f - bg)) * 1.4826).max())
-    return (float(obj[0]), float(obj[1])), (float(bg[0]), float(bg[1])), noise
-
-
-class CropFlow:
-    """OpenCV DIS ULTRAFAST as a ``compute(current, reference)`` flow engine, built once per owner."""
-
-    def __init__(self) -> None:
-        import cv2
-
-        self._dis = cv2.DISOpticalFlow_create(DIS_PRESETS["ultrafast"])
-
-    def compute(self, current: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        return dis_flow(self._dis, current, reference)
+    return (obj[0] / f, obj[1] / f), (bg[0] / f, bg[1] / f), noise / f
 
 
 # -- learned tracks: the detector's boxes followed between its runs -------------------------------------
@@ -612,7 +606,7 @@ class LearnedTracks:
     ) -> None:
         self.fine_work_px = fine_work_px
         self.fine_max_side = fine_max_side
-        self._crop_flow = CropFlow()
+        self._crop_flow = DenseFlow("ultrafast")
         self.covered = covered
         self.border = border
         self.min_score = min_score
@@ -683,8 +677,8 @@ class LearnedTracks:
 
         With the frame's ``gray`` (frame pixels) and the camera ``transform`` from the last frame
         given to :meth:`advance` (frame pixels), a box of at most ``fine_work_px`` working px is
-        measured on a flow of its own crop (:func:`fine_box_motion`); the others, and every box without ``gray``, on the
-        field's residual (:func:`measure_sample`). Every box is moved by the field's flow between
+        measured on a flow of its own crop (:func:`fine_box_motion`); the others, and every box
+        without ``gray``, on the field's residual (:func:`measure_sample`). Every box is moved by the field's flow between
         detector runs. (Moving small boxes by their crop's flow as well kept the synthetic car of
         the tests in its box between runs, but lost recall on moving-camera-boxes, 0.224 against
         0.230, and added false boxes on DAVIS train, 241 against 231.)
@@ -709,7 +703,9 @@ class LearnedTracks:
             sample = None
             side = max(track.box[2] - track.box[0], track.box[3] - track.box[1]) / coarse
             if previous is not None and side <= self.fine_work_px:
-                measured = fine_box_motion(gray, previous, transform, track.box, flow=self._crop_flow)
+                measured = fine_box_motion(
+                    gray, previous, transform, track.box, max_side=self.fine_max_side, flow=self._crop_flow
+                )
                 if measured is not None:
                     obj, bg, noise = measured
                     sample = LearnedTrackSample(

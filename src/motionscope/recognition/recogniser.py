@@ -288,13 +288,15 @@ class Recogniser:
         detections: list[Detection],
         camera: CameraMotion | None = None,
         motion: MotionField | None = None,
+        gray: np.ndarray | None = None,
     ) -> tuple[list[Detection], dict]:
         """Label ``detections`` (boxes in ``frame_bgr`` pixels) and summarise the scene.
 
         With a ``motion`` field (its ``scale`` to ``frame_bgr`` pixels) and the second cue on, the
         learned objects of a moving class that move against their surroundings are added
         (:class:`~.motion_cue.LearnedTracks`; their ids are in :attr:`cue_track_ids`, and
-        :meth:`mask_boxes` says which of them the mask should show).
+        :meth:`mask_boxes` says which of them the mask should show). ``gray`` is ``frame_bgr`` in gray
+        where the caller has it already (the cue converts the frame otherwise).
 
         Returns
         -------
@@ -333,7 +335,8 @@ class Recogniser:
         added: list[Detection] = []
         self.cue_track_ids = set()
         if cue is not None:
-            gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY) if frame_bgr.ndim == 3 else frame_bgr
+            if gray is None:
+                gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY) if frame_bgr.ndim == 3 else frame_bgr
             transform = camera.transform if camera is not None and camera.reliable else None
             cue.advance(motion, [d.box for d in detections], gray=gray, transform=transform)
             for found in cue.cue([d.box for d in detections], tighten=self.settings.cue_tighten):
