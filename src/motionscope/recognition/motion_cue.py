@@ -411,7 +411,10 @@ def fine_box_motion(
     f = min(1.0, max_side / max(rx2 - rx1, ry2 - ry1))
     size = (max(16, int(round((rx2 - rx1) * f))), max(16, int(round((ry2 - ry1) * f))))
     to_crop = np.array([[f, 0.0, -rx1 * f], [0.0, f, -ry1 * f], [0.0, 0.0, 1.0]])
-    cur = cv2.warpPerspective(current, to_crop, size, flags=cv2.INTER_LINEAR)
+    if f == 1.0:  # the usual case for the small boxes measured here: a view, not a resampling
+        cur = np.ascontiguousarray(current[ry1 : ry1 + size[1], rx1 : rx1 + size[0]])
+    else:
+        cur = cv2.warpPerspective(current, to_crop, size, flags=cv2.INTER_LINEAR)
     prev = cv2.warpPerspective(
         previous,
         to_crop @ np.asarray(transform, np.float64).reshape(3, 3),
