@@ -309,9 +309,7 @@ def test_drop_weak_components_keeps_the_best_part_of_each_reported_object():
     assert (kept[60:90, 150:200] == 0.9).all()
     assert not kept[62:66, 204:207].any()
     # A box over empty background protects nothing.
-    dropped = refine.drop_weak_components(
-        score, evidence, 0.65, 0.7, keep_boxes=[(0, 100, 20, 120)]
-    )
+    dropped = refine.drop_weak_components(score, evidence, 0.65, 0.7, keep_boxes=[(0, 100, 20, 120)])
     assert not dropped[60:90, 150:200].any()
 
 
@@ -328,6 +326,4 @@ def test_drop_weak_components_rates_by_a_high_percentile_and_is_relative():
     # A single blob is never dropped, however weak.
     single = score.copy()
     single[60:90, 150:200] = 0.0
-    np.testing.assert_array_equal(
-        refine.drop_weak_components(single, evidence, 0.65, 0.7), single
-    )
+    np.testing.assert_array_equal(refine.drop_weak_components(single, evidence, 0.65, 0.7), single)

@@ -164,3 +164,12 @@ def test_a_small_parked_car_measured_finely_is_not_reported(tmp_path):
     # Fixed in the world: it moves in the image as the background does (the pan at speed 4).
     results, _ = _run_small(tmp_path, velocity=(-4.0, -1.2))
     assert not any(d.why and "learned detector" in d.why for r in results for d in r.detections)
+
+
+def test_cue_fine_px_setting_reaches_the_tracks_and_is_checked(tmp_path):
+    from motionscope.errors import OptionError
+
+    engine = Engine(EngineSettings(overrides={"cue_fine_px": "24"}))
+    assert engine.recogniser.learned_tracks.fine_work_px == 24.0
+    with pytest.raises(OptionError, match="cue_fine_px"):
+        Engine(EngineSettings(overrides={"cue_fine_px": "-1"}))

@@ -116,6 +116,11 @@ class RecogniserSettings:
         the cue), 8 adds 3.
     cue_min_score : float
         Median detector score a learned track needs (``CueSettings.min_score``).
+    cue_fine_px : float
+        A learned box of at most this many working px (longer side) is measured on a flow of its
+        own crop at frame resolution (:class:`~.motion_cue.LearnedTracks` ``fine_work_px``); 0 = never,
+        which is cheaper (learned stage 0.29-0.30x DIS at 854x480 against 0.33-0.35x) and finds
+        less (moving-camera-boxes recall 0.179 against 0.211).
     """
 
     models_dir: str | None = None
@@ -139,6 +144,7 @@ class RecogniserSettings:
     cue_mask: str = "box"
     cue_z: float = 8.0
     cue_min_score: float = 0.4
+    cue_fine_px: float = 16.0
 
 
 class Recogniser:
@@ -194,7 +200,10 @@ class Recogniser:
             except InputError as exc:
                 self.warnings.append(f"{exc}; the scene comes from the colour rules")
         self.learned_tracks = (
-            LearnedTracks(dataclasses.replace(ENGINE_CUE, z=s.cue_z, min_score=s.cue_min_score))
+            LearnedTracks(
+                dataclasses.replace(ENGINE_CUE, z=s.cue_z, min_score=s.cue_min_score),
+                fine_work_px=s.cue_fine_px,
+            )
             if s.motion_cue and self.object_model is not None
             else None
         )
@@ -434,5 +443,7 @@ def validate_settings(settings: RecogniserSettings) -> None:
     ):
         if getattr(settings, key) < 1:
             raise OptionError(f"--set {key}: must be >= 1, got {getattr(settings, key)}")
+    if settings.cue_fine_px < 0:
+        raise OptionError(f"--set cue_fine_px: must be >= 0, got {settings.cue_fine_px}")
     if settings.threads < 0 or settings.scene_width < 16:
         raise OptionError("--set threads must be >= 0 and scene_width >= 16")
