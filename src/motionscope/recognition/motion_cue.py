@@ -681,15 +681,15 @@ class LearnedTracks:
         With the frame's ``gray`` (frame pixels) and the camera ``transform`` from the last frame
         given to :meth:`advance` (frame pixels), a box of at most ``fine_work_px`` working px is
         measured on a flow of its own crop (:func:`fine_box_motion`); the others, and every box
-        without ``gray``, on the field's residual (:func:`measure_sample`). Every box is moved by the field's flow between
-        detector runs. (Moving small boxes by their crop's flow as well kept the synthetic car of
+        without ``gray``, on the field's residual (:func:`measure_sample`). Every box is moved by the
+        field's flow between detector runs. (Moving small boxes by their crop's flow as well kept the synthetic car of
         the tests in its box between runs, but lost recall on moving-camera-boxes, 0.224 against
         0.230, and added false boxes on DAVIS train, 241 against 231.)
         """
         fh, fw = field.residual.shape[:2]
         self._frame_size = (fw * field.scale[0], fh * field.scale[1])
         previous, self._previous_gray = self._previous_gray, gray
-        if previous is not None and (gray is None or previous.shape != gray.shape or transform is None):
+        if gray is None or transform is None or (previous is not None and previous.shape != gray.shape):
             previous = None
         if not self.tracks:
             self._placed = set()
