@@ -27,6 +27,7 @@ from motionscope.recognition.learned import (
     crop_fits,
     object_crop,
     packaged_fastestdet,
+    resolved_in_frame,
 )
 from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
 from motionscope.results import CameraMotion, Detection
@@ -204,6 +205,47 @@ def test_track_evidence_is_the_mean_of_its_last_runs_and_untracked_boxes_use_the
     assert TrackObjectEvidence().evidence(0, untracked) is None  # no run yet: no learned evidence
 
 
+def test_a_whole_frame_run_counts_only_for_the_tracks_it_resolves():
+    schedule = TrackObjectEvidence()
+    car = Detection(box=(600, 250, 650, 277), track_id=1)  # 14x13 px once 1280x720 is squashed to 352
+    bus = Detection(box=(300, 200, 700, 420), track_id=2)  # 110x108 px there
+    pole = Detection(box=(100, 0, 120, 700), track_id=3)  # thin, but its crop does not fit the frame
+    found = [LearnedBox(d.box, "person", "person", 0.6) for d in (car, bus, pole)]
+    assert not resolved_in_frame((1280, 720), car.box) and resolved_in_frame((1280, 720), bus.box)
+    schedule.update(0, [car, bus, pole], found, frame_size=(1280, 720))
+    assert schedule.own_evidence(0, car) is None  # left to a look at its crop
+    assert schedule.own_evidence(0, bus)["person"] == pytest.approx(0.6)
+    assert schedule.own_evidence(0, pole)["person"] == pytest.approx(0.6)
+    assert schedule.evidence(0, car)["person"] > 0  # until then the last run's boxes speak for it
+    schedule.update(4, [car], found)  # a crop look (no frame size) counts for the track it looked at
+    assert schedule.own_evidence(4, car)["person"] == pytest.approx(0.6)
+
+
+def test_a_moving_track_keeps_its_evidence_and_a_resized_one_loses_it():
+    schedule = TrackObjectEvidence(every_n_frames=50, min_gap=1)
+    car = Detection(box=(100, 100, 140, 130), track_id=1)
+    schedule.update(0, [car], [LearnedBox(car.box, "car", "vehicle", 0.8)])
+    moved = Detection(box=(130, 110, 170, 140), track_id=1)  # IoU 0.2 with the looked-at box, same extent
+    assert schedule.own_evidence(1, moved)["vehicle"] == pytest.approx(0.8)
+    assert schedule.choose(1, [moved]) is None
+    grown = Detection(box=(100, 100, 180, 160), track_id=1)  # another object merged in
+    assert schedule.own_evidence(1, grown) is None and schedule.choose(1, [grown]) is grown
+
+
+def test_the_track_waiting_longest_for_a_look_goes_first():
+    schedule = TrackObjectEvidence(every_n_frames=50, min_gap=1)
+    big = Detection(box=(0, 0, 200, 200), track_id=1)
+    schedule.update(0, [big], [])
+    big_changed = Detection(box=(0, 0, 300, 200), track_id=1)  # stale again
+    small_new = Detection(box=(400, 400, 420, 420), track_id=2)
+    assert schedule.choose(1, [big_changed, small_new]) is small_new  # never looked at, though smaller
+    unresolved = Detection(box=(600, 300, 620, 320), track_id=3)
+    resolved = Detection(box=(100, 100, 400, 400), track_id=4)
+    # of the tracks never looked at, the one a whole-frame run cannot resolve first
+    assert schedule.choose(2, [resolved, unresolved], (1280, 720)) is unresolved
+    assert schedule.choose(2, [resolved, unresolved]) is resolved  # without the frame size: the largest
+
+
 @pytest.mark.parametrize(
     "box, window",
     [
@@ -247,8 +289,9 @@ def test_alternate_view_looks_at_the_crop_then_the_whole_frame():
 
     rec = Recogniser(RecogniserSettings(object_every_n_frames=4, object_view="alternate"))
     rec.object_model = model = _CountingModel()
-    first = Detection(box=(200, 120, 225, 200), track_id=1)
-    second = Detection(box=(40, 150, 70, 230), track_id=2)
+    # boxes the whole frame resolves (two grid cells across when squashed), so its run counts for them
+    first = Detection(box=(200, 100, 245, 180), track_id=1)
+    second = Detection(box=(40, 150, 85, 230), track_id=2)
     for n in range(9):
         rec.recognise(_street(), [first, second] if n >= 4 else [first], CameraMotion())
     # 0: track 1's crop; 4: track 2 is new, its crop; 8: track 1's second look, the whole frame

@@ -119,6 +119,36 @@ def test_a_followed_object_is_reported_by_the_appearance_cue(tmp_path):
     assert d.box == pytest.approx((x1, y1, x2, y2), abs=4)
 
 
+class CropStub(BoxStub):
+    """As :class:`BoxStub` with a wrong class on the whole frame, and on a crop a box of the right
+    class over the crop's middle (where :func:`~motionscope.recognition.learned.object_crop` puts
+    the object)."""
+
+    def detect(self, bgr):
+        whole = super().detect(bgr)
+        if whole:
+            return [LearnedBox(b.box, "person", "person", b.score) for b in whole]
+        h, w = bgr.shape[:2]
+        return [LearnedBox((w / 6, h / 6, 5 * w / 6, 5 * h / 6), "boat", "vehicle", 0.8)]
+
+
+def test_a_cue_found_object_takes_its_class_from_a_look_at_its_crop(tmp_path):
+    objects = [SyntheticObject(centre=(160.0, 120.0), size=(70.0, 50.0), velocity=(0.0, 0.0), shape="rect")]
+    seq = make_sequence(n_frames=28, size=(320, 240), motion="pan", objects=objects, seed=3, speed=3.0)
+    for i, frame in enumerate(seq.frames):
+        cv2.imwrite(str(tmp_path / f"{i:04d}.png"), frame)
+    engine = Engine(EngineSettings(overrides={"min_track_score": "99"}))
+    engine.recogniser.object_model = CropStub(seq.frames, seq.boxes)
+    results = list(engine.run(open_source(tmp_path)))
+    found = [d for r in results for d in r.detections]
+    assert found and all(d.label == "vehicle" for d in found)
+    last = results[-1].detections
+    assert len(last) == 1 and last[0].label == "vehicle"
+    assert (
+        "class from its crop (person on the whole frame)" in last[0].why and "learned detector" in last[0].why
+    )
+
+
 def test_a_parked_car_under_a_panning_camera_is_not_reported(tmp_path):
     # The car is fixed in the world: it moves in the image exactly as the background does.
     results, stub, _ = _run(tmp_path, velocity=(-3.0, -0.9))

@@ -22,7 +22,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..boxes import iou_and_inside
 from ..errors import InputError
 from .colour import ColourThresholds
 from .scene import CLASS_IDS, SceneRules
@@ -330,6 +329,27 @@ def crop_fits(frame_size: tuple[int, int], box, context: float = 1.5, min_side: 
     return max(max(x2 - x1, y2 - y1) * context, min_side) <= min(frame_size)
 
 
+def resolved_in_frame(
+    frame_size: tuple[int, int], box, input_size: int = 352, min_input_px: float = 32.0
+) -> bool:
+    """Whether ``box`` keeps a shorter side of ``min_input_px`` (two 16 px cells of FastestDet's grid)
+    when the whole frame is squashed into the detector's ``input_size`` square.
+
+    The squash shrinks a 16:9 frame's width 1.8 times more than its height, so a small upright object
+    comes out thin (a cyclist 52 px wide in a 640x360 frame: 29 px) and its class is often wrong.
+    """
+    width, height = frame_size
+    x1, y1, x2, y2 = box
+    return min((x2 - x1) * input_size / width, (y2 - y1) * input_size / height) >= min_input_px
+
+
+def _shape_iou(a, b) -> float:
+    """IoU of two boxes moved onto one centre: whether they have the same extent, wherever they are."""
+    wa, ha, wb, hb = a[2] - a[0], a[3] - a[1], b[2] - b[0], b[3] - b[1]
+    inter = min(wa, wb) * min(ha, hb)
+    return inter / max(wa * ha + wb * hb - inter, 1e-9)
+
+
 def shift_boxes(boxes: list[LearnedBox], dx: float, dy: float) -> list[LearnedBox]:
     """``boxes`` moved by ``(dx, dy)`` (crop pixels -> frame pixels)."""
     return [
@@ -393,40 +413,60 @@ class TrackObjectEvidence:
         self._seen: dict[int, int] = {}
         self._last_run: int | None = None
         self._last_boxes: list[LearnedBox] | None = None
+        self._last_frame_size: tuple[int, int] | None = None
 
     def _stale(self, detection) -> bool:
         """Whether the detection has no evidence of its own: no track, a new track, or a changed box."""
         track = detection.track_id
         if track is None or track not in self._tracks:
             return True
-        return iou_and_inside(detection.box, self._run_box[track])[0] < self.same_box_iou
+        return _shape_iou(detection.box, self._run_box[track]) < self.same_box_iou
 
-    def choose(self, frame_number: int, detections):
-        """The detection to run the detector on in this frame (numbered from 0), or None."""
+    def choose(self, frame_number: int, detections, frame_size: tuple[int, int] | None = None):
+        """The detection to run the detector on in this frame (numbered from 0), or None.
+
+        With the ``frame_size``, of the tracks never looked at, those a whole-frame run does not
+        resolve (:func:`resolved_in_frame`) come first.
+        """
         if not detections or (self._last_run is not None and frame_number - self._last_run < self.min_gap):
             return None
         stale = [d for d in detections if self._stale(d)]
-        if stale:
-            return max(stale, key=lambda d: d.width * d.height)
+        if stale:  # the one waiting longest for a look
+
+            def priority(d):
+                resolved = frame_size is not None and resolved_in_frame(frame_size, d.box)
+                return (self._run_frame.get(d.track_id, -1), resolved, -d.width * d.height)
+
+            return min(stale, key=priority)
         age, oldest = max((frame_number - self._run_frame[d.track_id], i) for i, d in enumerate(detections))
         return detections[oldest] if age >= self.every_n_frames else None
 
-    def update(self, frame_number: int, detections, learned: list[LearnedBox]) -> None:
+    def update(
+        self,
+        frame_number: int,
+        detections,
+        learned: list[LearnedBox],
+        frame_size: tuple[int, int] | None = None,
+    ) -> None:
         """Record a run that looked at ``detections`` (the chosen one, or all in a whole-frame run).
 
-        ``learned`` are the boxes found, in frame pixels.
+        ``learned`` are the boxes found, in frame pixels. ``frame_size`` marks a whole-frame run: it
+        counts only for the detections it resolves (:func:`resolved_in_frame`) or whose crop does not
+        fit in the frame (so no crop look can do better). Squashed with the whole frame into the
+        square input, a smaller object is less than two cells of the grid across, and its class there is
+        often wrong (a car seen from a drone: person 0.50, vehicle 0.48; on its crop, vehicle 0.83).
         """
         self._last_run = frame_number
         self._last_boxes = learned
+        self._last_frame_size = frame_size
+        if frame_size is not None:
+            detections = [d for d in detections if self._resolved(d.box)]
         for detection in detections:
             track = detection.track_id
             if track is None:
                 continue
             runs = self._tracks.setdefault(track, [])
-            if (
-                track in self._run_box
-                and iou_and_inside(detection.box, self._run_box[track])[0] < self.same_box_iou
-            ):
+            if track in self._run_box and _shape_iou(detection.box, self._run_box[track]) < self.same_box_iou:
                 runs.clear()  # a different object under the same id: the old evidence is not this one's
             runs.append(box_evidence(detection.box, learned))
             del runs[: -self.history]
@@ -439,20 +479,37 @@ class TrackObjectEvidence:
         return 0 if self._stale(detection) else self._run_count.get(detection.track_id, 0)
 
     def evidence(self, frame_number: int, detection) -> dict[str, float] | None:
-        """The learned evidence for one detection (None before the detector first ran)."""
-        track = detection.track_id
-        if track is not None:
-            self._seen[track] = frame_number
-            if frame_number % 32 == 0:  # forget tracks gone for a while (bounded memory on live streams)
-                for old in [t for t, f in self._seen.items() if frame_number - f > self.forget_after]:
-                    for table in (self._seen, self._tracks, self._run_box, self._run_frame, self._run_count):
-                        table.pop(old, None)
-            runs = self._tracks.get(track)
-            if runs and not self._stale(detection):
-                return {k: sum(r[k] for r in runs) / len(runs) for k in runs[0]}
+        """The learned evidence for one detection (None before the detector first ran).
+
+        The track's own (:meth:`own_evidence`), else the detection's box matched against the boxes of
+        the last run.
+        """
+        own = self.own_evidence(frame_number, detection)
+        if own is not None:
+            return own
         if self._last_boxes is None:
             return None
         return box_evidence(detection.box, self._last_boxes)
+
+    def _resolved(self, box) -> bool:
+        """Whether the last run (a whole-frame one, or a crop) can speak for ``box``'s class."""
+        size = self._last_frame_size
+        return size is None or resolved_in_frame(size, box) or not crop_fits(size, box)
+
+    def own_evidence(self, frame_number: int, detection) -> dict[str, float] | None:
+        """The mean evidence of the runs that looked at this detection's track (None if it has none)."""
+        track = detection.track_id
+        if track is None:
+            return None
+        self._seen[track] = frame_number
+        if frame_number % 32 == 0:  # forget tracks gone for a while (bounded memory on live streams)
+            for old in [t for t, f in self._seen.items() if frame_number - f > self.forget_after]:
+                for table in (self._seen, self._tracks, self._run_box, self._run_frame, self._run_count):
+                    table.pop(old, None)
+        runs = self._tracks.get(track)
+        if not runs or self._stale(detection):
+            return None
+        return {k: sum(r[k] for r in runs) / len(runs) for k in runs[0]}
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,7 @@ from .learned import (
     scene_model_folder,
     shift_boxes,
 )
-from .motion_cue import ENGINE_CUE, LearnedTracks
+from .motion_cue import ENGINE_CUE, MOVING_LABELS, LearnedTracks
 from .scene import SceneResult, SceneRules, SequenceSetting, part_shares, recognise_scene, upsample_map
 
 #: What the object detector looks at in one run (``RecogniserSettings.object_view``).
@@ -320,53 +320,23 @@ class Recogniser:
         frame_number = self._frames
         self._frames += 1
         cue = self.learned_tracks if motion is not None else None
-        target = None
-        if cue is not None and frame_number % self.settings.cue_every_n_frames == 0:
+        whole_frame_run = cue is not None and frame_number % self.settings.cue_every_n_frames == 0
+        if whole_frame_run:
             # One whole-frame run feeds the cue and gives every track its evidence.
             found = self.object_model.detect(frame_bgr)
-            self.object_evidence.update(frame_number, detections, found)
+            self.object_evidence.update(
+                frame_number, detections, found, (frame_bgr.shape[1], frame_bgr.shape[0])
+            )
             cue.observe(found)
-        elif self.object_model:
-            target = self.object_evidence.choose(frame_number, detections)
-        if target is not None:
-            view = self.settings.object_view
-            size = (frame_bgr.shape[1], frame_bgr.shape[0])
-            if view == "auto":  # the crop where its square window fits in the frame, else the whole frame
-                view = "crop" if crop_fits(size, target.box) else "frame"
-            elif view == "alternate":  # a track's 1st, 3rd, ... look is its crop, the others the whole frame
-                view = "frame" if self.object_evidence.runs(target) % 2 else "crop"
-            if view == "frame":
-                self.object_evidence.update(frame_number, detections, self.object_model.detect(frame_bgr))
-            else:
-                x1, y1, x2, y2 = object_crop(size, target.box)
-                found = self.object_model.detect(frame_bgr[y1:y2, x1:x2])
-                self.object_evidence.update(frame_number, [target], shift_boxes(found, x1, y1))
         added: list[Detection] = []
         self.cue_track_ids = set()
         if cue is not None:
-            if gray is None:
-                gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY) if frame_bgr.ndim == 3 else frame_bgr
-            transform = camera.transform if camera is not None and camera.reliable else None
-            cue.advance(motion, [d.box for d in detections], gray=gray, transform=transform)
-            for found in cue.cue([d.box for d in detections], tighten=self.settings.cue_tighten):
-                if found.motion_index is not None:
-                    if self.settings.cue_tighten:
-                        detections = list(detections)
-                        detections[found.motion_index] = dataclasses.replace(
-                            detections[found.motion_index], box=found.box
-                        )
-                    continue
-                self.cue_track_ids.add(found.track_id)
-                added.append(
-                    Detection(
-                        box=found.box,
-                        score=found.score,
-                        label=found.label,
-                        label_scores={found.label: round(found.score, 4)},
-                        track_id=found.track_id,
-                        why=found.why,
-                    )
-                )
+            detections, added = self._cue_detections(cue, detections, motion, camera, frame_bgr, gray)
+        if self.object_model and not whole_frame_run:
+            # The cue's objects compete for the crop looks too: a small object squashed with the whole
+            # frame into the detector's input fills a few cells of its grid, and its class is often
+            # wrong there (a boat seen from above: person 0.56 on the frame, boat 0.82 on its crop).
+            self._look_at_one_track(frame_number, frame_bgr, detections + added)
         self.last_timings_ms = {"scene": (t1 - t0) * 1000, "learned": (time.perf_counter() - t1) * 1000}
         size = (frame_bgr.shape[1], frame_bgr.shape[0])
         context_map = scene.work_map if scene.work_map is not None else scene.map
@@ -388,7 +358,82 @@ class Recogniser:
                     det, label=label, label_scores={k: round(v, 4) for k, v in scores.items()}, why=why
                 )
             )
-        return out + added, scene.summary()
+        return out + [self._crop_label(frame_number, det) for det in added], scene.summary()
+
+    def _cue_detections(
+        self,
+        cue: LearnedTracks,
+        detections: list[Detection],
+        motion: MotionField,
+        camera: CameraMotion | None,
+        frame_bgr: np.ndarray,
+        gray: np.ndarray | None,
+    ) -> tuple[list[Detection], list[Detection]]:
+        """Advance the cue's tracks; the detections (tightened where ``cue_tighten``) and those it adds."""
+        if gray is None:
+            gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY) if frame_bgr.ndim == 3 else frame_bgr
+        transform = camera.transform if camera is not None and camera.reliable else None
+        cue.advance(motion, [d.box for d in detections], gray=gray, transform=transform)
+        added: list[Detection] = []
+        for found in cue.cue([d.box for d in detections], tighten=self.settings.cue_tighten):
+            if found.motion_index is not None:
+                if self.settings.cue_tighten:
+                    detections = list(detections)
+                    detections[found.motion_index] = dataclasses.replace(
+                        detections[found.motion_index], box=found.box
+                    )
+                continue
+            self.cue_track_ids.add(found.track_id)
+            added.append(
+                Detection(
+                    box=found.box,
+                    score=found.score,
+                    label=found.label,
+                    label_scores={found.label: round(found.score, 4)},
+                    track_id=found.track_id,
+                    why=found.why,
+                )
+            )
+        return detections, added
+
+    def _look_at_one_track(
+        self, frame_number: int, frame_bgr: np.ndarray, detections: list[Detection]
+    ) -> None:
+        """Run the object model on the track :class:`~.learned.TrackObjectEvidence` chooses, if any."""
+        size = (frame_bgr.shape[1], frame_bgr.shape[0])
+        target = self.object_evidence.choose(frame_number, detections, size)
+        if target is None:
+            return
+        view = self.settings.object_view
+        if view == "auto":  # the crop where its square window fits in the frame, else the whole frame
+            view = "crop" if crop_fits(size, target.box) else "frame"
+        elif view == "alternate":  # a track's 1st, 3rd, ... look is its crop, the others the whole frame
+            view = "frame" if self.object_evidence.runs(target) % 2 else "crop"
+        if view == "frame":
+            self.object_evidence.update(frame_number, detections, self.object_model.detect(frame_bgr), size)
+        else:
+            x1, y1, x2, y2 = object_crop(size, target.box)
+            found = self.object_model.detect(frame_bgr[y1:y2, x1:x2])
+            self.object_evidence.update(frame_number, [target], shift_boxes(found, x1, y1))
+
+    def _crop_label(self, frame_number: int, det: Detection) -> Detection:
+        """A cue-found detection labelled by its own crop's evidence where a crop look has seen it.
+
+        The cue found the object on the whole frame, whose class is the less reliable one for a small
+        object; the crop's moving class, where it has one, replaces it (the ``why`` says so).
+        """
+        evidence = self.object_evidence.own_evidence(frame_number, det)
+        if not evidence:
+            return det
+        label = max(MOVING_LABELS, key=lambda k: evidence.get(k, 0.0))
+        if evidence.get(label, 0.0) <= 0.0 or label == det.label:
+            return det
+        return dataclasses.replace(
+            det,
+            label=label,
+            label_scores={label: round(evidence[label], 4)},
+            why=f"{label}: {det.why.split(': ', 1)[1]}; class from its crop ({det.label} on the whole frame)",
+        )
 
 
 class StillSceneRecogniser:
