@@ -186,6 +186,21 @@ def test_dense_flow_survives_short_wide_images(size):
     assert np.isfinite(flow).all()
 
 
+def test_dense_flow_keeps_its_finest_scale_after_a_small_image():
+    """OpenCV's DIS lowers its finest scale for good on a small image; DenseFlow restores it, so a
+    later image gets the same flow as from a fresh instance."""
+    from motionscope.dis import DenseFlow
+
+    large = _textured(128, 128, 5)
+    moved = np.roll(large, 2, 1)
+    fresh = DenseFlow("ultrafast").compute(large, moved)
+    used = DenseFlow("ultrafast")
+    used.compute(_textured(40, 40, 6), _textured(40, 40, 6))
+    assert used.finest_scale == 2
+    np.testing.assert_array_equal(used.compute(large, moved), fresh)
+    assert DenseFlow("ultrafast", finest_scale=0).finest_scale == 0
+
+
 def test_box_flow_motion_core_of_a_box_past_the_field_edge_is_not_empty():
     # The box reaches past the field's right edge: its core (inner share left out) would start
     # beyond the last column; the median is taken over the last column instead of nothing.

@@ -6,6 +6,11 @@ DIS from crashing the process (a segmentation fault, not an exception) on images
 is under 32 px while the longer one is 96 px or more (e.g. 128 x 31; its coarsest pyramid level is
 chosen from the longer side): such images are padded to 32 px by repeating their edge rows or
 columns, and the flow is cropped back.
+
+OpenCV's DIS also lowers its finest scale for good when an image is too small for it (a 40 x 40
+crop sets it from 2 to 0), and every later image is then computed at full resolution: a 128 x 128
+crop took 3.0 ms instead of 0.18 ms here, a 854 x 480 frame 86 ms instead of 8.5 ms.
+:class:`DenseFlow` sets its finest scale again before every image.
 """
 
 from __future__ import annotations
@@ -31,12 +36,18 @@ class DenseFlow:
     ----------
     preset : str
         DIS preset: ``ultrafast``, ``fast`` or ``medium``.
+    finest_scale : int, optional
+        Finest pyramid level the flow is computed at (0 = full resolution, each level halves it);
+        default the preset's (2 for ``ultrafast`` and ``fast``, 1 for ``medium``).
     """
 
-    def __init__(self, preset: str = "fast") -> None:
+    def __init__(self, preset: str = "fast", finest_scale: int | None = None) -> None:
         if preset not in DIS_PRESETS:
             raise ValueError(f"unknown DIS preset {preset!r}; choose one of {sorted(DIS_PRESETS)}")
         self._dis = cv2.DISOpticalFlow_create(DIS_PRESETS[preset])
+        if finest_scale is not None:
+            self._dis.setFinestScale(int(finest_scale))
+        self.finest_scale = int(self._dis.getFinestScale())
 
     def compute(self, current_gray: np.ndarray, reference_gray: np.ndarray) -> np.ndarray:
         """Return the ``(H, W, 2)`` float32 flow with ``current(x) ~ reference(x + flow(x))``.
@@ -51,6 +62,7 @@ class DenseFlow:
         if current_gray.shape != reference_gray.shape:
             raise ValueError(f"frame sizes differ: {current_gray.shape} vs {reference_gray.shape}")
         h, w = current_gray.shape[:2]
+        self._dis.setFinestScale(self.finest_scale)  # DIS lowers it for a small image and keeps it low
         pad_y, pad_x = max(MIN_SIDE - h, 0), max(MIN_SIDE - w, 0)
         if not pad_y and not pad_x:
             return self._dis.calc(current_gray, reference_gray, None)

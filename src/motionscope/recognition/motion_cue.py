@@ -588,9 +588,15 @@ class LearnedTracks:
         (:func:`fine_box_motion`): two of the working flow's 8 px patches, below which the flow
         smooths the object into its surroundings; 0 = never. (Measuring every box the crop sees 1.5x
         finer than the working flow found more, moving-camera-boxes recall 0.230 against 0.211, but
-        the learned stage cost 0.74x DIS at 854x480; with 16, 0.39x, against 0.30x without it.)
+        the learned stage cost 0.74x DIS at 854x480; with 16, 0.39x, against 0.30x without it; both
+        measured before ``fine_scale`` existed, when the crops' flow ran at full resolution.)
     fine_max_side : int
         Longest side of that crop (px): the crop of a larger box is reduced to it.
+    fine_scale : int
+        Finest DIS pyramid level of the crop's flow: 1 = half the frame's resolution. (0, full
+        resolution: moving-camera-boxes recall 0.218 and 228 false boxes on DAVIS train; 1: 0.216 and
+        194, for a quarter of the flow's cost; 2, the ultrafast preset's: 0.179, what the working flow
+        finds alone.)
     """
 
     def __init__(
@@ -606,10 +612,12 @@ class LearnedTracks:
         border: float = 0.01,
         fine_work_px: float = 16.0,
         fine_max_side: int = 128,
+        fine_scale: int = 1,
     ) -> None:
         self.fine_work_px = fine_work_px
         self.fine_max_side = fine_max_side
-        self._crop_flow = DenseFlow("ultrafast")
+        self.fine_scale = fine_scale
+        self._crop_flow = DenseFlow("ultrafast", finest_scale=fine_scale)
         self.covered = covered
         self.border = border
         self.min_score = min_score
