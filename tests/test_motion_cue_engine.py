@@ -50,8 +50,9 @@ def test_tracks_match_by_overlap_keep_their_id_and_are_dropped_after_missed_runs
     tracks = LearnedTracks(first_id=500, max_missed=2)
     person = LearnedBox((50.0, 40.0, 90.0, 120.0), "person", "person", 0.8)
     chair = LearnedBox((120.0, 40.0, 160.0, 80.0), "chair", "other", 0.9)
-    tracks.observe([person, chair])
-    assert list(tracks.tracks) == [500]  # only classes that move start tracks
+    weak = LearnedBox((10.0, 10.0, 30.0, 50.0), "person", "person", 0.35)  # under the cue's median 0.4
+    tracks.observe([person, chair, weak])
+    assert list(tracks.tracks) == [500]  # only classes that move, scored as the cue needs, start tracks
     field = _field(flow=(-1.0, 0.0), residual=(-1.0, 0.0))
     for _ in range(3):
         tracks.advance(field)

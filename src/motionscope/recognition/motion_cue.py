@@ -574,9 +574,10 @@ class LearnedTracks:
         Track ids start here, so they do not clash with the motion tracker's.
     texture_level : float
         Gradient (``|gx| + |gy|``, gray levels) above which a ring pixel's flow is trusted.
-    min_score : float
-        Boxes scored lower do not start or continue a track (the cue needs a median of
-        ``settings.min_score`` anyway).
+    min_score : float, optional
+        Boxes scored lower do not start or continue a track; default ``settings.min_score``, the
+        median score the cue needs (0.3 instead, the detector's threshold, gave the same scores on
+        all three data sets and cost 0.1 ms a frame more at 854x480).
     max_tracks : int
         Boxes kept per run, best first (bounds the per-frame cost).
     covered : float
@@ -606,7 +607,7 @@ class LearnedTracks:
         max_missed: int = 2,
         first_id: int = 1_000_000,
         texture_level: float = 24.0,
-        min_score: float = 0.3,
+        min_score: float | None = None,
         max_tracks: int = 4,
         covered: float = 0.5,
         border: float = 0.01,
@@ -620,9 +621,9 @@ class LearnedTracks:
         self._crop_flow = DenseFlow("ultrafast", finest_scale=fine_scale)
         self.covered = covered
         self.border = border
-        self.min_score = min_score
         self.max_tracks = max_tracks
         self.settings = settings or ENGINE_CUE
+        self.min_score = self.settings.min_score if min_score is None else min_score
         self.match_iou = match_iou
         self.max_missed = max(int(max_missed), 1)
         self.first_id = first_id
