@@ -25,6 +25,7 @@ from motionscope.recognition.learned import (
     TrackObjectEvidence,
     box_evidence,
     crop_fits,
+    detect_in_mosaic,
     object_crop,
     packaged_fastestdet,
     resolved_in_frame,
@@ -147,6 +148,46 @@ class _CountingModel:
         self.shapes.append(image.shape[:2])
         h, w = image.shape[:2]
         return [LearnedBox((w / 2 - 15, h / 2 - 45, w / 2 + 15, h / 2 + 45), "person", "person", 0.9)]
+
+
+class _TileModel:
+    """Stands in for FastestDetector on a mosaic: fixed boxes in mosaic pixels; records what it is shown."""
+
+    input_size = 352
+
+    def __init__(self, boxes):
+        self.boxes = boxes
+        self.shapes = []
+
+    def detect(self, image):
+        self.shapes.append(image.shape[:2])
+        return [LearnedBox(b, "car", "vehicle", 0.8) for b in self.boxes]
+
+
+def test_detect_in_mosaic_maps_each_tile_back_to_its_window():
+    frame = np.zeros((240, 426, 3), np.uint8)
+    windows = [(100, 50, 164, 114), (300, 100, 420, 220)]
+    model = _TileModel([(44, 44, 132, 132), (220, 20, 308, 190), (200, 200, 300, 300)])
+    found = detect_in_mosaic(model, frame, windows)
+    assert model.shapes == [(352, 352)]  # one forward for both
+    assert [b.box for b in found[:1]] == [pytest.approx((116, 66, 148, 98))]  # tile 0: 64 px in 176
+    # tile 1: 120 px window in 176 px, the box clipped at the tile's bottom edge (176)
+    assert found[1].box == pytest.approx((330, 100 + 20 * 120 / 176, 390, 220))
+    assert len(found) == 2  # the box in the empty bottom-right tile is nobody's
+
+
+def test_one_look_takes_up_to_four_tracks_through_a_mosaic():
+    from tests.test_recognition import _street
+
+    near = [Detection(box=(200, 120, 225, 200), track_id=1), Detection(box=(40, 150, 70, 230), track_id=2)]
+    for tiles, shapes, looked in ((4, [(352, 352)], [1, 1]), (1, [(120, 120)], [0, 1])):  # 1: the larger
+        rec = Recogniser(RecogniserSettings(object_view="crop", object_tiles=tiles))
+        rec.object_model = model = _CountingModel()
+        rec.recognise(_street(), near, CameraMotion())
+        assert model.shapes == shapes
+        assert [rec.object_evidence.runs(d) for d in near] == looked
+    with pytest.raises(OptionError, match="object_tiles"):
+        Recogniser(RecogniserSettings(object_tiles=2))
 
 
 def _run_schedule(schedule: TrackObjectEvidence, frames: list[list[Detection]]) -> list[tuple[int, int]]:

@@ -360,6 +360,43 @@ def shift_boxes(boxes: list[LearnedBox], dx: float, dy: float) -> list[LearnedBo
     ]
 
 
+def detect_in_mosaic(model, frame_bgr: np.ndarray, windows) -> list[LearnedBox]:
+    """Run ``model`` once on a 2x2 mosaic of up to four ``windows`` of ``frame_bgr``; boxes in frame px.
+
+    Each window (``(x1, y1, x2, y2)``, e.g. :func:`object_crop`'s square) is resized into one quarter
+    of the detector's square input, so four tracks get a look for the cost of one forward (a 64 px
+    window is still enlarged 2.75 times). A box is given to the tile holding its centre, clipped to
+    that tile and mapped back into the frame.
+    """
+    side = int(getattr(model, "input_size", 352))
+    tile = side // 2
+    mosaic = np.zeros((side, side, 3), np.uint8)
+    for k, (x1, y1, x2, y2) in enumerate(windows[:4]):
+        ty, tx = divmod(k, 2)
+        mosaic[ty * tile : (ty + 1) * tile, tx * tile : (tx + 1) * tile] = cv2.resize(
+            frame_bgr[y1:y2, x1:x2], (tile, tile), interpolation=cv2.INTER_LINEAR
+        )
+    out = []
+    for b in model.detect(mosaic):
+        bx1, by1, bx2, by2 = b.box
+        tx, ty = int((bx1 + bx2) / 2 // tile), int((by1 + by2) / 2 // tile)
+        k = ty * 2 + tx
+        if not (0 <= tx < 2 and 0 <= ty < 2) or k >= len(windows):
+            continue
+        x1, y1, x2, y2 = windows[k]
+        fx, fy = (x2 - x1) / tile, (y2 - y1) / tile
+        ox, oy = tx * tile, ty * tile
+        # clipped to the tile, then from tile pixels to frame pixels
+        box = (
+            x1 + min(max(bx1 - ox, 0.0), tile) * fx,
+            y1 + min(max(by1 - oy, 0.0), tile) * fy,
+            x1 + min(max(bx2 - ox, 0.0), tile) * fx,
+            y1 + min(max(by2 - oy, 0.0), tile) * fy,
+        )
+        out.append(LearnedBox(box, b.coco_name, b.label, b.score))
+    return out
+
+
 class TrackObjectEvidence:
     """Which track the object detector looks at next, and each track's learned evidence in between.
 
@@ -425,21 +462,33 @@ class TrackObjectEvidence:
     def choose(self, frame_number: int, detections, frame_size: tuple[int, int] | None = None):
         """The detection to run the detector on in this frame (numbered from 0), or None.
 
-        With the ``frame_size``, of the tracks never looked at, those a whole-frame run does not
-        resolve (:func:`resolved_in_frame`) come first.
+        The first of :meth:`due`, at most once every ``min_gap`` frames.
         """
         if not detections or (self._last_run is not None and frame_number - self._last_run < self.min_gap):
             return None
-        stale = [d for d in detections if self._stale(d)]
-        if stale:  # the one waiting longest for a look
+        due = self.due(frame_number, detections, frame_size)
+        return due[0] if due else None
 
-            def priority(d):
-                resolved = frame_size is not None and resolved_in_frame(frame_size, d.box)
-                return (self._run_frame.get(d.track_id, -1), resolved, -d.width * d.height)
+    def due(self, frame_number: int, detections, frame_size: tuple[int, int] | None = None) -> list:
+        """The detections that want a look, the most pressing first.
 
-            return min(stale, key=priority)
-        age, oldest = max((frame_number - self._run_frame[d.track_id], i) for i, d in enumerate(detections))
-        return detections[oldest] if age >= self.every_n_frames else None
+        First those without evidence of their own, the one waiting longest first (of those never
+        looked at, with the ``frame_size``, those a whole-frame run does not resolve,
+        :func:`resolved_in_frame`, then the largest); then those whose evidence is ``every_n_frames``
+        old, the oldest first.
+        """
+
+        def waiting(d):
+            resolved = frame_size is not None and resolved_in_frame(frame_size, d.box)
+            return (self._run_frame.get(d.track_id, -1), resolved, -d.width * d.height)
+
+        stale = sorted((d for d in detections if self._stale(d)), key=waiting)
+        ages = [
+            (frame_number - self._run_frame[d.track_id], i)
+            for i, d in enumerate(detections)
+            if not self._stale(d) and frame_number - self._run_frame[d.track_id] >= self.every_n_frames
+        ]
+        return stale + [detections[i] for _, i in sorted(ages, reverse=True)]
 
     def update(
         self,

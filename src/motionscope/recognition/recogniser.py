@@ -35,6 +35,7 @@ from .learned import (
     RUNTIMES,
     TrackObjectEvidence,
     crop_fits,
+    detect_in_mosaic,
     load_object_detector,
     load_scene_parser,
     object_crop,
@@ -121,6 +122,10 @@ class RecogniserSettings:
         own crop at frame resolution (:class:`~.motion_cue.LearnedTracks` ``fine_work_px``); 0 = never,
         which is cheaper (learned stage 0.29-0.30x DIS at 854x480 against 0.33-0.35x) and finds
         less (moving-camera-boxes recall 0.179 against 0.211).
+    object_tiles : int
+        Tracks one crop look can take: 4 puts up to four tracks' crops in a 2x2 mosaic in the
+        detector's input (each at half its side; :func:`~.learned.detect_in_mosaic`), for the cost
+        of one forward; 1 = one track's crop per look.
     """
 
     models_dir: str | None = None
@@ -145,6 +150,7 @@ class RecogniserSettings:
     cue_z: float = 8.0
     cue_min_score: float = 0.4
     cue_fine_px: float = 16.0
+    object_tiles: int = 4
 
 
 class Recogniser:
@@ -412,9 +418,21 @@ class Recogniser:
         if view == "frame":
             self.object_evidence.update(frame_number, detections, self.object_model.detect(frame_bgr), size)
         else:
-            x1, y1, x2, y2 = object_crop(size, target.box)
-            found = self.object_model.detect(frame_bgr[y1:y2, x1:x2])
-            self.object_evidence.update(frame_number, [target], shift_boxes(found, x1, y1))
+            others = [
+                d
+                for d in self.object_evidence.due(frame_number, detections, size)
+                if d is not target and crop_fits(size, d.box)
+            ]
+            tiles = self.settings.object_tiles if self.settings.object_view != "alternate" else 1
+            tracks = [target] + others[: tiles - 1]
+            if len(tracks) == 1:
+                x1, y1, x2, y2 = object_crop(size, target.box)
+                found = shift_boxes(self.object_model.detect(frame_bgr[y1:y2, x1:x2]), x1, y1)
+            else:
+                found = detect_in_mosaic(
+                    self.object_model, frame_bgr, [object_crop(size, d.box) for d in tracks]
+                )
+            self.object_evidence.update(frame_number, tracks, found)
 
     def _crop_label(self, frame_number: int, det: Detection) -> Detection:
         """A cue-found detection labelled by its own crop's evidence where a crop look has seen it.
@@ -488,6 +506,8 @@ def validate_settings(settings: RecogniserSettings) -> None:
     ):
         if getattr(settings, key) < 1:
             raise OptionError(f"--set {key}: must be >= 1, got {getattr(settings, key)}")
+    if settings.object_tiles not in (1, 4):
+        raise OptionError(f"--set object_tiles: 1 or 4, got {settings.object_tiles}")
     if settings.cue_fine_px < 0:
         raise OptionError(f"--set cue_fine_px: must be >= 0, got {settings.cue_fine_px}")
     if settings.threads < 0 or settings.scene_width < 16:
