@@ -403,14 +403,15 @@ class TrackObjectEvidence:
     A forward of FastestDet costs about one DIS ULTRAFAST flow (8 ms here), far too much for every
     frame, and an object's class does not change from frame to frame. So the detector runs at most
     once every ``min_gap`` frames, which bounds its amortised cost at one forward per ``min_gap``
-    frames whatever the tracker does, and each run looks at one track, through its square crop
-    (:func:`object_crop`). The track chosen is, first, one without evidence of its own (new, without
-    a track id, or whose box no longer overlaps the box its evidence was measured on: IoU below
-    ``same_box_iou``, as when two tracks merge), the largest first; otherwise the track whose evidence
-    is the oldest once it is ``every_n_frames`` old. A track's evidence is the mean of its
-    :func:`box_evidence` over its last ``history`` runs, so one missed forward (motion blur, a partly
-    hidden object) does not flip a label; a detection without evidence of its own is matched against
-    the boxes of the last run.
+    frames whatever the tracker does. A run looks at the tracks :meth:`due` a look, through their
+    square crops (:func:`object_crop`; up to four in one forward, :func:`detect_in_mosaic`): first
+    those without evidence of their own (new, without a track id, or whose box changed its extent:
+    the IoU of the two boxes on one centre below ``same_box_iou``, as when two tracks merge; a box
+    that only moved keeps its evidence), the one waiting longest first; then those whose evidence is
+    ``every_n_frames`` old, the oldest first. A whole-frame run counts only for the tracks it
+    resolves (:meth:`update`). A track's evidence is the mean of its :func:`box_evidence` over its last
+    ``history`` runs, so one missed forward (motion blur, a partly hidden object) does not flip a
+    label; a detection without evidence of its own is matched against the boxes of the last run.
 
     Parameters
     ----------
@@ -421,7 +422,8 @@ class TrackObjectEvidence:
     history : int
         Runs averaged per track.
     same_box_iou : float
-        A track's box that overlaps the box of its last run less than this has no evidence of its own.
+        A track's box whose extent overlaps that of the box of its last run (both on one centre) less
+        than this has no evidence of its own.
     forget_after : int
         Frames after which a track no longer seen is forgotten.
     """
@@ -450,7 +452,6 @@ class TrackObjectEvidence:
         self._seen: dict[int, int] = {}
         self._last_run: int | None = None
         self._last_boxes: list[LearnedBox] | None = None
-        self._last_frame_size: tuple[int, int] | None = None
 
     def _stale(self, detection) -> bool:
         """Whether the detection has no evidence of its own: no track, a new track, or a changed box."""
@@ -507,9 +508,12 @@ class TrackObjectEvidence:
         """
         self._last_run = frame_number
         self._last_boxes = learned
-        self._last_frame_size = frame_size
         if frame_size is not None:
-            detections = [d for d in detections if self._resolved(d.box)]
+            detections = [
+                d
+                for d in detections
+                if resolved_in_frame(frame_size, d.box) or not crop_fits(frame_size, d.box)
+            ]
         for detection in detections:
             track = detection.track_id
             if track is None:
@@ -539,11 +543,6 @@ class TrackObjectEvidence:
         if self._last_boxes is None:
             return None
         return box_evidence(detection.box, self._last_boxes)
-
-    def _resolved(self, box) -> bool:
-        """Whether the last run (a whole-frame one, or a crop) can speak for ``box``'s class."""
-        size = self._last_frame_size
-        return size is None or resolved_in_frame(size, box) or not crop_fits(size, box)
 
     def own_evidence(self, frame_number: int, detection) -> dict[str, float] | None:
         """The mean evidence of the runs that looked at this detection's track (None if it has none)."""

@@ -2,9 +2,9 @@
 
 Puts together colour measurement and scene parts (:mod:`.scene`), the case base (:mod:`.cases`) and
 learned evidence (:mod:`.learned`): by default the FastestDet detector shipped in the package, run on
-one track's square crop at a time, a new track first, each track again every ``object_every_n_frames``
-frames, never more than once every ``object_min_gap`` frames (:class:`~.learned.TrackObjectEvidence`);
-a models folder can replace it and add the ADE20K scene
+the square crops of up to four tracks at a time (a 2x2 mosaic), a new track first, each track again
+every ``object_every_n_frames`` frames, never more than once every ``object_min_gap`` frames
+(:class:`~.learned.TrackObjectEvidence`); a models folder can replace it and add the ADE20K scene
 parser. ``use_object_model=False`` leaves the thesis's colour rules and case base alone. The scene map is
 computed at 160 px width and refreshed only every ``scene_every_n_frames`` frames (scenes change slowly
 compared with objects), and the case base is a handful of comparisons per detection.
@@ -120,8 +120,7 @@ class RecogniserSettings:
     cue_fine_px : float
         A learned box of at most this many working px (longer side) is measured on a flow of its
         own crop at frame resolution (:class:`~.motion_cue.LearnedTracks` ``fine_work_px``); 0 = never,
-        which is cheaper (learned stage 0.29-0.30x DIS at 854x480 against 0.33-0.35x) and finds
-        less (moving-camera-boxes recall 0.179 against 0.211).
+        which is cheaper and finds less (moving-camera-boxes recall 0.179 against 0.216).
     object_tiles : int
         Tracks one crop look can take: 4 puts up to four tracks' crops in a 2x2 mosaic in the
         detector's input (each at half its side; :func:`~.learned.detect_in_mosaic`), for the cost
@@ -342,7 +341,7 @@ class Recogniser:
             # The cue's objects compete for the crop looks too: a small object squashed with the whole
             # frame into the detector's input fills a few cells of its grid, and its class is often
             # wrong there (a boat seen from above: person 0.56 on the frame, boat 0.82 on its crop).
-            self._look_at_one_track(frame_number, frame_bgr, detections + added)
+            self._look_at_tracks(frame_number, frame_bgr, detections + added)
         self.last_timings_ms = {"scene": (t1 - t0) * 1000, "learned": (time.perf_counter() - t1) * 1000}
         size = (frame_bgr.shape[1], frame_bgr.shape[0])
         context_map = scene.work_map if scene.work_map is not None else scene.map
@@ -402,10 +401,10 @@ class Recogniser:
             )
         return detections, added
 
-    def _look_at_one_track(
-        self, frame_number: int, frame_bgr: np.ndarray, detections: list[Detection]
-    ) -> None:
-        """Run the object model on the track :class:`~.learned.TrackObjectEvidence` chooses, if any."""
+    def _look_at_tracks(self, frame_number: int, frame_bgr: np.ndarray, detections: list[Detection]) -> None:
+        """Run the object model for the track :class:`~.learned.TrackObjectEvidence` chooses, if any:
+        on the whole frame, on its crop, or on a mosaic of its crop and those of up to three more
+        tracks waiting for a look (``object_tiles``)."""
         size = (frame_bgr.shape[1], frame_bgr.shape[0])
         target = self.object_evidence.choose(frame_number, detections, size)
         if target is None:
