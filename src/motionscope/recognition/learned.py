@@ -461,35 +461,34 @@ class TrackObjectEvidence:
         return _shape_iou(detection.box, self._run_box[track]) < self.same_box_iou
 
     def choose(self, frame_number: int, detections, frame_size: tuple[int, int] | None = None):
-        """The detection to run the detector on in this frame (numbered from 0), or None.
-
-        The first of :meth:`due`, at most once every ``min_gap`` frames.
-        """
-        if not detections or (self._last_run is not None and frame_number - self._last_run < self.min_gap):
-            return None
+        """The detection to run the detector on in this frame (numbered from 0), or None: the first
+        of :meth:`due`."""
         due = self.due(frame_number, detections, frame_size)
         return due[0] if due else None
 
     def due(self, frame_number: int, detections, frame_size: tuple[int, int] | None = None) -> list:
-        """The detections that want a look, the most pressing first.
+        """The detections that want a look in this frame, the most pressing first (none within
+        ``min_gap`` frames of the last run).
 
         First those without evidence of their own, the one waiting longest first (of those never
         looked at, with the ``frame_size``, those a whole-frame run does not resolve,
         :func:`resolved_in_frame`, then the largest); then those whose evidence is ``every_n_frames``
         old, the oldest first.
         """
+        if self._last_run is not None and frame_number - self._last_run < self.min_gap:
+            return []
 
         def waiting(d):
             resolved = frame_size is not None and resolved_in_frame(frame_size, d.box)
             return (self._run_frame.get(d.track_id, -1), resolved, -d.width * d.height)
 
-        stale = sorted((d for d in detections if self._stale(d)), key=waiting)
-        ages = [
-            (frame_number - self._run_frame[d.track_id], i)
-            for i, d in enumerate(detections)
-            if not self._stale(d) and frame_number - self._run_frame[d.track_id] >= self.every_n_frames
-        ]
-        return stale + [detections[i] for _, i in sorted(ages, reverse=True)]
+        stale, ages = [], []
+        for i, d in enumerate(detections):
+            if self._stale(d):
+                stale.append(d)
+            elif frame_number - self._run_frame[d.track_id] >= self.every_n_frames:
+                ages.append((frame_number - self._run_frame[d.track_id], i))
+        return sorted(stale, key=waiting) + [detections[i] for _, i in sorted(ages, reverse=True)]
 
     def update(
         self,

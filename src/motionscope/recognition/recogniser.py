@@ -119,7 +119,7 @@ class RecogniserSettings:
         Median detector score a learned track needs (``CueSettings.min_score``).
     cue_fine_px : float
         A learned box of at most this many working px (longer side) is measured on a flow of its
-        own crop at frame resolution (:class:`~.motion_cue.LearnedTracks` ``fine_work_px``); 0 = never,
+        own crop, cut at frame resolution (:class:`~.motion_cue.LearnedTracks` ``fine_work_px``); 0 = never,
         which is cheaper and finds less (moving-camera-boxes recall 0.179 against 0.216).
     object_tiles : int
         Tracks one crop look can take: 4 puts up to four tracks' crops in a 2x2 mosaic in the
@@ -324,14 +324,13 @@ class Recogniser:
         t1 = time.perf_counter()
         frame_number = self._frames
         self._frames += 1
+        size = (frame_bgr.shape[1], frame_bgr.shape[0])
         cue = self.learned_tracks if motion is not None else None
         whole_frame_run = cue is not None and frame_number % self.settings.cue_every_n_frames == 0
         if whole_frame_run:
             # One whole-frame run feeds the cue and gives every track its evidence.
             found = self.object_model.detect(frame_bgr)
-            self.object_evidence.update(
-                frame_number, detections, found, (frame_bgr.shape[1], frame_bgr.shape[0])
-            )
+            self.object_evidence.update(frame_number, detections, found, size)
             cue.observe(found)
         added: list[Detection] = []
         self.cue_track_ids = set()
@@ -341,9 +340,8 @@ class Recogniser:
             # The cue's objects compete for the crop looks too: a small object squashed with the whole
             # frame into the detector's input fills a few cells of its grid, and its class is often
             # wrong there (a boat seen from above: person 0.56 on the frame, boat 0.82 on its crop).
-            self._look_at_tracks(frame_number, frame_bgr, detections + added)
+            self._look_at_tracks(frame_number, frame_bgr, size, detections + added)
         self.last_timings_ms = {"scene": (t1 - t0) * 1000, "learned": (time.perf_counter() - t1) * 1000}
-        size = (frame_bgr.shape[1], frame_bgr.shape[0])
         context_map = scene.work_map if scene.work_map is not None else scene.map
         out = []
         for det in detections:
@@ -401,14 +399,16 @@ class Recogniser:
             )
         return detections, added
 
-    def _look_at_tracks(self, frame_number: int, frame_bgr: np.ndarray, detections: list[Detection]) -> None:
-        """Run the object model for the track :class:`~.learned.TrackObjectEvidence` chooses, if any:
-        on the whole frame, on its crop, or on a mosaic of its crop and those of up to three more
-        tracks waiting for a look (``object_tiles``)."""
-        size = (frame_bgr.shape[1], frame_bgr.shape[0])
-        target = self.object_evidence.choose(frame_number, detections, size)
-        if target is None:
+    def _look_at_tracks(
+        self, frame_number: int, frame_bgr: np.ndarray, size: tuple[int, int], detections: list[Detection]
+    ) -> None:
+        """Run the object model for the tracks :class:`~.learned.TrackObjectEvidence` says are due, if
+        any: on the whole frame, on the first one's crop, or on a mosaic of its crop and those of up to
+        three more (``object_tiles``). ``size`` is the frame's ``(width, height)``."""
+        due = self.object_evidence.due(frame_number, detections, size)
+        if not due:
             return
+        target = due[0]
         view = self.settings.object_view
         if view == "auto":  # the crop where its square window fits in the frame, else the whole frame
             view = "crop" if crop_fits(size, target.box) else "frame"
@@ -416,22 +416,15 @@ class Recogniser:
             view = "frame" if self.object_evidence.runs(target) % 2 else "crop"
         if view == "frame":
             self.object_evidence.update(frame_number, detections, self.object_model.detect(frame_bgr), size)
+            return
+        tiles = self.settings.object_tiles if self.settings.object_view != "alternate" else 1
+        tracks = [target] + [d for d in due[1:] if crop_fits(size, d.box)][: tiles - 1]
+        if len(tracks) == 1:
+            x1, y1, x2, y2 = object_crop(size, target.box)
+            found = shift_boxes(self.object_model.detect(frame_bgr[y1:y2, x1:x2]), x1, y1)
         else:
-            others = [
-                d
-                for d in self.object_evidence.due(frame_number, detections, size)
-                if d is not target and crop_fits(size, d.box)
-            ]
-            tiles = self.settings.object_tiles if self.settings.object_view != "alternate" else 1
-            tracks = [target] + others[: tiles - 1]
-            if len(tracks) == 1:
-                x1, y1, x2, y2 = object_crop(size, target.box)
-                found = shift_boxes(self.object_model.detect(frame_bgr[y1:y2, x1:x2]), x1, y1)
-            else:
-                found = detect_in_mosaic(
-                    self.object_model, frame_bgr, [object_crop(size, d.box) for d in tracks]
-                )
-            self.object_evidence.update(frame_number, tracks, found)
+            found = detect_in_mosaic(self.object_model, frame_bgr, [object_crop(size, d.box) for d in tracks])
+        self.object_evidence.update(frame_number, tracks, found)
 
     def _crop_label(self, frame_number: int, det: Detection) -> Detection:
         """A cue-found detection labelled by its own crop's evidence where a crop look has seen it.
