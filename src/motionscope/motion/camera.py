@@ -159,6 +159,7 @@ def fit_camera_homography(
     min_inliers: int = 40,
     weights: np.ndarray | None = None,
     seed: int = 0,
+    max_iterations: int = 500,
 ) -> CameraFit:
     """Fit the reference->current homography to flow samples on a grid.
 
@@ -178,6 +179,10 @@ def fit_camera_homography(
         ``(H, W)`` bool; samples where it is False are left out (e.g. last frame's moving objects).
     seed : int
         OpenCV RNG seed so the fit is repeatable.
+    max_iterations : int
+        Most RANSAC iterations. Where most samples are outliers OpenCV runs all of them, ~15 us each
+        whatever the sample count (500 take ~8 ms on 70 samples); where most are inliers it stops
+        after a few.
 
     Returns
     -------
@@ -202,7 +207,12 @@ def fit_camera_homography(
         return fit
     cv2.setRNGSeed(seed)
     transform, inlier_mask = cv2.findHomography(
-        reference_pts, current_pts, HOMOGRAPHY_METHODS[method], threshold, maxIters=500, confidence=0.99
+        reference_pts,
+        current_pts,
+        HOMOGRAPHY_METHODS[method],
+        threshold,
+        maxIters=max_iterations,
+        confidence=0.99,
     )
     if transform is None or inlier_mask is None:
         return fit

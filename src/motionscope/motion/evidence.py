@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from .camera import is_identity
-from .flow import pixel_grid, warp_by_flow
+from .flow import pixel_grid
 
 
 def residual_length(residual: np.ndarray) -> np.ndarray:
@@ -297,7 +297,16 @@ class EvidenceAccumulator:
             self._evidence = probability * np.float32(trust)
             return self._evidence
         carried = self._evidence
-        if not is_identity(transform):
+        if flow is not None:
+            # One resampling at T^-1 (p + flow(p)): the homography and then the flow, without the
+            # blur and the cost of interpolating twice.
+            coords = cv2.add(pixel_grid(h, w), flow)
+            if not is_identity(transform):
+                coords = cv2.perspectiveTransform(coords, np.linalg.inv(np.asarray(transform, np.float64)))
+            carried = cv2.remap(
+                carried, coords, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0.0
+            )
+        elif not is_identity(transform):
             carried = cv2.warpPerspective(
                 carried,
                 np.asarray(transform, np.float64),
@@ -306,8 +315,6 @@ class EvidenceAccumulator:
                 borderMode=cv2.BORDER_CONSTANT,
                 borderValue=0.0,
             )
-        if flow is not None:
-            carried = warp_by_flow(carried, flow, border=cv2.BORDER_CONSTANT)
         new_weight = (1.0 - self.keep) * trust
         # Untrusted frames mostly carry the old evidence forward instead of diluting it.
         self._evidence = carried * np.float32(1.0 - new_weight) + probability * np.float32(new_weight)

@@ -17,6 +17,17 @@ import numpy as np
 from ..results import Detection
 
 
+def label_type(shape: tuple[int, ...]) -> int:
+    """OpenCV label type for the components of a mask of ``shape``: 16-bit where the count fits.
+
+    ``connectedComponentsWithStats`` takes about half the time with 16-bit labels (its statistics
+    pass dominates and is cheaper); an ``(H, W)`` mask has at most ``ceil(H/2) * ceil(W/2)``
+    8-connected components (isolated pixels on every other row and column).
+    """
+    h, w = shape[:2]
+    return cv2.CV_16U if ((h + 1) // 2) * ((w + 1) // 2) < 65535 else cv2.CV_32S
+
+
 @dataclass
 class Region:
     """One connected foreground region (possibly several merged blobs) at working size.
@@ -66,7 +77,9 @@ def extract_regions(
         ``(H, W)`` int32 label image (0 = background; pixels of dropped regions are 0).
     """
     mask_u8 = mask.view(np.uint8) if mask.dtype == bool else (mask > 0).astype(np.uint8)
-    count, blob_labels, stats, _ = cv2.connectedComponentsWithStats(mask_u8, connectivity=8)
+    count, blob_labels, stats, _ = cv2.connectedComponentsWithStats(
+        mask_u8, connectivity=8, ltype=label_type(mask.shape)
+    )
     if count <= 1:
         return [], np.zeros(mask.shape, np.int32)
     group_labels = None
@@ -260,7 +273,9 @@ def fit_boxes_to_mask(
         if close_px > 1:
             joined = cv2.morphologyEx(inside, cv2.MORPH_CLOSE, np.ones((close_px, close_px), np.uint8))
             joined &= 1  # closing may add pixels only between parts; areas below count the mask's own
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(
+            joined, connectivity=8, ltype=label_type(joined.shape)
+        )
         areas = np.bincount(labels[inside > 0], minlength=n)[1:]  # the mask's own pixels per part
         order = np.argsort(-areas)
         largest = areas[order[0]]

@@ -524,6 +524,11 @@ class MotionEstimator:
             min_inlier_ratio=s.min_inlier_ratio,
             weights=background,
             min_inliers=20 if suffix else 40,
+            # Where the long fit is hard (parallax over several frames, a large object) its inlier
+            # ratio is mostly below min_inlier_ratio, and an unreliable long fit is not used while
+            # the short one is reliable. 100 iterations still find a 0.3-inlier fit 55 % of the
+            # time (0.4: 93 %); easy fits stop long before.
+            max_iterations=100 if suffix else 500,
         )
         planes = [fit.transform]
         if s.second_plane:
