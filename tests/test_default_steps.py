@@ -52,7 +52,7 @@ def test_reset_gives_a_fresh_state_object():
     assert (
         new.frames is not old.frames and new.evidence is not old.evidence and new.tracker is not old.tracker
     )
-    assert not new.frames.working and not new.frames.fine and not new.transforms and new.last_mask is None
+    assert not new.frames.working and not new.transforms and new.last_mask is None
     assert new.evidence.evidence is None and not new.tracker.tracks
     # The old state is left as it was (nothing shares it).
     assert old.frames.working and old.tracker.tracks
@@ -94,7 +94,7 @@ def test_steps_hand_each_other_typed_values_and_compose_to_the_detector():
             continue
         assert isinstance(prepared, steps.WorkingFrames)
         assert prepared.gray.shape == prepared.size[::-1] and prepared.bgr.shape[:2] == prepared.size[::-1]
-        motion = estimator.estimate(prepared, state, settings.motion, settings.frame, timings)
+        motion = estimator.estimate(prepared, state, settings.motion, timings)
         assert isinstance(motion, steps.FrameMotion) and isinstance(motion.short, steps.BaselineMotion)
         assert motion.short.gap == 1
         assert motion.short.residual.shape == prepared.size[::-1] + (2,)
@@ -134,7 +134,7 @@ def test_steps_hand_each_other_typed_values_and_compose_to_the_detector():
 
 def test_the_first_frame_only_keeps_the_frame():
     settings = DefaultSettings()
-    for size, fine in (((320, 180), []), ((640, 360), [0])):
+    for size in ((320, 180), (640, 360)):
         state = steps.SequenceState.fresh(settings.evidence, settings.tracking)
         image = make_sequence(1, size=size, motion="pan", seed=1).frames[0]
         frame = FrameInput(0, image, cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
@@ -149,8 +149,7 @@ def test_the_first_frame_only_keeps_the_frame():
             )
             is None
         )
-        # 320 px wide: the flow is not 1.4x finer than the 256 px working size, so it runs at that size.
-        assert list(state.frames.working) == [0] and list(state.frames.fine) == fine
+        assert list(state.frames.working) == [0]
         assert state.frames.working[0].shape == (144, 256)
 
 

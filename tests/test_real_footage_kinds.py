@@ -168,7 +168,7 @@ def test_a_120_px_per_frame_pan_keeps_the_object():
 
 def test_working_scale_follows_the_frame_and_min_object():
     from motionscope.motion.settings import FrameSettings
-    from motionscope.motion.steps import flow_size, working_size
+    from motionscope.motion.steps import working_size
 
     s = FrameSettings(min_object=12)
     assert working_size((720, 1280), s) == (427, 240)  # 12-px objects are 4 working px
@@ -178,7 +178,6 @@ def test_working_scale_follows_the_frame_and_min_object():
     assert working_size((720, 1280), FrameSettings(min_object=24))[0] == 256
     assert working_size((720, 1280), FrameSettings(min_object=0))[0] == 256  # fixed, as before
     assert working_size((100, 160), s)[0] == 160  # never wider than the frame
-    assert flow_size((720, 1280), (427, 240), s) == (713, 401)
 
 
 def test_boxes_fitted_to_the_mask_keep_a_bounded_rim_and_split_parts():

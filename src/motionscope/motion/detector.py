@@ -5,10 +5,10 @@ settings group of :mod:`motionscope.motion.settings`, and the sequence's state i
 :class:`~motionscope.motion.steps.SequenceState`). The working size is ``work_width`` px; the mask is
 upsampled at the end.
 
-1. prepare frames (``frame``): reduced to the working and flow sizes, dark frames equalised (thesis 3.1,
+1. prepare frames (``frame``): reduced to the working size, dark frames equalised (thesis 3.1,
    :func:`motionscope.contrast.auto_contrast`);
-2. estimate motion (``motion``): DIS optical flow current -> reference at ``flow_width`` (finer than the
-   working size), after pre-warping the reference with the predicted camera motion
+2. estimate motion (``motion``): DIS optical flow current -> reference at the working size (its finest
+   pyramid level ``flow_finest_scale``), after pre-warping the reference with the predicted camera motion
    (:mod:`motionscope.motion.flow`); a robust homography fitted to grid samples of the flow, last
    frame's objects left out (:mod:`motionscope.motion.camera`); ``reliable`` is False when too few
    samples agree or the matrix is implausible. The same against a second, long baseline (``long_gap``
@@ -116,7 +116,7 @@ class DefaultDetector:
     def __init__(self, settings: DefaultSettings | None = None) -> None:
         self.settings = settings or DefaultSettings()
         s = self.settings
-        for key in ("flow_preset", "flow_preset_coarse", "aux_flow_preset", "back_flow_preset"):
+        for key in ("flow_preset", "aux_flow_preset", "back_flow_preset"):
             if getattr(s, key) not in DIS_PRESETS:
                 raise ValueError(f"{key} must be one of {sorted(DIS_PRESETS)}")
         if s.camera_method not in HOMOGRAPHY_METHODS:
@@ -178,7 +178,7 @@ class DefaultDetector:
         if frames is None:
             return DetectorOutput(mask=np.zeros(current.gray.shape, np.uint8), timings_ms=timings)
 
-        motion = self.motion.estimate(frames, state, s.motion, s.frame, timings)  # times flow, camera
+        motion = self.motion.estimate(frames, state, s.motion, timings)  # times flow, camera
         t1 = time.perf_counter()
         evidence = accumulate_evidence(motion, frames, s.evidence, state.evidence, timings)
         found = find_regions(evidence, frames, s.regions)

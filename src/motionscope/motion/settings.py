@@ -25,8 +25,8 @@ class FrameSettings:
     frame width times ``object_work_px / min_object`` (an object of ``min_object`` frame px is then
     ``object_work_px`` working px, about the least the flow, the 3x3 opening of the motion mask and
     the region size limit let through), clipped to [``work_width``, ``max_work_width``] and to the
-    frame (:func:`~motionscope.motion.steps.working_size`). The flow is computed ``flow_factor``
-    times finer (at least ``flow_width``, at most the frame).
+    frame (:func:`~motionscope.motion.steps.working_size`). The flow is computed at the working size
+    (:attr:`MotionSettings.flow_finest_scale`).
 
     Attributes
     ----------
@@ -45,12 +45,6 @@ class FrameSettings:
     max_work_width : int
         Largest working width, px (bounds the cost on large frames; reach beyond it needs a smaller
         ``min_object`` on a cropped or ``--resize``d input).
-    flow_width : int
-        Smallest width the short-baseline optical flow is computed at (finer than the working size
-        gives sharper object boundaries); below 1.4x the working width the flow uses the working size.
-    flow_factor : float
-        The short-baseline flow is computed at this many times the working width (at least
-        ``flow_width``, at most the frame width).
     contrast : bool
         Equalise dark frames before the flow.
     duplicate_level : float
@@ -64,8 +58,6 @@ class FrameSettings:
     min_object: float = 16.0
     object_work_px: float = 4.0
     max_work_width: int = 640
-    flow_width: int = 427
-    flow_factor: float = 1.67
     contrast: bool = True
     duplicate_level: float = 0.5
 
@@ -78,15 +70,15 @@ class MotionSettings:
     Attributes
     ----------
     flow_preset : str
-        DIS preset: ultrafast, fast or medium.
-    flow_preset_coarse : str
-        DIS preset of the short-baseline flow when the frame is too small for a flow at least 1.4x
-        finer than the working size: the better preset makes up for the missing resolution.
+        DIS preset of the short-baseline flow: ultrafast, fast or medium.
+    flow_finest_scale : int
+        Finest pyramid level of the short-baseline flow (0 = the working size, 1 = half of it, ...).
+        DIS never looks at images finer than this level and upsamples its flow from there: level 1 at
+        the working size replaces a flow at 1.67x the working size and level 2 (the preset's), which
+        saw a coarser image (107x60 against 128x72 at 854x480) and needed its own pyramid and a
+        second pre-warp (docs/default_profile.md).
     aux_flow_preset : str
-        DIS preset of the long-baseline flow.
-    long_flow_fine : bool
-        Compute the long-baseline flow at ``flow_width`` too (else at the working size: cheaper; slow
-        objects do not need sharp boundaries to be found).
+        DIS preset of the long-baseline flow (at the working size, the preset's finest level).
     back_flow_preset : str
         DIS preset of the backward flow of the occlusion check.
     camera_method : str
@@ -113,9 +105,8 @@ class MotionSettings:
     """
 
     flow_preset: str = "ultrafast"
-    flow_preset_coarse: str = "fast"
+    flow_finest_scale: int = 1
     aux_flow_preset: str = "ultrafast"
-    long_flow_fine: bool = False
     back_flow_preset: str = "fast"
     occlusion_check: bool = False
     prewarp: bool = True
@@ -389,11 +380,10 @@ class DefaultSettings:
     Attributes
     ----------
     frame : FrameSettings
-        ``work_width``, ``min_object``, ``object_work_px``, ``max_work_width``, ``flow_width``,
-        ``flow_factor``, ``contrast``, ``duplicate_level``.
+        ``work_width``, ``min_object``, ``object_work_px``, ``max_work_width``, ``contrast``,
+        ``duplicate_level``.
     motion : MotionSettings
-        ``flow_preset``, ``flow_preset_coarse``, ``aux_flow_preset``, ``long_flow_fine``,
-        ``back_flow_preset``, ``occlusion_check``, ``prewarp``, ``long_gap``, ``camera_method``,
+        ``flow_preset``, ``flow_finest_scale``, ``aux_flow_preset``, ``back_flow_preset``, ``occlusion_check``, ``prewarp``, ``long_gap``, ``camera_method``,
         ``camera_threshold``, ``sample_step``, ``min_inlier_ratio``, ``second_plane``.
     evidence : EvidenceSettings
         ``noise_floor``, ``z_low``, ``z_high``, ``texture_contrast``, ``photometric``,

@@ -37,9 +37,7 @@ from .camera import (
     CameraFit,
     fit_camera_homography,
     fit_second_plane,
-    is_identity,
     residual_flow_planes,
-    scale_transform,
 )
 from .evidence import (
     EvidenceAccumulator,
@@ -74,8 +72,6 @@ class FrameStore:
     def __init__(self) -> None:
         #: Frame index -> working-size gray frame.
         self.working: dict[int, np.ndarray] = {}
-        #: Frame index -> flow-size gray frame (only when the flow is finer than the working size).
-        self.fine: dict[int, np.ndarray] = {}
 
     def working_gray(
         self,
@@ -94,17 +90,6 @@ class FrameStore:
         else:
             small = shrink(frame.gray, size)
         return _remember(self.working, frame.index, small, contrast, keep)
-
-    def fine_gray(
-        self, frame_index: int, gray: np.ndarray | None, size: tuple[int, int], contrast: bool, keep: int
-    ) -> np.ndarray | None:
-        """Flow-size gray frame of ``frame_index``, shrunk from ``gray`` unless kept (None: not kept)."""
-        cached = self.fine.get(frame_index)
-        if cached is not None and cached.shape[::-1] == size:
-            return cached
-        if gray is None:
-            return None
-        return _remember(self.fine, frame_index, shrink(gray, size), contrast, keep)
 
 
 def _remember(cache: dict, index: int, small: np.ndarray, contrast: bool, keep: int) -> np.ndarray:
@@ -205,20 +190,6 @@ def working_size(shape: tuple[int, int], settings: FrameSettings) -> tuple[int, 
     return ww, max(8, int(round(h * ww / w)))
 
 
-def flow_size(
-    shape: tuple[int, int], work: tuple[int, int], settings: FrameSettings
-) -> tuple[int, int] | None:
-    """Size the short-baseline flow is computed at, or ``None`` when it is the working size.
-
-    ``flow_factor`` times the working width, at least ``flow_width``, at most the frame's width.
-    """
-    h, w = shape
-    fw = min(w, max(int(settings.flow_width), int(settings.flow_factor * work[0])))
-    if fw < 1.4 * work[0]:
-        return None  # a marginally finer flow is not worth a second image pyramid
-    return fw, max(8, int(round(h * fw / w)))
-
-
 def smallest_object_px(shape: tuple[int, int], size: tuple[int, int], settings: FrameSettings) -> float:
     """Working px of an object of ``min_object`` frame px at working ``size`` (0 when not set)."""
     if settings.min_object <= 0:
@@ -251,10 +222,6 @@ class WorkingFrames:
         Working-size gray frames (contrast-corrected).
     bgr : ndarray or None
         Working-size colour frame (None when no step needs colour).
-    fine_size : (w, h) or None
-        Size of the finer short-baseline flow (None: the working size).
-    fine : (ndarray, ndarray) or None
-        Current and reference gray at ``fine_size``.
     object_px : float
         Working px of the smallest object asked for (``min_object``; 0 = not set).
     """
@@ -266,8 +233,6 @@ class WorkingFrames:
     gray: np.ndarray
     reference_gray: np.ndarray
     bgr: np.ndarray | None
-    fine_size: tuple[int, int] | None
-    fine: tuple[np.ndarray, np.ndarray] | None
     object_px: float = 0.0
 
     @property
@@ -288,7 +253,7 @@ def prepare_frames(
     colour: bool,
     keep: int,
 ) -> WorkingFrames | None:
-    """Reduce ``current`` (and ``reference``) to the working and flow sizes, keeping them in ``store``.
+    """Reduce ``current`` (and ``reference``) to the working size, keeping them in ``store``.
 
     Parameters
     ----------
@@ -312,17 +277,9 @@ def prepare_frames(
     bgr_small = shrink(current.bgr, size) if colour else None
     c = settings.contrast
     cur_small = store.working_gray(current, size, c, keep, bgr_small)
-    fine_size = flow_size((h, w), size, settings)
     if reference is None:
-        if fine_size is not None:
-            store.fine_gray(current.index, current.gray, fine_size, c, keep)
         return None
     ref_small = store.working_gray(reference, size, c, keep)
-    fine = None
-    if fine_size is not None:
-        cur_fine = store.fine_gray(current.index, current.gray, fine_size, c, keep)
-        ref_fine = store.fine_gray(reference.index, reference.gray, fine_size, c, keep)
-        fine = (cur_fine, ref_fine)
     return WorkingFrames(
         index=current.index,
         reference_index=reference.index,
@@ -331,8 +288,6 @@ def prepare_frames(
         gray=cur_small,
         reference_gray=ref_small,
         bgr=bgr_small,
-        fine_size=fine_size,
-        fine=fine,
         object_px=smallest_object_px((h, w), size, settings),
     )
 
@@ -395,9 +350,7 @@ class MotionEstimator:
 
     def __init__(self, settings: MotionSettings) -> None:
         s = settings
-        self.flow: FlowEngine = DenseFlow(s.flow_preset)
-        # Used when the frame is too small for a finer flow size (see ``flow_preset_coarse``).
-        self.flow_coarse: FlowEngine = DenseFlow(s.flow_preset_coarse)
+        self.flow: FlowEngine = DenseFlow(s.flow_preset, finest_scale=s.flow_finest_scale)
         self.flow_long: FlowEngine = DenseFlow(s.aux_flow_preset)
         # The backward flow only has to say where a round trip fails: the cheapest preset does.
         self.flow_back: FlowEngine = DenseFlow(s.back_flow_preset)
@@ -407,7 +360,6 @@ class MotionEstimator:
         frames: WorkingFrames,
         state: SequenceState,
         settings: MotionSettings,
-        frame_settings: FrameSettings,
         timings: dict[str, float],
     ) -> FrameMotion:
         """Both baselines of ``frames``; records the short fit's transform in ``state.transforms``."""
@@ -423,14 +375,13 @@ class MotionEstimator:
         predicted = previous[1] if previous is not None and previous[0] == gap else None
         short = self.baseline(
             s,
-            self.flow if frames.fine is not None else self.flow_coarse,
+            self.flow,
             frames.gray,
             frames.reference_gray,
             predicted=predicted,
             background=background,
             timings=timings,
             suffix="",
-            flow_pair=frames.fine,
             gap=gap,
         )
         state.transforms[frames.index] = (gap, short.fit.transform)
@@ -439,13 +390,6 @@ class MotionEstimator:
         long = None
         if long_ref is not None:
             long_index, long_small = long_ref
-            long_pair = None
-            if frames.fine is not None and s.long_flow_fine:
-                keep = history_length(s)
-                long_fine = state.frames.fine_gray(
-                    long_index, None, frames.fine_size, frame_settings.contrast, keep
-                )
-                long_pair = (frames.fine[0], long_fine)
             long = self.baseline(
                 s,
                 self.flow_long,
@@ -455,7 +399,6 @@ class MotionEstimator:
                 background=background,
                 timings=timings,
                 suffix="_long",
-                flow_pair=long_pair,
                 gap=frames.index - long_index,
             )
         return FrameMotion(short=short, long=long)
@@ -470,7 +413,6 @@ class MotionEstimator:
         background: np.ndarray | None,
         timings: dict[str, float],
         suffix: str,
-        flow_pair: tuple[np.ndarray, np.ndarray] | None,
         gap: int,
     ) -> BaselineMotion:
         """Flow, camera fit and residual for one frame pair.
@@ -495,25 +437,7 @@ class MotionEstimator:
             cv2.fillConvexPoly(seen, np.round(projected).astype(np.int32), 1)
         else:
             ref_used, predicted = ref_small, np.eye(3)
-        if flow_pair is None:
-            flow = flow_engine.compute(cur_small, ref_used)
-        else:
-            # Flow at a finer size (sharper object boundaries), everything else at the working size.
-            cur_fine, ref_fine = flow_pair
-            fh, fw = cur_fine.shape
-            fx, fy = fw / ww, fh / wh
-            if not is_identity(predicted):
-                ref_fine = cv2.warpPerspective(
-                    ref_fine,
-                    scale_transform(predicted, fx, fy),
-                    (fw, fh),
-                    flags=cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_REPLICATE,
-                )
-            fine = flow_engine.compute(cur_fine, ref_fine)
-            flow = cv2.resize(fine, (ww, wh), interpolation=cv2.INTER_LINEAR)
-            flow[..., 0] *= np.float32(1.0 / fx)
-            flow[..., 1] *= np.float32(1.0 / fy)
+        flow = flow_engine.compute(cur_small, ref_used)
         t1 = time.perf_counter()
         fit = fit_camera_homography(
             # The long baseline only corrects a chained prediction: half as many samples suffice.

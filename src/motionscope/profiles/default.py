@@ -29,7 +29,7 @@ def _validate(settings: Settings) -> None:
 
     if settings.work_width < 32:
         raise OptionError(f"--set work_width: must be at least 32, got {settings.work_width}")
-    for key in ("flow_preset", "flow_preset_coarse", "aux_flow_preset", "back_flow_preset"):
+    for key in ("flow_preset", "aux_flow_preset", "back_flow_preset"):
         if getattr(settings, key) not in DIS_PRESETS:
             raise OptionError(f"--set {key}: choose one of {', '.join(sorted(DIS_PRESETS))}")
     if settings.camera_method not in HOMOGRAPHY_METHODS:
@@ -44,8 +44,8 @@ def _validate(settings: Settings) -> None:
         raise OptionError("--set long_gap and max_misses must be >= 0, min_hits >= 1")
     if settings.min_object < 0 or settings.object_work_px <= 0 or settings.max_work_width < 32:
         raise OptionError("--set min_object must be >= 0, object_work_px > 0 and max_work_width >= 32")
-    if settings.flow_factor <= 0 or settings.duplicate_level < 0:
-        raise OptionError("--set flow_factor must be > 0 and duplicate_level >= 0")
+    if not 0 <= settings.flow_finest_scale <= 4 or settings.duplicate_level < 0:
+        raise OptionError("--set flow_finest_scale must be in 0..4 and duplicate_level >= 0")
     if settings.colour_bins < 2 or settings.colour_bins > 32:
         raise OptionError(f"--set colour_bins: must be in 2..32, got {settings.colour_bins}")
 
