@@ -232,9 +232,10 @@ def test_long_baseline_gate_passes_steady_motion_not_trails():
 
 
 def test_slow_object_on_a_still_camera_found_by_the_long_baseline():
-    # 1.8 px/frame (1.44 at the working size): too little for the short baseline's absolute gate,
+    # 1.0 px/frame (0.8 at the working size): too little for the short baseline's absolute gate,
     # plain over the long one (3 frames), and steady, so the velocity-consistency gate lets it through.
-    objects = [SyntheticObject(centre=(120, 120), size=(60, 50), velocity=(1.8, 0.0))]
+    # (At 1.8 px/frame the short baseline alone finds it since its flow works on a 128-px image, not 64.)
+    objects = [SyntheticObject(centre=(120, 120), size=(60, 50), velocity=(1.0, 0.0))]
     seq = make_sequence(16, size=(320, 240), motion="static", objects=objects, seed=7)
 
     def found(settings):
