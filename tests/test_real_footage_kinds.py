@@ -153,9 +153,9 @@ def test_two_objects_a_few_pixels_apart_give_two_boxes():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="a 120 px/frame pan is beyond the flow's reach from a still start (DIS at the working "
-    "scale finds ~1/4 of the working width at most, and the constant-velocity prediction needs a "
-    "good first fit): the camera fit fails and the object is not found",
+    reason="the camera fit is right from the third frame (120 px), but the object moves 126 px a "
+    "frame against the background, more than its width: the pre-warped flow cannot follow it and the "
+    "background it uncovers trails it as wide as itself (found at 10 and 30 px/frame pans, not at 90)",
 )
 def test_a_120_px_per_frame_pan_keeps_the_object():
     frames, truth = _render((960, 540), 14, pan=120.0, objects=[((420, 220), (90, 90), (6.0, 0.0))], seed=15)
