@@ -328,6 +328,8 @@ def test_profile_builds_and_rejects_bad_settings():
         build_detector("default", {"flow_preset": "slowest"})
     with pytest.raises(OptionError):
         build_detector("default", {"evidence_keep": "1.5"})
+    with pytest.raises(OptionError, match="shadow_low"):
+        build_detector("default", {"shadow_low": "0.95"})  # above shadow_high
 
 
 def _data_dir() -> Path | None:

@@ -36,7 +36,8 @@ upsampled at the end.
    (``component_level``; the best part inside each reported box is kept, hence after tracking), and the
    score is interpolated to full size and thresholded there. None of the mask steps changes the boxes;
 8. fit the boxes (``boxes_from_mask``, after tracking: the tracker's state keeps the evidence boxes):
-   each reported box becomes the bounding box of the reported mask inside it, and with
+   each reported box becomes the bounding box of the reported mask inside it, less the box's cast
+   shadow (``cut_shadows``, :mod:`motionscope.motion.shadows`), and with
    ``split_parts`` each separate part of that mask its own box
    (:func:`~motionscope.motion.regions.fit_boxes_to_mask`).
 
@@ -70,6 +71,7 @@ from .settings import (
     RegionSettings,
     TrackSettings,
 )
+from .shadows import cut_shadows_from_mask
 from .steps import (
     FoundRegions,
     MotionEstimator,
@@ -206,7 +208,14 @@ class DefaultDetector:
         mask = report_mask(score, evidence.accumulated, tracked.boxes, frames.full_size, s.mask)
         detections = tracked.detections
         if s.regions.boxes_from_mask and detections:
-            detections = boxes_from_mask(detections, mask, frames, s.regions, short.residual)
+            box_mask = mask
+            if s.regions.cut_shadows:
+                r = s.regions
+                boxes = [d.box for d in detections]
+                box_mask = cut_shadows_from_mask(
+                    mask, current.bgr, boxes, r.shadow_low, r.shadow_high, r.shadow_chroma
+                )
+            detections = boxes_from_mask(detections, box_mask, frames, s.regions, short.residual)
         camera = camera_motion(short.fit, frames)
         timings["upsample"] = (time.perf_counter() - t5) * 1000
         field = MotionField(

@@ -220,6 +220,14 @@ class RegionSettings:
         by more than ``split_motion_px`` working px and ``split_motion_fraction`` of the larger of the
         two: the parts of one object move together (a paraglider and its wing), neighbours seldom do.
         ``split_motion_px`` < 0 = split by the gap alone.
+    cut_shadows : bool
+        The boxes are fitted to the mask without each box's cast shadow
+        (:func:`~motionscope.motion.shadows.cut_shadows_from_mask`): mask pixels that are the ground
+        around the box darkened (brightness ratio in ``[shadow_low, shadow_high]``) with its colour
+        (chromaticity within ``shadow_chroma``) and its grain. Measured on a crop of the frame around
+        the box (a drone's car and its shadow are a few working px). The reported mask keeps the
+        shadow (a cut mask lost dark grey object parts inside the boxes).
+    shadow_low, shadow_high, shadow_chroma : float
     """
 
     mask_threshold: float = 0.35
@@ -237,6 +245,10 @@ class RegionSettings:
     split_min_fraction: float = 0.0
     split_motion_px: float = 1.0
     split_motion_fraction: float = 0.3
+    cut_shadows: bool = True
+    shadow_low: float = 0.35
+    shadow_high: float = 0.9
+    shadow_chroma: float = 0.08
 
 
 @dataclass
@@ -393,7 +405,8 @@ class DefaultSettings:
     regions : RegionSettings
         ``mask_threshold``, ``min_area_frac``, ``merge_frac``, ``colour_fill``, ``colour_weight``,
         ``colour_bins``, ``tighten_boxes``, ``core_level``, ``core_rim_weight``, ``boxes_from_mask``,
-        ``mask_box_rim``, ``split_parts``, ``split_min_fraction``, ``split_motion_px``, ``split_motion_fraction``.
+        ``mask_box_rim``, ``split_parts``, ``split_min_fraction``, ``split_motion_px``, ``split_motion_fraction``,
+        ``cut_shadows``, ``shadow_low``, ``shadow_high``, ``shadow_chroma``.
     mask : MaskSettings
         ``colour_threshold``, ``clip_mask_to_boxes``, ``mask_hug``, ``hug_weight``, ``hug_bins``,
         ``hug_bands``, ``hug_radius``, ``hug_threshold``, ``mask_core_level``, ``hug_relative``,

@@ -46,6 +46,8 @@ def _validate(settings: Settings) -> None:
         raise OptionError("--set min_object must be >= 0, object_work_px > 0 and max_work_width >= 32")
     if not 0 <= settings.flow_finest_scale <= 4 or settings.duplicate_level < 0:
         raise OptionError("--set flow_finest_scale must be in 0..4 and duplicate_level >= 0")
+    if not 0.0 < settings.shadow_low < settings.shadow_high <= 1.0 or settings.shadow_chroma < 0:
+        raise OptionError("--set shadow_low/shadow_high must satisfy 0 < low < high <= 1, shadow_chroma >= 0")
     if settings.colour_bins < 2 or settings.colour_bins > 32:
         raise OptionError(f"--set colour_bins: must be in 2..32, got {settings.colour_bins}")
 
