@@ -33,8 +33,8 @@ import numpy as np
 CROP_SIDE = 160
 #: A shadow pixel's texture may be this many times the ground's, times its brightness ratio ...
 TEXTURE_FACTOR = 2.0
-#: ... plus this (gradient magnitude, 0-255 grey units): the ground's grain is noisy near zero.
-TEXTURE_SLACK = 8.0
+#: ... plus this (grey levels, about the sensor noise): smooth ground has almost no detail to scale.
+TEXTURE_SLACK = 2.0
 #: Share of a box's mask pixels that must be left for the shadow to be cut.
 MIN_KEPT = 0.3
 #: Parts of what is left smaller than this share of its largest part are shadow specks.
@@ -44,11 +44,14 @@ MIN_GROUND_PIXELS = 20
 
 
 def _texture(gray: np.ndarray) -> np.ndarray:
-    """Gradient magnitude (Sobel), averaged over 3x3."""
+    """Local detail: ``|gray - its 5x5 mean|``, averaged over 3x3 (grey levels).
+
+    A high-pass, not a gradient: a soft shadow's edge is a smooth ramp of brightness (a gradient of
+    a few grey levels per pixel over its width), not detail, while the ground's grain and an object's
+    own edges are.
+    """
     g = gray.astype(np.float32)
-    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0)
-    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1)
-    return cv2.blur(cv2.magnitude(gx, gy), (3, 3))
+    return cv2.blur(cv2.absdiff(g, cv2.blur(g, (5, 5))), (3, 3))
 
 
 def _masked_median(image: np.ndarray, where: np.ndarray, count: int) -> float:
@@ -96,25 +99,32 @@ def cast_shadow(
         return None
     where = ground.view(np.uint8)
     ground_colour = np.array([_masked_median(c, where, count) for c in cv2.split(bgr)], np.float32) + 1.0
-    img = bgr.astype(np.float32) + 1.0  # no division by zero on black pixels
+    # The tests only concern the box: computed on it (and a 3 px margin for the detail measure).
+    rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
+    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    box = (slice(r0, r1), slice(c0, c1))
+    img = bgr[box].astype(np.float32) + 1.0  # no division by zero on black pixels
     channels = [img[..., k] for k in range(3)]  # per channel: numpy reduces a last axis of 3 slowly
-    ratio = sum(c / g for c, g in zip(channels, ground_colour, strict=True)) / 3.0
     total = channels[0] + channels[1] + channels[2]
+    # Brightness ratio of the channel sums: where the chromaticity matches (the test below) every
+    # channel's ratio is about the same.
+    ratio = total / float(ground_colour.sum())
     ground_chroma = ground_colour / ground_colour.sum()
     chroma_diff = np.abs(channels[0] / total - ground_chroma[0])
     for c, g in zip(channels[1:], ground_chroma[1:], strict=True):
         chroma_diff = np.maximum(chroma_diff, np.abs(c / total - g))
+    shadow = np.zeros(mask.shape, bool)
+    coloured = mask[box] & (ratio >= low) & (ratio <= high) & (chroma_diff <= chroma)
+    if not coloured.any():
+        return shadow
     texture = _texture(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
     ground_texture = _masked_median(texture, where, count)  # the ground's texture is far below 255
     texture_limit = TEXTURE_FACTOR * ground_texture * np.maximum(ratio, 0.3) + TEXTURE_SLACK
-    return (
-        mask
-        & inside
-        & (ratio >= low)
-        & (ratio <= high)
-        & (chroma_diff <= chroma)
-        & (texture <= texture_limit)
-    )
+    smooth = (coloured & (texture[box] <= texture_limit)).view(np.uint8)
+    # The detail measure sees a crisp shadow's own edge up to 3 px away (5x5 mean, 3x3 average):
+    # shadow-coloured pixels that close to smooth shadow are shadow too.
+    shadow[box] = coloured & cv2.dilate(smooth, np.ones((7, 7), np.uint8)).view(bool)
+    return shadow
 
 
 def _without_specks(kept: np.ndarray, shadow: np.ndarray) -> np.ndarray:
