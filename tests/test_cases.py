@@ -100,6 +100,26 @@ def test_learned_evidence_dominates_when_present(case_base):
     assert decision.label == "animal" and "learned-animal" in decision.why
 
 
+def test_a_tall_box_the_detector_calls_a_vehicle_is_a_car_seen_from_above(case_base):
+    # A drone's car driving up the frame: its tight box is as tall as a standing person's.
+    det = Detection(box=(180, 120, 205, 160))  # 25 x 40, aspect 1.6
+    top_down = _scene(top="building", middle="building", bottom="building")
+
+    def decide(learned):
+        f = detection_features(det, (W, H), CameraMotion(shift=2.0), None, top_down, "outdoor", learned)
+        f["track_aspect"] = 1.6
+        return evaluate_cases(case_base, f)
+
+    shape_only = decide(None)
+    assert shape_only.label == "person" and "tall-over-track" in shape_only.why
+    car = decide({"person": 0.0, "vehicle": 0.5, "animal": 0.0, "other": 0.3})
+    assert car.label == "vehicle" and "learned-vehicle" in car.why
+    assert not any(name in ("tall-narrow-shape", "tall-over-track") for name, _, _ in car.fired)
+    # The detector sees a person on the "vehicle" too (a surfer on a board): not a vehicle.
+    surfer = decide({"person": 0.3, "vehicle": 0.5, "animal": 0.0, "other": 0.0})
+    assert surfer.label == "person"
+
+
 def test_label_scores_are_normalised(case_base):
     decision, _ = _decide(case_base, Detection(box=(10, 10, 50, 50)), _scene())
     assert set(decision.scores) == {"person", "vehicle", "animal", "other"}
