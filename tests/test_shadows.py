@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import pytest
 
 from motionscope.detector import FrameInput
 from motionscope.motion.detector import DefaultDetector, DefaultSettings
@@ -99,3 +100,21 @@ def test_a_moving_object_under_a_panning_camera_is_boxed_without_its_shadow():
     with_cut = _moving_object_with_shadow(cut=True)
     assert with_cut >= 0.75
     assert _moving_object_with_shadow(cut=False) < with_cut  # it is the cut that makes the box tight
+
+
+def test_a_tracks_cut_is_measured_every_other_frame_and_carried_between():
+    from motionscope.motion.shadows import TrackShadowCuts
+
+    frame, mask = _scene(np.random.default_rng(5))
+    box = (80.0, 60.0, 140.0, 100.0)
+    cuts = TrackShadowCuts(every=2)
+    measured = shadow_free_box(mask, frame, box)
+    assert cuts.free_boxes(mask, frame, [box], [5], 0) == [measured]  # first sight: measured
+    assert cuts.free_boxes(mask, frame, [box], [5], 1) == [measured]  # track 5's turn on odd frames
+    # Frame 2 is not its turn: the insets move with its box and the image is not looked at.
+    blank = np.full_like(frame, 120)
+    moved = (90.0, 60.0, 150.0, 100.0)
+    (carried,) = cuts.free_boxes(mask, blank, [moved], [5], 2)
+    assert carried == pytest.approx((measured[0] + 10, measured[1], measured[2] + 10, measured[3]))
+    assert cuts.free_boxes(mask, blank, [moved], [5], 3) == [None]  # measured again: nothing to cut
+    assert cuts.free_boxes(mask, blank, [box], [None], 4) == [None]  # no track: measured every frame

@@ -71,7 +71,7 @@ from .settings import (
     RegionSettings,
     TrackSettings,
 )
-from .shadows import cut_shadows_from_mask
+from .shadows import mask_within
 from .steps import (
     FoundRegions,
     MotionEstimator,
@@ -212,9 +212,11 @@ class DefaultDetector:
             if s.regions.cut_shadows:
                 r = s.regions
                 boxes = [d.box for d in detections]
-                box_mask = cut_shadows_from_mask(
-                    mask, current.bgr, boxes, r.shadow_low, r.shadow_high, r.shadow_chroma
+                ids = [d.track_id for d in detections]
+                free = state.shadow_cuts.free_boxes(
+                    mask, current.bgr, boxes, ids, current.index, r.shadow_low, r.shadow_high, r.shadow_chroma
                 )
+                box_mask = mask_within(mask, boxes, free)
             detections = boxes_from_mask(detections, box_mask, frames, s.regions, short.residual)
         camera = camera_motion(short.fit, frames)
         timings["upsample"] = (time.perf_counter() - t5) * 1000

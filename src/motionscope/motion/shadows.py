@@ -221,10 +221,35 @@ def shadow_free_box(
     )
 
 
+Box = tuple[float, float, float, float]
+
+
+def mask_within(mask: np.ndarray, boxes: Sequence[Box], free: Sequence[Box | None]) -> np.ndarray:
+    """``mask`` with each box's pixels outside its shadow-free box ``free`` cleared (None: kept).
+
+    Returns ``mask`` itself when there is nothing to clear, else a changed copy.
+    """
+    out = mask
+    h, w = mask.shape[:2]
+    for box, kept_box in zip(boxes, free, strict=True):
+        if kept_box is None:
+            continue
+        if out is mask:
+            out = mask.copy()
+        x1, y1 = max(int(np.floor(box[0])), 0), max(int(np.floor(box[1])), 0)
+        x2, y2 = min(int(np.ceil(box[2])), w), min(int(np.ceil(box[3])), h)
+        fx1, fy1 = max(int(np.floor(kept_box[0])), x1), max(int(np.floor(kept_box[1])), y1)
+        fx2, fy2 = min(int(np.ceil(kept_box[2])), x2), min(int(np.ceil(kept_box[3])), y2)
+        kept = out[fy1:fy2, fx1:fx2].copy()
+        out[y1:y2, x1:x2] = 0
+        out[fy1:fy2, fx1:fx2] = kept
+    return out
+
+
 def cut_shadows_from_mask(
     mask: np.ndarray,
     bgr: np.ndarray,
-    boxes: Sequence[tuple[float, float, float, float]],
+    boxes: Sequence[Box],
     low: float = 0.35,
     high: float = 0.9,
     chroma: float = 0.08,
@@ -233,17 +258,66 @@ def cut_shadows_from_mask(
 
     Returns ``mask`` itself when no box has a shadow to cut, else a changed copy.
     """
-    out = mask
-    h, w = mask.shape[:2]
-    for box in boxes:
-        free = shadow_free_box(mask, bgr, box, low, high, chroma)
-        if free is None:
-            continue
-        if out is mask:
-            out = mask.copy()
-        x1, y1 = max(int(np.floor(box[0])), 0), max(int(np.floor(box[1])), 0)
-        x2, y2 = min(int(np.ceil(box[2])), w), min(int(np.ceil(box[3])), h)
-        kept = out[free[1] : free[3], free[0] : free[2]].copy()
-        out[y1:y2, x1:x2] = 0
-        out[free[1] : free[3], free[0] : free[2]] = kept
-    return out
+    return mask_within(mask, boxes, [shadow_free_box(mask, bgr, b, low, high, chroma) for b in boxes])
+
+
+class TrackShadowCuts:
+    """Each track's shadow cut measured every ``every`` frames and carried between, as insets.
+
+    A cast shadow keeps its place beside its object from frame to frame (the sun does not move), so
+    between measurements a track's box is cut by the same fractions of its width and height as when
+    it was last measured; tracks take turns (by id), so a frame measures about ``1/every`` of them.
+    Boxes without a track id are measured every frame.
+
+    Parameters
+    ----------
+    every : int
+        Frames between two measurements of a track (1 = every frame).
+    """
+
+    def __init__(self, every: int = 2) -> None:
+        self.every = max(1, int(every))
+        self._insets: dict[int, tuple[int, tuple[float, float, float, float] | None]] = {}
+
+    def free_boxes(
+        self,
+        mask: np.ndarray,
+        bgr: np.ndarray,
+        boxes: Sequence[Box],
+        track_ids: Sequence[int | None],
+        frame_index: int,
+        low: float = 0.35,
+        high: float = 0.9,
+        chroma: float = 0.08,
+    ) -> list[Box | None]:
+        """The shadow-free box of each box (:func:`shadow_free_box`, or the track's last insets)."""
+        out: list[Box | None] = []
+        for box, track_id in zip(boxes, track_ids, strict=True):
+            last = self._insets.get(track_id) if track_id is not None else None
+            due = last is None or frame_index - last[0] >= self.every
+            if track_id is not None and not due and (frame_index + track_id) % self.every:
+                out.append(_apply_insets(box, last[1]))
+                continue
+            free = shadow_free_box(mask, bgr, box, low, high, chroma)
+            if track_id is not None:
+                self._insets[track_id] = (frame_index, _insets(box, free))
+            out.append(free)
+        stale = [k for k, (f, _) in self._insets.items() if frame_index - f > 2 * self.every]
+        for k in stale:
+            del self._insets[k]
+        return out
+
+
+def _insets(box: Box, free: Box | None) -> tuple[float, float, float, float] | None:
+    """How much of ``box``'s width (height) ``free`` leaves out on each side."""
+    if free is None:
+        return None
+    w, h = max(box[2] - box[0], 1e-6), max(box[3] - box[1], 1e-6)
+    return ((free[0] - box[0]) / w, (free[1] - box[1]) / h, (box[2] - free[2]) / w, (box[3] - free[3]) / h)
+
+
+def _apply_insets(box: Box, insets: tuple[float, float, float, float] | None) -> Box | None:
+    if insets is None:
+        return None
+    w, h = box[2] - box[0], box[3] - box[1]
+    return (box[0] + insets[0] * w, box[1] + insets[1] * h, box[2] - insets[2] * w, box[3] - insets[3] * h)

@@ -58,6 +58,7 @@ from .settings import (
     RegionSettings,
     TrackSettings,
 )
+from .shadows import TrackShadowCuts
 
 # -- per-sequence state ------------------------------------------------------------------------------
 
@@ -130,6 +131,8 @@ class SequenceState:
     repeated : dict
         Index of a recent frame that repeated -> the distinct frame it repeated (its stand-in as a
         reference).
+    shadow_cuts : TrackShadowCuts
+        Each track's last cast-shadow cut (measured every other frame).
     """
 
     frames: FrameStore
@@ -140,6 +143,7 @@ class SequenceState:
     distinct: FrameInput | None = None
     distinct_output: object | None = None
     repeated: dict[int, FrameInput] = field(default_factory=dict)
+    shadow_cuts: TrackShadowCuts = field(default_factory=TrackShadowCuts)
 
     @classmethod
     def fresh(cls, evidence: EvidenceSettings, track: TrackSettings) -> SequenceState:
