@@ -225,8 +225,9 @@ class RegionSettings:
         (:func:`~motionscope.motion.shadows.cut_shadows_from_mask`): mask pixels that are the ground
         around the box darkened (brightness ratio in ``[shadow_low, shadow_high]``) with its colour
         (chromaticity within ``shadow_chroma``) and its grain. Measured on a crop of the frame around
-        the box (a drone's car and its shadow are a few working px). The reported mask keeps the
-        shadow (a cut mask lost dark grey object parts inside the boxes).
+        the box (a drone's car and its shadow are a few working px), for each track every other frame
+        (:class:`~motionscope.motion.shadows.TrackShadowCuts`). The reported mask keeps the shadow (a
+        cut mask lost dark grey object parts inside the boxes).
     shadow_low, shadow_high, shadow_chroma : float
     """
 

@@ -13,7 +13,8 @@ shadow where, against the median colour of that surrounding ground,
 - and it is no more textured than the ground is, scaled by that ratio (:data:`TEXTURE_FACTOR` times,
   plus :data:`TEXTURE_SLACK`): shadowed road keeps the road's grain, an object has its own edges.
 
-:func:`shadow_free_box` gives the box around the rest of the mask. The shadow is cut only when that
+:func:`shadow_free_box` gives the box around the rest of the mask; :class:`TrackShadowCuts` measures
+each track every other frame and carries its cut between. The shadow is cut only when that
 rest is at least :data:`MIN_KEPT` of the box's mask (a dark grey object on a grey road would otherwise
 vanish). Only boxes are cut, not the reported mask: cut masks lost dark grey object parts inside
 their boxes (DAVIS elephant and hike, J -0.07) while the boxes stayed the same. Each box is measured on
