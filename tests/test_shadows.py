@@ -8,7 +8,7 @@ import pytest
 
 from motionscope.detector import FrameInput
 from motionscope.motion.detector import DefaultDetector, DefaultSettings
-from motionscope.motion.shadows import cut_shadows_from_mask, shadow_free_box
+from motionscope.motion.shadows import mask_within, shadow_free_box
 from motionscope.motion.tracking import box_iou
 from motionscope.synthetic import textured_image
 
@@ -39,7 +39,7 @@ def test_a_cast_shadow_is_cut_from_the_box():
     box = shadow_free_box(mask, frame, (80, 60, 140, 100))
     assert box is not None
     assert box_iou(box, (80, 60, 110, 100)) >= 0.9
-    cut = cut_shadows_from_mask(mask, frame, [(80, 60, 140, 100)])
+    cut = mask_within(mask, [(80, 60, 140, 100)], [box])
     assert cut[60:100, 80:110].all() and not cut[60:100, 115:140].any()
     assert mask[60:100, 110:140].all()  # the input mask is not changed
 
@@ -52,7 +52,7 @@ def test_a_black_part_and_a_mask_without_a_lighter_rest_are_not_cut():
     frame = _road(160, 200, rng)
     frame[60:100, 80:140] = (frame[60:100, 80:140] * 0.6).astype(np.uint8)
     assert shadow_free_box(mask, frame, (80, 60, 140, 100)) is None
-    assert cut_shadows_from_mask(mask, frame, [(80, 60, 140, 100)]) is mask
+    assert mask_within(mask, [(80, 60, 140, 100)], [None]) is mask
 
 
 def test_a_dark_grey_object_with_its_own_edges_keeps_its_box():

@@ -222,7 +222,7 @@ class RegionSettings:
         ``split_motion_px`` < 0 = split by the gap alone.
     cut_shadows : bool
         The boxes are fitted to the mask without each box's cast shadow
-        (:func:`~motionscope.motion.shadows.cut_shadows_from_mask`): mask pixels that are the ground
+        (:func:`~motionscope.motion.shadows.shadow_free_box`): mask pixels that are the ground
         around the box darkened (brightness ratio in ``[shadow_low, shadow_high]``) with its colour
         (chromaticity within ``shadow_chroma``) and its grain. Measured on a crop of the frame around
         the box (a drone's car and its shadow are a few working px), for each track every other frame

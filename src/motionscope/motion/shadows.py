@@ -30,6 +30,10 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+Box = tuple[float, float, float, float]
+#: Share of a box's width or height cut from its left, top, right and bottom.
+Insets = tuple[float, float, float, float]
+
 #: Longest side (px) of the crop a box's shadow is measured on.
 CROP_SIDE = 160
 #: A shadow pixel's texture may be this many times the ground's, times its brightness ratio ...
@@ -100,7 +104,7 @@ def cast_shadow(
         return None
     where = ground.view(np.uint8)
     ground_colour = np.array([_masked_median(c, where, count) for c in cv2.split(bgr)], np.float32) + 1.0
-    # The tests only concern the box: computed on it (and a 3 px margin for the detail measure).
+    # The tests concern the box only (the detail measure needs the crop around it, and is cut to it).
     rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
     r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
     box = (slice(r0, r1), slice(c0, c1))
@@ -156,7 +160,7 @@ def _without_specks(kept: np.ndarray, shadow: np.ndarray) -> np.ndarray:
 def shadow_free_box(
     mask: np.ndarray,
     bgr: np.ndarray,
-    box: tuple[float, float, float, float],
+    box: Box,
     low: float = 0.35,
     high: float = 0.9,
     chroma: float = 0.08,
@@ -222,9 +226,6 @@ def shadow_free_box(
     )
 
 
-Box = tuple[float, float, float, float]
-
-
 def mask_within(mask: np.ndarray, boxes: Sequence[Box], free: Sequence[Box | None]) -> np.ndarray:
     """``mask`` with each box's pixels outside its shadow-free box ``free`` cleared (None: kept).
 
@@ -247,21 +248,6 @@ def mask_within(mask: np.ndarray, boxes: Sequence[Box], free: Sequence[Box | Non
     return out
 
 
-def cut_shadows_from_mask(
-    mask: np.ndarray,
-    bgr: np.ndarray,
-    boxes: Sequence[Box],
-    low: float = 0.35,
-    high: float = 0.9,
-    chroma: float = 0.08,
-) -> np.ndarray:
-    """``mask`` with each box's pixels outside its :func:`shadow_free_box` cleared, for fitting boxes.
-
-    Returns ``mask`` itself when no box has a shadow to cut, else a changed copy.
-    """
-    return mask_within(mask, boxes, [shadow_free_box(mask, bgr, b, low, high, chroma) for b in boxes])
-
-
 class TrackShadowCuts:
     """Each track's shadow cut measured every ``every`` frames and carried between, as insets.
 
@@ -278,7 +264,7 @@ class TrackShadowCuts:
 
     def __init__(self, every: int = 2) -> None:
         self.every = max(1, int(every))
-        self._insets: dict[int, tuple[int, tuple[float, float, float, float] | None]] = {}
+        self._insets: dict[int, tuple[int, Insets | None]] = {}
 
     def free_boxes(
         self,
@@ -309,7 +295,7 @@ class TrackShadowCuts:
         return out
 
 
-def _insets(box: Box, free: Box | None) -> tuple[float, float, float, float] | None:
+def _insets(box: Box, free: Box | None) -> Insets | None:
     """How much of ``box``'s width (height) ``free`` leaves out on each side."""
     if free is None:
         return None
@@ -317,7 +303,8 @@ def _insets(box: Box, free: Box | None) -> tuple[float, float, float, float] | N
     return ((free[0] - box[0]) / w, (free[1] - box[1]) / h, (box[2] - free[2]) / w, (box[3] - free[3]) / h)
 
 
-def _apply_insets(box: Box, insets: tuple[float, float, float, float] | None) -> Box | None:
+def _apply_insets(box: Box, insets: Insets | None) -> Box | None:
+    """``box`` cut by ``insets`` (None stays None: nothing to cut)."""
     if insets is None:
         return None
     w, h = box[2] - box[0], box[3] - box[1]
