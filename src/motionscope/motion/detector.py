@@ -207,9 +207,11 @@ class DefaultDetector:
 
         mask = report_mask(score, evidence.accumulated, tracked.boxes, frames.full_size, s.mask)
         detections = tracked.detections
+        shadows_ms = 0.0
         if s.regions.boxes_from_mask and detections:
             box_mask = mask
             if s.regions.cut_shadows:
+                t6 = time.perf_counter()
                 r = s.regions
                 boxes = [d.box for d in detections]
                 ids = [d.track_id for d in detections]
@@ -217,9 +219,11 @@ class DefaultDetector:
                     mask, current.bgr, boxes, ids, current.index, r.shadow_low, r.shadow_high, r.shadow_chroma
                 )
                 box_mask = mask_within(mask, boxes, free)
+                shadows_ms = (time.perf_counter() - t6) * 1000
+                timings["shadows"] = shadows_ms
             detections = boxes_from_mask(detections, box_mask, frames, s.regions, short.residual)
         camera = camera_motion(short.fit, frames)
-        timings["upsample"] = (time.perf_counter() - t5) * 1000
+        timings["upsample"] = (time.perf_counter() - t5) * 1000 - shadows_ms
         field = MotionField(
             flow=short.flow,
             residual=short.residual,
