@@ -118,3 +118,12 @@ def test_a_tracks_cut_is_measured_every_other_frame_and_carried_between():
     assert carried == pytest.approx((measured[0] + 10, measured[1], measured[2] + 10, measured[3]))
     assert cuts.free_boxes(mask, blank, [moved], [5], 3) == [None]  # measured again: nothing to cut
     assert cuts.free_boxes(mask, blank, [box], [None], 4) == [None]  # no track: measured every frame
+
+
+def test_pixel_box_rounds_outwards_and_clips_to_the_image():
+    from motionscope.boxes import pixel_box
+
+    assert pixel_box((10.4, 5.6, 20.2, 30.0), 100, 50) == (10, 5, 21, 30)
+    assert pixel_box((-3.0, -0.5, 120.5, 60.0), 100, 50) == (0, 0, 100, 50)
+    x1, _, x2, _ = pixel_box((150.0, 10.0, 160.0, 20.0), 100, 50)
+    assert x2 <= x1  # outside the image: empty

@@ -2,7 +2,24 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+
+def pixel_box(box, width: int, height: int) -> tuple[int, int, int, int]:
+    """The whole pixels ``box`` touches, inside a ``width`` x ``height`` image (x2, y2 exclusive).
+
+    The corners are rounded outwards (floor, ceil) and clipped to the image, so the result may be
+    empty (``x2 <= x1``) for a box outside it.
+    """
+    x1, y1, x2, y2 = box
+    return (
+        max(math.floor(x1), 0),
+        max(math.floor(y1), 0),
+        min(math.ceil(x2), int(width)),
+        min(math.ceil(y2), int(height)),
+    )
 
 
 def as_boxes(boxes) -> np.ndarray:

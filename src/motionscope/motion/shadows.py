@@ -30,6 +30,8 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from ..boxes import pixel_box
+
 Box = tuple[float, float, float, float]
 #: Share of a box's width or height cut from its left, top, right and bottom.
 Insets = tuple[float, float, float, float]
@@ -185,8 +187,7 @@ def shadow_free_box(
         around the box to measure it, or too little of the mask would be left).
     """
     h, w = mask.shape[:2]
-    x1, y1 = max(int(np.floor(box[0])), 0), max(int(np.floor(box[1])), 0)
-    x2, y2 = min(int(np.ceil(box[2])), w), min(int(np.ceil(box[3])), h)
+    x1, y1, x2, y2 = pixel_box(box, w, h)
     if x2 - x1 < 2 or y2 - y1 < 2:
         return None
     pad = max(3, (max(x2 - x1, y2 - y1) + 1) // 2)
@@ -238,10 +239,9 @@ def mask_within(mask: np.ndarray, boxes: Sequence[Box], free: Sequence[Box | Non
             continue
         if out is mask:
             out = mask.copy()
-        x1, y1 = max(int(np.floor(box[0])), 0), max(int(np.floor(box[1])), 0)
-        x2, y2 = min(int(np.ceil(box[2])), w), min(int(np.ceil(box[3])), h)
-        fx1, fy1 = max(int(np.floor(kept_box[0])), x1), max(int(np.floor(kept_box[1])), y1)
-        fx2, fy2 = min(int(np.ceil(kept_box[2])), x2), min(int(np.ceil(kept_box[3])), y2)
+        x1, y1, x2, y2 = pixel_box(box, w, h)
+        fx1, fy1, fx2, fy2 = pixel_box(kept_box, w, h)
+        fx1, fy1, fx2, fy2 = max(fx1, x1), max(fy1, y1), min(fx2, x2), min(fy2, y2)
         kept = out[fy1:fy2, fx1:fx2].copy()
         out[y1:y2, x1:x2] = 0
         out[fy1:fy2, fx1:fx2] = kept

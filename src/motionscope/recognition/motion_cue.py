@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..boxes import iou_and_inside
+from ..boxes import iou_and_inside, pixel_box
 from ..dis import DenseFlow
 
 Box = tuple[float, float, float, float]
@@ -327,8 +327,7 @@ def box_flow_motion(
     """
     h, w = flow.shape[:2]
     x1, y1, x2, y2 = box
-    bx1, by1 = max(int(math.floor(x1)), 0), max(int(math.floor(y1)), 0)
-    bx2, by2 = min(int(math.ceil(x2)), w), min(int(math.ceil(y2)), h)
+    bx1, by1, bx2, by2 = pixel_box(box, w, h)
     if bx2 <= bx1 or by2 <= by1:
         return (0.0, 0.0), None, math.inf
     ix, iy = (x2 - x1) * inner, (y2 - y1) * inner
@@ -339,8 +338,7 @@ def box_flow_motion(
     )
     obj = _median_xy(flow[cy1:cy2, cx1:cx2].reshape(-1, 2))
     mx, my = (x2 - x1) * ring, (y2 - y1) * ring
-    rx1, ry1 = max(int(math.floor(x1 - mx)), 0), max(int(math.floor(y1 - my)), 0)
-    rx2, ry2 = min(int(math.ceil(x2 + mx)), w), min(int(math.ceil(y2 + my)), h)
+    rx1, ry1, rx2, ry2 = pixel_box((x1 - mx, y1 - my, x2 + mx, y2 + my), w, h)
     keep = np.ones((ry2 - ry1, rx2 - rx1), bool)
     keep[by1 - ry1 : by2 - ry1, bx1 - rx1 : bx2 - rx1] = False
     if texture is not None:
