@@ -18,7 +18,7 @@ each track every other frame and carries its cut between. The shadow is cut only
 rest is at least :data:`MIN_KEPT` of the box's mask (a dark grey object on a grey road would otherwise
 vanish). Only boxes are cut, not the reported mask: cut masks lost dark grey object parts inside
 their boxes (DAVIS elephant and hike, J -0.07) while the boxes stayed the same. Each box is measured on
-a crop of the frame around it reduced by a whole factor to at most :data:`CROP_SIDE` px a side: small
+a crop of the frame around it (the box and half its size each side) reduced to at most :data:`CROP_SIDE` px a side: small
 objects at their source resolution (at the working size a drone's car is a few pixels and its shadow
 a smear), large ones at a cost that does not grow with them.
 """
