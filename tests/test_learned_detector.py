@@ -26,6 +26,7 @@ from motionscope.recognition.learned import (
     box_evidence,
     crop_fits,
     detect_in_mosaic,
+    learned_extent,
     object_crop,
     packaged_fastestdet,
     resolved_in_frame,
@@ -244,6 +245,55 @@ def test_track_evidence_is_the_mean_of_its_last_runs_and_untracked_boxes_use_the
     untracked = Detection(box=(12, 12, 50, 108))
     assert schedule.evidence(4, untracked)["person"] > 0.6
     assert TrackObjectEvidence().evidence(0, untracked) is None  # no run yet: no learned evidence
+
+
+def test_the_learned_extent_is_a_box_of_a_moving_class_that_holds_the_motion_box():
+    flank = (110, 95, 210, 170)  # what motion found of a slowly walking rhino (IoU 0.45)
+    rhino = LearnedBox((80, 80, 230, 190), "elephant", "animal", 0.7)
+    assert learned_extent(flank, [rhino]) == pytest.approx(rhino.box)
+    rider = LearnedBox((140, 105, 170, 150), "person", "person", 0.9)  # inside the motion box: a part
+    far = LearnedBox((0, 0, 400, 300), "person", "person", 0.9)  # holds it, but agrees too little (IoU 0.04)
+    weak = LearnedBox(rhino.box, "elephant", "animal", 0.3)
+    bench = LearnedBox(rhino.box, "bench", "other", 0.9)
+    assert learned_extent(flank, [rider, far, weak, bench]) is None
+    assert learned_extent(flank, [rider, rhino, far]) == pytest.approx(rhino.box)
+
+
+def test_a_tracks_extent_is_carried_between_looks_with_its_motion_box():
+    schedule = TrackObjectEvidence(every_n_frames=8, min_gap=4, extend=(0.3, 0.85, 0.4))
+    flank = Detection(box=(110, 95, 210, 170), track_id=1)
+    schedule.update(0, [flank], [LearnedBox((80, 80, 230, 190), "elephant", "animal", 0.7)])
+    assert schedule.extended_box(flank, (640, 360)) == pytest.approx((80, 80, 230, 190))
+    moved = Detection(box=(120, 99, 220, 174), track_id=1)  # 3 frames on: the box moved, same size
+    assert schedule.extended_box(moved, (640, 360)) == pytest.approx((90, 84, 240, 194))
+    at_edge = Detection(box=(540, 99, 640, 174), track_id=1)
+    assert schedule.extended_box(at_edge, (640, 360))[2] == 640  # clipped to the frame
+    other = Detection(box=(120, 100, 320, 300), track_id=1)  # its box changed shape: not that object now
+    assert schedule.extended_box(other, (640, 360)) is None
+    assert schedule.extended_box(Detection(box=flank.box, track_id=2), (640, 360)) is None  # never looked at
+    schedule.update(8, [moved], [])  # the next look sees no such box: the extent is dropped
+    assert schedule.extended_box(moved, (640, 360)) is None
+    assert TrackObjectEvidence().extended_box(flank, (640, 360)) is None  # off unless asked for
+
+
+def test_the_recogniser_reports_the_grown_box_and_classifies_the_motion_box():
+    from tests.test_recognition import _street
+
+    class _RhinoModel:
+        def detect(self, image):
+            return [LearnedBox((80, 80, 230, 190), "elephant", "animal", 0.7)]
+
+    flank = Detection(box=(110, 95, 210, 170), track_id=1)
+    grown, kept = (
+        Recogniser(RecogniserSettings(object_view="frame", object_extent=extent)) for extent in (True, False)
+    )
+    for rec in (grown, kept):
+        rec.object_model = _RhinoModel()
+    out, _ = grown.recognise(_street(), [flank], CameraMotion())
+    plain, _ = kept.recognise(_street(), [flank], CameraMotion())
+    assert out[0].box == pytest.approx((80, 80, 230, 190)) and "box grown" in out[0].why
+    assert plain[0].box == flank.box and "box grown" not in plain[0].why
+    assert out[0].label == plain[0].label and out[0].label_scores == plain[0].label_scores
 
 
 def test_a_whole_frame_run_counts_only_for_the_tracks_it_resolves():

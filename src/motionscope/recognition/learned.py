@@ -22,8 +22,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..boxes import iou_and_inside
 from ..errors import InputError
 from .colour import ColourThresholds
+from .motion_cue import MOVING_LABELS
 from .scene import CLASS_IDS, SceneRules
 
 COCO_TO_LABEL: dict[str, str] = {
@@ -291,6 +293,41 @@ def box_evidence(box, learned: list[LearnedBox], min_relative_area: float = 0.08
     return evidence
 
 
+def learned_extent(
+    box, learned: list[LearnedBox], agree_iou: float = 0.3, inside: float = 0.85, min_score: float = 0.4
+):
+    """The learned box that holds a motion box: the object the motion evidence found part of.
+
+    Motion evidence covers only the part of an object that moves against the camera model clearly
+    enough: the textured flank of a slowly walking rhino or bear, a child's legs on a swing, not the
+    smooth back or the head held still. The detector sees the whole object. A learned box of a moving
+    class (score at least ``min_score``) that agrees with the motion box (IoU at least ``agree_iou``)
+    and holds it (at least ``inside`` of the motion box lies in it) is that object's extent; the one
+    agreeing best is returned, None where none does. (A learned box inside the motion box is not an
+    extent: it is more often a part, a rider or a torso, than the object.)
+
+    Parameters
+    ----------
+    box : (x1, y1, x2, y2)
+        A motion box (frame pixels).
+    learned : list of LearnedBox
+        Boxes of a detector run that looked at it (frame pixels).
+    agree_iou, inside, min_score : float
+
+    Returns
+    -------
+    (x1, y1, x2, y2) or None
+    """
+    best, best_iou = None, agree_iou
+    for lb in learned:
+        if lb.label not in MOVING_LABELS or lb.score < min_score:
+            continue
+        iou, _ = iou_and_inside(lb.box, box)
+        if iou >= best_iou and iou_and_inside(box, lb.box)[1] >= inside:
+            best, best_iou = tuple(float(v) for v in lb.box), iou
+    return best
+
+
 def object_crop(
     frame_size: tuple[int, int], box, context: float = 1.5, min_side: int = 64
 ) -> tuple[int, int, int, int]:
@@ -426,6 +463,9 @@ class TrackObjectEvidence:
         than this has no evidence of its own.
     forget_after : int
         Frames after which a track no longer seen is forgotten.
+    extend : (agree_iou, inside, min_score), optional
+        Given, each look also measures the track's learned extent (:func:`learned_extent` with these
+        limits), which :meth:`extended_box` carries to the frames between looks.
     """
 
     def __init__(
@@ -435,7 +475,9 @@ class TrackObjectEvidence:
         history: int = 3,
         same_box_iou: float = 0.5,
         forget_after: int = 60,
+        extend: tuple[float, float, float] | None = None,
     ):
+        self.extend = extend
         self.every_n_frames = max(int(every_n_frames), 1)
         self.min_gap = max(int(min_gap), 1)
         self.history = max(int(history), 1)
@@ -450,6 +492,7 @@ class TrackObjectEvidence:
         self._run_frame: dict[int, int] = {}
         self._run_count: dict[int, int] = {}
         self._seen: dict[int, int] = {}
+        self._extent: dict[int, tuple[float, float, float, float] | None] = {}
         self._last_run: int | None = None
         self._last_boxes: list[LearnedBox] | None = None
 
@@ -522,9 +565,34 @@ class TrackObjectEvidence:
                 runs.clear()  # a different object under the same id: the old evidence is not this one's
             runs.append(box_evidence(detection.box, learned))
             del runs[: -self.history]
+            if self.extend:
+                self._extent[track] = learned_extent(detection.box, learned, *self.extend)
             self._run_box[track] = tuple(detection.box)
             self._run_frame[track] = frame_number
             self._run_count[track] = self._run_count.get(track, 0) + 1
+
+    def extended_box(self, detection, frame_size: tuple[int, int]):
+        """The detection's box grown to its track's learned extent, or None where it has none.
+
+        The extent (:func:`learned_extent`) is measured at the track's looks and carried between
+        them with the motion box's centre: the box reported is the union of the motion box and the
+        extent moved as far as the motion box's centre has moved since the look.
+        """
+        track = detection.track_id
+        extent = self._extent.get(track) if track is not None else None
+        if extent is None or self._stale(detection):
+            return None
+        then = self._run_box[track]
+        x1, y1, x2, y2 = detection.box
+        dx = (x1 + x2 - then[0] - then[2]) / 2
+        dy = (y1 + y2 - then[1] - then[3]) / 2
+        w, h = frame_size
+        return (
+            max(min(x1, extent[0] + dx), 0.0),
+            max(min(y1, extent[1] + dy), 0.0),
+            min(max(x2, extent[2] + dx), float(w)),
+            min(max(y2, extent[3] + dy), float(h)),
+        )
 
     def runs(self, detection) -> int:
         """How many runs have looked at this detection's track (0 for a new or untracked one)."""
@@ -551,7 +619,15 @@ class TrackObjectEvidence:
         self._seen[track] = frame_number
         if frame_number % 32 == 0:  # forget tracks gone for a while (bounded memory on live streams)
             for old in [t for t, f in self._seen.items() if frame_number - f > self.forget_after]:
-                for table in (self._seen, self._tracks, self._run_box, self._run_frame, self._run_count):
+                tables = (
+                    self._seen,
+                    self._tracks,
+                    self._run_box,
+                    self._run_frame,
+                    self._run_count,
+                    self._extent,
+                )
+                for table in tables:
                     table.pop(old, None)
         runs = self._tracks.get(track)
         if not runs or self._stale(detection):

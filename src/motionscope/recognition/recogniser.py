@@ -125,6 +125,12 @@ class RecogniserSettings:
         Tracks one crop look can take: 4 puts up to four tracks' crops in a 2x2 mosaic in the
         detector's input (each at half its side; :func:`~.learned.detect_in_mosaic`), for the cost
         of one forward; 1 = one track's crop per look.
+    object_extent : bool
+        A motion box the learned detector sees as part of an object (a learned box of a moving class
+        agrees with it and holds it, :func:`~.learned.learned_extent`) is reported grown to that
+        object's box, measured at the track's looks and carried between them
+        (:meth:`~.learned.TrackObjectEvidence.extended_box`): the motion evidence of a slow animal
+        covers its textured flank, not its whole body.
     """
 
     models_dir: str | None = None
@@ -150,6 +156,7 @@ class RecogniserSettings:
     cue_min_score: float = 0.4
     cue_fine_px: float = 16.0
     object_tiles: int = 4
+    object_extent: bool = True
 
 
 class Recogniser:
@@ -196,7 +203,8 @@ class Recogniser:
             if s.use_object_model
             else None
         )
-        self.object_evidence = TrackObjectEvidence(s.object_every_n_frames, s.object_min_gap)
+        extend = (ENGINE_CUE.agree_iou, ENGINE_CUE.inside, s.cue_min_score) if s.object_extent else None
+        self.object_evidence = TrackObjectEvidence(s.object_every_n_frames, s.object_min_gap, extend=extend)
         self.scene_model = None
         scene_folder = scene_model_folder(s.models_dir) if s.use_scene_model else None
         if scene_folder is not None:
@@ -341,10 +349,18 @@ class Recogniser:
             # frame into the detector's input fills a few cells of its grid, and its class is often
             # wrong there (a boat seen from above: person 0.56 on the frame, boat 0.82 on its crop).
             self._look_at_tracks(frame_number, frame_bgr, size, detections + added)
+        # The class is decided on the motion box (the case base's shape rules are made for it: a
+        # flamingo grown to its legs is tall and narrow), the box reported is the grown one.
+        grown: dict[int, tuple[float, float, float, float]] = {}
+        if self.object_model is not None and self.settings.object_extent:
+            for i, det in enumerate(detections):
+                box = self.object_evidence.extended_box(det, size)
+                if box is not None and box != det.box:
+                    grown[i] = box
         self.last_timings_ms = {"scene": (t1 - t0) * 1000, "learned": (time.perf_counter() - t1) * 1000}
         context_map = scene.work_map if scene.work_map is not None else scene.map
         out = []
-        for det in detections:
+        for i, det in enumerate(detections):
             evidence = (
                 self.object_evidence.evidence(frame_number, det) if self.object_model is not None else None
             )
@@ -356,9 +372,17 @@ class Recogniser:
             scores = self.smoother.update(det.track_id, decision.scores)
             label = max(scores, key=scores.get) if scores else decision.label
             why = decision.why if label == decision.label else f"{label}: track history ({decision.why})"
+            box = det.box
+            if i in grown:
+                box = grown[i]
+                why += "; box grown to the learned detector's box of the object"
             out.append(
                 dataclasses.replace(
-                    det, label=label, label_scores={k: round(v, 4) for k, v in scores.items()}, why=why
+                    det,
+                    box=box,
+                    label=label,
+                    label_scores={k: round(v, 4) for k, v in scores.items()},
+                    why=why,
                 )
             )
         return out + [self._crop_label(frame_number, det) for det in added], scene.summary()
