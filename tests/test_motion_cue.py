@@ -13,6 +13,7 @@ from motionscope.recognition.motion_cue import (
     box_flow_motion,
     camera_displacement,
     learned_motion_cue,
+    propagate_box,
     relative_motion,
     track_significance,
 )
@@ -207,3 +208,17 @@ def test_box_flow_motion_core_of_a_box_past_the_field_edge_is_not_empty():
     flow = np.full((40, 40, 2), 2.0, np.float32)
     obj, _, _ = box_flow_motion(flow, (39.0, 10.0, 60.0, 20.0), inner=0.2)
     assert obj == pytest.approx((2.0, 2.0))
+
+
+def test_a_thin_followed_object_keeps_its_box_though_the_background_streams_through_it():
+    # A rider the camera follows: still in the image, 14 px wide in a 40 px box whose rest is ground
+    # streaming left 4 px a frame. The whole box's median flow is the ground's; its core's the rider's.
+    from types import SimpleNamespace
+
+    flow = np.zeros((120, 160, 2), np.float32)
+    flow[..., 0] = 4.0  # the flow points back to where a pixel was: the ground came from 4 px right
+    flow[30:90, 73:87] = 0.0  # the rider
+    field = SimpleNamespace(flow=flow, scale=(1.0, 1.0), prewarp=np.eye(3))
+    box = (60.0, 30.0, 100.0, 90.0)
+    assert propagate_box(field, box) == pytest.approx(box)
+    assert propagate_box(field, box, core=0.0) == pytest.approx((56.0, 30.0, 96.0, 90.0))

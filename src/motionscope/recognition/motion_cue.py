@@ -37,6 +37,12 @@ Box = tuple[float, float, float, float]
 #: Classes that move by themselves; anything else the detector names is not a second-cue object.
 MOVING_LABELS = ("person", "vehicle", "animal")
 
+#: Share of a learned box's width (height) left out at each side where its own motion is read (the middle
+#: half of the box each way): a detector's box is the object at its centre and background at its corners,
+#: and the box of a thin or followed object is mostly background, whose median motion would move
+#: the box with the background and hide the object's own motion.
+CORE_INSET = 0.25
+
 #: The camera transform of samples measured on residual flow (the camera already taken out).
 IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
@@ -471,13 +477,16 @@ def sample_stride(area: float, max_pixels: int) -> int:
     return 2 * max(1, int(math.sqrt(area / (4 * max_pixels))))
 
 
-def propagate_box(field, box: Box, max_pixels: int = 250, back: np.ndarray | None = None) -> Box:
-    """``box`` (previous frame, output pixels) moved by the median flow inside it to the current frame.
+def propagate_box(
+    field, box: Box, max_pixels: int = 250, back: np.ndarray | None = None, core: float = CORE_INSET
+) -> Box:
+    """``box`` (previous frame, output pixels) moved by the median flow of its core to the current frame.
 
     ``field`` is a :class:`~motionscope.detector.MotionField`; the flow maps the current frame to the
     pre-warped reference, so a point ``c`` of the current frame was at ``prewarp^-1 (c + f)`` and the
     object moved by ``c - prewarp^-1 (c + f)``, with ``f`` the median flow in the box (measured where the
-    box was: the object moves little between two frames), over every ``k``-th pixel (``max_pixels``).
+    box was: the object moves little between two frames), over every ``k``-th pixel (``max_pixels``) of
+    the box without ``core`` of its width (height) at each side (:data:`CORE_INSET`; 0 = the whole box).
     ``back`` is ``prewarp``'s inverse when the caller has it.
     """
     sx, sy = field.scale
@@ -487,6 +496,10 @@ def propagate_box(field, box: Box, max_pixels: int = 250, back: np.ndarray | Non
     x2, y2 = min(int(math.ceil(work[2])), w), min(int(math.ceil(work[3])), h)
     if x2 <= x1 or y2 <= y1:
         return box
+    if core > 0:
+        iw, ih = (work[2] - work[0]) * core, (work[3] - work[1]) * core
+        x1, x2 = min(max(int(work[0] + iw), x1), x2 - 1), max(min(int(math.ceil(work[2] - iw)), x2), x1 + 1)
+        y1, y2 = min(max(int(work[1] + ih), y1), y2 - 1), max(min(int(math.ceil(work[3] - ih)), y2), y1 + 1)
     step = sample_stride((x2 - x1) * (y2 - y1), max_pixels)
     f = _median_xy(field.flow[y1:y2:step, x1:x2:step].reshape(-1, 2))
     cx, cy = (work[0] + work[2]) / 2, (work[1] + work[3]) / 2
@@ -514,7 +527,8 @@ def measure_sample(
     """One :class:`LearnedTrackSample` of ``box`` (output pixels) from a motion field.
 
     Measured on the field's *residual* flow (what the camera model does not explain), so the camera
-    reference of the sample is the identity; displacements and noise are returned in output pixels.
+    reference of the sample is the identity; the object's motion is read on the box's core
+    (:data:`CORE_INSET`); displacements and noise are returned in output pixels.
     ``texture`` is :func:`texture_mask` of the field's gray at half size. The medians are taken on every
     ``k``-th pixel (views, no copies), ``k`` chosen so a box has about ``max_pixels`` of them: a median
     of a thousand flow vectors is as good as one of a hundred thousand.
@@ -529,6 +543,7 @@ def measure_sample(
         tuple(v / step for v in work),
         texture=texture[::k, ::k],
         min_ring_pixels=max(30 // (k * k), 8),
+        inner=CORE_INSET,
     )
     if bg is None:
         noise = field.noise
