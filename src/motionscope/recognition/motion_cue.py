@@ -295,6 +295,18 @@ def _median_xy(values: np.ndarray) -> np.ndarray:
     return np.partition(cols, mid, axis=1)[:, mid]
 
 
+def _core_box(box: Box, inset: float, bounds: tuple[int, int, int, int]) -> tuple[int, int, int, int]:
+    """``box`` without ``inset`` of its width (height) at each side, in whole pixels inside ``bounds``
+    (the box's own pixel box), and never empty: a core past the field's edge is its last column (row)."""
+    x1, y1, x2, y2 = box
+    bx1, by1, bx2, by2 = bounds
+    ix, iy = (x2 - x1) * inset, (y2 - y1) * inset
+    cx1, cy1 = min(max(int(x1 + ix), bx1), bx2 - 1), min(max(int(y1 + iy), by1), by2 - 1)
+    cx2 = max(min(int(math.ceil(x2 - ix)), bx2), cx1 + 1)
+    cy2 = max(min(int(math.ceil(y2 - iy)), by2), cy1 + 1)
+    return cx1, cy1, cx2, cy2
+
+
 def box_flow_motion(
     flow: np.ndarray,
     box: Box,
@@ -336,12 +348,7 @@ def box_flow_motion(
     bx1, by1, bx2, by2 = pixel_box(box, w, h)
     if bx2 <= bx1 or by2 <= by1:
         return (0.0, 0.0), None, math.inf
-    ix, iy = (x2 - x1) * inner, (y2 - y1) * inner
-    cx1, cy1 = min(max(int(x1 + ix), bx1), bx2 - 1), min(max(int(y1 + iy), by1), by2 - 1)
-    cx2, cy2 = (
-        max(min(int(math.ceil(x2 - ix)), bx2), cx1 + 1),
-        max(min(int(math.ceil(y2 - iy)), by2), cy1 + 1),
-    )
+    cx1, cy1, cx2, cy2 = _core_box(box, inner, (bx1, by1, bx2, by2))
     obj = _median_xy(flow[cy1:cy2, cx1:cx2].reshape(-1, 2))
     mx, my = (x2 - x1) * ring, (y2 - y1) * ring
     rx1, ry1, rx2, ry2 = pixel_box((x1 - mx, y1 - my, x2 + mx, y2 + my), w, h)
@@ -496,10 +503,7 @@ def propagate_box(
     x2, y2 = min(int(math.ceil(work[2])), w), min(int(math.ceil(work[3])), h)
     if x2 <= x1 or y2 <= y1:
         return box
-    if core > 0:
-        iw, ih = (work[2] - work[0]) * core, (work[3] - work[1]) * core
-        x1, x2 = min(max(int(work[0] + iw), x1), x2 - 1), max(min(int(math.ceil(work[2] - iw)), x2), x1 + 1)
-        y1, y2 = min(max(int(work[1] + ih), y1), y2 - 1), max(min(int(math.ceil(work[3] - ih)), y2), y1 + 1)
+    x1, y1, x2, y2 = _core_box(work, core, (x1, y1, x2, y2))
     step = sample_stride((x2 - x1) * (y2 - y1), max_pixels)
     f = _median_xy(field.flow[y1:y2:step, x1:x2:step].reshape(-1, 2))
     cx, cy = (work[0] + work[2]) / 2, (work[1] + work[3]) / 2
