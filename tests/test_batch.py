@@ -116,6 +116,27 @@ def test_a_second_run_skips_done_inputs_and_redoes_unfinished_ones(tmp_path, cli
     assert read_manifest(out)["throughput"]["videos_per_min"] > 0
 
 
+def test_a_rerun_with_other_settings_is_refused_not_mixed_in(tmp_path, clips, stand_in_workers, capsys):
+    out = tmp_path / "out"
+    good = [str(p) for p in clips[:2]]
+    run_batch(good, out, workers=1)
+    kept = (out / "a" / "detections.jsonl").stat().st_mtime_ns
+    other = BatchOptions(settings=PipelineSettings(max_side=64))
+    with pytest.raises(
+        OptionError, match=r"a holds results made with other settings \(max_side: null there, 64"
+    ):
+        run_batch(good, out, options=other, workers=1)
+    with pytest.raises(OptionError, match="step: 1 there, 2 now"):
+        run_batch(good, out, options=BatchOptions(step=2), workers=1)
+    assert (out / "a" / "detections.jsonl").stat().st_mtime_ns == kept  # nothing redone or lost
+    # The same settings with another thread count are the same results: skipped.
+    same = BatchOptions(settings=PipelineSettings(threads=3))
+    assert all(i.skipped for i in run_batch(good, out, options=same, workers=1).items)
+    assert main(["batch", *good, "--out", str(out), "--step", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds results made with other settings" in err[0]
+
+
 def test_ctrl_c_stops_the_workers_and_a_rerun_finishes(tmp_path, clips, stand_in_workers):
     out = tmp_path / "out"
     good = [str(p) for p in clips[:3]]

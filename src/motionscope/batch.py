@@ -9,7 +9,10 @@ Layout of ``OUT``::
 Every input runs through :func:`process_input`, the same function for both engines: ``local`` (a
 :class:`concurrent.futures.ProcessPoolExecutor`, one OpenCV thread per worker) and ``ray`` (Ray tasks,
 retried when a worker dies). An input whose ``OUT/<stem>/summary.json`` says ``"status": "done"`` is
-skipped on the next run; any other (error, interrupted, never finished) is redone from the start.
+skipped on the next run; any other (error, interrupted, never finished) is redone from the start. A
+done input whose summary records other settings than this run's (:func:`check_same_settings`) stops
+the run with an error before anything starts: skipping it would mix two configurations' results in one
+folder, redoing it would throw results away.
 
 Nothing written is thrown away: after Ctrl-C, and on the next run after a kill, an unfinished input's
 partial folder is moved into place as ``OUT/<stem>/`` (whole records and their masks; ``summary.json``
@@ -188,12 +191,41 @@ def finished_summary(folder: Path) -> dict[str, Any] | None:
     return summary if isinstance(summary, dict) and summary.get("status") == "done" else None
 
 
+#: Settings that do not change what a run writes: a done input made with other values is still done.
+SETTINGS_THAT_DO_NOT_MATTER = frozenset({"threads"})
+
+
+def run_settings(options: BatchOptions) -> dict[str, Any]:
+    """The settings each input's ``summary.json`` records for a run with ``options`` (JSON types)."""
+    settings = options.settings.to_dict()
+    settings.update({"start": options.start, "end": options.end, "step": options.step})
+    return json.loads(json.dumps(settings))
+
+
+def check_same_settings(folder: Path, summary: dict[str, Any], wanted: dict[str, Any]) -> None:
+    """Refuse to count ``folder`` as done when its results were made with other settings.
+
+    Skipping it would mix results of two configurations in one output folder without a word (a rerun
+    with another ``--set`` would report the old figures); redoing it would throw results away. A
+    summary without recorded settings (an older version) is taken as it is.
+    """
+    recorded = summary.get("settings")
+    if not isinstance(recorded, dict):
+        return
+    for key in sorted(set(recorded) | set(wanted)):
+        if key in SETTINGS_THAT_DO_NOT_MATTER or recorded.get(key) == wanted.get(key):
+            continue
+        raise OptionError(
+            f"{folder} holds results made with other settings ({key}: {json.dumps(recorded.get(key))} "
+            f"there, {json.dumps(wanted.get(key))} now); give another --out, or delete that folder to redo it"
+        )
+
+
 def write_manifest(out_dir: Path, result: BatchResult, options: BatchOptions) -> None:
     counts: dict[str, int] = {}
     for item in result.items:
         counts[item.status] = counts.get(item.status, 0) + 1
-    settings = asdict(options.settings)
-    settings.update({"start": options.start, "end": options.end, "step": options.step})
+    settings = run_settings(options)
     write_json_atomic(
         out_dir / MANIFEST,
         {
@@ -519,9 +551,11 @@ def run_batch(
     ]
     keep_partials(out_dir)  # left by a run that was killed: kept in place until redone
     todo = []
+    wanted = run_settings(options)
     for item in items:
         summary = finished_summary(out_dir / item.folder)
         if summary is not None:
+            check_same_settings(out_dir / item.folder, summary, wanted)
             item.status, item.skipped, item.frames = "done", True, int(summary.get("frames") or 0)
             item.fps, item.wall_s = summary.get("fps"), summary.get("wall_s")
         else:

@@ -17,7 +17,8 @@ def register(sub) -> None:
         description=(
             "Run 'motionscope detect' on every input, one results folder DIR/<input-stem>/ each, and keep "
             "DIR/manifest.json (status, frames, error per input) up to date. Inputs already done in DIR "
-            "are skipped, unfinished ones are redone. See docs/batch.md."
+            "are skipped, unfinished ones are redone; a done input made with other settings (profile, "
+            "--set, frame range, ...) is an error, not mixed in. See docs/batch.md."
         ),
     )
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="video files, image folders or glob patterns")
