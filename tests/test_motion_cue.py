@@ -12,6 +12,7 @@ from motionscope.recognition.motion_cue import (
     LearnedTrackSample,
     box_flow_motion,
     camera_displacement,
+    colour_object_mask,
     learned_motion_cue,
     propagate_box,
     relative_motion,
@@ -222,3 +223,49 @@ def test_a_thin_followed_object_keeps_its_box_though_the_background_streams_thro
     box = (60.0, 30.0, 100.0, 90.0)
     assert propagate_box(field, box) == pytest.approx(box)
     assert propagate_box(field, box, core=0.0) == pytest.approx((56.0, 30.0, 96.0, 90.0))
+
+
+def _boat_on_water(h: int = 120, w: int = 160) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """Rippled blue water with a white hull (40x20 px) and a red cabin on it, and a learned box around
+    both with some water in it."""
+    rng = np.random.default_rng(1)
+    frame = np.clip(rng.normal((150, 90, 30), 12, (h, w, 3)), 0, 255).astype(np.uint8)
+    frame[60:80, 60:100] = (235, 235, 235)
+    frame[50:60, 70:85] = (40, 40, 200)
+    return frame, (52.0, 44.0, 108.0, 86.0)
+
+
+def test_a_cue_found_objects_mask_is_the_colour_of_its_box_not_the_whole_box():
+    frame, box = _boat_on_water()
+    drawn = colour_object_mask(frame, box)
+    assert drawn.shape == (42, 56)  # the box's pixel rectangle
+    object_px = np.zeros(frame.shape[:2], bool)
+    object_px[60:80, 60:100] = object_px[50:60, 70:85] = True
+    truth = object_px[44:86, 52:108]
+    iou = (drawn & truth).sum() / (drawn | truth).sum()
+    assert iou > 0.8  # the filled box would be 0.48
+    assert (truth.sum() / truth.size) < 0.5
+    assert colour_object_mask(frame, (10.0, 10.0, 16.0, 40.0)) is None  # under 8 px a side
+    assert colour_object_mask(frame, (0.0, 0.0, 160.0, 120.0)) is None  # no ring: the box stands
+
+
+def test_draw_cue_objects_draws_each_cue_objects_colour_at_the_frame_edge_too():
+    from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
+    from motionscope.results import Detection
+
+    frame, box = _boat_on_water()
+    # At the frame's edge with fractional corners (a box clipped differently by two roundings once
+    # broke the run).
+    edge = Detection(box=(120.4, 80.6, 160.7, 121.3), track_id=1_000_001)
+    boat = Detection(box=box, track_id=1_000_000)
+    motion_only = Detection(box=(0.0, 0.0, 30.0, 30.0), track_id=3)
+    mask = np.zeros(frame.shape[:2], np.uint8)
+    drawn = {}
+    for mode in ("colour", "box", "none"):
+        rec = Recogniser(RecogniserSettings(use_object_model=False, cue_mask=mode))
+        rec.cue_track_ids = {boat.track_id, edge.track_id}
+        drawn[mode] = rec.draw_cue_objects(frame, [boat, edge, motion_only], mask)
+    assert drawn["none"] is mask and not mask.any()  # nothing drawn, the mask not copied
+    assert drawn["box"][44:86, 52:108].all() and not drawn["box"][:30, :30].any()
+    colour = drawn["colour"][44:86, 52:108] > 0
+    assert 0.3 < colour.mean() < 0.7 and colour[20:30, 15:40].all()  # the hull, not the water around it

@@ -35,7 +35,7 @@ from .detector import DetectorOutput, FrameInput
 from .errors import InputError, MotionscopeError, OptionError
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_RECOGNISER, build_detector, has_setting
-from .results import CameraMotion, FrameResult, Scene, fill_boxes
+from .results import CameraMotion, FrameResult, Scene
 from .sources import FrameSource, SourceFrame
 
 #: Frames larger than this on their longer side are processed scaled down unless the user chose a size.
@@ -363,9 +363,13 @@ class Engine:
                     if output.mask.shape[:2] == (h, w)
                     else cv2.resize(output.mask, (w, h), interpolation=cv2.INTER_NEAREST)
                 )
-                boxed = self.recogniser.mask_boxes(detections) if self.recogniser is not None else []
-                if boxed:  # objects the appearance cue found: their boxes stand in for a mask
-                    mask = fill_boxes(mask.copy(), boxed)
+                if self.recogniser is not None:  # the objects the appearance cue found have no motion mask
+                    t3 = time.perf_counter()
+                    mask = self.recogniser.draw_cue_objects(frame.image, detections, mask)
+                    cue_mask_ms = (time.perf_counter() - t3) * 1000
+                    if "recognition" in timings:
+                        timings["recognition"] += cue_mask_ms
+                    timings["total"] += cue_mask_ms
                 for d in detections:  # each detection's view of the frame mask inside its box
                     x1, y1, x2, y2 = d.pixel_box(w, h)
                     d.mask = mask[y1:y2, x1:x2]

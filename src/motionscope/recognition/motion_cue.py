@@ -570,6 +570,72 @@ def measure_sample(
 ENGINE_CUE = CueSettings(temporal_noise=True, min_travel=0.04, min_samples=8, noise_floor=0.5)
 
 
+#: Histogram bins per colour channel of :func:`colour_object_mask`.
+OBJECT_COLOUR_BINS = 12
+
+
+def colour_object_mask(bgr: np.ndarray, box: Box, bins: int = OBJECT_COLOUR_BINS) -> np.ndarray | None:
+    """The pixels of a cue-found object's box whose colour is the object's rather than its surroundings'.
+
+    A learned box holds the object and some background around it. The object's colour is taken from
+    the box's core (the middle half each way, :data:`CORE_INSET`), the background's from a ring around
+    the box as wide as half the box; a pixel of the box is the object where its colour is more
+    probable under the first (a posterior above one half, histograms of ``bins`` per channel), and
+    the result is closed (7x7) so the object's own dark or bright patches stay in it.
+
+    Parameters
+    ----------
+    bgr : ndarray
+        ``(H, W, 3)`` uint8 frame.
+    box : (x1, y1, x2, y2)
+        The object's box in ``bgr`` pixels.
+    bins : int
+
+    Returns
+    -------
+    ndarray or None
+        ``(h, w)`` bool over the box's pixel rectangle (:func:`~motionscope.boxes.pixel_box`); None for
+        a box under 8 px a side or without a ring (the whole frame), where the box stands for the mask.
+    """
+    import cv2
+
+    h, w = bgr.shape[:2]
+    x1, y1, x2, y2 = pixel_box(box, w, h)
+    bw, bh = x2 - x1, y2 - y1
+    if bw < 8 or bh < 8:
+        return None
+    rx1, ry1 = max(x1 - bw // 2, 0), max(y1 - bh // 2, 0)
+    rx2, ry2 = min(x2 + bw // 2, w), min(y2 + bh // 2, h)
+    crop = bgr[ry1:ry2, rx1:rx2]
+    ring = np.full(crop.shape[:2], 255, np.uint8)
+    ring[y1 - ry1 : y2 - ry1, x1 - rx1 : x2 - rx1] = 0
+    if not ring.any():
+        return None
+    core = np.zeros(crop.shape[:2], np.uint8)
+    cx1, cy1, cx2, cy2 = _core_box(box, CORE_INSET, (x1, y1, x2, y2))
+    core[cy1 - ry1 : cy2 - ry1, cx1 - rx1 : cx2 - rx1] = 255
+    ranges = [0, 256] * 3
+    # Every k-th pixel each way for the histograms: some 40 000 samples describe a colour model.
+    k = max(1, int(math.sqrt(crop.shape[0] * crop.shape[1] / 40_000)))
+    crop, core, ring = (np.ascontiguousarray(a[::k, ::k]) for a in (crop, core, ring))
+    obj = cv2.calcHist([crop], [0, 1, 2], core, [bins] * 3, ranges)
+    back = cv2.calcHist([crop], [0, 1, 2], ring, [bins] * 3, ranges)
+    obj /= max(float(obj.sum()), 1.0)
+    back /= max(float(back.sum()), 1.0)
+    # The object's colours as a flat 0 / 1 table read at each pixel's bin (cv2.calcBackProject would do
+    # it, but returns zeros for 3-D histograms in OpenCV 4.14).
+    # A large box is decided on every s-th pixel each way (some 20 000) and scaled back: its mask is
+    # then as fine as a small box's, at a bounded cost.
+    table = (obj > back).astype(np.uint8).ravel()
+    s = max(1, int(math.sqrt(bw * bh / 20_000)))
+    q = (bgr[y1:y2:s, x1:x2:s].astype(np.int32) * bins) >> 8  # bin per channel
+    object_colour = np.take(table, (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2])
+    closed = cv2.morphologyEx(object_colour, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
+    if s > 1:
+        closed = cv2.resize(closed, (bw, bh), interpolation=cv2.INTER_NEAREST)
+    return closed > 0
+
+
 class LearnedTracks:
     """The learned detector's boxes of moving classes, kept as tracks between its runs (second cue).
 

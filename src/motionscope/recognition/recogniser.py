@@ -19,9 +19,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..boxes import pixel_box
 from ..detector import MotionField
 from ..errors import InputError, OptionError
-from ..results import CameraMotion, Detection, Scene
+from ..results import CameraMotion, Detection, Scene, fill_boxes
 from .cases import (
     CaseBase,
     TrackAspectHistory,
@@ -42,14 +43,14 @@ from .learned import (
     scene_model_folder,
     shift_boxes,
 )
-from .motion_cue import ENGINE_CUE, MOVING_LABELS, LearnedTracks
+from .motion_cue import ENGINE_CUE, MOVING_LABELS, LearnedTracks, colour_object_mask
 from .scene import SceneResult, SceneRules, SequenceSetting, part_shares, recognise_scene, upsample_map
 
 #: What the object detector looks at in one run (``RecogniserSettings.object_view``).
 OBJECT_VIEWS = ("auto", "crop", "frame", "alternate")
 
 #: What a cue-found object adds to the mask (``RecogniserSettings.cue_mask``).
-CUE_MASKS = ("none", "box")
+CUE_MASKS = ("none", "box", "colour")
 
 
 @dataclass(frozen=True)
@@ -107,8 +108,10 @@ class RecogniserSettings:
     cue_tighten : bool
         Replace a motion box by the learned box of the same object where the two agree.
     cue_mask : str
-        What a cue-found object adds to the mask: ``box`` (its box filled; default: DAVIS train J
-        0.606 against 0.586 with ``none``, train-more 0.545 against 0.532) or ``none``.
+        What a cue-found object adds to the mask: ``colour`` (default: the pixels of its box with its
+        colour rather than its surroundings', :func:`~.motion_cue.colour_object_mask`), ``box`` (its
+        box filled: DAVIS train J 0.606 against 0.586 with ``none``, train-more 0.545 against 0.532,
+        2026-12-16) or ``none``.
     cue_z : float
         Significance a learned track's relative motion needs (:class:`~.motion_cue.CueSettings` ``z``).
         8, not the 4 of independent samples: a track's samples are correlated from frame to frame
@@ -151,7 +154,7 @@ class RecogniserSettings:
     motion_cue: bool = True
     cue_every_n_frames: int = 8
     cue_tighten: bool = False
-    cue_mask: str = "box"
+    cue_mask: str = "colour"
     cue_z: float = 8.0
     cue_min_score: float = 0.4
     cue_fine_px: float = 16.0
@@ -296,13 +299,38 @@ class Recogniser:
         return dataclasses.replace(scene, setting=setting, setting_confidence=confidence)
 
     def mask_boxes(self, detections: list[Detection]) -> list[Detection]:
-        """The detections of the last frame found by the second cue whose box stands in for a mask.
+        """The detections of the last frame found by the second cue, which the mask should show.
 
-        A cue-found object has no motion mask; with ``cue_mask=box`` its box, filled, is its mask.
+        A cue-found object has no motion mask of its own (``cue_mask=none`` leaves it so).
         """
-        if self.settings.cue_mask != "box" or not self.cue_track_ids:
+        if self.settings.cue_mask == "none" or not self.cue_track_ids:
             return []
         return [d for d in detections if d.track_id in self.cue_track_ids]
+
+    def draw_cue_objects(
+        self, frame_bgr: np.ndarray, detections: list[Detection], mask: np.ndarray
+    ) -> np.ndarray:
+        """``mask`` (frame size, uint8) with the last frame's cue-found objects drawn in.
+
+        ``cue_mask=colour`` draws the pixels of each one's box that have its colour rather than its
+        surroundings' (:func:`~.motion_cue.colour_object_mask`), ``box`` the whole box. Returns
+        ``mask`` itself when there is nothing to draw, else a changed copy.
+        """
+        boxed = self.mask_boxes(detections)
+        if not boxed:
+            return mask
+        out = mask.copy()
+        if self.settings.cue_mask == "box":
+            return fill_boxes(out, boxed)
+        h, w = out.shape[:2]
+        for det in boxed:
+            x1, y1, x2, y2 = pixel_box(det.box, w, h)  # the rectangle colour_object_mask answers for
+            drawn = colour_object_mask(frame_bgr, det.box)
+            if drawn is None:
+                out[y1:y2, x1:x2] = 255
+            else:
+                out[y1:y2, x1:x2][drawn] = 255
+        return out
 
     def recognise(
         self,
