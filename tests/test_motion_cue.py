@@ -13,6 +13,7 @@ from motionscope.recognition.motion_cue import (
     box_flow_motion,
     camera_displacement,
     colour_object_mask,
+    grown_object_mask,
     learned_motion_cue,
     propagate_box,
     relative_motion,
@@ -249,7 +250,7 @@ def test_a_cue_found_objects_mask_is_the_colour_of_its_box_not_the_whole_box():
     assert colour_object_mask(frame, (0.0, 0.0, 160.0, 120.0)) is None  # no ring: the box stands
 
 
-def test_draw_cue_objects_draws_each_cue_objects_colour_at_the_frame_edge_too():
+def test_draw_learned_objects_draws_each_cue_objects_colour_at_the_frame_edge_too():
     from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
     from motionscope.results import Detection
 
@@ -264,8 +265,52 @@ def test_draw_cue_objects_draws_each_cue_objects_colour_at_the_frame_edge_too():
     for mode in ("colour", "box", "none"):
         rec = Recogniser(RecogniserSettings(use_object_model=False, cue_mask=mode))
         rec.cue_track_ids = {boat.track_id, edge.track_id}
-        drawn[mode] = rec.draw_cue_objects(frame, [boat, edge, motion_only], mask)
+        drawn[mode] = rec.draw_learned_objects(frame, [boat, edge, motion_only], mask)
     assert drawn["none"] is mask and not mask.any()  # nothing drawn, the mask not copied
     assert drawn["box"][44:86, 52:108].all() and not drawn["box"][:30, :30].any()
     colour = drawn["colour"][44:86, 52:108] > 0
     assert 0.3 < colour.mean() < 0.7 and colour[20:30, 15:40].all()  # the hull, not the water around it
+
+
+@pytest.mark.parametrize("size", [(120, 160), (480, 854)])  # every pixel, and every s-th scaled back
+def test_a_grown_box_adds_the_objects_colour_joined_to_its_mask_and_no_other_patch(size):
+    h, w = size
+    f = h / 120
+    rng = np.random.default_rng(2)
+    frame = np.clip(rng.normal((60, 140, 60), 10, (h, w, 3)), 0, 255).astype(np.uint8)  # grass
+    animal = (slice(int(40 * f), int(80 * f)), slice(int(50 * f), int(110 * f)))
+    frame[animal] = (90, 90, 200)
+    stray = (slice(int(40 * f), int(50 * f)), slice(int(115 * f), int(125 * f)))  # the same red, apart
+    frame[stray] = (90, 90, 200)
+    mask = np.zeros((h, w), np.uint8)
+    flank = (slice(int(50 * f), int(70 * f)), slice(int(65 * f), int(90 * f)))  # what motion found
+    mask[flank] = 255
+    box = (45 * f, 35 * f, 130 * f, 85 * f)
+    grown = grown_object_mask(frame, mask, box)
+    x1, y1 = int(45 * f), int(35 * f)
+    truth = np.zeros((h, w), bool)
+    truth[animal] = True
+    got = np.zeros((h, w), bool)
+    got[y1 : y1 + grown.shape[0], x1 : x1 + grown.shape[1]] = grown
+    iou = (got & truth).sum() / (got | truth).sum()
+    assert iou > 0.9  # the flank alone: 0.21
+    assert not got[stray].any()  # the patch of the same colour that does not touch the animal
+    assert grown_object_mask(frame, np.zeros((h, w), np.uint8), box) is None  # nothing to learn from
+
+
+def test_draw_learned_objects_grows_the_mask_of_a_grown_box_only():
+    from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
+    from motionscope.results import Detection
+
+    rng = np.random.default_rng(3)
+    frame = np.clip(rng.normal((60, 140, 60), 10, (120, 160, 3)), 0, 255).astype(np.uint8)
+    frame[40:80, 50:110] = (90, 90, 200)
+    mask = np.zeros((120, 160), np.uint8)
+    mask[50:70, 65:90] = 255
+    rhino = Detection(box=(45.0, 35.0, 115.0, 85.0), track_id=7)
+    rec = Recogniser(RecogniserSettings(use_object_model=False))
+    assert rec.draw_learned_objects(frame, [rhino], mask) is mask  # not grown: nothing drawn
+    rec.grown_track_ids = {7}
+    drawn = rec.draw_learned_objects(frame, [rhino], mask)
+    assert drawn[40:80, 50:110].mean() > 0.95 * 255 and not mask[40:50].any()
+    assert not drawn[:35].any() and not drawn[:, :45].any()  # nothing outside the box

@@ -570,8 +570,55 @@ def measure_sample(
 ENGINE_CUE = CueSettings(temporal_noise=True, min_travel=0.04, min_samples=8, noise_floor=0.5)
 
 
-#: Histogram bins per colour channel of :func:`colour_object_mask`.
+#: Histogram bins per colour channel of the colour masks (:func:`colour_object_mask`, :func:`grown_object_mask`).
 OBJECT_COLOUR_BINS = 12
+
+
+def _ring_window(box: Box, width: int, height: int):
+    """``box``'s pixel rectangle and the window around it with a ring half the box wide, or None when
+    the box is under 8 px a side."""
+    x1, y1, x2, y2 = pixel_box(box, width, height)
+    bw, bh = x2 - x1, y2 - y1
+    if bw < 8 or bh < 8:
+        return None
+    window = (max(x1 - bw // 2, 0), max(y1 - bh // 2, 0), min(x2 + bw // 2, width), min(y2 + bh // 2, height))
+    return (x1, y1, x2, y2), window
+
+
+def _object_colours(crop: np.ndarray, objects: np.ndarray, background: np.ndarray, bins: int) -> np.ndarray:
+    """Flat 0 / 1 table over the ``bins``-cubed colour bins: 1 where a colour is more probable among
+    the ``objects`` pixels of ``crop`` than among the ``background`` ones (uint8 masks, 255 = in)."""
+    import cv2
+
+    # Every k-th pixel each way: some 40 000 samples describe a colour model.
+    k = max(1, int(math.sqrt(crop.shape[0] * crop.shape[1] / 40_000)))
+    crop, objects, background = (np.ascontiguousarray(a[::k, ::k]) for a in (crop, objects, background))
+    ranges = [0, 256] * 3
+    obj = cv2.calcHist([crop], [0, 1, 2], objects, [bins] * 3, ranges)
+    back = cv2.calcHist([crop], [0, 1, 2], background, [bins] * 3, ranges)
+    obj /= max(float(obj.sum()), 1.0)
+    back /= max(float(back.sum()), 1.0)
+    return (obj > back).astype(np.uint8).ravel()
+
+
+def _colour_pixels(region: np.ndarray, table: np.ndarray, bins: int, close: int) -> np.ndarray:
+    """uint8 0 / 1 per pixel of ``region``: its colour's entry in ``table``, closed by ``close`` px.
+
+    A large region is decided on every s-th pixel each way (some 20 000) and scaled back, so its cost
+    is bounded. (``cv2.calcBackProject`` would read the table, but returns zeros for 3-D histograms
+    in OpenCV 4.14.)
+    """
+    import cv2
+
+    h, w = region.shape[:2]
+    s = max(1, int(math.sqrt(w * h / 20_000)))
+    q = (region[::s, ::s].astype(np.int32) * bins) >> 8  # bin per channel
+    pixels = np.take(table, (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2])
+    if close > 1:
+        pixels = cv2.morphologyEx(pixels, cv2.MORPH_CLOSE, np.ones((close, close), np.uint8))
+    if s > 1:
+        pixels = cv2.resize(pixels, (w, h), interpolation=cv2.INTER_NEAREST)
+    return pixels
 
 
 def colour_object_mask(bgr: np.ndarray, box: Box, bins: int = OBJECT_COLOUR_BINS) -> np.ndarray | None:
@@ -580,8 +627,8 @@ def colour_object_mask(bgr: np.ndarray, box: Box, bins: int = OBJECT_COLOUR_BINS
     A learned box holds the object and some background around it. The object's colour is taken from
     the box's core (the middle half each way, :data:`CORE_INSET`), the background's from a ring around
     the box as wide as half the box; a pixel of the box is the object where its colour is more
-    probable under the first (a posterior above one half, histograms of ``bins`` per channel), and
-    the result is closed (7x7) so the object's own dark or bright patches stay in it.
+    probable under the first (histograms of ``bins`` per channel), and the result is closed (7x7) so
+    the object's own dark or bright patches stay in it.
 
     Parameters
     ----------
@@ -597,15 +644,10 @@ def colour_object_mask(bgr: np.ndarray, box: Box, bins: int = OBJECT_COLOUR_BINS
         ``(h, w)`` bool over the box's pixel rectangle (:func:`~motionscope.boxes.pixel_box`); None for
         a box under 8 px a side or without a ring (the whole frame), where the box stands for the mask.
     """
-    import cv2
-
-    h, w = bgr.shape[:2]
-    x1, y1, x2, y2 = pixel_box(box, w, h)
-    bw, bh = x2 - x1, y2 - y1
-    if bw < 8 or bh < 8:
+    found = _ring_window(box, bgr.shape[1], bgr.shape[0])
+    if found is None:
         return None
-    rx1, ry1 = max(x1 - bw // 2, 0), max(y1 - bh // 2, 0)
-    rx2, ry2 = min(x2 + bw // 2, w), min(y2 + bh // 2, h)
+    (x1, y1, x2, y2), (rx1, ry1, rx2, ry2) = found
     crop = bgr[ry1:ry2, rx1:rx2]
     ring = np.full(crop.shape[:2], 255, np.uint8)
     ring[y1 - ry1 : y2 - ry1, x1 - rx1 : x2 - rx1] = 0
@@ -614,26 +656,73 @@ def colour_object_mask(bgr: np.ndarray, box: Box, bins: int = OBJECT_COLOUR_BINS
     core = np.zeros(crop.shape[:2], np.uint8)
     cx1, cy1, cx2, cy2 = _core_box(box, CORE_INSET, (x1, y1, x2, y2))
     core[cy1 - ry1 : cy2 - ry1, cx1 - rx1 : cx2 - rx1] = 255
-    ranges = [0, 256] * 3
-    # Every k-th pixel each way for the histograms: some 40 000 samples describe a colour model.
-    k = max(1, int(math.sqrt(crop.shape[0] * crop.shape[1] / 40_000)))
-    crop, core, ring = (np.ascontiguousarray(a[::k, ::k]) for a in (crop, core, ring))
-    obj = cv2.calcHist([crop], [0, 1, 2], core, [bins] * 3, ranges)
-    back = cv2.calcHist([crop], [0, 1, 2], ring, [bins] * 3, ranges)
-    obj /= max(float(obj.sum()), 1.0)
-    back /= max(float(back.sum()), 1.0)
-    # The object's colours as a flat 0 / 1 table read at each pixel's bin (cv2.calcBackProject would do
-    # it, but returns zeros for 3-D histograms in OpenCV 4.14).
-    # A large box is decided on every s-th pixel each way (some 20 000) and scaled back: its mask is
-    # then as fine as a small box's, at a bounded cost.
-    table = (obj > back).astype(np.uint8).ravel()
-    s = max(1, int(math.sqrt(bw * bh / 20_000)))
-    q = (bgr[y1:y2:s, x1:x2:s].astype(np.int32) * bins) >> 8  # bin per channel
-    object_colour = np.take(table, (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2])
-    closed = cv2.morphologyEx(object_colour, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
-    if s > 1:
-        closed = cv2.resize(closed, (bw, bh), interpolation=cv2.INTER_NEAREST)
-    return closed > 0
+    table = _object_colours(crop, core, ring, bins)
+    return _colour_pixels(bgr[y1:y2, x1:x2], table, bins, close=7) > 0
+
+
+def grown_object_mask(
+    bgr: np.ndarray, mask: np.ndarray, box: Box, bins: int = OBJECT_COLOUR_BINS
+) -> np.ndarray | None:
+    """``mask`` inside a grown box, with the box's pixels of the object's colour joined to it.
+
+    A box grown to the learned detector's box of the object (:func:`~.learned.learned_extent`) holds
+    parts of the object that the motion mask missed. The object's colour is taken from the mask's
+    pixels inside the box, the background's from a ring half the box wide around it (less the mask);
+    a pixel of the box that has the object's colour (opened 3x3) is added where it is connected to
+    the mask: a patch of the same colour elsewhere in the box (rails beside a train) is not the object.
+    Decided on every s-th pixel each way (some 8 000 in the box) and scaled back: the added part's
+    edge is as coarse as s, the mask's own pixels stay as they are.
+
+    Parameters
+    ----------
+    bgr : ndarray
+        ``(H, W, 3)`` uint8 frame.
+    mask : ndarray
+        ``(H, W)`` uint8 reported mask (nonzero = object), the size of ``bgr``.
+    box : (x1, y1, x2, y2)
+        The grown box in ``bgr`` pixels.
+    bins : int
+
+    Returns
+    -------
+    ndarray or None
+        ``(h, w)`` bool over the box's pixel rectangle; None for a box under 8 px a side, with under
+        20 mask pixels or without a ring (nothing to learn the colours from).
+    """
+    import cv2
+
+    found = _ring_window(box, bgr.shape[1], bgr.shape[0])
+    if found is None:
+        return None
+    (x1, y1, x2, y2), (rx1, ry1, rx2, ry2) = found
+    bw, bh = x2 - x1, y2 - y1
+    s = max(1, int(round(math.sqrt(bw * bh / 8_000))))
+    crop = np.ascontiguousarray(bgr[ry1:ry2:s, rx1:rx2:s])
+    in_mask = mask[ry1:ry2:s, rx1:rx2:s] > 0
+    bx1, by1 = (x1 - rx1 + s - 1) // s, (y1 - ry1 + s - 1) // s  # the box's samples in the crop
+    bx2, by2 = (x2 - rx1 + s - 1) // s, (y2 - ry1 + s - 1) // s
+    in_box = np.zeros(in_mask.shape, bool)
+    in_box[by1:by2, bx1:bx2] = True
+    objects = (in_mask & in_box).view(np.uint8) * np.uint8(255)
+    background = (~in_mask & ~in_box).view(np.uint8) * np.uint8(255)
+    if np.count_nonzero(objects) * s * s < 20 or not background.any():
+        return None
+    table = _object_colours(crop, objects, background, bins)
+    q = (crop[by1:by2, bx1:bx2].astype(np.int32) * bins) >> 8  # bin per channel
+    colour = np.take(table, (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2])
+    colour = cv2.morphologyEx(colour, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+    inside = in_mask[by1:by2, bx1:bx2]
+    joined = (colour | inside).view(np.uint8)
+    _, labels = cv2.connectedComponents(joined, connectivity=8)
+    touching = np.unique(labels[inside])
+    added = (np.isin(labels, touching[touching > 0]) & colour).view(np.uint8)
+    if s > 1:  # back to every pixel of the box, sample (i, j) covering pixels from i*s on
+        added = np.repeat(np.repeat(added, s, axis=0), s, axis=1)
+        oy, ox = by1 * s - (y1 - ry1), bx1 * s - (x1 - rx1)
+        padded = np.zeros((bh + s, bw + s), np.uint8)
+        padded[oy : oy + added.shape[0], ox : ox + added.shape[1]] = added[: bh + s - oy, : bw + s - ox]
+        added = padded[:bh, :bw]
+    return (added > 0) | (mask[y1:y2, x1:x2] > 0)
 
 
 class LearnedTracks:

@@ -43,7 +43,7 @@ from .learned import (
     scene_model_folder,
     shift_boxes,
 )
-from .motion_cue import ENGINE_CUE, MOVING_LABELS, LearnedTracks, colour_object_mask
+from .motion_cue import ENGINE_CUE, MOVING_LABELS, LearnedTracks, colour_object_mask, grown_object_mask
 from .scene import SceneResult, SceneRules, SequenceSetting, part_shares, recognise_scene, upsample_map
 
 #: What the object detector looks at in one run (``RecogniserSettings.object_view``).
@@ -133,7 +133,8 @@ class RecogniserSettings:
         agrees with it and holds it, :func:`~.learned.learned_extent`) is reported grown to that
         object's box, measured at the track's looks and carried between them
         (:meth:`~.learned.TrackObjectEvidence.extended_box`): the motion evidence of a slow animal
-        covers its textured flank, not its whole body.
+        covers its textured flank, not its whole body. The mask gains the pixels of the grown box
+        with the object's colour that join its motion mask (:meth:`Recogniser.draw_learned_objects`).
     """
 
     models_dir: str | None = None
@@ -225,6 +226,8 @@ class Recogniser:
         )
         #: Track ids of the detections the second cue added in the last frame.
         self.cue_track_ids: set[int] = set()
+        #: Track ids of the detections whose boxes were grown to the learned object in the last frame.
+        self.grown_track_ids: set[int] = set()
         self.last_timings_ms: dict[str, float] = {}
         self.smoother = TrackLabelSmoother(s.smoothing_window)
         self.aspects = TrackAspectHistory(s.shape_window)
@@ -307,24 +310,32 @@ class Recogniser:
             return []
         return [d for d in detections if d.track_id in self.cue_track_ids]
 
-    def draw_cue_objects(
+    def draw_learned_objects(
         self, frame_bgr: np.ndarray, detections: list[Detection], mask: np.ndarray
     ) -> np.ndarray:
-        """``mask`` (frame size, uint8) with the last frame's cue-found objects drawn in.
+        """``mask`` (frame size, uint8) with what the learned detector adds to the last frame's objects.
 
-        ``cue_mask=colour`` draws the pixels of each one's box that have its colour rather than its
-        surroundings' (:func:`~.motion_cue.colour_object_mask`), ``box`` the whole box. Returns
-        ``mask`` itself when there is nothing to draw, else a changed copy.
+        The cue-found objects: with ``cue_mask=colour`` the pixels of each one's box that have its
+        colour rather than its surroundings' (:func:`~.motion_cue.colour_object_mask`), with ``box``
+        the whole box. The grown boxes (``object_extent``): the pixels of the box with the object's
+        colour that join its motion mask (:func:`~.motion_cue.grown_object_mask`). Returns ``mask``
+        itself when there is nothing to draw, else a changed copy.
         """
-        boxed = self.mask_boxes(detections)
-        if not boxed:
+        found = self.mask_boxes(detections)
+        grown = [d for d in detections if d.track_id is not None and d.track_id in self.grown_track_ids]
+        if not found and not grown:
             return mask
         out = mask.copy()
-        if self.settings.cue_mask == "box":
-            return fill_boxes(out, boxed)
         h, w = out.shape[:2]
-        for det in boxed:
-            x1, y1, x2, y2 = pixel_box(det.box, w, h)  # the rectangle colour_object_mask answers for
+        for det in grown:
+            drawn = grown_object_mask(frame_bgr, mask, det.box)
+            if drawn is not None:
+                x1, y1, x2, y2 = pixel_box(det.box, w, h)  # the rectangle the mask functions answer for
+                out[y1:y2, x1:x2][drawn] = 255
+        if self.settings.cue_mask == "box":
+            return fill_boxes(out, found)
+        for det in found:
+            x1, y1, x2, y2 = pixel_box(det.box, w, h)
             drawn = colour_object_mask(frame_bgr, det.box)
             if drawn is None:
                 out[y1:y2, x1:x2] = 255
@@ -385,6 +396,7 @@ class Recogniser:
                 box = self.object_evidence.extended_box(det, size)
                 if box is not None and box != det.box:
                     grown[i] = box
+        self.grown_track_ids = {detections[i].track_id for i in grown}
         self.last_timings_ms = {"scene": (t1 - t0) * 1000, "learned": (time.perf_counter() - t1) * 1000}
         context_map = scene.work_map if scene.work_map is not None else scene.map
         out = []
