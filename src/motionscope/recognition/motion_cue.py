@@ -669,7 +669,7 @@ def grown_object_mask(
     parts of the object that the motion mask missed. The object's colour is taken from the mask's
     pixels inside the box, the background's from a ring half the box wide around it (less the mask);
     a pixel of the box that has the object's colour (opened 3x3) is added where it is connected to
-    the mask: a patch of the same colour elsewhere in the box (rails beside a train) is not the object.
+    the mask: a patch of the same colour elsewhere in the box, apart from the object, is not the object.
     Decided on every s-th pixel each way (some 8 000 in the box) and scaled back: the added part's
     edge is as coarse as s, the mask's own pixels stay as they are.
 
