@@ -697,10 +697,12 @@ def grown_object_mask(
     (x1, y1, x2, y2), (rx1, ry1, rx2, ry2) = found
     bw, bh = x2 - x1, y2 - y1
     s = max(1, int(round(math.sqrt(bw * bh / 8_000))))
-    crop = np.ascontiguousarray(bgr[ry1:ry2:s, rx1:rx2:s])
-    in_mask = mask[ry1:ry2:s, rx1:rx2:s] > 0
-    bx1, by1 = (x1 - rx1 + s - 1) // s, (y1 - ry1 + s - 1) // s  # the box's samples in the crop
-    bx2, by2 = (x2 - rx1 + s - 1) // s, (y2 - ry1 + s - 1) // s
+    # Every s-th pixel each way from the box's corner (so that the box's samples tile it exactly).
+    ox, oy = (x1 - rx1) % s, (y1 - ry1) % s
+    crop = np.ascontiguousarray(bgr[ry1 + oy : ry2 : s, rx1 + ox : rx2 : s])
+    in_mask = mask[ry1 + oy : ry2 : s, rx1 + ox : rx2 : s] > 0
+    bx1, by1 = (x1 - rx1) // s, (y1 - ry1) // s
+    bx2, by2 = bx1 + (bw + s - 1) // s, by1 + (bh + s - 1) // s
     in_box = np.zeros(in_mask.shape, bool)
     in_box[by1:by2, bx1:bx2] = True
     objects = (in_mask & in_box).view(np.uint8) * np.uint8(255)
@@ -713,15 +715,14 @@ def grown_object_mask(
     colour = cv2.morphologyEx(colour, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     inside = in_mask[by1:by2, bx1:bx2]
     joined = (colour | inside).view(np.uint8)
-    _, labels = cv2.connectedComponents(joined, connectivity=8)
-    touching = np.unique(labels[inside])
-    added = (np.isin(labels, touching[touching > 0]) & colour).view(np.uint8)
-    if s > 1:  # back to every pixel of the box, sample (i, j) covering pixels from i*s on
-        added = np.repeat(np.repeat(added, s, axis=0), s, axis=1)
-        oy, ox = by1 * s - (y1 - ry1), bx1 * s - (x1 - rx1)
-        padded = np.zeros((bh + s, bw + s), np.uint8)
-        padded[oy : oy + added.shape[0], ox : ox + added.shape[1]] = added[: bh + s - oy, : bw + s - ox]
-        added = padded[:bh, :bw]
+    count, labels = cv2.connectedComponents(joined, connectivity=8)
+    keep = np.zeros(count, np.uint8)
+    keep[labels[inside]] = 1
+    keep[0] = 0
+    added = np.take(keep, labels) & colour.view(np.uint8)
+    if s > 1:  # back to every pixel of the box: sample (i, j) stands for the s x s pixels from (i*s, j*s)
+        added = cv2.resize(added, (added.shape[1] * s, added.shape[0] * s), interpolation=cv2.INTER_NEAREST)
+        added = added[:bh, :bw]
     return (added > 0) | (mask[y1:y2, x1:x2] > 0)
 
 
