@@ -363,9 +363,8 @@ class Engine:
                     if output.mask.shape[:2] == (h, w)
                     else cv2.resize(output.mask, (w, h), interpolation=cv2.INTER_NEAREST)
                 )
-                if (
-                    self.recogniser is not None
-                ):  # cue-found objects have no motion mask; grown boxes more object
+                if self.recogniser is not None:
+                    # Cue-found objects have no motion mask; grown boxes hold more of their object.
                     t3 = time.perf_counter()
                     mask = self.recogniser.draw_learned_objects(frame.image, detections, mask)
                     cue_mask_ms = (time.perf_counter() - t3) * 1000

@@ -710,8 +710,7 @@ def grown_object_mask(
     if np.count_nonzero(objects) * s * s < 20 or not background.any():
         return None
     table = _object_colours(crop, objects, background, bins)
-    q = (crop[by1:by2, bx1:bx2].astype(np.int32) * bins) >> 8  # bin per channel
-    colour = np.take(table, (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2])
+    colour = _colour_pixels(crop[by1:by2, bx1:bx2], table, bins, close=0)
     colour = cv2.morphologyEx(colour, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     inside = in_mask[by1:by2, bx1:bx2]
     joined = (colour | inside).view(np.uint8)
