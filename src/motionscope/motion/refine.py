@@ -15,13 +15,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..colour_codes import colour_codes as _colour_codes
 from .regions import Region
-
-
-def _colour_codes(bgr: np.ndarray, bins: int) -> np.ndarray:
-    """Joint colour bin of each pixel of a uint8 BGR image, ``bins`` per channel."""
-    q = (bgr.astype(np.uint16) * bins) >> 8
-    return (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
 
 
 def _object_posterior(codes: np.ndarray, fg: np.ndarray, bg: np.ndarray, n_codes: int) -> np.ndarray:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..boxes import iou_and_inside, pixel_box
+from ..colour_codes import colour_codes
 from ..dis import DenseFlow
 
 Box = tuple[float, float, float, float]
@@ -586,19 +587,18 @@ def _ring_window(box: Box, width: int, height: int):
 
 
 def _object_colours(crop: np.ndarray, objects: np.ndarray, background: np.ndarray, bins: int) -> np.ndarray:
-    """Flat 0 / 1 table over the ``bins``-cubed colour bins: 1 where a colour is more probable among
-    the ``objects`` pixels of ``crop`` than among the ``background`` ones (uint8 masks, 255 = in)."""
-    import cv2
-
+    """Flat 0 / 1 table over the ``bins``-cubed colour bins (:func:`~motionscope.colour_codes.colour_codes`):
+    1 where a colour is more probable among the ``objects`` pixels of ``crop`` than among the
+    ``background`` ones (masks, nonzero = in)."""
     # Every k-th pixel each way: some 40 000 samples describe a colour model.
     k = max(1, int(math.sqrt(crop.shape[0] * crop.shape[1] / 40_000)))
-    crop, objects, background = (np.ascontiguousarray(a[::k, ::k]) for a in (crop, objects, background))
-    ranges = [0, 256] * 3
-    obj = cv2.calcHist([crop], [0, 1, 2], objects, [bins] * 3, ranges)
-    back = cv2.calcHist([crop], [0, 1, 2], background, [bins] * 3, ranges)
+    codes = colour_codes(crop[::k, ::k], bins)
+    n_codes = bins**3
+    obj = np.bincount(codes[objects[::k, ::k] > 0], minlength=n_codes).astype(np.float64)
+    back = np.bincount(codes[background[::k, ::k] > 0], minlength=n_codes).astype(np.float64)
     obj /= max(float(obj.sum()), 1.0)
     back /= max(float(back.sum()), 1.0)
-    return (obj > back).astype(np.uint8).ravel()
+    return (obj > back).astype(np.uint8)
 
 
 def _colour_pixels(region: np.ndarray, table: np.ndarray, bins: int, close: int) -> np.ndarray:
@@ -612,8 +612,7 @@ def _colour_pixels(region: np.ndarray, table: np.ndarray, bins: int, close: int)
 
     h, w = region.shape[:2]
     s = max(1, int(math.sqrt(w * h / 20_000)))
-    q = (region[::s, ::s].astype(np.int32) * bins) >> 8  # bin per channel
-    pixels = np.take(table, (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2])
+    pixels = np.take(table, colour_codes(region[::s, ::s], bins))
     if close > 1:
         pixels = cv2.morphologyEx(pixels, cv2.MORPH_CLOSE, np.ones((close, close), np.uint8))
     if s > 1:
@@ -705,8 +704,8 @@ def grown_object_mask(
     bx2, by2 = bx1 + (bw + s - 1) // s, by1 + (bh + s - 1) // s
     in_box = np.zeros(in_mask.shape, bool)
     in_box[by1:by2, bx1:bx2] = True
-    objects = (in_mask & in_box).view(np.uint8) * np.uint8(255)
-    background = (~in_mask & ~in_box).view(np.uint8) * np.uint8(255)
+    objects = in_mask & in_box
+    background = ~in_mask & ~in_box
     if np.count_nonzero(objects) * s * s < 20 or not background.any():
         return None
     table = _object_colours(crop, objects, background, bins)
