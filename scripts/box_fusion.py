@@ -31,9 +31,15 @@ import cv2
 from motionscope.boxes import iou_and_inside
 from motionscope.evaluate.groundtruth import load_ground_truth
 from motionscope.evaluate.metrics import mask_bbox, match_boxes
-from motionscope.recognition.learned import FastestDetector, object_crop, shift_boxes
+from motionscope.recognition.learned import (
+    FastestDetector,
+    LearnedBox,
+    learned_extent,
+    object_crop,
+    shift_boxes,
+)
+from motionscope.recognition.motion_cue import MOVING_LABELS
 
-MOVING = ("person", "vehicle", "animal")
 LOOK_EVERY = 8
 
 
@@ -99,19 +105,15 @@ def learned(row: dict, source: str) -> list:
     found = (row["whole"] if "whole" in source else []) + (row["crops"] if "crops" in source else [])
     kept: list = []
     for box, label, score in sorted(found, key=lambda t: -t[2]):
-        if label in MOVING and score >= 0.4 and all(iou_and_inside(box, k)[0] < 0.5 for k in kept):
+        if label in MOVING_LABELS and score >= 0.4 and all(iou_and_inside(box, k)[0] < 0.5 for k in kept):
             kept.append(box)
     return kept
 
 
 def holding(m, boxes):
-    """The learned box that holds ``m`` and agrees with it best, or None."""
-    best, best_iou = None, 0.3
-    for b in boxes:
-        iou = iou_and_inside(b, m)[0]
-        if iou >= best_iou and iou_and_inside(m, b)[1] >= 0.8:
-            best, best_iou = b, iou
-    return best
+    """The learned box that holds ``m`` (>= 0.8 of it inside) and agrees with it best, or None: the
+    pipeline's :func:`~motionscope.recognition.learned.learned_extent` on boxes already kept."""
+    return learned_extent(m, [LearnedBox(tuple(b), "", "person", 1.0) for b in boxes], 0.3, 0.8, 0.0)
 
 
 def fuse(policy: str, row: dict, boxes: list, carried: list) -> list:
