@@ -648,13 +648,13 @@ def colour_object_mask(bgr: np.ndarray, box: Box, bins: int = OBJECT_COLOUR_BINS
         return None
     (x1, y1, x2, y2), (rx1, ry1, rx2, ry2) = found
     crop = bgr[ry1:ry2, rx1:rx2]
-    ring = np.full(crop.shape[:2], 255, np.uint8)
-    ring[y1 - ry1 : y2 - ry1, x1 - rx1 : x2 - rx1] = 0
+    ring = np.ones(crop.shape[:2], bool)
+    ring[y1 - ry1 : y2 - ry1, x1 - rx1 : x2 - rx1] = False
     if not ring.any():
         return None
-    core = np.zeros(crop.shape[:2], np.uint8)
+    core = np.zeros(crop.shape[:2], bool)
     cx1, cy1, cx2, cy2 = _core_box(box, CORE_INSET, (x1, y1, x2, y2))
-    core[cy1 - ry1 : cy2 - ry1, cx1 - rx1 : cx2 - rx1] = 255
+    core[cy1 - ry1 : cy2 - ry1, cx1 - rx1 : cx2 - rx1] = True
     table = _object_colours(crop, core, ring, bins)
     return _colour_pixels(bgr[y1:y2, x1:x2], table, bins, close=7) > 0
 
