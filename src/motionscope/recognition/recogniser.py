@@ -322,7 +322,7 @@ class Recogniser:
         itself when there is nothing to draw, else a changed copy.
         """
         found = self.mask_boxes(detections)
-        grown = [d for d in detections if d.track_id is not None and d.track_id in self.grown_track_ids]
+        grown = [d for d in detections if d.track_id in self.grown_track_ids]
         if not found and not grown:
             return mask
         out = mask.copy()
