@@ -15,6 +15,7 @@ from motionscope.recognition.motion_cue import (
     colour_object_mask,
     grown_object_mask,
     learned_motion_cue,
+    parts_of_added_objects,
     propagate_box,
     relative_motion,
     track_significance,
@@ -314,3 +315,52 @@ def test_draw_learned_objects_grows_the_mask_of_a_grown_box_only():
     drawn = rec.draw_learned_objects(frame, [rhino], mask)
     assert drawn[40:80, 50:110].mean() > 0.95 * 255 and not mask[40:50].any()
     assert not drawn[:35].any() and not drawn[:, :45].any()  # nothing outside the box
+
+
+def test_motion_boxes_inside_an_added_object_are_its_parts_largest_first():
+    rhino = (100.0, 100.0, 400.0, 300.0)
+    person = (600.0, 100.0, 640.0, 200.0)
+    flank, leg, far, straddling = (
+        (150, 150, 300, 250),
+        (320, 250, 350, 300),
+        (700, 0, 750, 50),
+        (350, 200, 450, 280),
+    )
+    parts = parts_of_added_objects([leg, far, flank, straddling], [person, rhino])
+    assert parts == {1: [2, 0]}  # the flank, then the leg; half outside is not a part
+    assert parts_of_added_objects([flank], []) == {}
+
+
+def test_the_recogniser_reports_a_cue_found_object_and_its_motion_part_as_one():
+    from motionscope.recognition.motion_cue import CueBox
+    from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
+    from motionscope.results import CameraMotion, Detection
+
+    class _NoBoxes:
+        def detect(self, image):
+            return []
+
+    class _Cue:  # the cue's tracks, with one object found moving against its surroundings
+        def observe(self, found):
+            pass
+
+        def advance(self, *args, **kwargs):
+            pass
+
+        def cue(self, motion_boxes, tighten=False):
+            why = "animal: learned detector (score 0.70) moving against its surroundings"
+            return [CueBox((80.0, 60.0, 300.0, 200.0), "animal", 0.7, 1_000_000, None, 9.0, 30.0, why)]
+
+    frame = np.full((240, 320, 3), 120, np.uint8)
+    flank = Detection(box=(120.0, 90.0, 220.0, 170.0), track_id=3, points=500)
+    results = {}
+    for absorb in (True, False):
+        rec = Recogniser(RecogniserSettings(object_view="frame", absorb_parts=absorb))
+        rec.object_model, rec.learned_tracks = _NoBoxes(), _Cue()
+        out, _ = rec.recognise(frame, [flank], CameraMotion(), motion=object())
+        results[absorb] = (out, set(rec.cue_track_ids))
+    (one, one_ids), (two, two_ids) = results[True], results[False]
+    assert len(two) == 2 and two_ids == {1_000_000}
+    assert len(one) == 1 and one_ids == {3}  # its mask is drawn as the cue's object, under the motion track
+    assert one[0].box == pytest.approx((80, 60, 300, 200)) and one[0].track_id == 3 and one[0].points == 500
+    assert one[0].label == "animal" and "holds the motion box of its part (track 3)" in one[0].why

@@ -288,6 +288,27 @@ def learned_motion_cue(
     return out
 
 
+def parts_of_added_objects(
+    motion_boxes: Sequence[Box], added_boxes: Sequence[Box], inside: float = 0.85
+) -> dict[int, list[int]]:
+    """The motion boxes that are parts of an object the cue added: index of the added box -> the
+    indices of the motion boxes lying at least ``inside`` of their area in it, largest first.
+
+    The cue adds an object where the motion evidence has no box that agrees with it (IoU >=
+    ``agree_iou``), but the evidence may have a box on a part of it: the textured flank of a slow
+    rhino inside the rhino's learned box. Reported apart, the part is a second box on one object (the
+    thesis merges a cluster lying inside another into one object, 3.7). A motion box is given to
+    the added box that holds it best (ties: the first).
+    """
+    parts: dict[int, list[int]] = {}
+    for k, mbox in enumerate(motion_boxes):
+        shares = [iou_and_inside(mbox, abox)[1] for abox in added_boxes]
+        if shares and max(shares) >= inside:
+            parts.setdefault(shares.index(max(shares)), []).append(k)
+    area = [max(b[2] - b[0], 0.0) * max(b[3] - b[1], 0.0) for b in motion_boxes]
+    return {j: sorted(ks, key=lambda k: -area[k]) for j, ks in parts.items()}
+
+
 def _median_xy(values: np.ndarray) -> np.ndarray:
     """Per-column median of an ``(N, 2)`` array (the upper middle value for even N: np.median's call
     overhead is most of the cost on the few hundred vectors of a box)."""

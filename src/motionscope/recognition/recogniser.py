@@ -43,7 +43,14 @@ from .learned import (
     scene_model_folder,
     shift_boxes,
 )
-from .motion_cue import ENGINE_CUE, MOVING_LABELS, LearnedTracks, colour_object_mask, grown_object_mask
+from .motion_cue import (
+    ENGINE_CUE,
+    MOVING_LABELS,
+    LearnedTracks,
+    colour_object_mask,
+    grown_object_mask,
+    parts_of_added_objects,
+)
 from .scene import SceneResult, SceneRules, SequenceSetting, part_shares, recognise_scene, upsample_map
 
 #: What the object detector looks at in one run (``RecogniserSettings.object_view``).
@@ -135,6 +142,10 @@ class RecogniserSettings:
         (:meth:`~.learned.TrackObjectEvidence.extended_box`): the motion evidence of a slow animal
         covers its textured flank, not its whole body. The mask gains the pixels of the grown box
         with the object's colour that join its motion mask (:meth:`Recogniser.draw_learned_objects`).
+    absorb_parts : bool
+        A motion box lying inside an object the second cue adds (``inside`` of its area) is a part of
+        that object: the two are reported as one, the motion box grown to the object's box
+        (:func:`~.motion_cue.parts_of_added_objects`), not as two boxes on one object.
     """
 
     models_dir: str | None = None
@@ -161,6 +172,7 @@ class RecogniserSettings:
     cue_fine_px: float = 16.0
     object_tiles: int = 4
     object_extent: bool = True
+    absorb_parts: bool = True
 
 
 class Recogniser:
@@ -425,7 +437,44 @@ class Recogniser:
                     why=why,
                 )
             )
-        return out + [self._crop_label(frame_number, det) for det in added], scene.summary()
+        added = [self._crop_label(frame_number, det) for det in added]
+        if self.settings.absorb_parts and added:
+            out, added = self._absorb_parts(out, added)
+        return out + added, scene.summary()
+
+    def _absorb_parts(
+        self, detections: list[Detection], added: list[Detection]
+    ) -> tuple[list[Detection], list[Detection]]:
+        """One detection per cue-found object that holds motion boxes (:func:`~.motion_cue.parts_of_added_objects`).
+
+        The object is reported as the cue found it (box grown to hold its part, class and ``why``
+        from the cue) under the track of the largest motion box inside it, which keeps its motion
+        mask; its mask is drawn as a cue-found object's (:meth:`draw_learned_objects`). The motion
+        boxes inside it are left out.
+        """
+        parts = parts_of_added_objects([d.box for d in detections], [d.box for d in added], ENGINE_CUE.inside)
+        parts = {j: ks for j, ks in parts.items() if detections[ks[0]].track_id is not None}
+        if not parts:
+            return detections, added
+        detections = list(detections)
+        dropped: set[int] = set()
+        for j, (host, *rest) in parts.items():
+            part, obj = detections[host], added[j]
+            b, o = part.box, obj.box
+            detections[host] = dataclasses.replace(
+                obj,
+                box=(min(b[0], o[0]), min(b[1], o[1]), max(b[2], o[2]), max(b[3], o[3])),
+                track_id=part.track_id,
+                points=part.points,
+                motion=part.motion,
+                why=f"{obj.why}; holds the motion box of its part (track {part.track_id})",
+            )
+            self.cue_track_ids.discard(obj.track_id)
+            self.cue_track_ids.add(part.track_id)
+            self.grown_track_ids.discard(part.track_id)
+            dropped.update(rest)
+        kept = [d for k, d in enumerate(detections) if k not in dropped]
+        return kept, [d for j, d in enumerate(added) if j not in parts]
 
     def _cue_detections(
         self,
