@@ -22,6 +22,7 @@ from motionscope.pipeline import Pipeline, PipelineSettings, check_settings
 from motionscope.recognition.learned import (
     FastestDetector,
     LearnedBox,
+    ObjectSettingEvidence,
     TrackObjectEvidence,
     box_evidence,
     crop_fits,
@@ -512,3 +513,50 @@ def test_each_profile_has_its_own_recogniser_unless_told():
     assert EngineSettings(profile="thesis", recogniser="learned").recogniser == "learned"
     assert EngineSettings(profile="default", recogniser="heuristics").recogniser == "heuristics"
     assert EngineSettings(profile="thesis", models_dir="models").recogniser == "learned"
+
+
+def test_the_objects_found_speak_for_the_setting_in_proportion_to_how_many_agree():
+    evidence = ObjectSettingEvidence(weight=0.5, prior=5.0, min_score=0.5)
+    assert evidence.evidence == 0.0
+    cow, bed, person = ("cow", "animal"), ("bed", "other"), ("person", "person")
+    box = (0.0, 0.0, 10.0, 10.0)
+    evidence.observe([LearnedBox(box, name, label, 0.8) for name, label in (cow, cow, cow, person, bed)])
+    evidence.observe([LearnedBox(box, "cow", "animal", 0.3)])  # not confident: no evidence
+    assert (evidence.outdoor, evidence.indoor) == (3, 1)
+    assert evidence.evidence == pytest.approx(0.5 * (3 - 1) / (3 + 1 + 5))
+    evidence.reset()
+    assert evidence.evidence == 0.0
+
+
+def test_the_objects_of_whole_frame_runs_turn_a_video_the_colours_call_indoor_outdoor():
+    class _Cows:
+        def detect(self, image):
+            return [
+                LearnedBox((20.0 * k, 150.0, 20.0 * k + 18, 170.0), "cow", "animal", 0.8) for k in range(10)
+            ]
+
+    class _Cue:  # the second cue's tracks, finding nothing
+        def observe(self, found):
+            pass
+
+        def advance(self, *args, **kwargs):
+            pass
+
+        def cue(self, motion_boxes, tighten=False):
+            return []
+
+    frame = np.zeros((240, 320, 3), np.uint8)
+    frame[:] = (60, 90, 120)  # brown earth under a white top: indoors by its colours
+    frame[:72] = (200, 200, 200)
+    settings = {}
+    for weight in (1.0, 0.0):
+        rec = Recogniser(RecogniserSettings(object_setting_weight=weight))
+        rec.object_model, rec.learned_tracks = _Cows(), _Cue()
+        settings[weight] = [
+            rec.recognise(frame, [], CameraMotion(), motion=object())[1]["setting"] for _ in range(6)
+        ]
+    # frame 0's whole-frame run counts from the next scene refresh (frame 5) on
+    assert settings[1.0] == ["indoor"] * 5 + ["outdoor"]
+    assert settings[0.0] == ["indoor"] * 6
+    with pytest.raises(OptionError):
+        Recogniser(RecogniserSettings(object_setting_weight=-1.0))

@@ -37,6 +37,69 @@ COCO_TO_LABEL: dict[str, str] = {
     },
 }
 
+#: COCO classes seen almost only outdoors (road traffic and its furniture, farm and wild animals,
+#: outdoor sports gear) or only indoors (furniture, appliances): what the learned detector finds in a
+#: frame is evidence for its setting (:class:`ObjectSettingEvidence`). Classes found on both sides
+#: (person, dog, cat, bird, bench, chair, bottle, clock, vase, potted plant, ...) are not evidence;
+#: nor are those FastestDet calls often where they are not (clock and vase from above).
+OUTDOOR_OBJECTS = frozenset(
+    [
+        *("bicycle", "car", "motorbike", "aeroplane", "bus", "train", "truck", "boat"),
+        *("traffic light", "fire hydrant", "stop sign", "parking meter"),
+        *("horse", "sheep", "cow", "elephant", "bear", "zebra", "giraffe"),
+        *("kite", "skis", "snowboard", "surfboard"),
+    ]
+)
+INDOOR_OBJECTS = frozenset(
+    [
+        *("sofa", "bed", "toilet", "tvmonitor", "laptop", "mouse", "remote", "keyboard", "book"),
+        *("microwave", "oven", "toaster", "sink", "refrigerator"),
+    ]
+)
+
+
+class ObjectSettingEvidence:
+    """Outdoor evidence of a video from the objects the learned detector has found in it so far.
+
+    Each confident box (score >= ``min_score``) of an :data:`OUTDOOR_OBJECTS` class counts for
+    outdoors, of an :data:`INDOOR_OBJECTS` class for indoors; the evidence is
+    ``weight * (outdoor - indoor) / (outdoor + indoor + prior)``: up to ``weight`` where many boxes
+    agree, little after a few (``prior`` pseudo-boxes of no opinion). It is added to the colour rules'
+    outdoor evidence of each frame (:class:`~.scene.SequenceSetting`), whose decision threshold is
+    0.15 on a scale where most frames lie in [-0.5, 1]: the colours of a rhino's enclosure of rock and
+    earth say indoors, 69 cows (FastestDet's name for it) say outdoors.
+
+    Parameters
+    ----------
+    weight : float
+    prior : float
+    min_score : float
+    """
+
+    def __init__(self, weight: float = 0.5, prior: float = 5.0, min_score: float = 0.5) -> None:
+        self.weight = weight
+        self.prior = prior
+        self.min_score = min_score
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the boxes seen (a new video)."""
+        self.outdoor = 0
+        self.indoor = 0
+
+    def observe(self, boxes) -> None:
+        """Count one detector run's boxes (objects with ``coco_name`` and ``score``)."""
+        for b in boxes:
+            if b.score >= self.min_score:
+                self.outdoor += b.coco_name in OUTDOOR_OBJECTS
+                self.indoor += b.coco_name in INDOOR_OBJECTS
+
+    @property
+    def evidence(self) -> float:
+        """The outdoor evidence of the objects so far (0 before any)."""
+        return self.weight * (self.outdoor - self.indoor) / (self.outdoor + self.indoor + self.prior)
+
+
 #: ADE20K class name (first word of labels.txt) -> scene-part name.
 ADE_TO_PART: dict[str, str] = {
     "sky": "sky",

@@ -34,6 +34,7 @@ from .cases import (
 from .colour import ColourThresholds, load_colour_thresholds
 from .learned import (
     RUNTIMES,
+    ObjectSettingEvidence,
     TrackObjectEvidence,
     crop_fits,
     detect_in_mosaic,
@@ -146,6 +147,11 @@ class RecogniserSettings:
         A motion box lying inside an object the second cue adds (``inside`` of its area) is a part of
         that object: the two are reported as one, the motion box grown to the object's box
         (:func:`~.motion_cue.parts_of_added_objects`), not as two boxes on one object.
+    object_setting_weight : float
+        Weight of the objects the whole-frame runs find in the video's indoor/outdoor setting
+        (:class:`~.learned.ObjectSettingEvidence`: cars and cows say outdoors, beds and sinks
+        indoors); 0 = the colour rules alone. Only where the whole frame is looked at (the second
+        cue's runs): not with ``--recogniser heuristics`` or the ``thesis`` profile.
     """
 
     models_dir: str | None = None
@@ -173,6 +179,7 @@ class RecogniserSettings:
     object_tiles: int = 4
     object_extent: bool = True
     absorb_parts: bool = True
+    object_setting_weight: float = 0.5
 
 
 class Recogniser:
@@ -244,6 +251,7 @@ class Recogniser:
         self.smoother = TrackLabelSmoother(s.smoothing_window)
         self.aspects = TrackAspectHistory(s.shape_window)
         self.sequence_setting = SequenceSetting(self.rules.indoor_threshold, s.setting_memory)
+        self.object_setting = ObjectSettingEvidence(weight=s.object_setting_weight)
         self.last_scene: SceneResult | None = None
         self._frame_shape: tuple[int, int] | None = None
         self._full_map: np.ndarray | None = None
@@ -270,6 +278,7 @@ class Recogniser:
         self.aspects.reset()
         self.object_evidence.reset()
         self.sequence_setting.reset()
+        self.object_setting.reset()
         if self.learned_tracks is not None:
             self.learned_tracks.reset()
         self.cue_track_ids = set()
@@ -306,7 +315,10 @@ class Recogniser:
         scene = recognise_scene(
             frame_bgr, self.thresholds, self.rules, full_size_map=False, all_colours=False
         )
-        setting, confidence = self.sequence_setting.update(scene.outdoor_evidence)
+        # The objects the whole-frame runs have found so far speak for the setting too.
+        setting, confidence = self.sequence_setting.update(
+            scene.outdoor_evidence, self.object_setting.evidence
+        )
         if setting != scene.setting:  # lay the parts out for the video's setting (ceiling, not sky)
             scene = recognise_scene(
                 frame_bgr, self.thresholds, self.rules, setting, full_size_map=False, all_colours=False
@@ -390,6 +402,7 @@ class Recogniser:
             # One whole-frame run feeds the cue and gives every track its evidence.
             found = self.object_model.detect(frame_bgr)
             self.object_evidence.update(frame_number, detections, found, size)
+            self.object_setting.observe(found)
             cue.observe(found)
         added: list[Detection] = []
         self.cue_track_ids = set()
@@ -613,6 +626,8 @@ def validate_settings(settings: RecogniserSettings) -> None:
             raise OptionError(f"--set {key}: must be >= 1, got {getattr(settings, key)}")
     if settings.object_tiles not in (1, 4):
         raise OptionError(f"--set object_tiles: 1 or 4, got {settings.object_tiles}")
+    if settings.object_setting_weight < 0:
+        raise OptionError(f"--set object_setting_weight: must be >= 0, got {settings.object_setting_weight}")
     if settings.cue_fine_px < 0:
         raise OptionError(f"--set cue_fine_px: must be >= 0, got {settings.cue_fine_px}")
     if settings.threads < 0 or settings.scene_width < 16:

@@ -319,12 +319,17 @@ class SequenceSetting:
         self.mean: float | None = None
         self.count = 0
 
-    def update(self, evidence: float) -> tuple[str, float]:
-        """Add one frame's outdoor evidence; the setting and confidence of the sequence so far."""
+    def update(self, evidence: float, other: float = 0.0) -> tuple[str, float]:
+        """Add one frame's outdoor evidence; the setting and confidence of the sequence so far.
+
+        ``other`` is outdoor evidence of another source summarised over the sequence so far (the
+        objects found in it, :class:`~.learned.ObjectSettingEvidence`), added to the running mean
+        for the decision (not to the mean: it is a summary already).
+        """
         self.count += 1
         weight = 1.0 / min(self.count, self.memory)
         self.mean = evidence if self.mean is None else self.mean + weight * (evidence - self.mean)
-        return decide_setting(self.mean, self.threshold)
+        return decide_setting(self.mean + other, self.threshold)
 
 
 def _outdoor_layout(
