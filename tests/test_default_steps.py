@@ -126,6 +126,8 @@ def test_steps_hand_each_other_typed_values_and_compose_to_the_detector():
         detections = boxes_from_mask(
             tracked.detections, mask, prepared, settings.regions, motion.short.residual
         )
+        # ... and the mask's outline is moved onto the frame's edges after that.
+        mask = steps.snap_reported_mask(mask, frame.gray, detections, prepared, settings.mask)
         # The steps composed by hand give what the detector gives.
         np.testing.assert_array_equal(mask, want.mask)
         assert detections == want.detections

@@ -327,3 +327,37 @@ def test_drop_weak_components_rates_by_a_high_percentile_and_is_relative():
     single = score.copy()
     single[60:90, 150:200] = 0.0
     np.testing.assert_array_equal(refine.drop_weak_components(single, evidence, 0.65, 0.7), single)
+
+
+def _mask_off_its_edge():
+    """A textured frame with a dark-grey car-like shape, and the shape's mask as a working-size
+    score interpolated to full size would give it: 3x coarser, its outline smooth and a few px off."""
+    rng = np.random.default_rng(5)
+    h, w = 480, 854
+    gray = np.clip(rng.normal(170, 6, (h, w)), 0, 255).astype(np.uint8)
+    truth = np.zeros((h, w), np.uint8)
+    cv2.rectangle(truth, (300, 200), (520, 300), 1, -1)
+    cv2.ellipse(truth, (410, 200), (70, 40), 0, 180, 360, 1, -1)
+    gray[truth > 0] = np.clip(rng.normal(70, 6, int(truth.sum())), 0, 255).astype(np.uint8)
+    coarse = cv2.resize(truth.astype(np.float32), (w // 4, h // 4), interpolation=cv2.INTER_AREA)
+    coarse = cv2.erode(coarse, np.ones((3, 3), np.uint8))  # the flow's outline, inside the object
+    mask = refine.upsample_threshold(cv2.GaussianBlur(coarse, (5, 5), 0), (w, h), 0.6)
+    return gray, mask, truth > 0
+
+
+def test_snap_mask_to_edges_puts_the_outline_on_the_objects_edge_inside_the_boxes_only():
+    gray, mask, truth = _mask_off_its_edge()
+    box = (290.0, 150.0, 530.0, 310.0)
+    snapped = refine.snap_mask_to_edges(mask, gray, [box], radius=8.0)
+    assert snapped.dtype == np.uint8 and set(np.unique(snapped)) <= {0, 255}
+    before, after = _iou(mask > 0, truth), _iou(snapped > 0, truth)
+    assert before < 0.9 and after > 0.92
+    # Far from the box nothing changes; no boxes or no radius is the mask itself.
+    stray = mask.copy()
+    stray[20:40, 20:40] = 255
+    assert np.array_equal(refine.snap_mask_to_edges(stray, gray, [box], 8.0)[:100, :100], stray[:100, :100])
+    assert refine.snap_mask_to_edges(mask, gray, [], 8.0) is mask
+    assert refine.snap_mask_to_edges(mask, gray, [box], 0.0) is mask
+    # A large box is worked on at a quarter of the resolution, and as well.
+    big_box = (10.0, 10.0, 844.0, 470.0)
+    assert _iou(refine.snap_mask_to_edges(mask, gray, [big_box], radius=8.0) > 0, truth) > before + 0.03

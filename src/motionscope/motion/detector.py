@@ -39,7 +39,11 @@ upsampled at the end.
    each reported box becomes the bounding box of the reported mask inside it, less the box's cast
    shadow (``cut_shadows``, :mod:`motionscope.motion.shadows`), and with
    ``split_parts`` each separate part of that mask its own box
-   (:func:`~motionscope.motion.regions.fit_boxes_to_mask`).
+   (:func:`~motionscope.motion.regions.fit_boxes_to_mask`);
+9. snap the mask (``snap_radius``): its outline, interpolated from the working size and so a working
+   pixel or two off the object's edge, is moved onto the frame's edges around each box by a guided
+   filter of the mask by the gray frame (:func:`~motionscope.motion.refine.snap_mask_to_edges`);
+   after the boxes are fitted, so it changes the mask only.
 
 The working size follows the frame: an object of ``min_object`` frame px is ``object_work_px``
 working px (:func:`~motionscope.motion.steps.working_size`). A frame that repeats the last distinct
@@ -85,6 +89,7 @@ from .steps import (
     refine_mask,
     repeats_frame,
     report_mask,
+    snap_reported_mask,
     track_regions,
 )
 
@@ -222,6 +227,7 @@ class DefaultDetector:
                 shadows_ms = (time.perf_counter() - t6) * 1000
                 timings["shadows"] = shadows_ms
             detections = boxes_from_mask(detections, box_mask, frames, s.regions, short.residual)
+        mask = snap_reported_mask(mask, current.gray, detections, frames, s.mask)
         camera = camera_motion(short.fit, frames)
         timings["upsample"] = (time.perf_counter() - t5) * 1000 - shadows_ms
         field = MotionField(

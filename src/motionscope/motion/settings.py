@@ -318,6 +318,13 @@ class MaskSettings:
         each reported box is always kept. 0 = off.
         ``mask_core_level``, ``hug_relative``, ``hole_fraction`` and ``component_level`` act only with
         ``mask_hug``, and only on the reported mask: the boxes do not depend on them.
+    snap_radius : float
+        The reported mask's outline is moved onto the frame's edges around each reported box, after
+        the boxes are fitted (:func:`~motionscope.motion.refine.snap_mask_to_edges`, a guided filter of
+        the mask by the gray frame): its window radius in working px (the interpolated outline is off
+        the edge by about that much); 0 = off.
+    snap_level : float
+        Level (0-1) of the filtered mask above which a pixel is in the mask.
     """
 
     colour_threshold: float = 0.55
@@ -335,6 +342,8 @@ class MaskSettings:
     hole_fraction: float = 0.1
     hole_score: float = 0.55
     component_level: float = 0.7
+    snap_radius: float = 2.5
+    snap_level: float = 0.45
 
 
 @dataclass
@@ -411,7 +420,8 @@ class DefaultSettings:
     mask : MaskSettings
         ``colour_threshold``, ``clip_mask_to_boxes``, ``mask_hug``, ``hug_weight``, ``hug_bins``,
         ``hug_bands``, ``hug_radius``, ``hug_threshold``, ``mask_core_level``, ``hug_relative``,
-        ``hug_level_low``, ``hug_level_high``, ``hole_fraction``, ``hole_score``, ``component_level``.
+        ``hug_level_low``, ``hug_level_high``, ``hole_fraction``, ``hole_score``, ``component_level``,
+        ``snap_radius``, ``snap_level``.
     tracking : TrackSettings
         ``min_hits``, ``min_track_score``, ``track_score_background``, ``max_misses``.
 

@@ -909,3 +909,19 @@ def report_mask(
         return refine.upsample_threshold(hugged, full_size, s.hug_threshold)
     mask = cv2.resize(score.plain.view(np.uint8) * np.uint8(255), full_size, interpolation=cv2.INTER_LINEAR)
     return cv2.threshold(mask, 127, 255, cv2.THRESH_BINARY)[1]
+
+
+def snap_reported_mask(
+    mask: np.ndarray,
+    gray: np.ndarray,
+    detections: list[Detection],
+    frames: WorkingFrames,
+    settings: MaskSettings,
+) -> np.ndarray:
+    """The reported mask with its outline on the frame's edges around the reported boxes (``snap_radius``
+    working px, :func:`~motionscope.motion.refine.snap_mask_to_edges`); after the boxes are fitted, so
+    they do not change. ``gray`` is the frame at full size."""
+    if settings.snap_radius <= 0 or not detections:
+        return mask
+    radius = settings.snap_radius * max(frames.scale)
+    return refine.snap_mask_to_edges(mask, gray, [d.box for d in detections], radius, settings.snap_level)

@@ -48,6 +48,8 @@ def _validate(settings: Settings) -> None:
         raise OptionError("--set flow_finest_scale must be in 0..4 and duplicate_level >= 0")
     if not 0.0 < settings.shadow_low < settings.shadow_high <= 1.0 or settings.shadow_chroma < 0:
         raise OptionError("--set shadow_low/shadow_high must satisfy 0 < low < high <= 1, shadow_chroma >= 0")
+    if settings.snap_radius < 0 or not 0.0 < settings.snap_level < 1.0:
+        raise OptionError("--set snap_radius must be >= 0 and snap_level in (0, 1)")
     if settings.colour_bins < 2 or settings.colour_bins > 32:
         raise OptionError(f"--set colour_bins: must be in 2..32, got {settings.colour_bins}")
 
