@@ -11,6 +11,7 @@ import subprocess
 import sys
 import venv
 from pathlib import Path
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -553,7 +554,8 @@ def test_the_objects_of_whole_frame_runs_turn_a_video_the_colours_call_indoor_ou
         rec = Recogniser(RecogniserSettings(object_setting_weight=weight))
         rec.object_model, rec.learned_tracks = _Cows(), _Cue()
         settings[weight] = [
-            rec.recognise(frame, [], CameraMotion(), motion=object())[1]["setting"] for _ in range(6)
+            rec.recognise(frame, [], CameraMotion(), motion=SimpleNamespace(scale=(1.0, 1.0)))[1]["setting"]
+            for _ in range(6)
         ]
     # frame 0's whole-frame run counts from the next scene refresh (frame 5) on
     assert settings[1.0] == ["indoor"] * 5 + ["outdoor"]

@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 
 from motionscope.detector import FrameInput
+from motionscope.mask_edges import snap_mask_to_edges
 from motionscope.motion import refine
 from motionscope.motion.detector import DefaultDetector, DefaultSettings
 from motionscope.synthetic import make_sequence
@@ -348,16 +349,16 @@ def _mask_off_its_edge():
 def test_snap_mask_to_edges_puts_the_outline_on_the_objects_edge_inside_the_boxes_only():
     gray, mask, truth = _mask_off_its_edge()
     box = (290.0, 150.0, 530.0, 310.0)
-    snapped = refine.snap_mask_to_edges(mask, gray, [box], radius=8.0)
+    snapped = snap_mask_to_edges(mask, gray, [box], radius=8.0)
     assert snapped.dtype == np.uint8 and set(np.unique(snapped)) <= {0, 255}
     before, after = _iou(mask > 0, truth), _iou(snapped > 0, truth)
     assert before < 0.9 and after > 0.92
     # Far from the box nothing changes; no boxes or no radius is the mask itself.
     stray = mask.copy()
     stray[20:40, 20:40] = 255
-    assert np.array_equal(refine.snap_mask_to_edges(stray, gray, [box], 8.0)[:100, :100], stray[:100, :100])
-    assert refine.snap_mask_to_edges(mask, gray, [], 8.0) is mask
-    assert refine.snap_mask_to_edges(mask, gray, [box], 0.0) is mask
+    assert np.array_equal(snap_mask_to_edges(stray, gray, [box], 8.0)[:100, :100], stray[:100, :100])
+    assert snap_mask_to_edges(mask, gray, [], 8.0) is mask
+    assert snap_mask_to_edges(mask, gray, [box], 0.0) is mask
     # A large box is worked on at a quarter of the resolution, and as well.
     big_box = (10.0, 10.0, 844.0, 470.0)
-    assert _iou(refine.snap_mask_to_edges(mask, gray, [big_box], radius=8.0) > 0, truth) > before + 0.03
+    assert _iou(snap_mask_to_edges(mask, gray, [big_box], radius=8.0) > 0, truth) > before + 0.03

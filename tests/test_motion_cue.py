@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
+import cv2
 import numpy as np
 import pytest
 
@@ -357,10 +359,31 @@ def test_the_recogniser_reports_a_cue_found_object_and_its_motion_part_as_one():
     for absorb in (True, False):
         rec = Recogniser(RecogniserSettings(object_view="frame", absorb_parts=absorb))
         rec.object_model, rec.learned_tracks = _NoBoxes(), _Cue()
-        out, _ = rec.recognise(frame, [flank], CameraMotion(), motion=object())
+        out, _ = rec.recognise(frame, [flank], CameraMotion(), motion=SimpleNamespace(scale=(1.0, 1.0)))
         results[absorb] = (out, set(rec.cue_track_ids))
     (one, one_ids), (two, two_ids) = results[True], results[False]
     assert len(two) == 2 and two_ids == {1_000_000}
     assert len(one) == 1 and one_ids == {3}  # its mask is drawn as the cue's object, under the motion track
     assert one[0].box == pytest.approx((80, 60, 300, 200)) and one[0].track_id == 3 and one[0].points == 500
     assert one[0].label == "animal" and "holds the motion box of its part (track 3)" in one[0].why
+
+
+def test_the_masks_drawn_for_learned_objects_are_snapped_to_the_frames_edges_at_the_motion_scale():
+    from motionscope.mask_edges import snap_mask_to_edges
+    from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
+    from motionscope.results import CameraMotion, Detection
+
+    rng = np.random.default_rng(4)
+    frame = np.clip(rng.normal((60, 140, 60), 12, (240, 320, 3)), 0, 255).astype(np.uint8)
+    cv2.ellipse(frame, (160, 120), (50, 35), 20, 0, 360, (40, 40, 200), -1)
+    boat = Detection(box=(100.0, 75.0, 220.0, 165.0), track_id=1_000_001)
+    mask = np.zeros((240, 320), np.uint8)
+    drawn = {}
+    for snap in (2.5, 0.0):
+        rec = Recogniser(RecogniserSettings(use_object_model=False, learned_mask_snap=snap))
+        rec.recognise(frame, [], CameraMotion(), motion=SimpleNamespace(scale=(2.0, 2.0)))
+        rec.cue_track_ids = {boat.track_id}
+        drawn[snap] = rec.draw_learned_objects(frame, [boat], mask)
+    assert drawn[0.0][75:165, 100:220].any()
+    want = snap_mask_to_edges(drawn[0.0], frame, [boat.box], radius=2.5 * 2.0)
+    assert np.array_equal(drawn[2.5], want) and not np.array_equal(want, drawn[0.0])

@@ -42,7 +42,7 @@ upsampled at the end.
    (:func:`~motionscope.motion.regions.fit_boxes_to_mask`);
 9. snap the mask (``snap_radius``): its outline, interpolated from the working size and so a working
    pixel or two off the object's edge, is moved onto the frame's edges around each box by a guided
-   filter of the mask by the gray frame (:func:`~motionscope.motion.refine.snap_mask_to_edges`);
+   filter of the mask by the gray frame (:func:`~motionscope.mask_edges.snap_mask_to_edges`);
    after the boxes are fitted, so it changes the mask only.
 
 The working size follows the frame: an object of ``min_object`` frame px is ``object_work_px``

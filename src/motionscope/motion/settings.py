@@ -320,7 +320,7 @@ class MaskSettings:
         ``mask_hug``, and only on the reported mask: the boxes do not depend on them.
     snap_radius : float
         The reported mask's outline is moved onto the frame's edges around each reported box, after
-        the boxes are fitted (:func:`~motionscope.motion.refine.snap_mask_to_edges`, a guided filter of
+        the boxes are fitted (:func:`~motionscope.mask_edges.snap_mask_to_edges`, a guided filter of
         the mask by the gray frame): its window radius in working px (the interpolated outline is off
         the edge by about that much); 0 = off.
     snap_level : float

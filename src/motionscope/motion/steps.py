@@ -31,6 +31,7 @@ import numpy as np
 
 from ..contrast import auto_contrast
 from ..detector import FrameInput
+from ..mask_edges import snap_mask_to_edges
 from ..results import Detection
 from . import refine, tracking
 from .camera import (
@@ -919,9 +920,9 @@ def snap_reported_mask(
     settings: MaskSettings,
 ) -> np.ndarray:
     """The reported mask with its outline on the frame's edges around the reported boxes (``snap_radius``
-    working px, :func:`~motionscope.motion.refine.snap_mask_to_edges`); after the boxes are fitted, so
+    working px, :func:`~motionscope.mask_edges.snap_mask_to_edges`); after the boxes are fitted, so
     they do not change. ``gray`` is the frame at full size."""
     if settings.snap_radius <= 0 or not detections:
         return mask
     radius = settings.snap_radius * max(frames.scale)
-    return refine.snap_mask_to_edges(mask, gray, [d.box for d in detections], radius, settings.snap_level)
+    return snap_mask_to_edges(mask, gray, [d.box for d in detections], radius, settings.snap_level)

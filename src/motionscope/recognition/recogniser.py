@@ -22,6 +22,7 @@ import numpy as np
 from ..boxes import pixel_box
 from ..detector import MotionField
 from ..errors import InputError, OptionError
+from ..mask_edges import snap_mask_to_edges
 from ..results import CameraMotion, Detection, Scene, fill_boxes
 from .cases import (
     CaseBase,
@@ -152,6 +153,11 @@ class RecogniserSettings:
         (:class:`~.learned.ObjectSettingEvidence`: cars and cows say outdoors, beds and sinks
         indoors); 0 = the colour rules alone. Only where the whole frame is looked at (the second
         cue's runs): not with ``--recogniser heuristics`` or the ``thesis`` profile.
+    learned_mask_snap : float
+        The outline of the masks :meth:`Recogniser.draw_learned_objects` draws is moved onto the
+        frame's edges around their boxes (:func:`~motionscope.mask_edges.snap_mask_to_edges`), as the
+        default profile's ``snap_radius`` does for the motion mask: the window radius in working px of
+        the motion field; 0 = off.
     """
 
     models_dir: str | None = None
@@ -180,6 +186,7 @@ class RecogniserSettings:
     object_extent: bool = True
     absorb_parts: bool = True
     object_setting_weight: float = 0.5
+    learned_mask_snap: float = 2.5
 
 
 class Recogniser:
@@ -247,6 +254,8 @@ class Recogniser:
         self.cue_track_ids: set[int] = set()
         #: Track ids of the detections whose boxes were grown to the learned object in the last frame.
         self.grown_track_ids: set[int] = set()
+        #: Frame px per working px of the last motion field (None before one is seen).
+        self._work_scale: float | None = None
         self.last_timings_ms: dict[str, float] = {}
         self.smoother = TrackLabelSmoother(s.smoothing_window)
         self.aspects = TrackAspectHistory(s.shape_window)
@@ -342,8 +351,10 @@ class Recogniser:
         The cue-found objects: with ``cue_mask=colour`` the pixels of each one's box that have its
         colour rather than its surroundings' (:func:`~.motion_cue.colour_object_mask`), with ``box``
         the whole box. The grown boxes (``object_extent``): the pixels of the box with the object's
-        colour that join its motion mask (:func:`~.motion_cue.grown_object_mask`). Returns ``mask``
-        itself when there is nothing to draw, else a changed copy.
+        colour that join its motion mask (:func:`~.motion_cue.grown_object_mask`). Around the boxes
+        drawn, the outline is then moved onto the frame's edges (``learned_mask_snap``; not a filled
+        box of ``cue_mask=box``). Returns ``mask`` itself when there is nothing to draw, else a changed
+        copy.
         """
         found = self.mask_boxes(detections)
         grown = [d for d in detections if d.track_id in self.grown_track_ids]
@@ -357,7 +368,7 @@ class Recogniser:
                 x1, y1, x2, y2 = pixel_box(det.box, w, h)  # the rectangle the mask functions answer for
                 out[y1:y2, x1:x2][drawn] = 255
         if self.settings.cue_mask == "box":
-            return fill_boxes(out, found)
+            return fill_boxes(self._snapped(out, frame_bgr, grown), found)
         for det in found:
             x1, y1, x2, y2 = pixel_box(det.box, w, h)
             drawn = colour_object_mask(frame_bgr, det.box)
@@ -365,7 +376,14 @@ class Recogniser:
                 out[y1:y2, x1:x2] = 255
             else:
                 out[y1:y2, x1:x2][drawn] = 255
-        return out
+        return self._snapped(out, frame_bgr, grown + found)
+
+    def _snapped(self, mask: np.ndarray, frame_bgr: np.ndarray, detections: list[Detection]) -> np.ndarray:
+        """``mask`` with its outline on the frame's edges around ``detections`` (``learned_mask_snap``)."""
+        if self.settings.learned_mask_snap <= 0 or self._work_scale is None or not detections:
+            return mask
+        radius = self.settings.learned_mask_snap * self._work_scale
+        return snap_mask_to_edges(mask, frame_bgr, [d.box for d in detections], radius)
 
     def recognise(
         self,
@@ -391,6 +409,8 @@ class Recogniser:
             JSON-able ``setting``, ``setting_confidence`` and ``parts`` (area shares).
         """
         t0 = time.perf_counter()
+        if motion is not None:
+            self._work_scale = float(max(motion.scale))
         scene = self._scene(frame_bgr)
         t1 = time.perf_counter()
         frame_number = self._frames
@@ -626,6 +646,8 @@ def validate_settings(settings: RecogniserSettings) -> None:
             raise OptionError(f"--set {key}: must be >= 1, got {getattr(settings, key)}")
     if settings.object_tiles not in (1, 4):
         raise OptionError(f"--set object_tiles: 1 or 4, got {settings.object_tiles}")
+    if settings.learned_mask_snap < 0:
+        raise OptionError(f"--set learned_mask_snap: must be >= 0, got {settings.learned_mask_snap}")
     if settings.object_setting_weight < 0:
         raise OptionError(f"--set object_setting_weight: must be >= 0, got {settings.object_setting_weight}")
     if settings.cue_fine_px < 0:
