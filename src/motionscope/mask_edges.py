@@ -20,6 +20,9 @@ from .boxes import pixel_box
 SNAP_EPS = 1e-3
 #: Longest side (px) of the window the snapping works on (:func:`snap_mask_to_edges`).
 SNAP_SIDE = 192
+#: Level of the filtered mask above which a pixel is object (tuned on davis2016-train: 0.40 and 0.45
+#: equal, 0.5 lower; docs/default_profile.md, 2026-12-24).
+SNAP_LEVEL = 0.45
 
 
 def _guided_filter(guide: np.ndarray, src: np.ndarray, radius: int, eps: float) -> np.ndarray:
@@ -44,7 +47,7 @@ def snap_mask_to_edges(
     frame: np.ndarray,
     boxes: Sequence[tuple[float, float, float, float]],
     radius: float,
-    level: float = 0.45,
+    level: float = SNAP_LEVEL,
     eps: float = SNAP_EPS,
 ) -> np.ndarray:
     """The full-size mask with its outline moved onto the frame's edges, around each box.

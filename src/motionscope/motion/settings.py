@@ -16,6 +16,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..mask_edges import SNAP_LEVEL
+
 
 @dataclass
 class FrameSettings:
@@ -343,7 +345,7 @@ class MaskSettings:
     hole_score: float = 0.55
     component_level: float = 0.7
     snap_radius: float = 2.5
-    snap_level: float = 0.45
+    snap_level: float = SNAP_LEVEL
 
 
 @dataclass

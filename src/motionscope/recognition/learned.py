@@ -64,10 +64,11 @@ class ObjectSettingEvidence:
     Each confident box (score >= ``min_score``) of an :data:`OUTDOOR_OBJECTS` class counts for
     outdoors, of an :data:`INDOOR_OBJECTS` class for indoors; the evidence is
     ``weight * (outdoor - indoor) / (outdoor + indoor + prior)``: up to ``weight`` where many boxes
-    agree, little after a few (``prior`` pseudo-boxes of no opinion). It is added to the colour rules'
-    outdoor evidence of each frame (:class:`~.scene.SequenceSetting`), whose decision threshold is
-    0.15 on a scale where most frames lie in [-0.5, 1]: the colours of a rhino's enclosure of rock and
-    earth say indoors, 69 cows (FastestDet's name for it) say outdoors.
+    agree, little after a few (``prior`` pseudo-boxes of no opinion). It is added to the running mean
+    of the colour rules' outdoor evidence when the setting is decided
+    (:meth:`~.scene.SequenceSetting.update`), whose threshold is 0.15 on a scale where most frames lie
+    in [-0.5, 1]: the colours of a rhino's enclosure of rock and earth say indoors, 69 cows
+    (FastestDet's name for it) say outdoors.
 
     Parameters
     ----------

@@ -146,8 +146,8 @@ class RecogniserSettings:
         with the object's colour that join its motion mask (:meth:`Recogniser.draw_learned_objects`).
     absorb_parts : bool
         A motion box lying inside an object the second cue adds (``inside`` of its area) is a part of
-        that object: the two are reported as one, the motion box grown to the object's box
-        (:func:`~.motion_cue.parts_of_added_objects`), not as two boxes on one object.
+        that object: the two are reported as one, the object as the cue found it under the motion
+        box's track (:func:`~.motion_cue.parts_of_added_objects`), not as two boxes on one object.
     object_setting_weight : float
         Weight of the objects the whole-frame runs find in the video's indoor/outdoor setting
         (:class:`~.learned.ObjectSettingEvidence`: cars and cows say outdoors, beds and sinks
