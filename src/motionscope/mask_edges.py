@@ -1,4 +1,4 @@
-"""Mask outlines moved onto the frame's edges: the motion mask and the masks of the learned objects.
+"""The guided filter, and mask outlines moved onto the frame's edges with it.
 
 :mod:`motionscope.motion` reports a mask interpolated from its working size, whose outline is a
 working pixel or two off the object's edge; :mod:`motionscope.recognition` draws the masks of the
@@ -20,26 +20,53 @@ from .boxes import pixel_box
 SNAP_EPS = 1e-3
 #: Longest side (px) of the window the snapping works on (:func:`snap_mask_to_edges`).
 SNAP_SIDE = 192
+#: Window radius of the snapping, working px (the interpolated outline's error; the default of both
+#: the default profile's ``snap_radius`` and the recogniser's ``learned_mask_snap``).
+SNAP_RADIUS = 2.5
 #: Level of the filtered mask above which a pixel is object (tuned on davis2016-train: 0.40 and 0.45
 #: equal, 0.5 lower; docs/default_profile.md, 2026-12-24).
 SNAP_LEVEL = 0.45
 
 
-def _guided_filter(guide: np.ndarray, src: np.ndarray, radius: int, eps: float) -> np.ndarray:
-    """He et al.'s guided filter ("Guided image filtering", ECCV 2010) of ``src`` by a gray ``guide``.
+def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int = 6, eps: float = 0.01) -> np.ndarray:
+    """Edge-preserving smoothing of ``source`` following the edges of a gray ``guide`` (He et al. 2010).
 
-    In each window the output is a linear function of the guide fitted to ``src``: where the guide has
-    an edge, the output's step follows it; where the guide is flat (variance under ``eps``), the output is
-    ``src``'s local mean. Box filters only, so the cost does not grow with ``radius``.
+    Inside a window the output is a linear function of the guide's intensity, so it changes where the
+    image changes; where the guide is flat (variance under ``eps``) it is ``source``'s local mean. Box
+    filters only, so the cost does not grow with ``radius``. Used to snap the default profile's blurry
+    flow-based evidence (``guided_radius``) and the reported masks (:func:`snap_mask_to_edges`) to the
+    object's image edges.
+
+    Parameters
+    ----------
+    guide : ndarray
+        ``(H, W)`` uint8 or float image.
+    source : ndarray
+        ``(H, W)`` float32 map to filter (evidence in [0, 1]).
+    radius : int
+        Window radius, px.
+    eps : float
+        Regularisation on the guide's local variance (guide scaled to [0, 1]); larger = smoother.
+
+    Returns
+    -------
+    ndarray
+        ``(H, W)`` float32 filtered map.
     """
-    k = (2 * radius + 1, 2 * radius + 1)
-    mean_g = cv2.blur(guide, k)
-    mean_s = cv2.blur(src, k)
-    cov = cv2.blur(guide * src, k) - mean_g * mean_s
-    var = cv2.blur(guide * guide, k) - mean_g * mean_g
-    a = cov / (var + eps)
-    b = mean_s - a * mean_g
-    return cv2.blur(a, k) * guide + cv2.blur(b, k)
+    size = (2 * radius + 1, 2 * radius + 1)
+    i = (
+        guide.astype(np.float32) * np.float32(1.0 / 255.0)
+        if guide.dtype == np.uint8
+        else guide.astype(np.float32)
+    )
+    p = source.astype(np.float32, copy=False)
+    mean_i = cv2.boxFilter(i, -1, size)
+    mean_p = cv2.boxFilter(p, -1, size)
+    cov_ip = cv2.boxFilter(i * p, -1, size) - mean_i * mean_p
+    var_i = cv2.boxFilter(i * i, -1, size) - mean_i * mean_i
+    a = cov_ip / (var_i + np.float32(eps))
+    b = mean_p - a * mean_i
+    return cv2.boxFilter(a, -1, size) * i + cv2.boxFilter(b, -1, size)
 
 
 def snap_mask_to_edges(
@@ -54,7 +81,7 @@ def snap_mask_to_edges(
 
     The mask comes from a working-size score, interpolated: its outline is smooth and off the object's
     edge by up to a working pixel or two. A guided filter of the mask by the gray frame
-    (:func:`_guided_filter`) follows the frame's edges within ``radius`` px; thresholded at ``level``,
+    (:func:`guided_filter`) follows the frame's edges within ``radius`` px; thresholded at ``level``,
     the outline lies on them. Computed on each box and a margin of ``2 * radius`` at half the frame's
     resolution (a quarter of the pixels; DAVIS J as at full resolution within 0.001), reduced further
     to at most :data:`SNAP_SIDE` px a side.
@@ -105,10 +132,8 @@ def snap_mask_to_edges(
         for _ in range(factor.bit_length() - 1):
             guide = cv2.resize(guide, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
             src = cv2.resize(src, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
-        guide = guide.astype(np.float32) * np.float32(1 / 255)
         src = src.astype(np.float32) * np.float32(1 / 255)
-        scale = 1.0 / factor
-        snapped = _guided_filter(guide, src, max(1, int(round(radius * scale))), eps)
+        snapped = guided_filter(guide, src, max(1, int(round(radius / factor))), eps)
         # Interpolated and thresholded as 8-bit levels (several times faster than float at full size).
         levels = cv2.convertScaleAbs(snapped, alpha=255.0)
         big = cv2.resize(levels, (x2 - x1, y2 - y1), interpolation=cv2.INTER_LINEAR)

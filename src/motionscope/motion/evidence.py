@@ -8,8 +8,8 @@ how much the flow can be trusted there (:func:`texture_confidence`) and by wheth
 pixel better than the camera does (:func:`photometric_support`); the long baseline's probability is let
 through where the short one agrees (:func:`long_baseline_gate`). :class:`EvidenceAccumulator` accumulates
 it over a few frames in the current frame's coordinates (the previous evidence is carried with the camera
-homography or along the flow, so only frames up to the current one are used); :func:`guided_filter`
-optionally snaps the evidence to image edges.
+homography or along the flow, so only frames up to the current one are used); the guided filter
+(:func:`motionscope.mask_edges.guided_filter`) optionally snaps the evidence to image edges.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..mask_edges import guided_filter  # noqa: F401  (moved there, shared with the mask snapping; re-exported)
 from .camera import is_identity
 from .flow import pixel_grid
 
@@ -319,41 +320,3 @@ class EvidenceAccumulator:
         # Untrusted frames mostly carry the old evidence forward instead of diluting it.
         self._evidence = carried * np.float32(1.0 - new_weight) + probability * np.float32(new_weight)
         return self._evidence
-
-
-def guided_filter(guide: np.ndarray, source: np.ndarray, radius: int = 6, eps: float = 0.01) -> np.ndarray:
-    """Edge-preserving smoothing of ``source`` following the edges of a gray ``guide`` (He et al. 2010).
-
-    Used to snap the blurry flow-based evidence to the object's image edges: inside a window the output
-    is a linear function of the guide's intensity, so it changes where the image changes.
-
-    Parameters
-    ----------
-    guide : ndarray
-        ``(H, W)`` uint8 or float image.
-    source : ndarray
-        ``(H, W)`` float32 map to filter (evidence in [0, 1]).
-    radius : int
-        Window radius, px.
-    eps : float
-        Regularisation on the guide's local variance (guide scaled to [0, 1]); larger = smoother.
-
-    Returns
-    -------
-    ndarray
-        ``(H, W)`` float32 filtered map.
-    """
-    size = (2 * radius + 1, 2 * radius + 1)
-    i = (
-        guide.astype(np.float32) * np.float32(1.0 / 255.0)
-        if guide.dtype == np.uint8
-        else guide.astype(np.float32)
-    )
-    p = source.astype(np.float32, copy=False)
-    mean_i = cv2.boxFilter(i, -1, size)
-    mean_p = cv2.boxFilter(p, -1, size)
-    cov_ip = cv2.boxFilter(i * p, -1, size) - mean_i * mean_p
-    var_i = cv2.boxFilter(i * i, -1, size) - mean_i * mean_i
-    a = cov_ip / (var_i + np.float32(eps))
-    b = mean_p - a * mean_i
-    return cv2.boxFilter(a, -1, size) * i + cv2.boxFilter(b, -1, size)

@@ -16,7 +16,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..mask_edges import SNAP_LEVEL
+from ..mask_edges import SNAP_LEVEL, SNAP_RADIUS
 
 
 @dataclass
@@ -344,7 +344,7 @@ class MaskSettings:
     hole_fraction: float = 0.1
     hole_score: float = 0.55
     component_level: float = 0.7
-    snap_radius: float = 2.5
+    snap_radius: float = SNAP_RADIUS
     snap_level: float = SNAP_LEVEL
 
 

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..contrast import auto_contrast
 from ..detector import FrameInput
-from ..mask_edges import snap_mask_to_edges
+from ..mask_edges import guided_filter, snap_mask_to_edges
 from ..results import Detection
 from . import refine, tracking
 from .camera import (
@@ -42,7 +42,6 @@ from .camera import (
 )
 from .evidence import (
     EvidenceAccumulator,
-    guided_filter,
     long_baseline_gate,
     motion_probability,
     photometric_support,

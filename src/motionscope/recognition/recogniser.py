@@ -22,7 +22,7 @@ import numpy as np
 from ..boxes import pixel_box
 from ..detector import MotionField
 from ..errors import InputError, OptionError
-from ..mask_edges import snap_mask_to_edges
+from ..mask_edges import SNAP_RADIUS, snap_mask_to_edges
 from ..results import CameraMotion, Detection, Scene, fill_boxes
 from .cases import (
     CaseBase,
@@ -186,7 +186,7 @@ class RecogniserSettings:
     object_extent: bool = True
     absorb_parts: bool = True
     object_setting_weight: float = 0.5
-    learned_mask_snap: float = 2.5
+    learned_mask_snap: float = SNAP_RADIUS
 
 
 class Recogniser:
@@ -291,6 +291,7 @@ class Recogniser:
         if self.learned_tracks is not None:
             self.learned_tracks.reset()
         self.cue_track_ids = set()
+        self._work_scale = None
         self.last_scene = None
         self._frame_shape = None
         self._full_map = None
