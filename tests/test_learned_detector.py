@@ -530,21 +530,13 @@ def test_the_objects_found_speak_for_the_setting_in_proportion_to_how_many_agree
 
 
 def test_the_objects_of_whole_frame_runs_turn_a_video_the_colours_call_indoor_outdoor():
+    from tests.test_motion_cue import StubCue
+
     class _Cows:
         def detect(self, image):
             return [
                 LearnedBox((20.0 * k, 150.0, 20.0 * k + 18, 170.0), "cow", "animal", 0.8) for k in range(10)
             ]
-
-    class _Cue:  # the second cue's tracks, finding nothing
-        def observe(self, found):
-            pass
-
-        def advance(self, *args, **kwargs):
-            pass
-
-        def cue(self, motion_boxes, tighten=False):
-            return []
 
     frame = np.zeros((240, 320, 3), np.uint8)
     frame[:] = (60, 90, 120)  # brown earth under a white top: indoors by its colours
@@ -552,7 +544,7 @@ def test_the_objects_of_whole_frame_runs_turn_a_video_the_colours_call_indoor_ou
     settings = {}
     for weight in (1.0, 0.0):
         rec = Recogniser(RecogniserSettings(object_setting_weight=weight))
-        rec.object_model, rec.learned_tracks = _Cows(), _Cue()
+        rec.object_model, rec.learned_tracks = _Cows(), StubCue()  # the cue finds nothing
         settings[weight] = [
             rec.recognise(frame, [], CameraMotion(), motion=SimpleNamespace(scale=(1.0, 1.0)))[1]["setting"]
             for _ in range(6)

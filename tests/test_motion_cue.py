@@ -319,6 +319,22 @@ def test_draw_learned_objects_grows_the_mask_of_a_grown_box_only():
     assert not drawn[:35].any() and not drawn[:, :45].any()  # nothing outside the box
 
 
+class StubCue:
+    """Stands in for the recogniser's :class:`LearnedTracks`: finds the given cue boxes every frame."""
+
+    def __init__(self, found=()):
+        self.found = list(found)
+
+    def observe(self, learned):
+        pass
+
+    def advance(self, *args, **kwargs):
+        pass
+
+    def cue(self, motion_boxes, tighten=False):
+        return list(self.found)
+
+
 def test_motion_boxes_inside_an_added_object_are_its_parts_largest_first():
     rhino = (100.0, 100.0, 400.0, 300.0)
     person = (600.0, 100.0, 640.0, 200.0)
@@ -342,23 +358,14 @@ def test_the_recogniser_reports_a_cue_found_object_and_its_motion_part_as_one():
         def detect(self, image):
             return []
 
-    class _Cue:  # the cue's tracks, with one object found moving against its surroundings
-        def observe(self, found):
-            pass
-
-        def advance(self, *args, **kwargs):
-            pass
-
-        def cue(self, motion_boxes, tighten=False):
-            why = "animal: learned detector (score 0.70) moving against its surroundings"
-            return [CueBox((80.0, 60.0, 300.0, 200.0), "animal", 0.7, 1_000_000, None, 9.0, 30.0, why)]
-
     frame = np.full((240, 320, 3), 120, np.uint8)
     flank = Detection(box=(120.0, 90.0, 220.0, 170.0), track_id=3, points=500)
     results = {}
     for absorb in (True, False):
         rec = Recogniser(RecogniserSettings(object_view="frame", absorb_parts=absorb))
-        rec.object_model, rec.learned_tracks = _NoBoxes(), _Cue()
+        why = "animal: learned detector (score 0.70) moving against its surroundings"
+        found = CueBox((80.0, 60.0, 300.0, 200.0), "animal", 0.7, 1_000_000, None, 9.0, 30.0, why)
+        rec.object_model, rec.learned_tracks = _NoBoxes(), StubCue([found])
         out, _ = rec.recognise(frame, [flank], CameraMotion(), motion=SimpleNamespace(scale=(1.0, 1.0)))
         results[absorb] = (out, set(rec.cue_track_ids))
     (one, one_ids), (two, two_ids) = results[True], results[False]
