@@ -90,6 +90,16 @@ def test_static_objects_stay_out_over_many_seeds():
     assert added == 0
 
 
+def test_a_track_seen_moving_before_needs_no_significant_motion_now():
+    standing = _track(15, camera=5.0, own=0.0, seed=3)
+    assert learned_motion_cue({5: standing}, []) == []
+    (cue,) = learned_motion_cue({5: standing}, [], moved={5})
+    assert cue.track_id == 5 and cue.motion_index is None and "earlier" in cue.why
+    # Only the tracks named: another static one stays out, and one a motion box has is not added.
+    assert [c.track_id for c in learned_motion_cue({5: standing, 6: standing}, [], moved={5})] == [5]
+    assert learned_motion_cue({5: standing}, [(100.0, 100.0, 140.0, 200.0)], moved={5})[0].motion_index == 0
+
+
 def test_boat_on_textureless_water_uses_the_camera_model():
     # No texture around the boat: the ring is not measured, the camera model is the reference.
     boat = _track(12, label="vehicle", camera=3.0, own=1.5, ring=False, noise=0.3)

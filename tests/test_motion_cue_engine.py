@@ -6,6 +6,7 @@ not depend on FastestDet recognising drawn shapes; the motion field is the defau
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 
 import cv2
@@ -15,7 +16,7 @@ import pytest
 from motionscope.detector import MotionField
 from motionscope.engine import Engine, EngineSettings
 from motionscope.recognition.learned import LearnedBox
-from motionscope.recognition.motion_cue import LearnedTracks, propagate_box
+from motionscope.recognition.motion_cue import ENGINE_CUE, LearnedTracks, propagate_box
 from motionscope.sources import open_source
 from motionscope.synthetic import SyntheticObject, make_sequence
 
@@ -70,6 +71,44 @@ def test_tracks_match_by_overlap_keep_their_id_and_are_dropped_after_missed_runs
     assert sorted(tracks.tracks) == [501]
     tracks.reset()
     assert tracks.tracks == {}
+
+
+def _moving_patch(box, own, size=(200, 160)):
+    """A field where the pixels of ``box`` moved ``own`` px against a still, textured background."""
+    field = _field(size=size)
+    x1, y1, x2, y2 = (int(v) for v in box)
+    # Residual points back to where a pixel came from: an object that moved by ``own`` has -own.
+    field.residual[y1:y2, x1:x2] = (-own[0], -own[1])
+    field.flow[y1:y2, x1:x2] = (-own[0], -own[1])
+    return field
+
+
+def test_an_object_seen_moving_stays_an_object_while_the_detector_keeps_it():
+    # A person moves against its surroundings for 15 frames, then stands still (or the camera follows it
+    # exactly); a parked car beside it never moves. The detector sees both on every run.
+    person = LearnedBox((60.0, 40.0, 100.0, 120.0), "person", "person", 0.8)
+    parked = LearnedBox((130.0, 60.0, 180.0, 100.0), "car", "vehicle", 0.8)
+    kept = LearnedTracks(dataclasses.replace(ENGINE_CUE, z=8.0))
+    forgotten = LearnedTracks(dataclasses.replace(ENGINE_CUE, z=8.0, keep_moved=False))
+    for tracks in (kept, forgotten):
+        for frame in range(30):
+            tracks.observe([person, parked])
+            tracks.advance(_moving_patch(person.box, (2.0, 0.0) if frame < 15 else (0.0, 0.0)))
+            found = tracks.cue([])
+            if frame == 14:  # moving: both report it, on its motion
+                (cue,) = found
+                assert cue.box == person.box and "moving against its surroundings (z" in cue.why
+        # The last 15 samples are all still: only the rule that keeps a moved object reports it.
+        if tracks is kept:
+            (cue,) = found
+            assert cue.box == person.box and cue.significance < 1.0 and "earlier" in cue.why
+        else:
+            assert found == []
+    # The person leaves the detector's view: two runs without it end the track, and the rule with it.
+    kept.observe([parked])
+    kept.observe([parked])
+    kept.advance(_moving_patch(person.box, (0.0, 0.0)))
+    assert kept.cue([]) == []
 
 
 class BoxStub:

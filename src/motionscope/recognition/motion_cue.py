@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import statistics
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,6 +110,9 @@ class CueSettings:
     temporal_noise : bool
         ``z`` against the frame-to-frame spread of the track's relative motion instead of its ring's
         pixel spread (:func:`track_significance`).
+    keep_moved : bool
+        A track once seen moving stays an object while the detector keeps it (the ``moved`` tracks
+        of :func:`learned_motion_cue`, kept by :class:`LearnedTracks`).
     """
 
     min_score: float = 0.4
@@ -121,6 +124,7 @@ class CueSettings:
     agree_iou: float = 0.3
     inside: float = 0.85
     temporal_noise: bool = False
+    keep_moved: bool = False
 
 
 @dataclass(frozen=True)
@@ -209,6 +213,7 @@ def learned_motion_cue(
     tracks: Mapping[int, Sequence[LearnedTrackSample]],
     motion_boxes: Sequence[Box],
     settings: CueSettings | None = None,
+    moved: Collection[int] = (),
 ) -> list[CueBox]:
     """The learned tracks that are moving objects, as added detections or tighter motion boxes.
 
@@ -220,6 +225,12 @@ def learned_motion_cue(
     motion_boxes : sequence of (x1, y1, x2, y2)
         The motion evidence's boxes in the current frame (frame pixels).
     settings : CueSettings, optional
+    moved : collection of int
+        Tracks seen moving in an earlier frame: they need no significant motion now. An object that
+        has moved and then walks slowly, pauses or is followed by the camera (the relative motion of
+        a bear slowing down in DAVIS bear falls from z 8 to 3-4 while the detector keeps its box) is
+        still the object the video is about; the detector's track, which ends when two whole-frame
+        runs in a row do not see it, says it is still there.
 
     Returns
     -------
@@ -230,8 +241,8 @@ def learned_motion_cue(
         box (motion and detector agree; the detector's box is tighter). For each other one with at
         least ``min_samples`` samples that no motion box already covers (IoU >= ``agree_iou``), whose
         accumulated relative displacement has ``z >= settings.z`` and ``travel >= min_travel`` times its
-        box diagonal, a box with ``motion_index`` None: an object the motion evidence missed. Static
-        and short tracks give nothing. Sorted by track id.
+        box diagonal, or that is in ``moved``, a box with ``motion_index`` None: an object the motion
+        evidence missed. Static and short tracks give nothing. Sorted by track id.
     """
     s = settings or CueSettings()
     out: list[CueBox] = []
@@ -270,7 +281,8 @@ def learned_motion_cue(
             continue
         z, travel = track_significance(samples, s.noise_floor, s.temporal_noise)
         x1, y1, x2, y2 = last.box
-        if z < s.z or travel < s.min_travel * math.hypot(x2 - x1, y2 - y1):
+        significant = z >= s.z and travel >= s.min_travel * math.hypot(x2 - x1, y2 - y1)
+        if not significant and track_id not in moved:
             continue
         out.append(
             CueBox(
@@ -282,7 +294,10 @@ def learned_motion_cue(
                 z,
                 travel,
                 f"{label}: learned detector (score {score:.2f}) moving against its surroundings "
-                f"(z {z:.1f} over {len(samples)} frames, {travel:.0f} px); motion evidence alone too weak",
+                f"(z {z:.1f} over {len(samples)} frames, {travel:.0f} px); motion evidence alone too weak"
+                if significant
+                else f"{label}: learned detector (score {score:.2f}), seen moving against its surroundings "
+                f"earlier (z {z:.1f} now); the detector still has it",
             )
         )
     return out
@@ -589,7 +604,9 @@ def measure_sample(
 #: pixel spread far beyond the error of a median), and a travel of 4 % of the box diagonal over the
 #: window (the DAVIS boat and mallard move 4-6 % relative to the water in 15 frames).
 #: Eight samples at least (the spread is estimated from the track itself) and a floor of half a pixel.
-ENGINE_CUE = CueSettings(temporal_noise=True, min_travel=0.04, min_samples=8, noise_floor=0.5)
+ENGINE_CUE = CueSettings(
+    temporal_noise=True, min_travel=0.04, min_samples=8, noise_floor=0.5, keep_moved=True
+)
 
 
 #: Histogram bins per colour channel of the colour masks (:func:`colour_object_mask`, :func:`grown_object_mask`).
@@ -827,6 +844,7 @@ class LearnedTracks:
         self.tracks: dict[int, LearnedTrack] = {}
         self._next_id = self.first_id
         self._placed: set[int] = set()
+        self._moved: set[int] = set()
         self._frame_size: tuple[float, float] | None = None
         self._previous_gray: np.ndarray | None = None
 
@@ -859,6 +877,7 @@ class LearnedTracks:
                 self.tracks[tid].missed += 1
                 if self.tracks[tid].missed >= self.max_missed:
                     del self.tracks[tid]
+                    self._moved.discard(tid)
         for k, b in enumerate(moving):
             if k not in used_boxes:
                 self.tracks[self._next_id] = LearnedTrack(self._next_id, tuple(b.box), b.label, b.score, [])
@@ -951,7 +970,11 @@ class LearnedTracks:
             return []
         out = []
         added: list[Box] = []
-        found = learned_motion_cue(tracks, motion_boxes, self.settings)
+        found = learned_motion_cue(
+            tracks, motion_boxes, self.settings, self._moved if self.settings.keep_moved else ()
+        )
+        # Every track the cue would add has moved, whether or not the rules below add it now.
+        self._moved.update(c.track_id for c in found if c.motion_index is None)
         for cue in sorted(found, key=lambda c: -c.score):
             if cue.motion_index is None:
                 if any(iou_and_inside(cue.box, m)[1] >= self.covered for m in motion_boxes):

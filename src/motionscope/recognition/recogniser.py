@@ -129,6 +129,10 @@ class RecogniserSettings:
         the cue), 8 adds 3.
     cue_min_score : float
         Median detector score a learned track needs (``CueSettings.min_score``).
+    cue_keeps_moved : bool
+        A learned track the cue has once seen moving stays an object while the detector keeps it,
+        without significant motion (``CueSettings.keep_moved``): the bear that slows down, the boat
+        the camera follows.
     cue_fine_px : float
         A learned box of at most this many working px (longer side) is measured on a flow of its
         own crop, cut at frame resolution (:class:`~.motion_cue.LearnedTracks` ``fine_work_px``); 0 = never,
@@ -181,6 +185,7 @@ class RecogniserSettings:
     cue_mask: str = "colour"
     cue_z: float = 8.0
     cue_min_score: float = 0.4
+    cue_keeps_moved: bool = True
     cue_fine_px: float = 16.0
     object_tiles: int = 4
     object_extent: bool = True
@@ -244,7 +249,9 @@ class Recogniser:
                 self.warnings.append(f"{exc}; the scene comes from the colour rules")
         self.learned_tracks = (
             LearnedTracks(
-                dataclasses.replace(ENGINE_CUE, z=s.cue_z, min_score=s.cue_min_score),
+                dataclasses.replace(
+                    ENGINE_CUE, z=s.cue_z, min_score=s.cue_min_score, keep_moved=s.cue_keeps_moved
+                ),
                 fine_work_px=s.cue_fine_px,
             )
             if s.motion_cue and self.object_model is not None
