@@ -341,7 +341,7 @@ class StubCue:
     def advance(self, *args, **kwargs):
         pass
 
-    def cue(self, motion_boxes, tighten=False):
+    def cue(self, motion_boxes, tighten=False, motion_ids=None):
         return list(self.found)
 
 

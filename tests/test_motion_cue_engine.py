@@ -111,6 +111,35 @@ def test_an_object_seen_moving_stays_an_object_while_the_detector_keeps_it():
     assert kept.cue([]) == []
 
 
+def test_a_learned_track_takes_over_the_object_a_motion_track_loses():
+    # A person the motion evidence has (motion track 3, its box a little larger than the detector's)
+    # slows down and its motion track drops out of the report; the detector still sees the person.
+    person = LearnedBox((60.0, 40.0, 100.0, 120.0), "person", "person", 0.8)
+    parked = LearnedBox((130.0, 60.0, 180.0, 100.0), "car", "vehicle", 0.8)  # never a motion box
+    motion_box = (56.0, 36.0, 104.0, 126.0)  # IoU 0.74 with the person's learned box
+    still = _moving_patch(person.box, (0.0, 0.0))
+    tracks = LearnedTracks(dataclasses.replace(ENGINE_CUE, z=8.0))
+    for _ in range(5):
+        tracks.observe([person, parked])
+        tracks.advance(still, [motion_box])
+        assert tracks.cue([motion_box], motion_ids=[3]) == []  # the motion evidence has it
+    for _ in range(3):  # lost by the motion evidence: the learned track reports it, frame after frame
+        tracks.observe([person, parked])
+        tracks.advance(still, [])
+        (cue,) = tracks.cue([], motion_ids=[])
+        assert cue.box == person.box and cue.motion_index is None and "motion track 3" in cue.why
+    tracks.observe([person, parked])
+    tracks.advance(still, [motion_box])
+    assert tracks.cue([motion_box], motion_ids=[3]) == []  # the motion track is back
+    # Without the motion boxes' ids (or with the rule off) nothing is handed over.
+    off = LearnedTracks(dataclasses.replace(ENGINE_CUE, z=8.0, hand_off=False))
+    for boxes, ids in [([motion_box], [3])] * 5 + [([], [])]:
+        off.observe([person, parked])
+        off.advance(still, boxes)
+        found = off.cue(boxes, motion_ids=ids)
+    assert found == []
+
+
 class BoxStub:
     """A learned detector that knows each frame's true boxes (by the frame's content) and finds
     nothing in a crop."""

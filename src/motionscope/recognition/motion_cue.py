@@ -113,6 +113,9 @@ class CueSettings:
     keep_moved : bool
         A track once seen moving stays an object while the detector keeps it (the ``moved`` tracks
         of :func:`learned_motion_cue`, kept by :class:`LearnedTracks`).
+    hand_off : bool
+        A learned track on the object of a motion track (IoU >= :data:`SAME_OBJECT_IOU`) takes the
+        object over when the motion evidence loses it (:meth:`LearnedTracks.cue`).
     """
 
     min_score: float = 0.4
@@ -125,6 +128,12 @@ class CueSettings:
     inside: float = 0.85
     temporal_noise: bool = False
     keep_moved: bool = False
+    hand_off: bool = False
+
+
+#: Two boxes are on the same object at this IoU or more (the PASCAL criterion that ``motionscope eval``
+#: scores boxes with).
+SAME_OBJECT_IOU = 0.5
 
 
 @dataclass(frozen=True)
@@ -605,7 +614,12 @@ def measure_sample(
 #: window (the DAVIS boat and mallard move 4-6 % relative to the water in 15 frames).
 #: Eight samples at least (the spread is estimated from the track itself) and a floor of half a pixel.
 ENGINE_CUE = CueSettings(
-    temporal_noise=True, min_travel=0.04, min_samples=8, noise_floor=0.5, keep_moved=True
+    temporal_noise=True,
+    min_travel=0.04,
+    min_samples=8,
+    noise_floor=0.5,
+    keep_moved=True,
+    hand_off=True,
 )
 
 
@@ -845,6 +859,7 @@ class LearnedTracks:
         self._next_id = self.first_id
         self._placed: set[int] = set()
         self._moved: set[int] = set()
+        self._motion_objects: dict[int, int] = {}
         self._frame_size: tuple[float, float] | None = None
         self._previous_gray: np.ndarray | None = None
 
@@ -942,11 +957,24 @@ class LearnedTracks:
             del track.samples[:-window]
         self._placed = set()
 
-    def cue(self, motion_boxes: Sequence[Box], tighten: bool = False) -> list[CueBox]:
+    def cue(
+        self,
+        motion_boxes: Sequence[Box],
+        tighten: bool = False,
+        motion_ids: Sequence[int | None] | None = None,
+    ) -> list[CueBox]:
         """:func:`learned_motion_cue` over the current tracks and the motion evidence's boxes.
 
         Without ``tighten`` only the tracks that could be added are looked at (the agreeing ones,
         ``motion_index`` set, are not needed then).
+
+        With the motion boxes' track ids (``motion_ids``) and ``hand_off`` set, a learned track that
+        was on the object of a motion track in the last frame (IoU >= :data:`SAME_OBJECT_IOU`) takes
+        it over in a frame where that motion track is not reported and no motion box overlaps the
+        learned box: the motion evidence of an object that slows down, or that its surroundings hide
+        for a few frames, drops below the report gate, while the detector still sees it (otb-blurbody:
+        31 -> 48 of 73 frames). It stays the object's until the motion track is back, a motion box
+        overlaps it, or the learned track ends.
 
         Of the objects it adds (``motion_index`` None), three kinds are left out: a box lying mostly
         (``covered``) inside a motion box (a part of an object the motion evidence has, as a person
@@ -957,20 +985,27 @@ class LearnedTracks:
         3.7; DAVIS boat: 78 false boxes with the rule at IoU 0.3 / half inside, 56 with it at any
         overlap, 8 without the fine measurement, where the person was never seen to move).
         """
+        handed = (
+            self._hand_offs(motion_boxes, motion_ids)
+            if self.settings.hand_off and motion_ids is not None
+            else []
+        )
+        taken = {c.track_id for c in handed}
         if tighten:
-            tracks = {tid: t.samples for tid, t in self.tracks.items() if t.samples}
+            tracks = {tid: t.samples for tid, t in self.tracks.items() if t.samples and tid not in taken}
         else:  # only tracks that could be added: enough samples, not inside a motion box
             tracks = {
                 tid: t.samples
                 for tid, t in self.tracks.items()
                 if len(t.samples) >= self.settings.min_samples
+                and tid not in taken
                 and not any(iou_and_inside(t.box, m)[1] >= self.covered for m in motion_boxes)
             }
-        if not tracks:
+        if not tracks and not handed:
             return []
         out = []
         added: list[Box] = []
-        found = learned_motion_cue(
+        found = handed + learned_motion_cue(
             tracks, motion_boxes, self.settings, self._moved if self.settings.keep_moved else ()
         )
         # Every track the cue would add has moved, whether or not the rules below add it now.
@@ -986,6 +1021,42 @@ class LearnedTracks:
                 added.append(cue.box)
             out.append(cue)
         return sorted(out, key=lambda c: c.track_id)
+
+    def _hand_offs(self, motion_boxes: Sequence[Box], motion_ids: Sequence[int | None]) -> list[CueBox]:
+        """The learned tracks that take over an object the motion evidence has lost (:meth:`cue`);
+        remembers which learned track is on which motion track's object for the next frame."""
+        on_object: dict[int, int] = {}
+        for tid, track in self.tracks.items():
+            for box, motion_id in zip(motion_boxes, motion_ids, strict=True):
+                if motion_id is not None and iou_and_inside(track.box, box)[0] >= SAME_OBJECT_IOU:
+                    on_object[tid] = motion_id
+        reported = {m for m in motion_ids if m is not None}
+        handed = []
+        for tid, motion_id in self._motion_objects.items():
+            track = self.tracks.get(tid)
+            if track is None or tid in on_object or motion_id in reported:
+                continue
+            if any(iou_and_inside(track.box, m)[1] > 0.0 for m in motion_boxes):
+                continue  # the motion evidence has (part of) it again
+            on_object[tid] = motion_id
+            score = (
+                float(statistics.median([x.score for x in track.samples])) if track.samples else track.score
+            )
+            handed.append(
+                CueBox(
+                    track.box,
+                    track.label,
+                    score,
+                    tid,
+                    None,
+                    0.0,
+                    0.0,
+                    f"{track.label}: learned detector (score {score:.2f}) on the object that motion track "
+                    f"{motion_id} had until it lost it",
+                )
+            )
+        self._motion_objects = on_object
+        return handed
 
     def _touches_border(self, box: Box) -> bool:
         if self._frame_size is None:

@@ -133,6 +133,9 @@ class RecogniserSettings:
         A learned track the cue has once seen moving stays an object while the detector keeps it,
         without significant motion (``CueSettings.keep_moved``): the bear that slows down, the boat
         the camera follows.
+    cue_hand_off : bool
+        A learned track on a motion track's object (IoU >= 0.5) reports the object in the frames the
+        motion evidence loses it (``CueSettings.hand_off``).
     cue_fine_px : float
         A learned box of at most this many working px (longer side) is measured on a flow of its
         own crop, cut at frame resolution (:class:`~.motion_cue.LearnedTracks` ``fine_work_px``); 0 = never,
@@ -186,6 +189,7 @@ class RecogniserSettings:
     cue_z: float = 8.0
     cue_min_score: float = 0.4
     cue_keeps_moved: bool = True
+    cue_hand_off: bool = True
     cue_fine_px: float = 16.0
     object_tiles: int = 4
     object_extent: bool = True
@@ -250,7 +254,11 @@ class Recogniser:
         self.learned_tracks = (
             LearnedTracks(
                 dataclasses.replace(
-                    ENGINE_CUE, z=s.cue_z, min_score=s.cue_min_score, keep_moved=s.cue_keeps_moved
+                    ENGINE_CUE,
+                    z=s.cue_z,
+                    min_score=s.cue_min_score,
+                    keep_moved=s.cue_keeps_moved,
+                    hand_off=s.cue_hand_off,
                 ),
                 fine_work_px=s.cue_fine_px,
             )
@@ -532,7 +540,9 @@ class Recogniser:
         transform = camera.transform if camera is not None and camera.reliable else None
         cue.advance(motion, [d.box for d in detections], gray=gray, transform=transform)
         added: list[Detection] = []
-        for found in cue.cue([d.box for d in detections], tighten=self.settings.cue_tighten):
+        boxes = [d.box for d in detections]
+        ids = [d.track_id for d in detections]
+        for found in cue.cue(boxes, tighten=self.settings.cue_tighten, motion_ids=ids):
             if found.motion_index is not None:
                 if self.settings.cue_tighten:
                     detections = list(detections)
