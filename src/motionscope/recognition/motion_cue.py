@@ -973,7 +973,7 @@ class LearnedTracks:
         it over in a frame where that motion track is not reported and no motion box overlaps the
         learned box: the motion evidence of an object that slows down, or that its surroundings hide
         for a few frames, drops below the report gate, while the detector still sees it (otb-blurbody:
-        31 -> 48 of 73 frames). It stays the object's until the motion track is back, a motion box
+        31 -> 42 of 73 frames found). It stays the object's until the motion track is back, a motion box
         overlaps it, or the learned track ends.
 
         Of the objects it adds (``motion_index`` None), three kinds are left out: a box lying mostly
