@@ -440,7 +440,7 @@ def test_detect_models_uses_the_folder_and_says_in_one_line_when_litert_is_missi
     assert len(lines) == 1 and lines[0].startswith("motionscope: warning:")
     summary = json.loads((out / "summary.json").read_text())
     assert any("ai-edge-litert" in w for w in summary["warnings"])
-    assert "learned" in summary["stages_median_ms"]
+    assert "learned" in summary["stages_median_ms"] and "cue" in summary["stages_median_ms"]
 
 
 def test_detect_recogniser_heuristics_gives_no_learned_reasons(pan_folder, tmp_path, capsys):

@@ -186,6 +186,10 @@ def test_a_followed_object_is_reported_by_the_appearance_cue(tmp_path):
     assert d.label == "vehicle" and "learned detector" in d.why and "z " in d.why
     x1, y1, x2, y2 = seq.boxes[-1][0]
     assert d.box == pytest.approx((x1, y1, x2, y2), abs=4)
+    # The cue's work on its tracks is its own stage, every frame; the detector's runs are `learned`.
+    timed = [r.timings_ms for r in results[2:]]
+    assert all(t["cue"] > 0 for t in timed)
+    assert all(t["cue"] + t["learned"] <= t["recognition"] for t in timed)
 
 
 class CropStub(BoxStub):

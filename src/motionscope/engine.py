@@ -350,10 +350,11 @@ class Engine:
             timings["detect"] = detect_ms
             if self.recogniser is not None:
                 # The object model runs every few frames: its own stage time (0 on the frames between),
-                # whose mean is its amortised cost; recognition includes it.
-                timings["learned"] = (
-                    self.recogniser.last_timings_ms.get("learned", 0.0) if reference is not None else 0.0
-                )
+                # whose mean is its amortised cost; the second cue's work on its tracks is timed apart.
+                # Recognition includes both.
+                parts = self.recogniser.last_timings_ms if reference is not None else {}
+                timings["learned"] = parts.get("learned", 0.0)
+                timings["cue"] = parts.get("cue", 0.0)
                 timings["recognition"] = recog_ms
             timings["total"] = prepare_ms + detect_ms + recog_ms
             mask = None

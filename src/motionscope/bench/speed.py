@@ -22,7 +22,7 @@ from ..errors import InputError
 from ..sources import open_source
 
 #: Stages that run on some frames only, reported by their mean (amortised) cost as well.
-AMORTISED = ("learned", "recognition")
+AMORTISED = ("learned", "cue", "recognition")
 
 #: fastMCD's time per 854x480 frame as a multiple of DIS ULTRAFAST (shared/baselines/fastmcd/README.md).
 FASTMCD_DIS_RATIO = 1.9

@@ -220,8 +220,9 @@ class Recogniser:
         One line per model the settings asked for that could not be used (e.g. ``ai-edge-litert``
         missing); the recogniser goes on without it.
     last_timings_ms : dict
-        Time of the last :meth:`recognise` call's parts: ``learned`` (the object model, 0 on frames
-        it does not run) and ``scene``.
+        Time of the last :meth:`recognise` call's parts: ``learned`` (the object model: its runs,
+        their crops and the evidence kept from them; 0 on frames it does not run), ``cue`` (the second
+        cue's tracks moved, measured and judged, every frame) and ``scene``.
     """
 
     def __init__(
@@ -442,8 +443,10 @@ class Recogniser:
             cue.observe(found)
         added: list[Detection] = []
         self.cue_track_ids = set()
+        t2 = time.perf_counter()
         if cue is not None:
             detections, added = self._cue_detections(cue, detections, motion, camera, frame_bgr, gray)
+        cue_ms = (time.perf_counter() - t2) * 1000
         if self.object_model and not whole_frame_run:
             # The cue's objects compete for the crop looks too: a small object squashed with the whole
             # frame into the detector's input fills a few cells of its grid, and its class is often
@@ -458,7 +461,11 @@ class Recogniser:
                 if box is not None and box != det.box:
                     grown[i] = box
         self.grown_track_ids = {detections[i].track_id for i in grown}
-        self.last_timings_ms = {"scene": (t1 - t0) * 1000, "learned": (time.perf_counter() - t1) * 1000}
+        self.last_timings_ms = {
+            "scene": (t1 - t0) * 1000,
+            "learned": (time.perf_counter() - t1) * 1000 - cue_ms,
+            "cue": cue_ms,
+        }
         context_map = scene.work_map if scene.work_map is not None else scene.map
         out = []
         for i, det in enumerate(detections):
