@@ -377,6 +377,25 @@ def test_recogniser_runs_the_model_on_the_track_crop_and_reuses_its_evidence():
     assert rec.last_timings_ms["learned"] > 0  # frame 10 ran the model
 
 
+@pytest.mark.parametrize("sightings", [True, False])
+def test_a_crop_look_places_the_cues_track_on_what_it_sees(sightings):
+    from motionscope.recognition.motion_cue import LearnedTrack
+    from tests.test_recognition import _street
+
+    settings = RecogniserSettings(object_view="crop", cue_crop_sightings=sightings)
+    rec = Recogniser(settings)
+    rec.object_model = _CountingModel()  # a 30x90 person at the middle of the 120 px crop
+    drifted = (205.0, 118.0, 235.0, 208.0)  # the cue's box of the person, moved off it by the flow
+    rec.learned_tracks.tracks[1_000_000] = LearnedTrack(1_000_000, drifted, "person", 0.5, [], missed=1)
+    rec.recognise(_street(), [Detection(box=(200, 120, 225, 200), track_id=3)], CameraMotion())
+    track = rec.learned_tracks.tracks[1_000_000]
+    if sightings:
+        assert track.box == pytest.approx((197.5, 115.0, 227.5, 205.0), abs=1) and track.missed == 0
+    else:
+        assert track.box == drifted and track.missed == 1
+    assert track.score == 0.5
+
+
 def test_alternate_view_looks_at_the_crop_then_the_whole_frame():
     from tests.test_recognition import _street
 

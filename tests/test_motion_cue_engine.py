@@ -140,6 +140,28 @@ def test_a_learned_track_takes_over_the_object_a_motion_track_loses():
     assert found == []
 
 
+def test_a_crop_look_places_the_tracks_it_sees_and_keeps_them_alive():
+    tracks = LearnedTracks(first_id=500, max_missed=2)
+    rider = LearnedBox((50.0, 40.0, 90.0, 120.0), "person", "person", 0.6)
+    tracks.observe([rider])
+    tracks.advance(_field(flow=(-6.0, 0.0), residual=(-6.0, 0.0)))  # placed by the run: not moved
+    tracks.advance(_field(flow=(-6.0, 0.0), residual=(-6.0, 0.0)))  # the flow drags it 6 px right
+    assert tracks.tracks[500].box == pytest.approx((56.0, 40.0, 96.0, 120.0), abs=1e-4)
+    # A look at its crop finds the rider back where it is, and a bus of another class over it.
+    seen = LearnedBox((48.0, 42.0, 88.0, 122.0), "person", "person", 0.9)
+    bus = LearnedBox((40.0, 30.0, 120.0, 130.0), "bus", "vehicle", 0.9)
+    far = LearnedBox((150.0, 40.0, 190.0, 120.0), "person", "person", 0.9)
+    tracks.observe([])  # one whole-frame run misses it
+    tracks.sighted([bus, far, seen])
+    track = tracks.tracks[500]
+    assert track.box == seen.box and track.missed == 0
+    assert track.score == 0.6  # the whole-frame runs' score: a crop scores the same object higher
+    tracks.observe([])  # seen in the crop, so one more missed run does not end it
+    assert 500 in tracks.tracks
+    tracks.sighted([far])  # nothing of it in this look: left as it is
+    assert tracks.tracks[500].box == seen.box and tracks.tracks[500].missed == 1
+
+
 class BoxStub:
     """A learned detector that knows each frame's true boxes (by the frame's content) and finds
     nothing in a crop."""

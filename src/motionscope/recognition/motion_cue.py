@@ -900,6 +900,29 @@ class LearnedTracks:
                 self._next_id += 1
         self._placed = used_tracks
 
+    def sighted(self, learned) -> None:
+        """Place the tracks a look at crops of the frame has seen (the recogniser's crop looks).
+
+        Each track takes the box of its label that overlaps it most (IoU >= ``match_iou``) among
+        ``learned`` (objects with ``box``, ``label``, ``score``, in frame pixels), and counts as seen
+        for :meth:`observe`'s missed runs: between whole-frame runs the box is only moved by the flow,
+        which drifts off a small or fast object (a wakeboarder's box moves with the water), and a
+        whole-frame run misses small objects that the crop, at several times the scale, sees. The
+        track's score stays the whole-frame runs': a crop scores the same object higher, and the
+        cue compares scores across tracks. Tracks the look did not see are left as they are.
+        """
+        moving = [b for b in learned if b.label in MOVING_LABELS and b.score >= self.min_score]
+        for track in self.tracks.values():
+            best, best_iou = None, self.match_iou
+            for b in moving:
+                if b.label != track.label:
+                    continue
+                iou = iou_and_inside(track.box, b.box)[0]
+                if iou >= best_iou:
+                    best, best_iou = b, iou
+            if best is not None:
+                track.box, track.missed = tuple(best.box), 0
+
     def advance(
         self,
         field,

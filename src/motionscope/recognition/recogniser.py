@@ -136,6 +136,9 @@ class RecogniserSettings:
     cue_hand_off : bool
         A learned track on a motion track's object (IoU >= 0.5) reports the object in the frames the
         motion evidence loses it (``CueSettings.hand_off``).
+    cue_crop_sightings : bool
+        The boxes of a crop look place the cue's tracks they see and count as a sighting
+        (:meth:`~.motion_cue.LearnedTracks.sighted`), as a whole-frame run's do.
     cue_fine_px : float
         A learned box of at most this many working px (longer side) is measured on a flow of its
         own crop, cut at frame resolution (:class:`~.motion_cue.LearnedTracks` ``fine_work_px``); 0 = never,
@@ -190,6 +193,7 @@ class RecogniserSettings:
     cue_min_score: float = 0.4
     cue_keeps_moved: bool = True
     cue_hand_off: bool = True
+    cue_crop_sightings: bool = True
     cue_fine_px: float = 16.0
     object_tiles: int = 4
     object_extent: bool = True
@@ -596,6 +600,8 @@ class Recogniser:
         else:
             found = detect_in_mosaic(self.object_model, frame_bgr, [object_crop(size, d.box) for d in tracks])
         self.object_evidence.update(frame_number, tracks, found)
+        if self.learned_tracks is not None and self.settings.cue_crop_sightings:
+            self.learned_tracks.sighted(found)
 
     def _crop_label(self, frame_number: int, det: Detection) -> Detection:
         """A cue-found detection labelled by its own crop's evidence where a crop look has seen it.
