@@ -909,7 +909,10 @@ class LearnedTracks:
         which drifts off a small or fast object (a wakeboarder's box moves with the water), and a
         whole-frame run misses small objects that the crop, at several times the scale, sees. The
         track's score stays the whole-frame runs': a crop scores the same object higher, and the
-        cue compares scores across tracks. Tracks the look did not see are left as they are.
+        cue compares scores across tracks. Tracks the look did not see are left as they are. Two
+        tracks may take one box (duplicates of one object; the added boxes' overlap rule in
+        :meth:`cue` keeps one): pairing one box to one track, as :meth:`observe` does, found 374
+        targets on moving-camera-boxes against 380.
         """
         moving = [b for b in learned if b.label in MOVING_LABELS and b.score >= self.min_score]
         for track in self.tracks.values():
