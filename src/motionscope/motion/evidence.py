@@ -17,7 +17,6 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..mask_edges import guided_filter  # noqa: F401  (moved there, shared with the mask snapping; re-exported)
 from .camera import is_identity
 from .flow import pixel_grid
 

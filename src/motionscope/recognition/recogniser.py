@@ -549,9 +549,9 @@ class Recogniser:
         if gray is None:
             gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY) if frame_bgr.ndim == 3 else frame_bgr
         transform = camera.transform if camera is not None and camera.reliable else None
-        cue.advance(motion, [d.box for d in detections], gray=gray, transform=transform)
-        added: list[Detection] = []
         boxes = [d.box for d in detections]
+        cue.advance(motion, boxes, gray=gray, transform=transform)
+        added: list[Detection] = []
         ids = [d.track_id for d in detections]
         for found in cue.cue(boxes, tighten=self.settings.cue_tighten, motion_ids=ids):
             if found.motion_index is not None:
