@@ -69,3 +69,15 @@ def test_old_module_paths_are_the_moved_modules(old):
     with pytest.warns(DeprecationWarning, match="moved to"):
         alias = importlib.import_module(old)
     assert alias is importlib.import_module(MOVED[old])
+
+
+@pytest.mark.parametrize("old", ["motionscope.stages.motion_segmentation", "motionscope.stages.ego_motion"])
+def test_split_old_modules_still_give_every_name_they_list(old):
+    # These 0.1 paths re-export names from the modules they were split into: a name moved again (the
+    # guided filter to motionscope.mask_edges) must still be reachable under the old path.
+    import importlib
+
+    sys.modules.pop(old, None)
+    with pytest.warns(DeprecationWarning, match="0.3"):
+        module = importlib.import_module(old)
+    assert module.__all__ and all(hasattr(module, name) for name in module.__all__)

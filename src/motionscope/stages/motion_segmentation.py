@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import warnings
 
+from ..mask_edges import guided_filter
 from ..motion.evidence import (
     EvidenceAccumulator,
-    guided_filter,
     long_baseline_gate,
     motion_probability,
     photometric_support,
