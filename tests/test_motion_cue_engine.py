@@ -298,3 +298,48 @@ def test_cue_fine_px_setting_reaches_the_tracks_and_is_checked(tmp_path):
     assert engine.recogniser.learned_tracks.fine_work_px == 24.0
     with pytest.raises(OptionError, match="cue_fine_px"):
         Engine(EngineSettings(overrides={"cue_fine_px": "-1"}))
+
+
+def _rider_on_water(offset: tuple[int, int]):
+    """Two gray frames of faint, changing ripples with a textured 20x24 rider that moves ``offset``."""
+    rng = np.random.default_rng(3)
+    water = [
+        cv2.GaussianBlur((110 + 12 * rng.random((160, 200))).astype(np.uint8), (7, 7), 2) for _ in range(2)
+    ]
+    rider = cv2.GaussianBlur(rng.integers(0, 255, (24, 20)).astype(np.uint8), (3, 3), 0.8)
+    previous, current = water
+    previous[50:74, 60:80] = rider
+    current[50 + offset[1] : 74 + offset[1], 60 + offset[0] : 80 + offset[0]] = rider
+    return previous, current
+
+
+@pytest.mark.parametrize("level", [0.5, 0.0])
+def test_a_learned_track_follows_its_object_by_its_look_where_the_flow_loses_it(level):
+    # On a fast pan over water the flow is wrong: it says the rider moved 40 px right; it moved
+    # 5 px left and 3 down. The track's patch of the last frame is found where the rider is.
+    previous, current = _rider_on_water((-5, 3))
+    tracks = LearnedTracks(first_id=500, appearance_level=level)
+    tracks.observe([LearnedBox((60.0, 50.0, 80.0, 74.0), "person", "person", 0.8)])
+    tracks.advance(_field(), gray=previous)  # placed by the run
+    tracks.advance(_field(flow=(-40.0, 0.0)), gray=current)
+    if level:
+        assert tracks.tracks[500].box == pytest.approx((55.0, 53.0, 75.0, 77.0), abs=1.0)
+    else:  # by the flow alone
+        assert tracks.tracks[500].box == pytest.approx((100.0, 50.0, 120.0, 74.0), abs=1e-4)
+
+
+def test_following_by_look_keeps_the_flow_where_it_is_right_or_nothing_looks_like_the_object():
+    from motionscope.recognition.motion_cue import follow_by_appearance
+
+    previous, current = _rider_on_water((-5, 3))
+    box = (60.0, 50.0, 80.0, 74.0)
+    # The flow close to the truth: its place correlates well, and it is kept as it is.
+    near = (55.4, 52.6, 75.4, 76.6)
+    assert follow_by_appearance(previous, current, box, near) == near
+    # The rider gone (only water in the current frame): nothing correlates, the flow's box stays.
+    rng = np.random.default_rng(9)
+    water = cv2.GaussianBlur((110 + 12 * rng.random((160, 200))).astype(np.uint8), (7, 7), 2)
+    far = (100.0, 50.0, 120.0, 74.0)
+    assert follow_by_appearance(previous, water, box, far) == far
+    # A box reaching out of the last frame has no patch to look for.
+    assert follow_by_appearance(previous, current, (-10.0, 50.0, 10.0, 74.0), far) == far

@@ -562,6 +562,101 @@ def propagate_box(
     return box[0] + dx, box[1] + dy, box[2] + dx, box[3] + dy
 
 
+#: Longest side (px) of the patch :func:`follow_by_appearance` compares: a larger box's patch is reduced
+#: to it, and :class:`LearnedTracks` follows a box of this size or more on the working-size frame.
+APPEARANCE_PATCH_PX = 32
+
+
+def follow_by_appearance(
+    previous: np.ndarray,
+    current: np.ndarray,
+    box: Box,
+    predicted: Box,
+    level: float = 0.5,
+    max_side: int = APPEARANCE_PATCH_PX,
+    search: float = 0.5,
+) -> Box:
+    """``predicted`` (``box`` moved by the flow), or where ``box``'s patch really is when that looks wrong.
+
+    The flow of a small object is mostly its background's, and on a fast pan over water DIS finds
+    no true flow at all: a box moved by it can leave its object in one frame (uav-wakeboard5:
+    60 px off while the rider moved 9). The patch of ``previous`` under ``box`` is compared, by
+    normalised cross-correlation (the thesis's flow measure, 3.5), with ``current`` over a window
+    holding the box where it was and where the flow put it, widened by ``search`` of the box's size
+    at each side, both reduced by the smallest integer factor that takes the patch's longer side to
+    ``max_side`` px or less. Where the patch correlates with the flow's place at ``level`` or more,
+    the flow is kept (only that place is compared then: the usual case, and cheap); else the best
+    match is taken if it correlates at ``level`` or more; else the flow is kept (nothing looks like
+    the patch: the object turned, or left).
+
+    Parameters
+    ----------
+    previous, current : ndarray
+        ``(H, W)`` uint8 gray frames (frame pixels).
+    box : (x1, y1, x2, y2)
+        The box in ``previous``.
+    predicted : (x1, y1, x2, y2)
+        The same box moved by the flow, in ``current``.
+    level : float
+        Correlation (-1..1) at which the patch is taken to be found.
+    max_side : int
+        Longest side of the patch after reduction, px (bounds the cost).
+    search : float
+        Margin of the window around both places, as a share of the box's size.
+
+    Returns
+    -------
+    (x1, y1, x2, y2)
+        ``predicted`` or the box moved to the best match.
+    """
+    import cv2
+
+    h, w = current.shape[:2]
+    x1, y1 = int(round(box[0])), int(round(box[1]))
+    x2, y2 = int(round(box[2])), int(round(box[3]))
+    bw, bh = x2 - x1, y2 - y1
+    px, py = int(round(predicted[0])), int(round(predicted[1]))
+    if bw < 2 or bh < 2 or x1 < 0 or y1 < 0 or x2 > w or y2 > h:
+        return predicted
+    # Reduced by an integer factor (OpenCV's area resampling is fast only for those).
+    k = max(1, math.ceil(max(bw, bh) / max_side))
+    tw, th = bw // k, bh // k
+    if tw < 2 or th < 2:
+        return predicted
+
+    def reduced(image: np.ndarray, x: int, y: int, cols: int, rows: int) -> np.ndarray:
+        region = image[y : y + rows * k, x : x + cols * k]
+        return region if k == 1 else cv2.resize(region, (cols, rows), interpolation=cv2.INTER_AREA)
+
+    template = reduced(previous, x1, y1, tw, th)
+    t = template.ravel().astype(np.float64)
+    n = t.size
+    t_sum = float(t.sum())
+    t_energy = float(t @ t) - t_sum * t_sum / n
+    if t_energy < 1e-6 * n:  # a flat patch: nothing to follow
+        return predicted
+    # First the flow's place alone (the usual case: the flow is right there), its correlation in
+    # NumPy: OpenCV's matchTemplate costs ~18 us even for a single place.
+    if 0 <= px and 0 <= py and px + tw * k <= w and py + th * k <= h:
+        c = reduced(current, px, py, tw, th).ravel().astype(np.float64)
+        c_sum = float(c.sum())
+        c_energy = float(c @ c) - c_sum * c_sum / n
+        if c_energy > 1e-6 * n and float(t @ c) - t_sum * c_sum / n >= level * math.sqrt(t_energy * c_energy):
+            return predicted
+    mx, my = max(round(search * bw), 2), max(round(search * bh), 2)
+    sx1, sy1 = max(min(px, x1) - mx, 0), max(min(py, y1) - my, 0)
+    cols = (min(max(px, x1) + bw + mx, w) - sx1) // k
+    rows = (min(max(py, y1) + bh + my, h) - sy1) // k
+    if cols <= tw or rows <= th:
+        return predicted
+    scores = cv2.matchTemplate(reduced(current, sx1, sy1, cols, rows), template, cv2.TM_CCOEFF_NORMED)
+    _, best, _, (bx, by) = cv2.minMaxLoc(scores)
+    if best < level:
+        return predicted
+    dx, dy = sx1 + bx * k - predicted[0], sy1 + by * k - predicted[1]
+    return predicted[0] + dx, predicted[1] + dy, predicted[2] + dx, predicted[3] + dy
+
+
 def texture_mask(gray: np.ndarray, level: float) -> np.ndarray:
     """Where a gray image has texture enough for flow to mean something: ``|gx| + |gy| >= level``."""
     import cv2
@@ -783,7 +878,8 @@ class LearnedTracks:
     track whose current box overlaps it most (IoU >= ``match_iou``, same label), the others start
     tracks; a track no run has seen ``max_missed`` times in a row is dropped. :meth:`advance` is called
     on every frame with the detector's motion field: tracks the run did not just place are moved by
-    their own flow (:func:`propagate_box`), and every track gets this frame's
+    their own flow (:func:`propagate_box`; by their look where the flow loses them,
+    :func:`follow_by_appearance`), and every track gets this frame's
     :class:`LearnedTrackSample` (:func:`measure_sample`). :meth:`cue` is :func:`learned_motion_cue`
     over the tracks seen this frame.
 
@@ -821,6 +917,11 @@ class LearnedTracks:
         resolution: moving-camera-boxes recall 0.218 and 228 false boxes on DAVIS train; 1: 0.216 and
         194, for a quarter of the flow's cost; 2, the ultrafast preset's: 0.179, what the working flow
         finds alone.)
+    appearance_level : float
+        Between runs a track's box is moved by the flow inside it and, where its patch of the last
+        frame correlates less than this with the place the flow moved it to, to the place it
+        correlates best with, if that is at least this (:func:`follow_by_appearance`); 0 = the flow
+        alone. (0.4 and 0.6 found the same on all three data sets; 0.8 lost 7 boxes on DAVIS train.)
     """
 
     def __init__(
@@ -837,8 +938,10 @@ class LearnedTracks:
         fine_work_px: float = 16.0,
         fine_max_side: int = 128,
         fine_scale: int = 1,
+        appearance_level: float = 0.5,
     ) -> None:
         self.fine_work_px = fine_work_px
+        self.appearance_level = appearance_level
         self.fine_max_side = fine_max_side
         self.fine_scale = fine_scale
         self._crop_flow = DenseFlow("ultrafast", finest_scale=fine_scale)
@@ -862,6 +965,7 @@ class LearnedTracks:
         self._motion_objects: dict[int, int] = {}
         self._frame_size: tuple[float, float] | None = None
         self._previous_gray: np.ndarray | None = None
+        self._previous_work_gray: np.ndarray | None = None
 
     def observe(self, learned) -> None:
         """Match a whole-frame run's boxes (objects with ``box``, ``label``, ``score``) to the tracks."""
@@ -943,15 +1047,20 @@ class LearnedTracks:
         given to :meth:`advance` (frame pixels), a box of at most ``fine_work_px`` working px is
         measured on a flow of its own crop (:func:`fine_box_motion`); the others, and every box
         without ``gray``, on the field's residual (:func:`measure_sample`). Every box is moved by the
-        field's flow between detector runs. (Moving small boxes by their crop's flow as well kept the synthetic car of
+        field's flow between detector runs, and with ``gray`` by its look where the flow puts it on
+        something else (``appearance_level``, :func:`follow_by_appearance`). (Moving small boxes by their crop's flow as well kept the synthetic car of
         the tests in its box between runs, but lost recall on moving-camera-boxes, 0.224 against
         0.230, and added false boxes on DAVIS train, 241 against 231.)
         """
         fh, fw = field.residual.shape[:2]
         self._frame_size = (fw * field.scale[0], fh * field.scale[1])
-        previous, self._previous_gray = self._previous_gray, gray
-        if gray is None or transform is None or (previous is not None and previous.shape != gray.shape):
-            previous = None
+        last_gray, self._previous_gray = self._previous_gray, gray
+        if gray is None or last_gray is None or last_gray.shape != gray.shape:
+            last_gray = None
+        previous = last_gray if transform is not None else None  # the fine measurement needs the camera
+        last_work, self._previous_work_gray = self._previous_work_gray, field.gray
+        if last_work is not None and last_work.shape != field.gray.shape:
+            last_work = None
         if not self.tracks:
             self._placed = set()
             return
@@ -961,7 +1070,10 @@ class LearnedTracks:
         coarse = min(field.scale)  # frame px per working px
         for tid, track in self.tracks.items():
             if tid not in self._placed:
-                track.box = propagate_box(field, track.box, back=back)
+                moved = propagate_box(field, track.box, back=back)
+                if self.appearance_level > 0 and last_gray is not None:
+                    moved = self._follow(track.box, moved, last_gray, gray, field, last_work)
+                track.box = moved
             if any(iou_and_inside(track.box, m)[1] >= self.covered for m in motion_boxes):
                 continue
             sample = None
@@ -982,6 +1094,33 @@ class LearnedTracks:
             track.samples.append(sample)
             del track.samples[:-window]
         self._placed = set()
+
+    def _follow(
+        self,
+        box: Box,
+        moved: Box,
+        last_gray: np.ndarray,
+        gray: np.ndarray,
+        field,
+        last_work: np.ndarray | None,
+    ) -> Box:
+        """:func:`follow_by_appearance` on the frame's gray, or on the working-size one for a box of
+        at least :data:`APPEARANCE_PATCH_PX` working px (the same patch there, found for a fraction of
+        the cost of reducing the frame's)."""
+        sx, sy = field.scale
+        if last_work is None or max(box[2] - box[0], box[3] - box[1]) / min(sx, sy) < APPEARANCE_PATCH_PX:
+            return follow_by_appearance(
+                last_gray, gray, box, moved, self.appearance_level, APPEARANCE_PATCH_PX
+            )
+        work = follow_by_appearance(
+            last_work,
+            field.gray,
+            (box[0] / sx, box[1] / sy, box[2] / sx, box[3] / sy),
+            (moved[0] / sx, moved[1] / sy, moved[2] / sx, moved[3] / sy),
+            self.appearance_level,
+            APPEARANCE_PATCH_PX,
+        )
+        return work[0] * sx, work[1] * sy, work[2] * sx, work[3] * sy
 
     def cue(
         self,

@@ -139,6 +139,10 @@ class RecogniserSettings:
     cue_crop_sightings : bool
         The boxes of a crop look place the cue's tracks they see and count as a sighting
         (:meth:`~.motion_cue.LearnedTracks.sighted`), as a whole-frame run's do.
+    cue_appearance_level : float
+        Between the detector's runs a learned track follows its object by appearance where the flow
+        moves its box onto something that does not look like it (normalised cross-correlation below
+        this; :func:`~.motion_cue.follow_by_appearance`); 0 = by the flow alone.
     cue_fine_px : float
         A learned box of at most this many working px (longer side) is measured on a flow of its
         own crop, cut at frame resolution (:class:`~.motion_cue.LearnedTracks` ``fine_work_px``); 0 = never,
@@ -195,6 +199,7 @@ class RecogniserSettings:
     cue_hand_off: bool = True
     cue_crop_sightings: bool = True
     cue_fine_px: float = 16.0
+    cue_appearance_level: float = 0.5
     object_tiles: int = 4
     object_extent: bool = True
     absorb_parts: bool = True
@@ -266,6 +271,7 @@ class Recogniser:
                     hand_off=s.cue_hand_off,
                 ),
                 fine_work_px=s.cue_fine_px,
+                appearance_level=s.cue_appearance_level,
             )
             if s.motion_cue and self.object_model is not None
             else None
@@ -683,5 +689,9 @@ def validate_settings(settings: RecogniserSettings) -> None:
         raise OptionError(f"--set object_setting_weight: must be >= 0, got {settings.object_setting_weight}")
     if settings.cue_fine_px < 0:
         raise OptionError(f"--set cue_fine_px: must be >= 0, got {settings.cue_fine_px}")
+    if not 0 <= settings.cue_appearance_level <= 1:
+        raise OptionError(
+            f"--set cue_appearance_level: a correlation in [0, 1] (0 = off), got {settings.cue_appearance_level}"
+        )
     if settings.threads < 0 or settings.scene_width < 16:
         raise OptionError("--set threads must be >= 0 and scene_width >= 16")
