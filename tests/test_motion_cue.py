@@ -344,6 +344,9 @@ class StubCue:
     def cue(self, motion_boxes, tighten=False, motion_ids=None):
         return list(self.found)
 
+    def sole_objects(self, motion_boxes):
+        return {}
+
 
 def test_motion_boxes_inside_an_added_object_are_its_parts_largest_first():
     rhino = (100.0, 100.0, 400.0, 300.0)

@@ -343,3 +343,58 @@ def test_following_by_look_keeps_the_flow_where_it_is_right_or_nothing_looks_lik
     assert follow_by_appearance(previous, water, box, far) == far
     # A box reaching out of the last frame has no patch to look for.
     assert follow_by_appearance(previous, current, (-10.0, 50.0, 10.0, 74.0), far) == far
+
+
+def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
+    # A cyclist's motion box takes in his shadow (twice his width); FastestDet sees only him in it.
+    cyclist = LearnedBox((100.0, 60.0, 130.0, 120.0), "person", "person", 0.8)
+    with_shadow, agreeing, far = (
+        (90.0, 55.0, 200.0, 125.0),
+        (98.0, 58.0, 132.0, 122.0),
+        (300.0, 60.0, 340.0, 120.0),
+    )
+
+    def sole(found, boxes=(far, with_shadow, agreeing)):
+        tracks = LearnedTracks(first_id=500)
+        tracks.observe(found)
+        tracks.advance(_field(size=(400, 200)))  # the run's frame: nothing moves
+        return {k: t.box for k, t in tracks.sole_objects(list(boxes)).items()}
+
+    # Only the box it lies in without agreeing: an agreeing box is the grown boxes' case.
+    assert sole([cyclist]) == {1: cyclist.box}
+    # Another learned object in the box, of any class: the box may hold more than the one object
+    # (a group, a rider and his horse, a paraglider and his canopy).
+    friend = LearnedBox((150.0, 60.0, 180.0, 120.0), "person", "person", 0.7)
+    canopy = LearnedBox((160.0, 40.0, 210.0, 70.0), "kite", "other", 0.9)
+    assert sole([cyclist, friend]) == {} and sole([cyclist, canopy]) == {}
+    weak_kite = LearnedBox(canopy.box, "kite", "other", 0.2)  # under the tracks' score: not counted
+    assert sole([cyclist, weak_kite]) == {1: cyclist.box}
+
+
+def test_the_recogniser_reports_a_sole_learned_object_with_its_box_class_and_mask():
+    from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
+    from motionscope.results import CameraMotion, Detection
+
+    class Run:
+        def __init__(self, found):
+            self.found = found
+
+        def detect(self, image):
+            return list(self.found)
+
+    frame = np.full((200, 400, 3), 110, np.uint8)
+    mask = np.zeros((200, 400), np.uint8)
+    mask[55:125, 90:200] = 255  # the cyclist and his shadow
+    motion = Detection(box=(90.0, 55.0, 200.0, 125.0), track_id=3, label="vehicle")
+    cyclist = LearnedBox((100.0, 60.0, 130.0, 120.0), "person", "person", 0.8)
+    out = {}
+    for sole in (True, False):
+        rec = Recogniser(RecogniserSettings(object_view="frame", cue_sole_objects=sole))
+        rec.object_model = Run([cyclist])
+        found, _ = rec.recognise(frame, [motion], CameraMotion(), motion=_field(size=(400, 200)))
+        out[sole] = (found, rec.draw_learned_objects(frame, found, mask))
+    (found, drawn), (kept, kept_mask) = out[True], out[False]
+    assert len(found) == 1 and found[0].track_id == 3 and found[0].box == cyclist.box
+    assert found[0].label == "person" and "the one object it sees in the motion box" in found[0].why
+    assert drawn[60:120, 100:130].all() and not drawn[:, 131:].any() and not drawn[:, :99].any()
+    assert kept[0].box == motion.box and kept_mask is mask

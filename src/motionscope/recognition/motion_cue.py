@@ -963,12 +963,21 @@ class LearnedTracks:
         self._placed: set[int] = set()
         self._moved: set[int] = set()
         self._motion_objects: dict[int, int] = {}
+        # Boxes of the last whole-frame run of classes that do not move by themselves (a paraglider's
+        # canopy, a kite, a surfboard), moved with the flow like the tracks: see sole_objects.
+        self._other_objects: list[Box] = []
+        self._others_placed = False
         self._frame_size: tuple[float, float] | None = None
         self._previous_gray: np.ndarray | None = None
         self._previous_work_gray: np.ndarray | None = None
 
     def observe(self, learned) -> None:
         """Match a whole-frame run's boxes (objects with ``box``, ``label``, ``score``) to the tracks."""
+        others = [b for b in learned if b.label not in MOVING_LABELS and b.score >= self.min_score]
+        self._other_objects = [
+            tuple(b.box) for b in sorted(others, key=lambda b: -b.score)[: self.max_tracks]
+        ]
+        self._others_placed = True
         moving = [b for b in learned if b.label in MOVING_LABELS and b.score >= self.min_score]
         moving = sorted(moving, key=lambda b: -b.score)[: self.max_tracks]
         pairs = sorted(
@@ -1061,12 +1070,15 @@ class LearnedTracks:
         last_work, self._previous_work_gray = self._previous_work_gray, field.gray
         if last_work is not None and last_work.shape != field.gray.shape:
             last_work = None
+        back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
+        if not self._others_placed:
+            self._other_objects = [propagate_box(field, b, back=back) for b in self._other_objects]
+        self._others_placed = False
         if not self.tracks:
             self._placed = set()
             return
         texture = None
         window = self.settings.window
-        back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
         coarse = min(field.scale)  # frame px per working px
         for tid, track in self.tracks.items():
             if tid not in self._placed:
@@ -1186,6 +1198,32 @@ class LearnedTracks:
                 added.append(cue.box)
             out.append(cue)
         return sorted(out, key=lambda c: c.track_id)
+
+    def sole_objects(self, motion_boxes: Sequence[Box]) -> dict[int, LearnedTrack]:
+        """The motion boxes that hold one learned object and nothing else the detector sees, by index.
+
+        A motion box takes in what moves with its object: its cast shadow on the road, the wake and
+        spray behind a boat or a wakeboarder, a car's smoke (uav-bike1's box is the cyclist and his
+        shadow, twice his width). Where a learned track of a moving class, seen by the last run or
+        crop look, lies mostly (``covered``) inside a motion box without agreeing with it (IoU under
+        ``agree_iou``: the agreeing and the holding boxes are the grown boxes' case), and no other
+        learned box, of any class, overlaps that motion box at all, the learned box is the object
+        and the rest of the motion box is not. Another box in it means the motion box may hold more
+        than the one object: a group of people, a rider and his horse, a paraglider and the canopy
+        FastestDet sees as an object of its own (DAVIS paragliding: without the other classes' boxes,
+        20 of its 68 boxes shrank to the pilot).
+        """
+        seen = [t for t in self.tracks.values() if t.missed == 0]
+        out: dict[int, LearnedTrack] = {}
+        for k, box in enumerate(motion_boxes):
+            overlapping = [t for t in seen if iou_and_inside(t.box, box)[1] > 0.0]
+            if len(overlapping) != 1 or any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects):
+                continue
+            track = overlapping[0]
+            iou, inside = iou_and_inside(track.box, box)
+            if inside >= self.covered and iou < self.settings.agree_iou:
+                out[k] = track
+        return out
 
     def _hand_offs(self, motion_boxes: Sequence[Box], motion_ids: Sequence[int | None]) -> list[CueBox]:
         """The learned tracks that take over an object the motion evidence has lost (:meth:`cue`);

@@ -48,6 +48,7 @@ from .learned import (
 from .motion_cue import (
     ENGINE_CUE,
     MOVING_LABELS,
+    LearnedTrack,
     LearnedTracks,
     colour_object_mask,
     grown_object_mask,
@@ -139,6 +140,11 @@ class RecogniserSettings:
     cue_crop_sightings : bool
         The boxes of a crop look place the cue's tracks they see and count as a sighting
         (:meth:`~.motion_cue.LearnedTracks.sighted`), as a whole-frame run's do.
+    cue_sole_objects : bool
+        A motion box holding one learned object of a moving class and nothing else the detector sees
+        (no other learned box overlaps it, of any class) is reported as that object's box and class:
+        the rest of the motion box is what moves with it, its shadow, wake or spray
+        (:meth:`~.motion_cue.LearnedTracks.sole_objects`).
     cue_appearance_level : float
         Between the detector's runs a learned track follows its object by appearance where the flow
         moves its box onto something that does not look like it (normalised cross-correlation below
@@ -200,6 +206,7 @@ class RecogniserSettings:
     cue_crop_sightings: bool = True
     cue_fine_px: float = 16.0
     cue_appearance_level: float = 0.5
+    cue_sole_objects: bool = True
     object_tiles: int = 4
     object_extent: bool = True
     absorb_parts: bool = True
@@ -280,6 +287,11 @@ class Recogniser:
         self.cue_track_ids: set[int] = set()
         #: Track ids of the detections whose boxes were grown to the learned object in the last frame.
         self.grown_track_ids: set[int] = set()
+        #: The last frame's detections (by index) whose motion box held one learned object alone: its
+        #: box and class are reported (:meth:`~.motion_cue.LearnedTracks.sole_objects`) ...
+        self.sole_objects: dict[int, LearnedTrack] = {}
+        #: ... and their motion boxes before, by track id (the mask keeps only the object's box of them).
+        self.shrunk_from: dict[int, tuple[float, float, float, float]] = {}
         #: Frame px per working px of the last motion field (None before one is seen).
         self._work_scale: float | None = None
         self.last_timings_ms: dict[str, float] = {}
@@ -317,6 +329,8 @@ class Recogniser:
         if self.learned_tracks is not None:
             self.learned_tracks.reset()
         self.cue_track_ids = set()
+        self.sole_objects = {}
+        self.shrunk_from = {}
         self._work_scale = None
         self.last_scene = None
         self._frame_shape = None
@@ -378,17 +392,25 @@ class Recogniser:
         The cue-found objects: with ``cue_mask=colour`` the pixels of each one's box that have its
         colour rather than its surroundings' (:func:`~.motion_cue.colour_object_mask`), with ``box``
         the whole box. The grown boxes (``object_extent``): the pixels of the box with the object's
-        colour that join its motion mask (:func:`~.motion_cue.grown_object_mask`). Around the boxes
-        drawn, the outline is then moved onto the frame's edges (``learned_mask_snap``; not a filled
+        colour that join its motion mask (:func:`~.motion_cue.grown_object_mask`). The boxes shrunk to
+        a sole learned object (``cue_sole_objects``): their motion box's pixels outside it cleared.
+        Around the boxes drawn, the outline is then moved onto the frame's edges (``learned_mask_snap``; not a filled
         box of ``cue_mask=box``). Returns ``mask`` itself when there is nothing to draw, else a changed
         copy.
         """
         found = self.mask_boxes(detections)
         grown = [d for d in detections if d.track_id in self.grown_track_ids]
-        if not found and not grown:
+        shrunk = [d for d in detections if d.track_id in self.shrunk_from]
+        if not found and not grown and not shrunk:
             return mask
         out = mask.copy()
         h, w = out.shape[:2]
+        for det in shrunk:  # what moved with a sole object (its shadow, wake) leaves its mask too
+            x1, y1, x2, y2 = pixel_box(self.shrunk_from[det.track_id], w, h)
+            kx1, ky1, kx2, ky2 = pixel_box(det.box, w, h)
+            kept = out[ky1:ky2, kx1:kx2].copy()
+            out[y1:y2, x1:x2] = 0
+            out[ky1:ky2, kx1:kx2] = kept
         for det in grown:
             drawn = grown_object_mask(frame_bgr, mask, det.box)
             if drawn is not None:
@@ -453,6 +475,8 @@ class Recogniser:
             cue.observe(found)
         added: list[Detection] = []
         self.cue_track_ids = set()
+        self.sole_objects = {}
+        self.shrunk_from = {}
         t2 = time.perf_counter()
         if cue is not None:
             detections, added = self._cue_detections(cue, detections, motion, camera, frame_bgr, gray)
@@ -494,6 +518,14 @@ class Recogniser:
             if i in grown:
                 box = grown[i]
                 why += "; box grown to the learned detector's box of the object"
+            sole = self.sole_objects.get(i)
+            if sole is not None:
+                label, scores = sole.label, {sole.label: sole.score}
+                why = (
+                    f"{sole.label}: motion, box and class from the learned detector ({sole.label}, score "
+                    f"{sole.score:.2f}), the one object it sees in the motion box; the rest of that box "
+                    "moves with it (its shadow, wake or spray)"
+                )
             out.append(
                 dataclasses.replace(
                     det,
@@ -558,6 +590,13 @@ class Recogniser:
         boxes = [d.box for d in detections]
         cue.advance(motion, boxes, gray=gray, transform=transform)
         added: list[Detection] = []
+        self.sole_objects = cue.sole_objects(boxes) if self.settings.cue_sole_objects else {}
+        if self.sole_objects:
+            detections = list(detections)
+            for k, track in self.sole_objects.items():
+                if detections[k].track_id is not None:
+                    self.shrunk_from[detections[k].track_id] = detections[k].box
+                detections[k] = dataclasses.replace(detections[k], box=track.box)
         ids = [d.track_id for d in detections]
         for found in cue.cue(boxes, tighten=self.settings.cue_tighten, motion_ids=ids):
             if found.motion_index is not None:
