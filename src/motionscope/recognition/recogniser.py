@@ -73,7 +73,10 @@ class RecogniserSettings:
         Folder holding ``fastestdet/`` and/or ``deeplabv3-mnv2-ade20k/``: its FastestDet replaces the
         packaged one, its ADE20K parser is added. None = the packaged FastestDet only.
     scene_every_n_frames : int
-        Recompute the colour rules' scene map every this many frames (1 = every frame).
+        Recompute the colour rules' scene map every this many frames (1 = every frame). 10 gave the
+        same boxes and classes as 5 on all three video sets with both recognisers (two clips keep a
+        wrong setting five frames longer: rollerblade 6-10, uav-bike1 26-30) for 0.4 ms a frame less
+        at 854x480 (a 3 ms scene every tenth frame).
     scene_width : int
         Working width of the colour scene rules.
     use_object_model : bool
@@ -181,7 +184,7 @@ class RecogniserSettings:
     """
 
     models_dir: str | None = None
-    scene_every_n_frames: int = 5
+    scene_every_n_frames: int = 10
     scene_width: int = 160
     use_object_model: bool = True
     object_every_n_frames: int = 8
