@@ -562,7 +562,7 @@ def test_the_objects_of_whole_frame_runs_turn_a_video_the_colours_call_indoor_ou
     frame[:72] = (200, 200, 200)
     settings = {}
     for weight in (1.0, 0.0):
-        rec = Recogniser(RecogniserSettings(object_setting_weight=weight))
+        rec = Recogniser(RecogniserSettings(object_setting_weight=weight, scene_every_n_frames=5))
         rec.object_model, rec.learned_tracks = _Cows(), StubCue()  # the cue finds nothing
         settings[weight] = [
             rec.recognise(frame, [], CameraMotion(), motion=SimpleNamespace(scale=(1.0, 1.0)))[1]["setting"]
