@@ -6,9 +6,10 @@ import cv2
 import numpy as np
 import pytest
 
+from motionscope.boxes import mask_within
 from motionscope.detector import FrameInput
 from motionscope.motion.detector import DefaultDetector, DefaultSettings
-from motionscope.motion.shadows import mask_within, shadow_free_box
+from motionscope.motion.shadows import shadow_free_box
 from motionscope.motion.tracking import box_iou
 from motionscope.synthetic import textured_image
 

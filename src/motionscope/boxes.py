@@ -69,3 +69,26 @@ def iou_and_inside(a, b) -> tuple[float, float]:
     area_a = max((a[2] - a[0]) * (a[3] - a[1]), 1e-9)
     area_b = max((b[2] - b[0]) * (b[3] - b[1]), 1e-9)
     return inter / (area_a + area_b - inter), inter / area_a
+
+
+def mask_within(mask: np.ndarray, boxes, kept_boxes) -> np.ndarray:
+    """``mask`` with each box's pixels outside its ``kept_boxes`` entry cleared (None: all kept).
+
+    Used where a box is cut to the part that is the object (its cast shadow left out, a sole learned
+    object in a loose motion box). Returns ``mask`` itself when there is nothing to clear, else a
+    changed copy.
+    """
+    out = mask
+    h, w = mask.shape[:2]
+    for box, kept_box in zip(boxes, kept_boxes, strict=True):
+        if kept_box is None:
+            continue
+        if out is mask:
+            out = mask.copy()
+        x1, y1, x2, y2 = pixel_box(box, w, h)
+        fx1, fy1, fx2, fy2 = pixel_box(kept_box, w, h)
+        fx1, fy1, fx2, fy2 = max(fx1, x1), max(fy1, y1), min(fx2, x2), min(fy2, y2)
+        kept = out[fy1:fy2, fx1:fx2].copy()
+        out[y1:y2, x1:x2] = 0
+        out[fy1:fy2, fx1:fx2] = kept
+    return out

@@ -59,6 +59,7 @@ import time
 
 import numpy as np
 
+from ..boxes import mask_within
 from ..detector import DetectorOutput, FrameInput, MotionField
 from ..results import CameraMotion, Detection
 from .camera import HOMOGRAPHY_METHODS, CameraFit, scale_transform, summarise_transform
@@ -75,7 +76,6 @@ from .settings import (
     RegionSettings,
     TrackSettings,
 )
-from .shadows import mask_within
 from .steps import (
     FoundRegions,
     MotionEstimator,

@@ -227,27 +227,6 @@ def shadow_free_box(
     )
 
 
-def mask_within(mask: np.ndarray, boxes: Sequence[Box], free: Sequence[Box | None]) -> np.ndarray:
-    """``mask`` with each box's pixels outside its shadow-free box ``free`` cleared (None: kept).
-
-    Returns ``mask`` itself when there is nothing to clear, else a changed copy.
-    """
-    out = mask
-    h, w = mask.shape[:2]
-    for box, kept_box in zip(boxes, free, strict=True):
-        if kept_box is None:
-            continue
-        if out is mask:
-            out = mask.copy()
-        x1, y1, x2, y2 = pixel_box(box, w, h)
-        fx1, fy1, fx2, fy2 = pixel_box(kept_box, w, h)
-        fx1, fy1, fx2, fy2 = max(fx1, x1), max(fy1, y1), min(fx2, x2), min(fy2, y2)
-        kept = out[fy1:fy2, fx1:fx2].copy()
-        out[y1:y2, x1:x2] = 0
-        out[fy1:fy2, fx1:fx2] = kept
-    return out
-
-
 class TrackShadowCuts:
     """Each track's shadow cut measured every ``every`` frames and carried between, as insets.
 

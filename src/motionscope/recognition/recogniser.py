@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..boxes import pixel_box
+from ..boxes import mask_within, pixel_box
 from ..detector import MotionField
 from ..errors import InputError, OptionError
 from ..mask_edges import SNAP_RADIUS, snap_mask_to_edges
@@ -408,12 +408,8 @@ class Recogniser:
             return mask
         out = mask.copy()
         h, w = out.shape[:2]
-        for det in shrunk:  # what moved with a sole object (its shadow, wake) leaves its mask too
-            x1, y1, x2, y2 = pixel_box(self.shrunk_from[det.track_id], w, h)
-            kx1, ky1, kx2, ky2 = pixel_box(det.box, w, h)
-            kept = out[ky1:ky2, kx1:kx2].copy()
-            out[y1:y2, x1:x2] = 0
-            out[ky1:ky2, kx1:kx2] = kept
+        if shrunk:  # what moved with a sole object (its shadow, wake) leaves its mask too
+            out = mask_within(out, [self.shrunk_from[d.track_id] for d in shrunk], [d.box for d in shrunk])
         for det in grown:
             drawn = grown_object_mask(frame_bgr, mask, det.box)
             if drawn is not None:
