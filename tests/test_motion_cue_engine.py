@@ -84,21 +84,23 @@ def _moving_patch(box, own, size=(200, 160)):
 
 
 def test_an_object_seen_moving_stays_an_object_while_the_detector_keeps_it():
-    # A person moves against its surroundings for 15 frames, then stands still (or the camera follows it
-    # exactly); a parked car beside it never moves. The detector sees both on every run.
+    # A person moves against its surroundings for a window of the cue's frames, then stands still (or
+    # the camera follows it exactly); a parked car beside it never moves. The detector sees both on
+    # every run.
     person = LearnedBox((60.0, 40.0, 100.0, 120.0), "person", "person", 0.8)
     parked = LearnedBox((130.0, 60.0, 180.0, 100.0), "car", "vehicle", 0.8)
     kept = LearnedTracks(dataclasses.replace(ENGINE_CUE, z=8.0))
     forgotten = LearnedTracks(dataclasses.replace(ENGINE_CUE, z=8.0, keep_moved=False))
+    window = ENGINE_CUE.window
     for tracks in (kept, forgotten):
-        for frame in range(30):
+        for frame in range(2 * window):
             tracks.observe([person, parked])
-            tracks.advance(_moving_patch(person.box, (2.0, 0.0) if frame < 15 else (0.0, 0.0)))
+            tracks.advance(_moving_patch(person.box, (2.0, 0.0) if frame < window else (0.0, 0.0)))
             found = tracks.cue([])
-            if frame == 14:  # moving: both report it, on its motion
+            if frame == window - 1:  # moving: both report it, on its motion
                 (cue,) = found
                 assert cue.box == person.box and "moving against its surroundings (z" in cue.why
-        # The last 15 samples are all still: only the rule that keeps a moved object reports it.
+        # The last window of samples is all still: only the rule that keeps a moved object reports it.
         if tracks is kept:
             (cue,) = found
             assert cue.box == person.box and cue.significance < 1.0 and "earlier" in cue.why

@@ -708,7 +708,11 @@ def measure_sample(
 #: pixel spread far beyond the error of a median), and a travel of 4 % of the box diagonal over the
 #: window (the DAVIS boat and mallard move 4-6 % relative to the water in 15 frames).
 #: Eight samples at least (the spread is estimated from the track itself) and a floor of half a pixel.
+#: A window of 25 samples (three whole-frame runs): a steady slow mover's z grows with the square root
+#: of its samples, a still object's does not (15 until the third session of 2026-12-24; 20, 25 and 30
+#: compared on all three sets at once: see docs/recognition.md).
 ENGINE_CUE = CueSettings(
+    window=25,
     temporal_noise=True,
     min_travel=0.04,
     min_samples=8,
