@@ -302,6 +302,21 @@ def test_cue_fine_px_setting_reaches_the_tracks_and_is_checked(tmp_path):
         Engine(EngineSettings(overrides={"cue_fine_px": "-1"}))
 
 
+@pytest.mark.parametrize(
+    ("key", "value", "reaches"),
+    [
+        ("cue_window", "15", lambda tracks: tracks.settings.window == 15),
+        ("cue_appearance_level", "0", lambda tracks: tracks.appearance_level == 0.0),
+    ],
+)
+def test_the_cues_window_and_appearance_level_reach_the_tracks_and_are_checked(key, value, reaches):
+    from motionscope.errors import OptionError
+
+    assert reaches(Engine(EngineSettings(overrides={key: value})).recogniser.learned_tracks)
+    with pytest.raises(OptionError, match=key):
+        Engine(EngineSettings(overrides={key: "2"}))
+
+
 def _rider_on_water(offset: tuple[int, int]):
     """Two gray frames of faint, changing ripples with a textured 20x24 rider that moves ``offset``."""
     rng = np.random.default_rng(3)

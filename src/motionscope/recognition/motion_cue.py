@@ -710,7 +710,7 @@ def measure_sample(
 #: Eight samples at least (the spread is estimated from the track itself) and a floor of half a pixel.
 #: A window of 25 samples (three whole-frame runs): a steady slow mover's z grows with the square root
 #: of its samples, a still object's does not (15 until the third session of 2026-12-24; 20, 25 and 30
-#: compared on all three sets at once: see docs/recognition.md).
+#: compared on all three sets at once: see docs/recognition.md; ``--set cue_window``).
 ENGINE_CUE = CueSettings(
     window=25,
     temporal_noise=True,

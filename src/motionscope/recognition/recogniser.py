@@ -148,6 +148,9 @@ class RecogniserSettings:
         (no other learned box overlaps it, of any class) is reported as that object's box and class:
         the rest of the motion box is what moves with it, its shadow, wake or spray
         (:meth:`~.motion_cue.LearnedTracks.sole_objects`).
+    cue_window : int
+        Samples (frames) of a learned track the cue's significance test and its label and score use
+        (``CueSettings.window``; 25, 15 until the third session of 2026-12-24).
     cue_appearance_level : float
         Between the detector's runs a learned track follows its object by appearance where the flow
         moves its box onto something that does not look like it (normalised cross-correlation below
@@ -209,6 +212,7 @@ class RecogniserSettings:
     cue_crop_sightings: bool = True
     cue_fine_px: float = 16.0
     cue_appearance_level: float = 0.5
+    cue_window: int = ENGINE_CUE.window
     cue_sole_objects: bool = True
     object_tiles: int = 4
     object_extent: bool = True
@@ -279,6 +283,7 @@ class Recogniser:
                     min_score=s.cue_min_score,
                     keep_moved=s.cue_keeps_moved,
                     hand_off=s.cue_hand_off,
+                    window=s.cue_window,
                 ),
                 fine_work_px=s.cue_fine_px,
                 appearance_level=s.cue_appearance_level,
@@ -727,6 +732,10 @@ def validate_settings(settings: RecogniserSettings) -> None:
         raise OptionError(f"--set object_setting_weight: must be >= 0, got {settings.object_setting_weight}")
     if settings.cue_fine_px < 0:
         raise OptionError(f"--set cue_fine_px: must be >= 0, got {settings.cue_fine_px}")
+    if settings.cue_window < ENGINE_CUE.min_samples:
+        raise OptionError(
+            f"--set cue_window: at least the cue's {ENGINE_CUE.min_samples} samples, got {settings.cue_window}"
+        )
     if not 0 <= settings.cue_appearance_level <= 1:
         raise OptionError(
             f"--set cue_appearance_level: a correlation in [0, 1] (0 = off), got {settings.cue_appearance_level}"
