@@ -386,6 +386,9 @@ def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
     assert sole([cyclist, friend]) == {} and sole([cyclist, canopy]) == {}
     weak_kite = LearnedBox(canopy.box, "kite", "other", 0.2)  # under the tracks' score: not counted
     assert sole([cyclist, weak_kite]) == {1: cyclist.box}
+    # A second, weaker box on the cyclist himself (IoU >= 0.5) is the same object, not another one.
+    twin = LearnedBox((102.0, 62.0, 132.0, 121.0), "person", "person", 0.6)
+    assert sole([cyclist, twin]) == {1: cyclist.box}
 
 
 def test_the_recogniser_reports_a_sole_learned_object_with_its_box_class_and_mask():

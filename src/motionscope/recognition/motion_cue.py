@@ -1215,15 +1215,21 @@ class LearnedTracks:
         and the rest of the motion box is not. Another box in it means the motion box may hold more
         than the one object: a group of people, a rider and his horse, a paraglider and the canopy
         FastestDet sees as an object of its own (DAVIS paragliding: without the other classes' boxes,
-        20 of its 68 boxes shrank to the pilot).
+        20 of its 68 boxes shrank to the pilot). Two tracks on one object (IoU >= :data:`SAME_OBJECT_IOU`
+        with the best-scored) count as one, the best-scored.
         """
         seen = [t for t in self.tracks.values() if t.missed == 0]
         out: dict[int, LearnedTrack] = {}
         for k, box in enumerate(motion_boxes):
-            overlapping = [t for t in seen if iou_and_inside(t.box, box)[1] > 0.0]
-            if len(overlapping) != 1 or any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects):
+            overlapping = sorted(
+                (t for t in seen if iou_and_inside(t.box, box)[1] > 0.0), key=lambda t: -t.score
+            )
+            if not overlapping or any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects):
                 continue
             track = overlapping[0]
+            # Another track on the same object (IoU >= 0.5: a rider seen as a person twice) is no other.
+            if any(iou_and_inside(t.box, track.box)[0] < SAME_OBJECT_IOU for t in overlapping[1:]):
+                continue
             iou, inside = iou_and_inside(track.box, box)
             if inside >= self.covered and iou < self.settings.agree_iou:
                 out[k] = track
