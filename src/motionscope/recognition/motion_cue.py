@@ -1085,15 +1085,17 @@ class LearnedTracks:
         window = self.settings.window
         coarse = min(field.scale)  # frame px per working px
         for tid, track in self.tracks.items():
+            # Its longer side in working px (moving a box does not change its size).
+            side = max(track.box[2] - track.box[0], track.box[3] - track.box[1]) / coarse
             if tid not in self._placed:
                 moved = propagate_box(field, track.box, back=back)
                 if self.appearance_level > 0 and last_gray is not None:
-                    moved = self._follow(track.box, moved, last_gray, gray, field, last_work)
+                    work = last_work if side >= APPEARANCE_PATCH_PX else None
+                    moved = self._follow(track.box, moved, last_gray, gray, field, work)
                 track.box = moved
             if any(iou_and_inside(track.box, m)[1] >= self.covered for m in motion_boxes):
                 continue
             sample = None
-            side = max(track.box[2] - track.box[0], track.box[3] - track.box[1]) / coarse
             if previous is not None and side <= self.fine_work_px:
                 measured = fine_box_motion(
                     gray, previous, transform, track.box, max_side=self.fine_max_side, flow=self._crop_flow
@@ -1120,11 +1122,12 @@ class LearnedTracks:
         field,
         last_work: np.ndarray | None,
     ) -> Box:
-        """:func:`follow_by_appearance` on the frame's gray, or on the working-size one for a box of
-        at least :data:`APPEARANCE_PATCH_PX` working px (the same patch there, found for a fraction of
-        the cost of reducing the frame's)."""
+        """:func:`follow_by_appearance` on the frame's gray, or on the last working-size one where
+        ``last_work`` is given (:meth:`advance` gives it for a box of at least
+        :data:`APPEARANCE_PATCH_PX` working px: the same patch there, found for a fraction of the cost
+        of reducing the frame's)."""
         sx, sy = field.scale
-        if last_work is None or max(box[2] - box[0], box[3] - box[1]) / min(sx, sy) < APPEARANCE_PATCH_PX:
+        if last_work is None:
             return follow_by_appearance(
                 last_gray, gray, box, moved, self.appearance_level, APPEARANCE_PATCH_PX
             )

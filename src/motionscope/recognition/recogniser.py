@@ -295,10 +295,9 @@ class Recogniser:
         self.cue_track_ids: set[int] = set()
         #: Track ids of the detections whose boxes were grown to the learned object in the last frame.
         self.grown_track_ids: set[int] = set()
-        #: The last frame's detections (by index) whose motion box held one learned object alone: its
-        #: box and class are reported (:meth:`~.motion_cue.LearnedTracks.sole_objects`) ...
-        self.sole_objects: dict[int, LearnedTrack] = {}
-        #: ... and their motion boxes before, by track id (the mask keeps only the object's box of them).
+        #: The motion boxes of the last frame's detections shrunk to the one learned object they held
+        #: (:meth:`~.motion_cue.LearnedTracks.sole_objects`), by track id: the mask keeps only the
+        #: object's box of them.
         self.shrunk_from: dict[int, tuple[float, float, float, float]] = {}
         #: Frame px per working px of the last motion field (None before one is seen).
         self._work_scale: float | None = None
@@ -337,7 +336,6 @@ class Recogniser:
         if self.learned_tracks is not None:
             self.learned_tracks.reset()
         self.cue_track_ids = set()
-        self.sole_objects = {}
         self.shrunk_from = {}
         self._work_scale = None
         self.last_scene = None
@@ -479,11 +477,13 @@ class Recogniser:
             cue.observe(found)
         added: list[Detection] = []
         self.cue_track_ids = set()
-        self.sole_objects = {}
         self.shrunk_from = {}
+        sole_objects: dict[int, LearnedTrack] = {}
         t2 = time.perf_counter()
         if cue is not None:
-            detections, added = self._cue_detections(cue, detections, motion, camera, frame_bgr, gray)
+            detections, added, sole_objects = self._cue_detections(
+                cue, detections, motion, camera, frame_bgr, gray
+            )
         cue_ms = (time.perf_counter() - t2) * 1000
         if self.object_model and not whole_frame_run:
             # The cue's objects compete for the crop looks too: a small object squashed with the whole
@@ -522,7 +522,7 @@ class Recogniser:
             if i in grown:
                 box = grown[i]
                 why += "; box grown to the learned detector's box of the object"
-            sole = self.sole_objects.get(i)
+            sole = sole_objects.get(i)
             if sole is not None:
                 label, scores = sole.label, {sole.label: sole.score}
                 why = (
@@ -586,18 +586,19 @@ class Recogniser:
         camera: CameraMotion | None,
         frame_bgr: np.ndarray,
         gray: np.ndarray | None,
-    ) -> tuple[list[Detection], list[Detection]]:
-        """Advance the cue's tracks; the detections (tightened where ``cue_tighten``) and those it adds."""
+    ) -> tuple[list[Detection], list[Detection], dict[int, LearnedTrack]]:
+        """Advance the cue's tracks; the detections (tightened where ``cue_tighten``, shrunk to a sole
+        learned object where ``cue_sole_objects``), those it adds, and the sole objects by index."""
         if gray is None:
             gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY) if frame_bgr.ndim == 3 else frame_bgr
         transform = camera.transform if camera is not None and camera.reliable else None
         boxes = [d.box for d in detections]
         cue.advance(motion, boxes, gray=gray, transform=transform)
         added: list[Detection] = []
-        self.sole_objects = cue.sole_objects(boxes) if self.settings.cue_sole_objects else {}
-        if self.sole_objects:
+        sole_objects = cue.sole_objects(boxes) if self.settings.cue_sole_objects else {}
+        if sole_objects:
             detections = list(detections)
-            for k, track in self.sole_objects.items():
+            for k, track in sole_objects.items():
                 if detections[k].track_id is not None:
                     self.shrunk_from[detections[k].track_id] = detections[k].box
                 detections[k] = dataclasses.replace(detections[k], box=track.box)
@@ -621,7 +622,7 @@ class Recogniser:
                     why=found.why,
                 )
             )
-        return detections, added
+        return detections, added, sole_objects
 
     def _look_at_tracks(
         self, frame_number: int, frame_bgr: np.ndarray, size: tuple[int, int], detections: list[Detection]
