@@ -307,9 +307,10 @@ def test_cue_fine_px_setting_reaches_the_tracks_and_is_checked(tmp_path):
     [
         ("cue_window", "15", lambda tracks: tracks.settings.window == 15),
         ("cue_appearance_level", "0", lambda tracks: tracks.appearance_level == 0.0),
+        ("cue_groups", "false", lambda tracks: tracks.groups is False),
     ],
 )
-def test_the_cues_window_and_appearance_level_reach_the_tracks_and_are_checked(key, value, reaches):
+def test_the_cues_settings_reach_the_tracks_and_are_checked(key, value, reaches):
     from motionscope.errors import OptionError
 
     assert reaches(Engine(EngineSettings(overrides={key: value})).recogniser.learned_tracks)
@@ -371,24 +372,33 @@ def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
         (300.0, 60.0, 340.0, 120.0),
     )
 
-    def sole(found, boxes=(far, with_shadow, agreeing)):
-        tracks = LearnedTracks(first_id=500)
+    def sole(found, boxes=(far, with_shadow, agreeing), groups=True):
+        tracks = LearnedTracks(first_id=500, groups=groups)
         tracks.observe(found)
         tracks.advance(_field(size=(400, 200)))  # the run's frame: nothing moves
-        return {k: t.box for k, t in tracks.sole_objects(list(boxes)).items()}
+        return {k: [t.box for t in objects] for k, objects in tracks.sole_objects(list(boxes)).items()}
 
     # Only the box it lies in without agreeing: an agreeing box is the grown boxes' case.
-    assert sole([cyclist]) == {1: cyclist.box}
-    # Another learned object in the box, of any class: the box may hold more than the one object
-    # (a group, a rider and his horse, a paraglider and his canopy).
-    friend = LearnedBox((150.0, 60.0, 180.0, 120.0), "person", "person", 0.7)
+    assert sole([cyclist]) == {1: [cyclist.box]}
+    # Another learned object of another class in the box: it may hold more than the one object (a
+    # rider and his horse, a paraglider and his canopy).
     canopy = LearnedBox((160.0, 40.0, 210.0, 70.0), "kite", "other", 0.9)
-    assert sole([cyclist, friend]) == {} and sole([cyclist, canopy]) == {}
+    horse = LearnedBox((150.0, 60.0, 195.0, 120.0), "horse", "animal", 0.7)
+    assert sole([cyclist, canopy]) == {} and sole([cyclist, horse]) == {}
     weak_kite = LearnedBox(canopy.box, "kite", "other", 0.2)  # under the tracks' score: not counted
-    assert sole([cyclist, weak_kite]) == {1: cyclist.box}
+    assert sole([cyclist, weak_kite]) == {1: [cyclist.box]}
     # A second, weaker box on the cyclist himself (IoU >= 0.5) is the same object, not another one.
     twin = LearnedBox((102.0, 62.0, 132.0, 121.0), "person", "person", 0.6)
-    assert sole([cyclist, twin]) == {1: cyclist.box}
+    assert sole([cyclist, twin]) == {1: [cyclist.box]}
+    # Two people riding together move as one motion box, and the detector tells them apart: the box
+    # holds both (``groups``); without it, neither.
+    friend = LearnedBox((150.0, 60.0, 180.0, 120.0), "person", "person", 0.7)
+    assert sole([cyclist, friend]) == {1: [cyclist.box, friend.box]}
+    assert sole([cyclist, friend], groups=False) == {}
+    # A box lying inside another is that object again or its part (a person's upper body), not a
+    # second member: no group, and no sole object either.
+    upper_body = LearnedBox((104.0, 60.0, 128.0, 85.0), "person", "person", 0.5)
+    assert sole([cyclist, upper_body]) == {}
 
 
 def test_the_recogniser_reports_a_sole_learned_object_with_its_box_class_and_mask():
@@ -418,3 +428,37 @@ def test_the_recogniser_reports_a_sole_learned_object_with_its_box_class_and_mas
     assert found[0].label == "person" and "the one object it sees in the motion box" in found[0].why
     assert drawn[60:120, 100:130].all() and not drawn[:, 131:].any() and not drawn[:, :99].any()
     assert kept[0].box == motion.box and kept_mask is mask
+
+
+def test_the_recogniser_reports_each_member_of_a_group_that_one_motion_box_holds():
+    from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
+    from motionscope.results import CameraMotion, Detection
+
+    class Run:
+        def detect(self, image):
+            return [walker, other_walker]
+
+    # Two people walking side by side from above: one motion box for both, with their shadows.
+    frame = np.full((200, 400, 3), 110, np.uint8)
+    mask = np.zeros((200, 400), np.uint8)
+    mask[50:150, 80:240] = 255
+    motion = Detection(box=(80.0, 50.0, 240.0, 150.0), track_id=3, label="vehicle")
+    walker = LearnedBox((90.0, 60.0, 120.0, 130.0), "person", "person", 0.8)
+    other_walker = LearnedBox((150.0, 62.0, 180.0, 132.0), "person", "person", 0.7)
+    out = {}
+    for groups in (True, False):
+        rec = Recogniser(RecogniserSettings(object_view="frame", cue_groups=groups))
+        rec.object_model = Run()
+        found, _ = rec.recognise(frame, [motion], CameraMotion(), motion=_field(size=(400, 200)))
+        out[groups] = (found, rec.draw_learned_objects(frame, found, mask))
+    (found, drawn), (kept, kept_mask) = out[True], out[False]
+    assert sorted(d.box for d in found) == [walker.box, other_walker.box]
+    assert [d.label for d in found] == ["person", "person"]
+    # The first keeps the motion track (and its mask, cut to the walkers' enclosing box); the other
+    # is the learned track's, and says which motion track it came from.
+    first, second = found
+    assert first.track_id == 3 and first.box == walker.box and second.track_id != 3
+    assert all("2 person objects moving together" in d.why for d in found) and "motion track 3" in second.why
+    assert drawn[60:132, 90:180].all() and not drawn[:, 181:].any() and not drawn[:, :89].any()
+    assert not drawn[:59].any() and not drawn[133:].any()
+    assert [d.box for d in kept] == [motion.box] and kept_mask is mask

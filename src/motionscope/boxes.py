@@ -71,6 +71,16 @@ def iou_and_inside(a, b) -> tuple[float, float]:
     return inter / (area_a + area_b - inter), inter / area_a
 
 
+def enclosing_box(boxes) -> tuple[float, float, float, float]:
+    """The smallest box holding every box of ``boxes`` (a non-empty sequence)."""
+    return (
+        min(b[0] for b in boxes),
+        min(b[1] for b in boxes),
+        max(b[2] for b in boxes),
+        max(b[3] for b in boxes),
+    )
+
+
 def mask_within(mask: np.ndarray, boxes, kept_boxes) -> np.ndarray:
     """``mask`` with each box's pixels outside its ``kept_boxes`` entry cleared (None: all kept).
 

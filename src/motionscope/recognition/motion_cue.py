@@ -926,6 +926,9 @@ class LearnedTracks:
         frame correlates less than this with the place the flow moved it to, to the place it
         correlates best with, if that is at least this (:func:`follow_by_appearance`); 0 = the flow
         alone. (0.4 and 0.6 found the same on all three data sets; 0.8 lost 7 boxes on DAVIS train.)
+    groups : bool
+        A motion box holding several learned objects of one class and nothing else the detector
+        sees holds those objects (:meth:`sole_objects`).
     """
 
     def __init__(
@@ -943,7 +946,9 @@ class LearnedTracks:
         fine_max_side: int = 128,
         fine_scale: int = 1,
         appearance_level: float = 0.5,
+        groups: bool = True,
     ) -> None:
+        self.groups = groups
         self.fine_work_px = fine_work_px
         self.appearance_level = appearance_level
         self.fine_max_side = fine_max_side
@@ -1206,8 +1211,9 @@ class LearnedTracks:
             out.append(cue)
         return sorted(out, key=lambda c: c.track_id)
 
-    def sole_objects(self, motion_boxes: Sequence[Box]) -> dict[int, LearnedTrack]:
-        """The motion boxes that hold one learned object and nothing else the detector sees, by index.
+    def sole_objects(self, motion_boxes: Sequence[Box]) -> dict[int, list[LearnedTrack]]:
+        """The motion boxes that hold learned objects of one class and nothing else the detector
+        sees, by index: each one's objects, best-scored first.
 
         A motion box takes in what moves with its object: its cast shadow on the road, the wake and
         spray behind a boat or a wakeboarder, a car's smoke (uav-bike1's box is the cyclist and his
@@ -1216,27 +1222,50 @@ class LearnedTracks:
         ``agree_iou``: the agreeing and the holding boxes are the grown boxes' case), and no other
         learned box, of any class, overlaps that motion box at all, the learned box is the object
         and the rest of the motion box is not. Another box in it means the motion box may hold more
-        than the one object: a group of people, a rider and his horse, a paraglider and the canopy
-        FastestDet sees as an object of its own (DAVIS paragliding: without the other classes' boxes,
-        20 of its 68 boxes shrank to the pilot). Two tracks on one object (IoU >= :data:`SAME_OBJECT_IOU`
-        with the best-scored) count as one, the best-scored.
+        than the one object: a rider and his horse, a paraglider and the canopy FastestDet sees as an
+        object of its own (DAVIS paragliding: without the other classes' boxes, 20 of its 68 boxes
+        shrank to the pilot). Two tracks on one object (IoU >= :data:`SAME_OBJECT_IOU` with a
+        better-scored one) count as one, the best-scored.
+
+        With ``groups``, a motion box holding several such objects, all of one class and each on its
+        own as above, holds those objects: people walking together move as one, so the motion
+        evidence has one box for the group, and the detector tells them apart (uav-group1).
         """
         seen = [t for t in self.tracks.values() if t.missed == 0]
-        out: dict[int, LearnedTrack] = {}
+        out: dict[int, list[LearnedTrack]] = {}
         for k, box in enumerate(motion_boxes):
             overlapping = sorted(
                 (t for t in seen if iou_and_inside(t.box, box)[1] > 0.0), key=lambda t: -t.score
             )
             if not overlapping or any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects):
                 continue
-            track = overlapping[0]
-            # Another track on the same object (IoU >= 0.5: a rider seen as a person twice) is no other.
-            if any(iou_and_inside(t.box, track.box)[0] < SAME_OBJECT_IOU for t in overlapping[1:]):
+            objects: list[LearnedTrack] = []
+            for track in overlapping:
+                # Another track on the same object (a rider seen as a person twice) is no other.
+                if all(iou_and_inside(track.box, o.box)[0] < SAME_OBJECT_IOU for o in objects):
+                    objects.append(track)
+            if len(objects) > 1 and not self._a_group(objects):
                 continue
-            iou, inside = iou_and_inside(track.box, box)
-            if inside >= self.covered and iou < self.settings.agree_iou:
-                out[k] = track
+            if all(self._held_alone(o.box, box) for o in objects):
+                out[k] = objects
         return out
+
+    def _a_group(self, objects: Sequence[LearnedTrack]) -> bool:
+        """Whether distinct learned objects are a group (:meth:`sole_objects`): ``groups`` is on, they
+        are of one class, and none lies mostly (``covered``) inside another (a box inside another is
+        the same object seen twice, or its part)."""
+        if not self.groups or len({o.label for o in objects}) > 1:
+            return False
+        return all(
+            max(iou_and_inside(a.box, b.box)[1], iou_and_inside(b.box, a.box)[1]) < self.covered
+            for i, a in enumerate(objects)
+            for b in objects[i + 1 :]
+        )
+
+    def _held_alone(self, learned: Box, motion: Box) -> bool:
+        """Whether ``learned`` lies mostly inside ``motion`` without agreeing with it (:meth:`sole_objects`)."""
+        iou, inside = iou_and_inside(learned, motion)
+        return inside >= self.covered and iou < self.settings.agree_iou
 
     def _hand_offs(self, motion_boxes: Sequence[Box], motion_ids: Sequence[int | None]) -> list[CueBox]:
         """The learned tracks that take over an object the motion evidence has lost (:meth:`cue`);

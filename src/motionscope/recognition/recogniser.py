@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..boxes import mask_within, pixel_box
+from ..boxes import enclosing_box, mask_within, pixel_box
 from ..detector import MotionField
 from ..errors import InputError, OptionError
 from ..mask_edges import SNAP_RADIUS, snap_mask_to_edges
-from ..results import CameraMotion, Detection, Scene, fill_boxes
+from ..results import Box, CameraMotion, Detection, Scene, fill_boxes
 from .cases import (
     CaseBase,
     TrackAspectHistory,
@@ -148,6 +148,10 @@ class RecogniserSettings:
         (no other learned box overlaps it, of any class) is reported as that object's box and class:
         the rest of the motion box is what moves with it, its shadow, wake or spray
         (:meth:`~.motion_cue.LearnedTracks.sole_objects`).
+    cue_groups : bool
+        With ``cue_sole_objects``, a motion box holding several learned objects of one moving class
+        and nothing else the detector sees is reported as those objects: people walking together move
+        as one, and the motion evidence has one box for the group.
     cue_window : int
         Samples (frames) of a learned track the cue's significance test and its label and score use
         (``CueSettings.window``; 25, 15 until the third session of 2026-12-24).
@@ -214,6 +218,7 @@ class RecogniserSettings:
     cue_appearance_level: float = 0.5
     cue_window: int = ENGINE_CUE.window
     cue_sole_objects: bool = True
+    cue_groups: bool = True
     object_tiles: int = 4
     object_extent: bool = True
     absorb_parts: bool = True
@@ -287,6 +292,7 @@ class Recogniser:
                 ),
                 fine_work_px=s.cue_fine_px,
                 appearance_level=s.cue_appearance_level,
+                groups=s.cue_groups,
             )
             if s.motion_cue and self.object_model is not None
             else None
@@ -295,10 +301,10 @@ class Recogniser:
         self.cue_track_ids: set[int] = set()
         #: Track ids of the detections whose boxes were grown to the learned object in the last frame.
         self.grown_track_ids: set[int] = set()
-        #: The motion boxes of the last frame's detections shrunk to the one learned object they held
-        #: (:meth:`~.motion_cue.LearnedTracks.sole_objects`), by track id: the mask keeps only the
-        #: object's box of them.
-        self.shrunk_from: dict[int, tuple[float, float, float, float]] = {}
+        #: The motion boxes of the last frame's detections shrunk to the learned object or objects they
+        #: held (:meth:`~.motion_cue.LearnedTracks.sole_objects`), by track id, each with the box of
+        #: what is kept of it (the objects' enclosing box): the mask keeps only that part of them.
+        self.shrunk_from: dict[int, tuple[Box, Box]] = {}
         #: Frame px per working px of the last motion field (None before one is seen).
         self._work_scale: float | None = None
         self.last_timings_ms: dict[str, float] = {}
@@ -412,7 +418,8 @@ class Recogniser:
         out = mask.copy()
         h, w = out.shape[:2]
         if shrunk:  # what moved with a sole object (its shadow, wake) leaves its mask too
-            out = mask_within(out, [self.shrunk_from[d.track_id] for d in shrunk], [d.box for d in shrunk])
+            cuts = [self.shrunk_from[d.track_id] for d in shrunk]
+            out = mask_within(out, [motion for motion, _ in cuts], [kept for _, kept in cuts])
         for det in grown:
             drawn = grown_object_mask(frame_bgr, mask, det.box)
             if drawn is not None:
@@ -522,13 +529,15 @@ class Recogniser:
             if i in grown:
                 box = grown[i]
                 why += "; box grown to the learned detector's box of the object"
-            sole = sole_objects.get(i)
-            if sole is not None:
+            if i in sole_objects:
+                sole, *group = sole_objects[i]
                 label, scores = sole.label, {sole.label: sole.score}
                 why = (
                     f"{sole.label}: motion, box and class from the learned detector ({sole.label}, score "
                     f"{sole.score:.2f}), the one object it sees in the motion box; the rest of that box "
                     "moves with it (its shadow, wake or spray)"
+                    if not group
+                    else _group_why(sole, len(group) + 1)
                 )
             out.append(
                 dataclasses.replace(
@@ -562,10 +571,9 @@ class Recogniser:
         dropped: set[int] = set()
         for j, (host, *rest) in parts.items():
             part, obj = detections[host], added[j]
-            b, o = part.box, obj.box
             detections[host] = dataclasses.replace(
                 obj,
-                box=(min(b[0], o[0]), min(b[1], o[1]), max(b[2], o[2]), max(b[3], o[3])),
+                box=enclosing_box([part.box, obj.box]),
                 track_id=part.track_id,
                 points=part.points,
                 motion=part.motion,
@@ -598,10 +606,15 @@ class Recogniser:
         sole_objects = cue.sole_objects(boxes) if self.settings.cue_sole_objects else {}
         if sole_objects:
             detections = list(detections)
-            for k, track in sole_objects.items():
+            for k, (first, *rest) in sole_objects.items():
+                motion_box = detections[k].box
                 if detections[k].track_id is not None:
-                    self.shrunk_from[detections[k].track_id] = detections[k].box
-                detections[k] = dataclasses.replace(detections[k], box=track.box)
+                    self.shrunk_from[detections[k].track_id] = (
+                        motion_box,
+                        enclosing_box([first.box] + [t.box for t in rest]),
+                    )
+                detections[k] = dataclasses.replace(detections[k], box=first.box)
+                added.extend(self._group_member(t, detections[k].track_id, len(rest) + 1) for t in rest)
         ids = [d.track_id for d in detections]
         for found in cue.cue(boxes, tighten=self.settings.cue_tighten, motion_ids=ids):
             if found.motion_index is not None:
@@ -623,6 +636,19 @@ class Recogniser:
                 )
             )
         return detections, added, sole_objects
+
+    @staticmethod
+    def _group_member(track: LearnedTrack, motion_track_id: int | None, size: int) -> Detection:
+        """A learned object of a group that one motion box held, other than the first (:meth:`_cue_detections`)."""
+        return Detection(
+            box=track.box,
+            score=track.score,
+            label=track.label,
+            label_scores={track.label: round(track.score, 4)},
+            track_id=track.track_id,
+            why=_group_why(track, size)
+            + (f" (motion track {motion_track_id})" if motion_track_id is not None else ""),
+        )
 
     def _look_at_tracks(
         self, frame_number: int, frame_bgr: np.ndarray, size: tuple[int, int], detections: list[Detection]
@@ -705,6 +731,14 @@ class StillSceneRecogniser:
                 result.parts,
             )
         return Scene(setting=setting, setting_confidence=float(confidence), parts=dict(parts), map=scene_map)
+
+
+def _group_why(track: LearnedTrack, size: int) -> str:
+    """``why`` of one of ``size`` learned objects of a kind that one motion box held (a group moving as one)."""
+    return (
+        f"{track.label}: motion from the motion box of {size} {track.label} objects moving together, box and "
+        f"class from the learned detector (score {track.score:.2f}), which tells them apart"
+    )
 
 
 def validate_settings(settings: RecogniserSettings) -> None:
