@@ -395,6 +395,11 @@ def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
     friend = LearnedBox((150.0, 60.0, 180.0, 120.0), "person", "person", 0.7)
     assert sole([cyclist, friend]) == {1: [cyclist.box, friend.box]}
     assert sole([cyclist, friend], groups=False) == {}
+    # A cyclist seen from above is a person box and a bicycle box, each half of him: a person
+    # overlapping one vehicle (or animal) is its rider, one object of the better-scored one's class.
+    rider = LearnedBox((100.0, 60.0, 130.0, 100.0), "person", "person", 0.8)
+    bicycle = LearnedBox((102.0, 85.0, 128.0, 122.0), "bicycle", "vehicle", 0.6)
+    assert sole([rider, bicycle]) == {1: [(100.0, 60.0, 130.0, 122.0)]}
     # A box lying inside another is that object again or its part (a person's upper body), not a
     # second member: no group, and no sole object either.
     upper_body = LearnedBox((104.0, 60.0, 128.0, 85.0), "person", "person", 0.5)
@@ -462,3 +467,23 @@ def test_the_recogniser_reports_each_member_of_a_group_that_one_motion_box_holds
     assert drawn[60:132, 90:180].all() and not drawn[:, 181:].any() and not drawn[:, :89].any()
     assert not drawn[:59].any() and not drawn[133:].any()
     assert [d.box for d in kept] == [motion.box] and kept_mask is mask
+
+
+def test_a_person_overlapping_one_vehicle_or_animal_is_its_rider():
+    from motionscope.recognition.motion_cue import LearnedTrack, riders_as_one
+
+    rider = LearnedTrack(1, (100.0, 60.0, 130.0, 100.0), "person", 0.8, [])
+    bicycle = LearnedTrack(2, (102.0, 85.0, 128.0, 122.0), "vehicle", 0.6, [])
+    (one,) = riders_as_one([rider, bicycle])
+    assert (one.track_id, one.label, one.score, one.box) == (1, "person", 0.8, (100.0, 60.0, 130.0, 122.0))
+    horse = LearnedTrack(3, (90.0, 80.0, 160.0, 140.0), "animal", 0.9, [])
+    (one,) = riders_as_one([rider, horse])  # the better-scored one's track and class
+    assert (one.track_id, one.label, one.box) == (3, "animal", (90.0, 60.0, 160.0, 140.0))
+    # A person between two cars is nobody's rider; nor is a person apart from the car.
+    car, other_car = (
+        LearnedTrack(4, (60.0, 70.0, 110.0, 110.0), "vehicle", 0.7, []),
+        LearnedTrack(5, (120.0, 70.0, 170.0, 110.0), "vehicle", 0.7, []),
+    )
+    assert riders_as_one([rider, car, other_car]) == [rider, car, other_car]
+    far = LearnedTrack(6, (300.0, 60.0, 340.0, 110.0), "vehicle", 0.7, [])
+    assert riders_as_one([rider, far]) == [rider, far]

@@ -25,11 +25,11 @@ from __future__ import annotations
 import math
 import statistics
 from collections.abc import Collection, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..boxes import iou_and_inside, pixel_box
+from ..boxes import enclosing_box, iou_and_inside, pixel_box
 from ..colour_codes import colour_codes
 from ..dis import DenseFlow
 
@@ -875,6 +875,28 @@ def grown_object_mask(
     return (added > 0) | (mask[y1:y2, x1:x2] > 0)
 
 
+def riders_as_one(objects: Sequence[LearnedTrack]) -> list[LearnedTrack]:
+    """``objects`` with each person that overlaps exactly one vehicle or animal among them merged with it.
+
+    A rider and his mount move as one and are one object to the motion evidence (and to DAVIS's
+    ground truth): a cyclist seen from above is a person box and a bicycle box, each about half of
+    him (uav-bike1). The merged object is the better-scored of the two (its track, label and score)
+    with the two boxes' enclosing box.
+    """
+    out = list(objects)
+    for person in [o for o in objects if o.label == "person"]:
+        mounts = [
+            o for o in out if o.label in ("vehicle", "animal") and iou_and_inside(person.box, o.box)[0] > 0.0
+        ]
+        if len(mounts) != 1 or person not in out:
+            continue
+        mount = mounts[0]
+        best, other = (person, mount) if person.score >= mount.score else (mount, person)
+        merged = replace(best, box=enclosing_box([person.box, mount.box]))
+        out = [merged if o is best else o for o in out if o is not other]
+    return out
+
+
 class LearnedTracks:
     """The learned detector's boxes of moving classes, kept as tracks between its runs (second cue).
 
@@ -1220,12 +1242,13 @@ class LearnedTracks:
         shadow, twice his width). Where a learned track of a moving class, seen by the last run or
         crop look, lies mostly (``covered``) inside a motion box without agreeing with it (IoU under
         ``agree_iou``: the agreeing and the holding boxes are the grown boxes' case), and no other
-        learned box, of any class, overlaps that motion box at all, the learned box is the object
-        and the rest of the motion box is not. Another box in it means the motion box may hold more
-        than the one object: a rider and his horse, a paraglider and the canopy FastestDet sees as an
-        object of its own (DAVIS paragliding: without the other classes' boxes, 20 of its 68 boxes
-        shrank to the pilot). Two tracks on one object (IoU >= :data:`SAME_OBJECT_IOU` with a
-        better-scored one) count as one, the best-scored.
+        learned object overlaps that motion box at all, the learned box is the object and the rest
+        of the motion box is not. Two tracks on one object (IoU >= :data:`SAME_OBJECT_IOU` with a
+        better-scored one) count as one, the best-scored, and a person overlapping one vehicle or
+        animal is its rider, one object with it (:func:`riders_as_one`). Another box in it, of any
+        class, means the motion box may hold more than the one object: a paraglider and the canopy
+        FastestDet sees as an object of its own (DAVIS paragliding: without the other classes'
+        boxes, 20 of its 68 boxes shrank to the pilot).
 
         With ``groups``, a motion box holding several such objects, all of one class and each on its
         own as above, holds those objects: people walking together move as one, so the motion
@@ -1244,6 +1267,7 @@ class LearnedTracks:
                 # Another track on the same object (a rider seen as a person twice) is no other.
                 if all(iou_and_inside(track.box, o.box)[0] < SAME_OBJECT_IOU for o in objects):
                     objects.append(track)
+            objects = riders_as_one(objects)
             if len(objects) > 1 and not self._a_group(objects):
                 continue
             if all(self._held_alone(o.box, box) for o in objects):
