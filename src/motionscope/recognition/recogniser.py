@@ -596,7 +596,8 @@ class Recogniser:
         gray: np.ndarray | None,
     ) -> tuple[list[Detection], list[Detection], dict[int, LearnedTrack]]:
         """Advance the cue's tracks; the detections (tightened where ``cue_tighten``, shrunk to a sole
-        learned object where ``cue_sole_objects``), those it adds, and the sole objects by index."""
+        learned object, or a group's first, where ``cue_sole_objects``), those it adds (with a group's
+        other members), and the sole objects by index."""
         if gray is None:
             gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY) if frame_bgr.ndim == 3 else frame_bgr
         transform = camera.transform if camera is not None and camera.reliable else None
