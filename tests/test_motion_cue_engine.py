@@ -395,6 +395,12 @@ def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
     friend = LearnedBox((150.0, 60.0, 180.0, 120.0), "person", "person", 0.7)
     assert sole([cyclist, friend]) == {1: [cyclist.box, friend.box]}
     assert sole([cyclist, friend], groups=False) == {}
+    # Two people far apart in one large motion box (parallax, a flood of motion) are not a group
+    # moving as one: one of them may be standing there.
+    wide = (90.0, 55.0, 390.0, 125.0)
+    far_walker = LearnedBox((340.0, 60.0, 370.0, 120.0), "person", "person", 0.7)
+    assert sole([cyclist, far_walker], boxes=(wide,)) == {}
+    assert sole([cyclist, friend], boxes=(wide,)) == {0: [cyclist.box, friend.box]}  # side by side
     # A cyclist seen from above is a person box and a bicycle box, each half of him: a person
     # overlapping one vehicle (or animal) is its rider, one object of the better-scored one's class.
     rider = LearnedBox((100.0, 60.0, 130.0, 100.0), "person", "person", 0.8)
@@ -487,3 +493,16 @@ def test_a_person_overlapping_one_vehicle_or_animal_is_its_rider():
     assert riders_as_one([rider, car, other_car]) == [rider, car, other_car]
     far = LearnedTrack(6, (300.0, 60.0, 340.0, 110.0), "vehicle", 0.7, [])
     assert riders_as_one([rider, far]) == [rider, far]
+
+
+def test_boxes_side_by_side_are_neighbours_through_gaps_of_at_most_their_shortest_side():
+    from motionscope.recognition.motion_cue import side_by_side
+
+    walker = (100.0, 60.0, 130.0, 120.0)  # 30 px wide
+    assert side_by_side([walker, (150.0, 60.0, 180.0, 120.0)])  # 20 px apart
+    assert side_by_side([walker, (160.0, 60.0, 190.0, 120.0)])  # 30 px: the shortest side
+    assert not side_by_side([walker, (161.0, 60.0, 191.0, 120.0)])
+    # Through a chain: the third is far from the first but next to the second.
+    assert side_by_side([walker, (150.0, 60.0, 180.0, 120.0), (200.0, 60.0, 230.0, 120.0)])
+    assert not side_by_side([walker, (150.0, 60.0, 180.0, 120.0), (300.0, 60.0, 330.0, 120.0)])
+    assert side_by_side([walker, (110.0, 130.0, 140.0, 190.0)])  # below it, 10 px apart

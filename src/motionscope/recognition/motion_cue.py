@@ -897,6 +897,23 @@ def riders_as_one(objects: Sequence[LearnedTrack]) -> list[LearnedTrack]:
     return out
 
 
+def side_by_side(boxes: Sequence[Box]) -> bool:
+    """Whether ``boxes`` form one cluster of neighbours: each reachable from the others through boxes
+    at most the shortest side of the two apart (people walking together are within a body's width
+    of each other; objects far apart in one large motion box are not a group moving as one)."""
+    reached, frontier = {0}, [0]
+    while frontier:
+        a = boxes[frontier.pop()]
+        for j, b in enumerate(boxes):
+            if j in reached:
+                continue
+            gap = max(max(a[0], b[0]) - min(a[2], b[2]), max(a[1], b[1]) - min(a[3], b[3]), 0.0)
+            if gap <= min(a[2] - a[0], a[3] - a[1], b[2] - b[0], b[3] - b[1]):
+                reached.add(j)
+                frontier.append(j)
+    return len(reached) == len(boxes)
+
+
 class LearnedTracks:
     """The learned detector's boxes of moving classes, kept as tracks between its runs (second cue).
 
@@ -1250,9 +1267,10 @@ class LearnedTracks:
         FastestDet sees as an object of its own (DAVIS paragliding: without the other classes'
         boxes, 20 of its 68 boxes shrank to the pilot).
 
-        With ``groups``, a motion box holding several such objects, all of one class and each on its
-        own as above, holds those objects: people walking together move as one, so the motion
-        evidence has one box for the group, and the detector tells them apart (uav-group1).
+        With ``groups``, a motion box holding several such objects, all of one class, side by side
+        and each on its own as above, holds those objects: people walking together move as one, so
+        the motion evidence has one box for the group, and the detector tells them apart
+        (uav-group1).
         """
         seen = [t for t in self.tracks.values() if t.missed == 0]
         out: dict[int, list[LearnedTrack]] = {}
@@ -1276,9 +1294,11 @@ class LearnedTracks:
 
     def _a_group(self, objects: Sequence[LearnedTrack]) -> bool:
         """Whether distinct learned objects are a group (:meth:`sole_objects`): ``groups`` is on, they
-        are of one class, and none lies mostly (``covered``) inside another (a box inside another is
-        the same object seen twice, or its part)."""
+        are of one class, side by side (:func:`side_by_side`), and none lies mostly (``covered``)
+        inside another (a box inside another is the same object seen twice, or its part)."""
         if not self.groups or len({o.label for o in objects}) > 1:
+            return False
+        if not side_by_side([o.box for o in objects]):
             return False
         return all(
             max(iou_and_inside(a.box, b.box)[1], iou_and_inside(b.box, a.box)[1]) < self.covered
