@@ -164,6 +164,24 @@ def test_a_crop_look_places_the_tracks_it_sees_and_keeps_them_alive():
     assert tracks.tracks[500].box == seen.box and tracks.tracks[500].missed == 1
 
 
+def test_a_crop_look_starts_tracks_for_objects_no_track_has():
+    # The whole-frame run sees a boat; a look at a crop sees, at several times the scale, a gull far
+    # from it and a person on the boat.
+    boat = LearnedBox((100.0, 100.0, 180.0, 140.0), "boat", "vehicle", 0.7)
+    gull = LearnedBox((300.0, 20.0, 312.0, 30.0), "bird", "animal", 0.8)
+    sailor = LearnedBox((130.0, 90.0, 142.0, 120.0), "person", "person", 0.9)
+    weak = LearnedBox((20.0, 150.0, 30.0, 160.0), "dog", "animal", 0.2)  # under the tracks' score
+    for crop_tracks in (True, False):
+        tracks = LearnedTracks(first_id=500, crop_tracks=crop_tracks)
+        tracks.observe([boat])
+        tracks.sighted([gull, sailor, weak])
+        boxes = sorted((t.label, t.box, t.score) for t in tracks.tracks.values())
+        if crop_tracks:  # the gull is new; the sailor is the boat's (it overlaps its track)
+            assert boxes == [("animal", gull.box, 0.8), ("vehicle", boat.box, 0.7)]
+        else:
+            assert boxes == [("vehicle", boat.box, 0.7)]
+
+
 class BoxStub:
     """A learned detector that knows each frame's true boxes (by the frame's content) and finds
     nothing in a crop."""
@@ -308,6 +326,7 @@ def test_cue_fine_px_setting_reaches_the_tracks_and_is_checked(tmp_path):
         ("cue_window", "15", lambda tracks: tracks.settings.window == 15),
         ("cue_appearance_level", "0", lambda tracks: tracks.appearance_level == 0.0),
         ("cue_groups", "false", lambda tracks: tracks.groups is False),
+        ("cue_crop_tracks", "false", lambda tracks: tracks.crop_tracks is False),
     ],
 )
 def test_the_cues_settings_reach_the_tracks_and_are_checked(key, value, reaches):

@@ -968,6 +968,8 @@ class LearnedTracks:
     groups : bool
         A motion box holding several learned objects of one class and nothing else the detector
         sees holds those objects (:meth:`sole_objects`).
+    crop_tracks : bool
+        A crop look's box of a moving class that overlaps no track starts one (:meth:`sighted`).
     """
 
     def __init__(
@@ -986,8 +988,10 @@ class LearnedTracks:
         fine_scale: int = 1,
         appearance_level: float = 0.5,
         groups: bool = True,
+        crop_tracks: bool = True,
     ) -> None:
         self.groups = groups
+        self.crop_tracks = crop_tracks
         self.fine_work_px = fine_work_px
         self.appearance_level = appearance_level
         self.fine_max_side = fine_max_side
@@ -1074,6 +1078,11 @@ class LearnedTracks:
         tracks may take one box (duplicates of one object; the added boxes' overlap rule in
         :meth:`cue` keeps one): pairing one box to one track, as :meth:`observe` does, found 374
         targets on moving-camera-boxes against 380.
+
+        With ``crop_tracks``, a box of a moving class that overlaps no track at all starts one (with
+        the crop's score): an object too small for the whole-frame run, which the crop sees (a
+        gull in the sky, dtb-gull2: 1 -> 16 of 73 frames found). A box overlapping a track of
+        another class is that track's object or its part (a person on a boat).
         """
         moving = [b for b in learned if b.label in MOVING_LABELS and b.score >= self.min_score]
         for track in self.tracks.values():
@@ -1086,6 +1095,13 @@ class LearnedTracks:
                     best, best_iou = b, iou
             if best is not None:
                 track.box, track.missed = tuple(best.box), 0
+        if not self.crop_tracks:
+            return
+        for b in moving:
+            if any(iou_and_inside(t.box, b.box)[0] > 0.0 for t in self.tracks.values()):
+                continue  # a track's object, or its part (a person on the boat the track has)
+            self.tracks[self._next_id] = LearnedTrack(self._next_id, tuple(b.box), b.label, b.score, [])
+            self._next_id += 1
 
     def advance(
         self,

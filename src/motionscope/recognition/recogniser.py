@@ -152,6 +152,10 @@ class RecogniserSettings:
         With ``cue_sole_objects``, a motion box holding several learned objects of one moving class
         and nothing else the detector sees is reported as those objects: people walking together move
         as one, and the motion evidence has one box for the group.
+    cue_crop_tracks : bool
+        With ``cue_crop_sightings``, a crop look's box of a moving class that overlaps no learned
+        track starts one: the crop, at several times the scale, sees objects too small for the
+        whole-frame run (:meth:`~.motion_cue.LearnedTracks.sighted`).
     cue_window : int
         Samples (frames) of a learned track the cue's significance test and its label and score use
         (``CueSettings.window``; 25, 15 until the third session of 2026-12-24).
@@ -219,6 +223,7 @@ class RecogniserSettings:
     cue_window: int = ENGINE_CUE.window
     cue_sole_objects: bool = True
     cue_groups: bool = True
+    cue_crop_tracks: bool = True
     object_tiles: int = 4
     object_extent: bool = True
     absorb_parts: bool = True
@@ -293,6 +298,7 @@ class Recogniser:
                 fine_work_px=s.cue_fine_px,
                 appearance_level=s.cue_appearance_level,
                 groups=s.cue_groups,
+                crop_tracks=s.cue_crop_sightings and s.cue_crop_tracks,
             )
             if s.motion_cue and self.object_model is not None
             else None
