@@ -298,7 +298,7 @@ class Recogniser:
                 fine_work_px=s.cue_fine_px,
                 appearance_level=s.cue_appearance_level,
                 groups=s.cue_groups,
-                crop_tracks=s.cue_crop_sightings and s.cue_crop_tracks,
+                crop_tracks=s.cue_crop_tracks,
             )
             if s.motion_cue and self.object_model is not None
             else None
