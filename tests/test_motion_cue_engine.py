@@ -525,3 +525,4 @@ def test_boxes_side_by_side_are_neighbours_through_gaps_of_at_most_their_shortes
     assert side_by_side([walker, (150.0, 60.0, 180.0, 120.0), (200.0, 60.0, 230.0, 120.0)])
     assert not side_by_side([walker, (150.0, 60.0, 180.0, 120.0), (300.0, 60.0, 330.0, 120.0)])
     assert side_by_side([walker, (110.0, 130.0, 140.0, 190.0)])  # below it, 10 px apart
+    assert side_by_side([walker]) and side_by_side([])

@@ -901,6 +901,8 @@ def side_by_side(boxes: Sequence[Box]) -> bool:
     """Whether ``boxes`` form one cluster of neighbours: each reachable from the others through boxes
     at most the shortest side of the two apart (people walking together are within a body's width
     of each other; objects far apart in one large motion box are not a group moving as one)."""
+    if len(boxes) < 2:
+        return True
     reached, frontier = {0}, [0]
     while frontier:
         a = boxes[frontier.pop()]
