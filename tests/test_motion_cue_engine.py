@@ -431,29 +431,38 @@ def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
     assert sole([cyclist, upper_body]) == {}
 
 
-def test_the_recogniser_reports_a_sole_learned_object_with_its_box_class_and_mask():
+class FixedRun:
+    """A learned detector that finds the same boxes wherever it looks."""
+
+    def __init__(self, found):
+        self.found = found
+
+    def detect(self, image):
+        return list(self.found)
+
+
+def _recognise_once(found, motion, mask, **settings):
+    """One frame (flat gray, 400x200) through a recogniser whose detector finds ``found``: the
+    detections and the mask :meth:`draw_learned_objects` makes of ``mask``."""
     from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
-    from motionscope.results import CameraMotion, Detection
-
-    class Run:
-        def __init__(self, found):
-            self.found = found
-
-        def detect(self, image):
-            return list(self.found)
+    from motionscope.results import CameraMotion
 
     frame = np.full((200, 400, 3), 110, np.uint8)
+    rec = Recogniser(RecogniserSettings(object_view="frame", **settings))
+    rec.object_model = FixedRun(found)
+    detections, _ = rec.recognise(frame, [motion], CameraMotion(), motion=_field(size=(400, 200)))
+    return detections, rec.draw_learned_objects(frame, detections, mask)
+
+
+def test_the_recogniser_reports_a_sole_learned_object_with_its_box_class_and_mask():
+    from motionscope.results import Detection
+
     mask = np.zeros((200, 400), np.uint8)
     mask[55:125, 90:200] = 255  # the cyclist and his shadow
     motion = Detection(box=(90.0, 55.0, 200.0, 125.0), track_id=3, label="vehicle")
     cyclist = LearnedBox((100.0, 60.0, 130.0, 120.0), "person", "person", 0.8)
-    out = {}
-    for sole in (True, False):
-        rec = Recogniser(RecogniserSettings(object_view="frame", cue_sole_objects=sole))
-        rec.object_model = Run([cyclist])
-        found, _ = rec.recognise(frame, [motion], CameraMotion(), motion=_field(size=(400, 200)))
-        out[sole] = (found, rec.draw_learned_objects(frame, found, mask))
-    (found, drawn), (kept, kept_mask) = out[True], out[False]
+    found, drawn = _recognise_once([cyclist], motion, mask, cue_sole_objects=True)
+    kept, kept_mask = _recognise_once([cyclist], motion, mask, cue_sole_objects=False)
     assert len(found) == 1 and found[0].track_id == 3 and found[0].box == cyclist.box
     assert found[0].label == "person" and "the one object it sees in the motion box" in found[0].why
     assert drawn[60:120, 100:130].all() and not drawn[:, 131:].any() and not drawn[:, :99].any()
@@ -461,27 +470,16 @@ def test_the_recogniser_reports_a_sole_learned_object_with_its_box_class_and_mas
 
 
 def test_the_recogniser_reports_each_member_of_a_group_that_one_motion_box_holds():
-    from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
-    from motionscope.results import CameraMotion, Detection
-
-    class Run:
-        def detect(self, image):
-            return [walker, other_walker]
+    from motionscope.results import Detection
 
     # Two people walking side by side from above: one motion box for both, with their shadows.
-    frame = np.full((200, 400, 3), 110, np.uint8)
     mask = np.zeros((200, 400), np.uint8)
     mask[50:150, 80:240] = 255
     motion = Detection(box=(80.0, 50.0, 240.0, 150.0), track_id=3, label="vehicle")
     walker = LearnedBox((90.0, 60.0, 120.0, 130.0), "person", "person", 0.8)
     other_walker = LearnedBox((150.0, 62.0, 180.0, 132.0), "person", "person", 0.7)
-    out = {}
-    for groups in (True, False):
-        rec = Recogniser(RecogniserSettings(object_view="frame", cue_groups=groups))
-        rec.object_model = Run()
-        found, _ = rec.recognise(frame, [motion], CameraMotion(), motion=_field(size=(400, 200)))
-        out[groups] = (found, rec.draw_learned_objects(frame, found, mask))
-    (found, drawn), (kept, kept_mask) = out[True], out[False]
+    found, drawn = _recognise_once([walker, other_walker], motion, mask, cue_groups=True)
+    kept, kept_mask = _recognise_once([walker, other_walker], motion, mask, cue_groups=False)
     assert sorted(d.box for d in found) == [walker.box, other_walker.box]
     assert [d.label for d in found] == ["person", "person"]
     # The first keeps the motion track (and its mask, cut to the walkers' enclosing box); the other

@@ -1136,13 +1136,16 @@ class LearnedTracks:
         last_work, self._previous_work_gray = self._previous_work_gray, field.gray
         if last_work is not None and last_work.shape != field.gray.shape:
             last_work = None
-        back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
-        if not self._others_placed:
+        back = None  # the inverse pre-warp, computed only where something is to be moved
+        if not self._others_placed and self._other_objects:
+            back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
             self._other_objects = [propagate_box(field, b, back=back) for b in self._other_objects]
         self._others_placed = False
         if not self.tracks:
             self._placed = set()
             return
+        if back is None:
+            back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
         texture = None
         window = self.settings.window
         coarse = min(field.scale)  # frame px per working px

@@ -147,7 +147,8 @@ class RecogniserSettings:
         A motion box holding one learned object of a moving class and nothing else the detector sees
         (no other learned box overlaps it, of any class) is reported as that object's box and class:
         the rest of the motion box is what moves with it, its shadow, wake or spray
-        (:meth:`~.motion_cue.LearnedTracks.sole_objects`).
+        (:meth:`~.motion_cue.LearnedTracks.sole_objects`). A person overlapping one vehicle or animal
+        there is its rider, one object with it (:func:`~.motion_cue.riders_as_one`).
     cue_groups : bool
         With ``cue_sole_objects``, a motion box holding several learned objects of one moving class
         and nothing else the detector sees is reported as those objects: people walking together move
@@ -491,7 +492,7 @@ class Recogniser:
         added: list[Detection] = []
         self.cue_track_ids = set()
         self.shrunk_from = {}
-        sole_objects: dict[int, LearnedTrack] = {}
+        sole_objects: dict[int, list[LearnedTrack]] = {}
         t2 = time.perf_counter()
         if cue is not None:
             detections, added, sole_objects = self._cue_detections(
@@ -600,7 +601,7 @@ class Recogniser:
         camera: CameraMotion | None,
         frame_bgr: np.ndarray,
         gray: np.ndarray | None,
-    ) -> tuple[list[Detection], list[Detection], dict[int, LearnedTrack]]:
+    ) -> tuple[list[Detection], list[Detection], dict[int, list[LearnedTrack]]]:
         """Advance the cue's tracks; the detections (tightened where ``cue_tighten``, shrunk to a sole
         learned object, or a group's first, where ``cue_sole_objects``), those it adds (with a group's
         other members), and the sole objects by index."""
@@ -632,30 +633,16 @@ class Recogniser:
                     )
                 continue
             self.cue_track_ids.add(found.track_id)
-            added.append(
-                Detection(
-                    box=found.box,
-                    score=found.score,
-                    label=found.label,
-                    label_scores={found.label: round(found.score, 4)},
-                    track_id=found.track_id,
-                    why=found.why,
-                )
-            )
+            added.append(_learned_detection(found.box, found.label, found.score, found.track_id, found.why))
         return detections, added, sole_objects
 
     @staticmethod
     def _group_member(track: LearnedTrack, motion_track_id: int | None, size: int) -> Detection:
         """A learned object of a group that one motion box held, other than the first (:meth:`_cue_detections`)."""
-        return Detection(
-            box=track.box,
-            score=track.score,
-            label=track.label,
-            label_scores={track.label: round(track.score, 4)},
-            track_id=track.track_id,
-            why=_group_why(track, size)
-            + (f" (motion track {motion_track_id})" if motion_track_id is not None else ""),
+        why = _group_why(track, size) + (
+            f" (motion track {motion_track_id})" if motion_track_id is not None else ""
         )
+        return _learned_detection(track.box, track.label, track.score, track.track_id, why)
 
     def _look_at_tracks(
         self, frame_number: int, frame_bgr: np.ndarray, size: tuple[int, int], detections: list[Detection]
@@ -738,6 +725,13 @@ class StillSceneRecogniser:
                 result.parts,
             )
         return Scene(setting=setting, setting_confidence=float(confidence), parts=dict(parts), map=scene_map)
+
+
+def _learned_detection(box: Box, label: str, score: float, track_id: int, why: str) -> Detection:
+    """A detection the learned detector's box, class and score stand for (the second cue's)."""
+    return Detection(
+        box=box, score=score, label=label, label_scores={label: round(score, 4)}, track_id=track_id, why=why
+    )
 
 
 def _group_why(track: LearnedTrack, size: int) -> str:
