@@ -113,6 +113,35 @@ def test_an_object_seen_moving_stays_an_object_while_the_detector_keeps_it():
     assert kept.cue([]) == []
 
 
+def test_a_learned_object_on_pixels_fixed_to_the_image_is_not_added():
+    # A car printed in a broadcaster's logo (or the camera car's own bonnet) stays put while the camera
+    # moves, so it moves against the scene around it; once the detector's motion field says those
+    # pixels are fixed to the image, the cue does not add it. A car moving the same way elsewhere is.
+    logo_car = LearnedBox((20.0, 10.0, 60.0, 40.0), "car", "vehicle", 0.8)
+    other = LearnedBox((120.0, 80.0, 160.0, 120.0), "car", "vehicle", 0.8)
+
+    def run(fixed_box):
+        tracks = LearnedTracks(dataclasses.replace(ENGINE_CUE, z=8.0))
+        found = []
+        for _ in range(ENGINE_CUE.window):
+            tracks.observe([logo_car, other])
+            field = _moving_patch(logo_car.box, (2.0, 0.0))
+            x1, y1, x2, y2 = (int(v) for v in other.box)
+            field.residual[y1:y2, x1:x2] = field.flow[y1:y2, x1:x2] = (-2.0, 0.0)
+            if fixed_box is not None:
+                fixed = np.zeros(field.gray.shape, bool)
+                fx1, fy1, fx2, fy2 = fixed_box
+                fixed[fy1:fy2, fx1:fx2] = True
+                field = dataclasses.replace(field, fixed=fixed)
+            tracks.advance(field)
+            found = tracks.cue([])
+        return sorted(c.box for c in found)
+
+    assert run(None) == [logo_car.box, other.box]
+    assert run((10, 5, 70, 45)) == [other.box]  # the logo fixed: its car is not an object
+    assert run((10, 5, 35, 45)) == [logo_car.box, other.box]  # under half of its box fixed: still one
+
+
 def test_a_learned_track_takes_over_the_object_a_motion_track_loses():
     # A person the motion evidence has (motion track 3, its box a little larger than the detector's)
     # slows down and its motion track drops out of the report; the detector still sees the person.

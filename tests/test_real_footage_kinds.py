@@ -7,7 +7,8 @@ world is wide enough for the whole pan), so the answer is known exactly:
 - an object the camera follows (still in the frame) over a textured background;
 - a static 3-D scene with strong parallax (a near wall moving 3x faster than the far background);
 - two objects a few pixels apart moving differently (they were merged into one box);
-- a 120 px/frame pan (fast pans lost the object).
+- a 120 px/frame pan (fast pans lost the object);
+- and, not one of the issue's five, an overlay fixed in the image (a logo) under a panning camera.
 """
 
 from __future__ import annotations
@@ -161,6 +162,28 @@ def test_a_120_px_per_frame_pan_keeps_the_object():
     frames, truth = _render((960, 540), 14, pan=120.0, objects=[((420, 220), (90, 90), (6.0, 0.0))], seed=15)
     outputs = _run(frames)
     assert _found_fraction(outputs, truth, 0.5) >= 0.7
+
+
+def test_an_overlay_fixed_in_the_image_is_not_an_object_once_the_camera_has_moved_past_it():
+    # A broadcaster's logo stays put while the camera pans 5 px/frame: against the camera model it
+    # moves as fast as the scene and was boxed in every frame. After a second of camera motion
+    # (fixed_frames pairs) it is known to be fixed to the image and gets no evidence.
+    from motionscope.motion.settings import EvidenceSettings
+
+    frames, truth = _render((640, 360), 60, pan=5.0, objects=[((300, 150), (50, 60), (2.0, 1.0))], seed=21)
+    logo = textured_image(40, 90, np.random.default_rng(3), tint=(250, 250, 250))
+    near_logo = np.array([[510.0, 0.0, 640.0, 70.0]])  # the logo and 20 px around it
+    for frame in frames:
+        frame[10:50, 530:620] = logo
+
+    def on_logo(outputs, start):
+        return [t for t in range(start, len(outputs)) if (box_iou(near_logo, _boxes(outputs[t])) > 0).any()]
+
+    without = _run(frames, DefaultSettings(evidence=EvidenceSettings(fixed_frames=0)))
+    assert len(on_logo(without, 40)) >= 18  # boxed throughout without the model
+    outputs = _run(frames)
+    assert on_logo(outputs, 40) == []
+    assert _found_fraction(outputs, truth, 0.5) >= 0.9  # the object moving beside it is still found
 
 
 # -- the pieces: working scale, box fit, repeated frames, --min-object ---------------------------------

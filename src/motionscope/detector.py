@@ -56,6 +56,9 @@ class MotionField:
         Spread of the background's residual (working px), for boxes whose surroundings are flat.
     scale : (sx, sy)
         Output pixels per working pixel (the engine multiplies in its own scale to source pixels).
+    fixed : ndarray or None
+        ``(h, w)`` bool: pixels fixed to the image (an overlay, the camera's own vehicle), whose motion
+        means nothing; None when the detector does not know.
     """
 
     flow: np.ndarray
@@ -64,6 +67,7 @@ class MotionField:
     gray: np.ndarray
     noise: float
     scale: tuple[float, float] = (1.0, 1.0)
+    fixed: np.ndarray | None = None
 
 
 @dataclass

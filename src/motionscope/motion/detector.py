@@ -83,6 +83,7 @@ from .steps import (
     WorkingFrames,
     accumulate_evidence,
     find_regions,
+    fixed_and_uncovered,
     forget_old,
     history_length,
     prepare_frames,
@@ -187,7 +188,13 @@ class DefaultDetector:
 
         motion = self.motion.estimate(frames, state, s.motion, timings)  # times flow, camera
         t1 = time.perf_counter()
-        evidence = accumulate_evidence(motion, frames, s.evidence, state.evidence, timings)
+        fixed = None
+        if s.evidence.fixed_frames > 0:
+            state.fixed_mask = state.image_fixed.update(
+                frames.gray, frames.reference_gray, motion.short.reference
+            )
+            fixed = fixed_and_uncovered(state.fixed_mask, motion)
+        evidence = accumulate_evidence(motion, frames, s.evidence, state.evidence, timings, fixed)
         found = find_regions(evidence, frames, s.regions)
         state.last_mask = found.mask  # left out of the next frame's camera fit
         score = refine_mask(frames, found, evidence.accumulated, s.mask)
@@ -237,6 +244,7 @@ class DefaultDetector:
             gray=frames.gray,
             noise=float(short.fit.residual_scale),
             scale=frames.scale,
+            fixed=fixed,
         )
         return DetectorOutput(
             detections=detections, camera=camera, mask=mask, timings_ms=timings, motion=field

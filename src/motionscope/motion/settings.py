@@ -154,6 +154,10 @@ class EvidenceSettings:
         fraction of the long one scaled down by the gap ratio: a slow object moving steadily (ratio
         ~1) whose short residual is below the absolute gate, but not the trail a fast object leaves
         (short residual ~0 there); ``long_ratio_high`` 0 = off.
+    fixed_frames : int
+        Frame pairs of camera motion through which a pixel must stay unchanged in the image to be
+        taken for something fixed to the camera (a logo, a caption, the camera's own vehicle:
+        :class:`~motionscope.motion.image_fixed.ImageFixedPixels`), which gets no evidence; 0 = off.
     """
 
     noise_floor: float = 0.25
@@ -171,6 +175,7 @@ class EvidenceSettings:
     carry_along_flow: bool = True
     guided_radius: int = 0
     guided_eps: float = 0.01
+    fixed_frames: int = 25
 
 
 @dataclass
@@ -413,7 +418,7 @@ class DefaultSettings:
         ``noise_floor``, ``z_low``, ``z_high``, ``texture_contrast``, ``photometric``,
         ``flow_error_scale``, ``long_gate_low``, ``long_gate_high``, ``long_ratio_low``,
         ``long_ratio_high``, ``evidence_keep``, ``unreliable_trust``, ``carry_along_flow``,
-        ``guided_radius``, ``guided_eps``.
+        ``guided_radius``, ``guided_eps``, ``fixed_frames``.
     regions : RegionSettings
         ``mask_threshold``, ``min_area_frac``, ``merge_frac``, ``colour_fill``, ``colour_weight``,
         ``colour_bins``, ``tighten_boxes``, ``core_level``, ``core_rim_weight``, ``boxes_from_mask``,

@@ -7,6 +7,7 @@ step                        in                                     out
 ==========================  =====================================  ==========================
 :func:`prepare_frames`      two :class:`FrameInput`                :class:`WorkingFrames`
 :class:`MotionEstimator`    :class:`WorkingFrames`                 :class:`FrameMotion`
+:class:`ImageFixedPixels`   :class:`WorkingFrames`, the prewarp    mask fixed to the image
 :func:`accumulate_evidence` :class:`FrameMotion`                   :class:`Evidence`
 :func:`find_regions`        :class:`Evidence`                      :class:`FoundRegions`
 :func:`refine_mask`         :class:`FoundRegions`                  :class:`MaskScore`
@@ -49,6 +50,7 @@ from .evidence import (
     texture_confidence,
 )
 from .flow import DenseFlow, FlowEngine, flow_consistency
+from .image_fixed import ImageFixedPixels
 from .regions import Region, core_region, extract_regions, tighten_region
 from .settings import (
     EvidenceSettings,
@@ -133,6 +135,11 @@ class SequenceState:
         reference).
     shadow_cuts : TrackShadowCuts
         Each track's last cast-shadow cut (measured every other frame).
+    image_fixed : ImageFixedPixels
+        What stays put in the image while the camera moves (overlays, the camera's own vehicle).
+    fixed_mask : ndarray or None
+        Last frame's pixels fixed to the image at working size: no evidence there, and left out of
+        the next camera fit (they do not move with the scene).
     """
 
     frames: FrameStore
@@ -144,6 +151,8 @@ class SequenceState:
     distinct_output: object | None = None
     repeated: dict[int, FrameInput] = field(default_factory=dict)
     shadow_cuts: TrackShadowCuts = field(default_factory=TrackShadowCuts)
+    image_fixed: ImageFixedPixels = field(default_factory=ImageFixedPixels)
+    fixed_mask: np.ndarray | None = None
 
     @classmethod
     def fresh(cls, evidence: EvidenceSettings, track: TrackSettings) -> SequenceState:
@@ -152,6 +161,7 @@ class SequenceState:
             frames=FrameStore(),
             evidence=EvidenceAccumulator(keep=evidence.evidence_keep),
             tracker=tracking.BoxTracker(max_misses=track.max_misses),
+            image_fixed=ImageFixedPixels(min_frames=evidence.fixed_frames),
         )
 
 
@@ -373,6 +383,10 @@ class MotionEstimator:
         if state.last_mask is not None and state.last_mask.shape == (wh, ww):
             # Last frame's objects (grown for their motion) are left out of the camera fit.
             background = cv2.dilate(state.last_mask.view(np.uint8), np.ones((9, 9), np.uint8)) == 0
+        fixed = state.fixed_mask
+        if fixed is not None and fixed.shape == (wh, ww) and fixed.any():
+            # Overlays and the camera's own vehicle do not move with the scene.
+            background = ~fixed if background is None else background & ~fixed
         gap = frames.gap
         previous = state.transforms.get(frames.reference_index)
         # Constant camera velocity: this pair's motion is predicted by the last pair's (same gap only).
@@ -580,19 +594,42 @@ def baseline_probability(
     return probability, length, consistency
 
 
+def fixed_and_uncovered(fixed: np.ndarray, motion: FrameMotion) -> np.ndarray | None:
+    """The pixels fixed to the image and those the camera has brought out from under them.
+
+    Scene content appears from behind an overlay as it does at the frame's border: a reference
+    never saw it, so its flow and residual mean nothing there. Both baselines' references count
+    (the long one's strip is wider). None when nothing is fixed.
+    """
+    if not fixed.any():
+        return None
+    h, w = fixed.shape
+    out = fixed.copy()
+    for baseline in (motion.short, motion.long):
+        if baseline is not None:
+            # Each current pixel's place in the reference (reference -> current homography inverted).
+            came_from = cv2.warpPerspective(
+                fixed.view(np.uint8), baseline.fit.transform, (w, h), flags=cv2.INTER_NEAREST
+            )
+            out |= came_from.view(bool)
+    return out
+
+
 def accumulate_evidence(
     motion: FrameMotion,
     frames: WorkingFrames,
     settings: EvidenceSettings,
     accumulator: EvidenceAccumulator,
     timings: dict[str, float],
+    fixed: np.ndarray | None = None,
 ) -> Evidence:
     """This frame's foreground probability over both baselines, accumulated into ``accumulator``.
 
     The long baseline makes slow objects stand out; it is believed only where the short residual is at
     least mildly unusual, or is what the long one predicts at constant velocity (a slow object's is too
     small for the first test): that keeps out the trail a fast object leaves over several frames, where
-    the short residual is noise only.
+    the short residual is noise only. Pixels ``fixed`` to the image (:class:`ImageFixedPixels`) get
+    none.
     """
     s = settings
     t0 = time.perf_counter()
@@ -625,6 +662,8 @@ def accumulate_evidence(
                 plausible *= consistency
             np.maximum(probability, probability_long * plausible, out=probability)
         timings["evidence_long"] = (time.perf_counter() - t1) * 1000
+    if fixed is not None and fixed.any():
+        probability[fixed] = 0.0
     trust = 1.0 if short.fit.reliable else s.unreliable_trust
     if s.carry_along_flow:
         accumulated = accumulator.update(probability, short.prewarp, trust=trust, flow=short.flow)

@@ -1022,6 +1022,8 @@ class LearnedTracks:
         self._other_objects: list[Box] = []
         self._others_placed = False
         self._frame_size: tuple[float, float] | None = None
+        self._fixed: np.ndarray | None = None
+        self._fixed_scale = (1.0, 1.0)
         self._previous_gray: np.ndarray | None = None
         self._previous_work_gray: np.ndarray | None = None
 
@@ -1129,6 +1131,7 @@ class LearnedTracks:
         """
         fh, fw = field.residual.shape[:2]
         self._frame_size = (fw * field.scale[0], fh * field.scale[1])
+        self._fixed, self._fixed_scale = field.fixed, field.scale
         last_gray, self._previous_gray = self._previous_gray, gray
         if gray is None or last_gray is None or last_gray.shape != gray.shape:
             last_gray = None
@@ -1263,7 +1266,7 @@ class LearnedTracks:
             if cue.motion_index is None:
                 if any(iou_and_inside(cue.box, m)[1] >= self.covered for m in motion_boxes):
                     continue
-                if self._touches_border(cue.box):
+                if self._touches_border(cue.box) or self._on_fixed_pixels(cue.box):
                     continue
                 if any(iou_and_inside(cue.box, b)[1] > 0.0 for b in added):  # any overlap
                     continue
@@ -1367,6 +1370,19 @@ class LearnedTracks:
             )
         self._motion_objects = on_object
         return handed
+
+    def _on_fixed_pixels(self, box: Box) -> bool:
+        """Whether ``box`` lies mostly on pixels fixed to the image (``MotionField.fixed``): an object
+        the detector sees in a logo or on the camera's own bonnet moves against the scene as the
+        camera does, and is no object of the scene."""
+        if self._fixed is None:
+            return False
+        h, w = self._fixed.shape
+        sx, sy = self._fixed_scale
+        x1, y1, x2, y2 = pixel_box((box[0] / sx, box[1] / sy, box[2] / sx, box[3] / sy), w, h)
+        if x2 <= x1 or y2 <= y1:
+            return False
+        return float(self._fixed[y1:y2, x1:x2].mean()) >= 0.5
 
     def _touches_border(self, box: Box) -> bool:
         if self._frame_size is None:
