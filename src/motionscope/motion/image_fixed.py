@@ -43,7 +43,8 @@ class ImageFixedPixels:
     min_frames : int
         Tested pairs needed before a pixel can be fixed (25: one second at 25 fps).
     share : float
-        Share of the tested pairs in which it must have been unchanged.
+        Share of the tested pairs in which it must have been unchanged (followed objects reach 0.85
+        in places, a pasted bonnet 1.0).
     memory : int
         Tested pairs at which a pixel's counts are halved (at least twice ``min_frames``).
     window : int
@@ -60,7 +61,7 @@ class ImageFixedPixels:
         self,
         noise: int = 3,
         min_frames: int = 25,
-        share: float = 0.9,
+        share: float = 0.97,
         memory: int = 50,
         window: int = 5,
         margin: float = 0.2,
@@ -116,6 +117,7 @@ class ImageFixedPixels:
             still = cv2.compare(unwarped, self.noise, cv2.CMP_LE)
             tested = cv2.bitwise_or(cv2.compare(by_camera, self.noise, cv2.CMP_GT), cv2.bitwise_not(still))
             cv2.bitwise_and(still, cv2.compare(cv2.add(unwarped, unwarped), by_camera, cv2.CMP_LT), dst=still)
+            cv2.bitwise_and(still, tested, dst=still)
             cv2.add(self._tested, 1, dst=self._tested, mask=tested, dtype=cv2.CV_16U)
             cv2.add(self._unchanged, 1, dst=self._unchanged, mask=still, dtype=cv2.CV_16U)
         self._pairs += 1
