@@ -26,14 +26,13 @@ class ImageFixedPixels:
     camera model (the scene moved past it) or from the unwarped reference (it changed in the image),
     and *unchanged* where it matches the unwarped reference, to ``noise`` and at least twice as well
     as the warped one. Scene pixels the camera explains are tested and changed, flat ones not
-    tested at all. Only pixels within ``margin`` of the frame's border can be fixed: overlays are
-    put in the margins of the picture (logos and clocks in the corners, captions at the bottom), the
-    bonnet fills the bottom and a drone's legs the top, while an operator keeps the subject followed
-    towards the middle, where its smooth parts (a rhino's flank, followed for 60 frames) stay within
-    the noise of still too. A pixel
-    tested in at least ``min_frames`` pairs and unchanged in at least ``share`` of them is fixed to
-    the image. Both counts are halved where they reach ``memory`` pairs, so a caption that goes
-    away is forgotten.
+    tested at all. A pixel tested in at least ``min_frames`` pairs and unchanged in at least
+    ``share`` of them is fixed to the image; both counts are halved where they reach ``memory``
+    pairs, so a caption that goes away is forgotten. Only pixels within ``margin`` of the frame's
+    border can be fixed: overlays are put in the margins of the picture (logos and clocks in the
+    corners, captions at the bottom), the bonnet fills the bottom and a drone's legs the top, while
+    an operator keeps a followed subject towards the middle, where its smooth parts (a rhino's
+    flank, followed for 60 frames) stay within the noise of still too.
 
     Parameters
     ----------

@@ -158,6 +158,7 @@ class EvidenceSettings:
         Frame pairs of camera motion through which a pixel must stay unchanged in the image to be
         taken for something fixed to the camera (a logo, a caption, the camera's own vehicle:
         :class:`~motionscope.motion.image_fixed.ImageFixedPixels`), which gets no evidence; 0 = off.
+        It needs the reference warped by the predicted camera motion (``MotionSettings.prewarp``).
     """
 
     noise_floor: float = 0.25

@@ -662,7 +662,7 @@ def accumulate_evidence(
                 plausible *= consistency
             np.maximum(probability, probability_long * plausible, out=probability)
         timings["evidence_long"] = (time.perf_counter() - t1) * 1000
-    if fixed is not None and fixed.any():
+    if fixed is not None:
         probability[fixed] = 0.0
     trust = 1.0 if short.fit.reliable else s.unreliable_trust
     if s.carry_along_flow:

@@ -1228,10 +1228,11 @@ class LearnedTracks:
         31 -> 42 of 73 frames found). It stays the object's until the motion track is back, a motion box
         overlaps it, or the learned track ends.
 
-        Of the objects it adds (``motion_index`` None), three kinds are left out: a box lying mostly
+        Of the objects it adds (``motion_index`` None), four kinds are left out: a box lying mostly
         (``covered``) inside a motion box (a part of an object the motion evidence has, as a person
         behind a bus window), a box touching the frame's border (part of it is outside, and there the
-        reference frame did not see the scene, so its residual is not measured), and a box overlapping
+        reference frame did not see the scene, so its residual is not measured), a box lying mostly on
+        pixels fixed to the image (the field's ``fixed``: a car in a logo), and a box overlapping
         a better-scored added one at all: two learned boxes on one object, or a person on a boat,
         touching and moving with it, are one object (as the thesis merges overlapping clusters,
         3.7; DAVIS boat: 78 false boxes with the rule at IoU 0.3 / half inside, 56 with it at any
