@@ -393,6 +393,24 @@ def test_grid_samples_are_cached_read_only_and_stay_inside_the_border():
     assert len(other_rows) < len(rows)
 
 
+@pytest.mark.parametrize("size", [(17, 9), (3, 200), (2, 2), (1, 1)])
+def test_frames_a_few_pixels_wide_are_processed_without_error(size):
+    # The sampling grid keeps a border of a few px: a frame narrower than it has no samples (an
+    # unreliable camera fit), not indices outside the frame (an IndexError before).
+    w, h = size
+    rows, cols = motion_camera.grid_samples((h, w), 6, 3)
+    assert (rows < h).all() and (cols < w).all()
+    rng = np.random.default_rng(0)
+    world = (rng.random((h, w + 60, 3)) * 255).astype(np.uint8)
+    detector, previous = DefaultDetector(), None
+    for t in range(6):
+        bgr = np.ascontiguousarray(world[:, 2 * t : 2 * t + w])
+        frame = FrameInput(t, bgr, cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+        output = detector.process(frame, previous)
+        previous = frame
+    assert output.mask.shape == (h, w)
+
+
 def test_residual_length_and_precomputed_lengths_give_the_same_maps():
     rng = np.random.default_rng(7)
     short = rng.normal(0, 1, (20, 30, 2)).astype(np.float32)

@@ -119,6 +119,10 @@ def _sample_grid(h: int, w: int, step: int, border: int) -> tuple[np.ndarray, np
         border : max(border + 1, h - border) : step, border : max(border + 1, w - border) : step
     ]
     rows, cols = ys.ravel(), xs.ravel()
+    # A frame narrower than its border margins (a few px) keeps only the samples inside it, if any.
+    inside = (rows < h) & (cols < w)
+    if not inside.all():
+        rows, cols = rows[inside], cols[inside]
     rows.setflags(write=False)
     cols.setflags(write=False)
     return rows, cols
