@@ -113,6 +113,30 @@ def test_an_object_seen_moving_stays_an_object_while_the_detector_keeps_it():
     assert kept.cue([]) == []
 
 
+def test_a_track_takes_the_whole_object_the_detector_scored_below_a_part_of_it():
+    # A skater's track; the next run scores his upper body above four other people and his whole
+    # body below them (sixth): the track takes the whole body, the part does not start a track.
+    skater = LearnedBox((140.0, 190.0, 190.0, 270.0), "person", "person", 0.7)
+    tracks = LearnedTracks(first_id=1, max_tracks=4)
+    tracks.observe([skater])
+    upper = LearnedBox((149.0, 183.0, 194.0, 239.0), "person", "person", 0.75)
+    whole = LearnedBox((143.0, 193.0, 189.0, 280.0), "person", "person", 0.45)
+    others = [
+        LearnedBox((300.0 + 40 * i, 180.0, 330.0 + 40 * i, 280.0), "person", "person", 0.8 - 0.1 * i)
+        for i in range(4)
+    ]  # scored 0.8, 0.7, 0.6, 0.5: the upper body (0.75) is among the best four, the whole body not
+    tracks.observe(others[:3] + [upper] + [others[3], whole])
+    assert tracks.tracks[1].box == whole.box
+    # The best four: three others and the upper body, which continued the skater's track as his whole.
+    assert sorted(t.box for t in tracks.tracks.values()) == sorted([whole.box] + [o.box for o in others[:3]])
+    # A larger box that does not hold the matched one (a neighbour) is not taken.
+    tracks = LearnedTracks(first_id=1, max_tracks=4)
+    tracks.observe([skater])
+    beside = LearnedBox((170.0, 150.0, 260.0, 300.0), "person", "person", 0.45)
+    tracks.observe(others[:3] + [upper, others[3], beside])
+    assert tracks.tracks[1].box == upper.box
+
+
 def test_a_learned_object_on_pixels_fixed_to_the_image_is_not_added():
     # A car printed in a broadcaster's logo (or the camera car's own bonnet) stays put while the camera
     # moves, so it moves against the scene around it; once the detector's motion field says those

@@ -1028,14 +1028,21 @@ class LearnedTracks:
         self._previous_work_gray: np.ndarray | None = None
 
     def observe(self, learned) -> None:
-        """Match a whole-frame run's boxes (objects with ``box``, ``label``, ``score``) to the tracks."""
+        """Match a whole-frame run's boxes (objects with ``box``, ``label``, ``score``) to the tracks.
+
+        The best-scored ``max_tracks`` boxes of moving classes are matched (and the unmatched ones start
+        tracks); a matched box mostly inside a lower-scored one of its class that overlaps the track
+        more gives way to it (:meth:`_whole_object`).
+        """
         others = [b for b in learned if b.label not in MOVING_LABELS and b.score >= self.min_score]
         self._other_objects = [
             tuple(b.box) for b in sorted(others, key=lambda b: -b.score)[: self.max_tracks]
         ]
         self._others_placed = True
         moving = [b for b in learned if b.label in MOVING_LABELS and b.score >= self.min_score]
-        moving = sorted(moving, key=lambda b: -b.score)[: self.max_tracks]
+        moving = sorted(moving, key=lambda b: -b.score)
+        # The best-scored max_tracks continue and start tracks; the others may be a matched box's whole.
+        rest, moving = moving[self.max_tracks :], moving[: self.max_tracks]
         pairs = sorted(
             (
                 (iou_and_inside(t.box, b.box)[0], tid, k)
@@ -1055,7 +1062,8 @@ class LearnedTracks:
             used_tracks.add(tid)
             used_boxes.add(k)
             track = self.tracks[tid]
-            track.box, track.score, track.missed = tuple(moving[k].box), moving[k].score, 0
+            box = self._whole_object(track.box, tuple(moving[k].box), moving[k].label, iou, rest)
+            track.box, track.score, track.missed = box, moving[k].score, 0
         for tid in list(self.tracks):
             if tid not in used_tracks:
                 self.tracks[tid].missed += 1
@@ -1068,6 +1076,22 @@ class LearnedTracks:
                 used_tracks.add(self._next_id)
                 self._next_id += 1
         self._placed = used_tracks
+
+    @staticmethod
+    def _whole_object(previous: Box, matched: Box, label: str, matched_iou: float, others) -> Box:
+        """The box a track takes from a run: ``matched`` (IoU ``matched_iou`` with its ``previous``
+        box), or a box among ``others`` (the run's boxes below the best ``max_tracks``) of its label
+        that holds ``matched`` mostly and overlaps ``previous`` more: the whole object, which the
+        detector scored lower than a part of it (otb-skating1, frame 57: the skater's upper body at
+        0.75, his whole body at 0.45 and sixth of the run)."""
+        best, best_iou = matched, matched_iou
+        for b in others:
+            if b.label != label or iou_and_inside(matched, b.box)[1] < 0.5:
+                continue
+            iou = iou_and_inside(previous, b.box)[0]
+            if iou > best_iou:
+                best, best_iou = tuple(b.box), iou
+        return best
 
     def sighted(self, learned) -> None:
         """Place the tracks a look at crops of the frame has seen (the recogniser's crop looks).
