@@ -1077,16 +1077,15 @@ class LearnedTracks:
                 self._next_id += 1
         self._placed = used_tracks
 
-    @staticmethod
-    def _whole_object(previous: Box, matched: Box, label: str, matched_iou: float, others) -> Box:
+    def _whole_object(self, previous: Box, matched: Box, label: str, matched_iou: float, others) -> Box:
         """The box a track takes from a run: ``matched`` (IoU ``matched_iou`` with its ``previous``
         box), or a box among ``others`` (the run's boxes below the best ``max_tracks``) of its label
-        that holds ``matched`` mostly and overlaps ``previous`` more: the whole object, which the
-        detector scored lower than a part of it (otb-skating1, frame 57: the skater's upper body at
-        0.75, his whole body at 0.45 and sixth of the run)."""
+        that holds ``matched`` mostly (``covered``, the part level) and overlaps ``previous`` more:
+        the whole object, which the detector scored lower than a part of it (otb-skating1, frame 57:
+        the skater's upper body at 0.75, his whole body at 0.45 and sixth of the run)."""
         best, best_iou = matched, matched_iou
         for b in others:
-            if b.label != label or iou_and_inside(matched, b.box)[1] < 0.5:
+            if b.label != label or iou_and_inside(matched, b.box)[1] < self.covered:
                 continue
             iou = iou_and_inside(previous, b.box)[0]
             if iou > best_iou:
