@@ -70,6 +70,9 @@ def main() -> None:
     parser.add_argument("--sequences", default=SEQUENCES)
     args = parser.parse_args()
     frames_root = args.data / "JPEGImages" / "480p"
+    missing = [n for n in args.sequences.split(",") if not sorted((frames_root / n).glob("*.jpg"))]
+    if missing:
+        raise SystemExit(f"overlay_check: no JPEG frames under {frames_root} for {', '.join(missing)}")
     with tempfile.TemporaryDirectory() as tmp:
         for bonnet in (False, True):
             videos = []
