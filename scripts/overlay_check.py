@@ -20,16 +20,11 @@ from pathlib import Path
 import cv2
 
 import motionscope as ms
+from motionscope.boxes import iou_and_inside
 
 SEQUENCES = (
     "bmx-bumps,car-turn,drift-turn,hockey,motocross-bumps,paragliding,scooter-gray,surf,tennis,dog-agility"
 )
-
-
-def _share_inside(box, zone) -> float:
-    ix = max(0.0, min(box[2], zone[2]) - max(box[0], zone[0]))
-    iy = max(0.0, min(box[3], zone[3]) - max(box[1], zone[1]))
-    return ix * iy / max((box[2] - box[0]) * (box[3] - box[1]), 1e-9)
 
 
 def write_overlaid(frames_dir: Path, out: Path, bonnet: bool) -> None:
@@ -58,8 +53,8 @@ def count_on_overlays(video: Path, fixed_frames: int) -> tuple[int, int]:
     for result in ms.detect(str(video), overrides={"fixed_frames": str(fixed_frames)}, threads=1):
         w, h = result.width, result.height
         for det in result.detections:
-            clock += _share_inside(det.box, (w - 345, 0, w, 45)) >= 0.5
-            bonnet += _share_inside(det.box, (0, 0.85 * h, w, h)) >= 0.5
+            clock += iou_and_inside(det.box, (w - 345, 0, w, 45))[1] >= 0.5
+            bonnet += iou_and_inside(det.box, (0, 0.85 * h, w, h))[1] >= 0.5
     return clock, bonnet
 
 

@@ -57,8 +57,9 @@ class MotionField:
     scale : (sx, sy)
         Output pixels per working pixel (the engine multiplies in its own scale to source pixels).
     fixed : ndarray or None
-        ``(h, w)`` bool: pixels fixed to the image (an overlay, the camera's own vehicle), whose motion
-        means nothing; None when the detector does not know.
+        ``(h, w)`` bool: pixels fixed to the image (an overlay, the camera's own vehicle) and the strip
+        the camera has just brought out from under them, whose motion means nothing; None when the
+        detector knows of none.
     """
 
     flow: np.ndarray

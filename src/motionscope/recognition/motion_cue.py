@@ -888,8 +888,8 @@ def riders_as_one(objects: Sequence[LearnedTrack]) -> list[LearnedTrack]:
         mounts = [
             o for o in out if o.label in ("vehicle", "animal") and iou_and_inside(person.box, o.box)[0] > 0.0
         ]
-        if len(mounts) != 1 or person not in out:
-            continue
+        if len(mounts) != 1 or not any(o is person for o in out):
+            continue  # one mount only, and the person not merged already
         mount = mounts[0]
         best, other = (person, mount) if person.score >= mount.score else (mount, person)
         merged = replace(best, box=enclosing_box([person.box, mount.box]))
