@@ -1307,13 +1307,16 @@ class LearnedTracks:
         shadow, twice his width). Where a learned track of a moving class, seen by the last run or
         crop look, lies mostly (``covered``) inside a motion box without agreeing with it (IoU under
         ``agree_iou``: the agreeing and the holding boxes are the grown boxes' case), and no other
-        learned object overlaps that motion box at all, the learned box is the object and the rest
-        of the motion box is not. Two tracks on one object (IoU >= :data:`SAME_OBJECT_IOU` with a
-        better-scored one) count as one, the best-scored, and a person overlapping one vehicle or
-        animal is its rider, one object with it (:func:`riders_as_one`). Another box in it, of any
-        class, means the motion box may hold more than the one object: a paraglider and the canopy
-        FastestDet sees as an object of its own (DAVIS paragliding: without the other classes'
-        boxes, 20 of its 68 boxes shrank to the pilot).
+        learned object of a moving class lies mostly inside that motion box, the learned box is the
+        object and the rest of the motion box is not. One only partly inside it is a neighbour the
+        box touches, not an object it holds (uav-boat5: a second vehicle box a third inside the
+        boat's motion box kept it from being shrunk to the boat; 44 -> 53 of 73 frames found). Two
+        tracks on one object (IoU >= :data:`SAME_OBJECT_IOU` with a better-scored one) count as one,
+        the best-scored, and a person overlapping one vehicle or animal is its rider, one object with
+        it (:func:`riders_as_one`). A box of another class overlapping the motion box at all means it
+        may hold more than the one object: a paraglider and the canopy FastestDet sees as an object
+        of its own (DAVIS paragliding: without the other classes' boxes, 20 of its 68 boxes shrank
+        to the pilot).
 
         With ``groups``, a motion box holding several such objects, all of one class, side by side
         and each on its own as above, holds those objects: people walking together move as one, so
@@ -1323,13 +1326,14 @@ class LearnedTracks:
         seen = [t for t in self.tracks.values() if t.missed == 0]
         out: dict[int, list[LearnedTrack]] = {}
         for k, box in enumerate(motion_boxes):
-            overlapping = sorted(
-                (t for t in seen if iou_and_inside(t.box, box)[1] > 0.0), key=lambda t: -t.score
+            # A learned object only partly in the motion box is a neighbour it touches, not one it holds.
+            inside = sorted(
+                (t for t in seen if iou_and_inside(t.box, box)[1] >= self.covered), key=lambda t: -t.score
             )
-            if not overlapping or any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects):
+            if not inside or any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects):
                 continue
             objects: list[LearnedTrack] = []
-            for track in overlapping:
+            for track in inside:
                 # Another track on the same object (a rider seen as a person twice) is no other.
                 if all(iou_and_inside(track.box, o.box)[0] < SAME_OBJECT_IOU for o in objects):
                     objects.append(track)
