@@ -483,7 +483,7 @@ def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
     upper_body = LearnedBox((104.0, 60.0, 128.0, 85.0), "person", "person", 0.5)
     assert sole([cyclist, upper_body]) == {}
     # A moving object only partly in the box (a third of it) is a neighbour the box touches, not a
-    # second object it holds; one mostly inside is (a far walker in the box: no group, so neither).
+    # second object it holds; one mostly inside is (of another class: no group, so neither).
     neighbour = LearnedBox((180.0, 60.0, 240.0, 120.0), "car", "vehicle", 0.7)
     assert sole([cyclist, neighbour]) == {1: [cyclist.box]}
     parked = LearnedBox((160.0, 60.0, 205.0, 120.0), "car", "vehicle", 0.7)  # 8/9 inside
