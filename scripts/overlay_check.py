@@ -3,8 +3,9 @@
 DAVIS train sequences are written to mp4 (in a temporary folder) twice: with a white clock burnt in
 at the top right (``2026-12-24 12:00:SS``, the seconds counting at 25 fps), and with the bottom 15 %
 of the first frame pasted over every frame (the bonnet of the car the camera rides on) as well as
-the clock. Each is run through the default profile with the image-fixed model (``fixed_frames``) on
-and off; the boxes lying mostly (half their area or more) on the clock and on the bonnet are counted.
+the clock. Each is run through the default profile with the image-fixed model off (``fixed_frames=0``),
+with its working-size test alone (``fixed_fine=false``) and with both tests (the default); the boxes
+lying mostly (half their area or more) on the clock and on the bonnet are counted.
 
     python scripts/overlay_check.py [--data ../shared/data/davis2016-train] [--sequences a,b,...]
 
@@ -47,10 +48,18 @@ def write_overlaid(frames_dir: Path, out: Path, bonnet: bool) -> None:
     writer.release()
 
 
-def count_on_overlays(video: Path, fixed_frames: int) -> tuple[int, int]:
+#: The settings compared: the image-fixed model off, its working-size test alone, and both tests.
+SETTINGS = (
+    ("off", {"fixed_frames": "0"}),
+    ("working size", {"fixed_fine": "false"}),
+    ("both tests", {}),
+)
+
+
+def count_on_overlays(video: Path, overrides: dict[str, str]) -> tuple[int, int]:
     """Boxes lying mostly on the clock and on the bonnet band over the whole video."""
     clock = bonnet = 0
-    for result in ms.detect(str(video), overrides={"fixed_frames": str(fixed_frames)}, threads=1):
+    for result in ms.detect(str(video), overrides=overrides, threads=1):
         w, h = result.width, result.height
         for det in result.detections:
             clock += iou_and_inside(det.box, (w - 345, 0, w, 45))[1] >= 0.5
@@ -75,13 +84,11 @@ def main() -> None:
                 video = Path(tmp) / f"{name}-{'bonnet' if bonnet else 'clock'}.mp4"
                 write_overlaid(frames_root / name, video, bonnet)
                 videos.append(video)
-            for fixed_frames in (0, 25):
-                totals = [count_on_overlays(v, fixed_frames) for v in videos]
+            for name, overrides in SETTINGS:
+                totals = [count_on_overlays(v, overrides) for v in videos]
                 clock, band = sum(t[0] for t in totals), sum(t[1] for t in totals)
                 overlay = "clock and bonnet" if bonnet else "clock"
-                print(
-                    f"{overlay:16s} fixed_frames={fixed_frames:2d}: boxes on the clock {clock}, on the bonnet {band}"
-                )
+                print(f"{overlay:16s} {name:12s}: boxes on the clock {clock}, on the bonnet {band}")
 
 
 if __name__ == "__main__":

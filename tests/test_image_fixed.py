@@ -1,10 +1,12 @@
-"""Pixels fixed to the image while the camera moves (:class:`ImageFixedPixels`), on arrays made here."""
+"""Pixels fixed to the image while the camera moves (:class:`ImageFixedPixels`, :class:`FineFixedPixels`),
+on arrays made here."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
-from motionscope.motion.image_fixed import ImageFixedPixels
+from motionscope.motion.image_fixed import FineFixedPixels, ImageFixedPixels
 from motionscope.synthetic import textured_image
 
 
@@ -52,3 +54,52 @@ def test_nothing_is_tested_without_a_camera_model_and_a_patch_that_changes_is_fo
         current, reference = _pair(scene, t, 3, None), _pair(scene, t - 1, 3, None)
         fixed = model.update(current, reference, np.roll(reference, -3, axis=1))
     assert not fixed.any()
+
+
+def _with_text(frame: np.ndarray) -> np.ndarray:
+    """``frame`` with a clock's thin white digits (2-px strokes on a 4-px black outline) at the top right."""
+    out = frame.copy()
+    for colour, thickness in ((0, 4), (255, 2)):
+        cv2.putText(out, "12:00:00", (560, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.8, colour, thickness, cv2.LINE_AA)
+    return out
+
+
+def test_thin_text_is_fixed_at_the_frames_own_size_where_the_working_size_sees_none_of_it():
+    rng = np.random.default_rng(2)
+    scene = textured_image(360, 640 + 5 * 60, rng)[..., 1]
+    work = (160, 90)  # a quarter of the frame, as the default working size of 640x360
+
+    def frame(t: int) -> np.ndarray:
+        return _with_text(scene[:, 5 * t : 5 * t + 640])
+
+    coarse, fine = ImageFixedPixels(min_frames=10), FineFixedPixels()
+    text = np.zeros((360, 640), bool)
+    text[8:40, 556:690] = _with_text(np.full((360, 640), 128, np.uint8))[8:40, 556:690] != 128
+    fixed_coarse = fixed_fine = None
+    for t in range(1, 60):
+        current, reference = frame(t), frame(t - 1)
+        small = [cv2.resize(f, work, interpolation=cv2.INTER_AREA) for f in (current, reference)]
+        fixed_coarse = coarse.update(small[0], small[1], np.roll(small[1], -1, axis=1))
+        fixed_fine = fine.update(current, (-5.0, 0.0), work)
+    assert fixed_coarse is not None and not fixed_coarse.any()  # 2-px strokes among the moving scene
+    assert fixed_fine is not None
+    # The working pixels holding the text's strokes are fixed, and nothing of the scrolling scene.
+    on_text = cv2.resize(text.view(np.uint8), work, interpolation=cv2.INTER_AREA) > 0
+    assert fixed_fine[on_text].mean() >= 0.8
+    assert not fixed_fine[~cv2.dilate(on_text.view(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)].any()
+
+
+def test_the_fine_test_waits_for_camera_motion_and_forgets_text_that_goes():
+    rng = np.random.default_rng(3)
+    scene = textured_image(360, 640 + 5 * 120, rng)[..., 1]
+    fine = FineFixedPixels(min_tests=4)
+    still = _with_text(scene[:, :640])
+    for _ in range(40):  # a still camera: nothing can be told, nothing is fixed
+        assert fine.update(still, (0.0, 0.0), (160, 90)) is None
+    fixed = None
+    for t in range(1, 30):
+        fixed = fine.update(_with_text(scene[:, 5 * t : 5 * t + 640]), (-5.0, 0.0), (160, 90))
+    assert fixed is not None and fixed[:10, 138:].any()
+    for t in range(30, 110):  # the clock is switched off: the scene scrolls through its place
+        fixed = fine.update(scene[:, 5 * t : 5 * t + 640], (-5.0, 0.0), (160, 90))
+    assert fixed is not None and not fixed.any()

@@ -64,6 +64,7 @@ from ..detector import DetectorOutput, FrameInput, MotionField
 from ..results import CameraMotion, Detection
 from .camera import HOMOGRAPHY_METHODS, CameraFit, scale_transform, summarise_transform
 from .flow import DIS_PRESETS
+from .image_fixed import scene_shift
 from .regions import Region, fit_boxes_to_mask
 from .settings import (
     GROUPS,
@@ -193,6 +194,12 @@ class DefaultDetector:
             state.fixed_mask = state.image_fixed.update(
                 frames.gray, frames.reference_gray, motion.short.reference
             )
+            if s.evidence.fixed_fine:
+                fit = motion.short.fit
+                shift = scene_shift(fit.transform, frames.size, frames.scale) if fit.reliable else (0.0, 0.0)
+                fine = state.fine_fixed.update(current.gray, shift, frames.size)
+                if fine is not None:
+                    state.fixed_mask = state.fixed_mask | fine
             fixed = fixed_and_uncovered(state.fixed_mask, motion)
         evidence = accumulate_evidence(motion, frames, s.evidence, state.evidence, timings, fixed)
         found = find_regions(evidence, frames, s.regions)

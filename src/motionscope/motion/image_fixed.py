@@ -18,6 +18,18 @@ import cv2
 import numpy as np
 
 
+def scene_shift(
+    transform: np.ndarray, size: tuple[int, int], scale: tuple[float, float]
+) -> tuple[float, float]:
+    """How far the camera ``transform`` (working px, reference -> current) moves the scene at the
+    centre of a working frame of ``size`` (w, h), in frame px (``scale``: frame px per working px)."""
+    cx, cy = size[0] / 2, size[1] / 2
+    px, py, pw = np.asarray(transform, np.float64).reshape(3, 3) @ np.array([cx, cy, 1.0])
+    if abs(pw) < 1e-12:
+        return 0.0, 0.0
+    return float((px / pw - cx) * scale[0]), float((py / pw - cy) * scale[1])
+
+
 class ImageFixedPixels:
     """The pixels that stay put in the image while the camera moves (see the module docstring).
 
@@ -150,3 +162,161 @@ class ImageFixedPixels:
         reach = np.ones((self.window, self.window), np.uint8)
         grown = cv2.dilate(cv2.morphologyEx(fixed, cv2.MORPH_CLOSE, kernel), reach)
         return cv2.resize(grown, size, interpolation=cv2.INTER_NEAREST) > 0
+
+
+class FineFixedPixels:
+    """The same question for thin overlays, asked near the frame's own size (text, a clock's digits).
+
+    At the working size (256 px wide for 854x480) a 2-px stroke of text shares its working pixels with
+    the scene moving behind it, so they change and :class:`ImageFixedPixels` never finds it. Here the
+    frame is sampled at every second pixel of every second row (a 2-px stroke is always sampled; a
+    quarter of the work) and each sample is compared, every ``every`` frames, with itself that many
+    frames back, where the camera has moved the scene by at least ``min_shift`` px in that time (its
+    displacement at the frame's centre). A sample is *tested* where it has a step of more than twice
+    ``noise`` gray levels to the next sample along the camera's motion (a scene pixel there must
+    change when the scene moves by a pixel or more) or where it changed by more than ``noise``, and
+    *unchanged* where it has such a step and differs from its old value by ``noise`` at most. Within
+    ``margin`` of the border (as :class:`ImageFixedPixels`), a sample tested ``min_tests`` times and
+    unchanged in ``share`` of them is fixed to the image. All counts are halved when the most tested
+    sample reaches twice ``min_tests``, so a caption that goes is forgotten. The noise is the video
+    coding's around sharp text (8-12 levels in the DAVIS mp4s; the working size's averaging brings it
+    down to the coarse test's 3).
+
+    Parameters
+    ----------
+    noise : int
+        Gray levels a still pixel may change by.
+    min_tests : int
+        Tests needed before a pixel can be fixed.
+    share : float
+        Share of its tests in which it must have been unchanged.
+    every : int
+        Frames between tests (and the baseline of each test).
+    min_shift : float
+        Camera displacement (frame px, at the frame's centre, over the baseline) needed for a test.
+    margin : float
+        Share of the frame's width (height) from each border within which a pixel can be fixed.
+    decide_every : int
+        Tests between two decisions of the mask.
+    """
+
+    def __init__(
+        self,
+        noise: int = 12,
+        min_tests: int = 8,
+        share: float = 0.97,
+        every: int = 4,
+        min_shift: float = 2.0,
+        margin: float = 0.2,
+        decide_every: int = 2,
+    ) -> None:
+        self.noise = int(noise)
+        self.min_tests = max(int(min_tests), 1)
+        self.share = float(share)
+        self.every = max(int(every), 1)
+        self.min_shift = float(min_shift)
+        self.margin = min(max(float(margin), 0.0), 0.5)
+        self.decide_every = max(int(decide_every), 1)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the counts and the stored samples (a new sequence)."""
+        self._size: tuple[int, int] | None = None
+        self._old: np.ndarray | None = None
+        self._tested: np.ndarray | None = None
+        self._unchanged: np.ndarray | None = None
+        self._shift = np.zeros(2)
+        self._frames = 0
+        self._tests = 0
+        self._mask: np.ndarray | None = None
+
+    def update(
+        self, gray: np.ndarray, shift: tuple[float, float], work_size: tuple[int, int]
+    ) -> np.ndarray | None:
+        """Count this frame; the pixels fixed to the image at ``work_size`` (w, h), or None (none yet).
+
+        Parameters
+        ----------
+        gray : ndarray
+            ``(H, W)`` uint8 gray frame at the frame's own size.
+        shift : (dx, dy)
+            The camera's displacement of the scene since the last frame, frame px at the frame's
+            centre ((0, 0) when unknown).
+        work_size : (w, h)
+            Size of the mask returned.
+        """
+        h, w = gray.shape
+        if self._size != (w, h) or w < 4 or h < 4:
+            self.reset()
+            self._size = (w, h)
+            self._frames = self.every  # the samples are taken now
+        else:
+            self._shift += shift
+            self._frames += 1
+        if self._frames < self.every:
+            return self._mask_at(work_size)
+        # Nearest: the same pixels each time.
+        now = cv2.resize(gray, (max(w // 2, 2), max(h // 2, 2)), interpolation=cv2.INTER_NEAREST)
+        dx, dy = abs(float(self._shift[0])), abs(float(self._shift[1]))
+        if self._old is not None and max(dx, dy) >= self.min_shift:
+            self._test(now, along_x=dx >= dy)
+        self._old = now
+        self._shift[:] = 0.0
+        self._frames = 0
+        return self._mask_at(work_size)
+
+    def _test(self, now: np.ndarray, along_x: bool) -> None:
+        old = self._old
+        assert old is not None
+        if self._tested is None or self._tested.shape != now.shape:
+            self._tested = np.zeros(now.shape, np.uint8)
+            self._unchanged = np.zeros(now.shape, np.uint8)
+        assert self._unchanged is not None
+        # The step to the next sample along the motion, and the change, over the frame less one line.
+        if along_x:
+            step = cv2.absdiff(now[:, 1:], now[:, :-1])
+            change, t, u = cv2.absdiff(now[:, 1:], old[:, 1:]), self._tested[:, 1:], self._unchanged[:, 1:]
+        else:
+            step = cv2.absdiff(now[1:], now[:-1])
+            change, t, u = cv2.absdiff(now[1:], old[1:]), self._tested[1:], self._unchanged[1:]
+        textured = cv2.compare(step, 2 * self.noise, cv2.CMP_GT)
+        changed = cv2.compare(change, self.noise, cv2.CMP_GT)
+        still = cv2.subtract(textured, changed)  # textured and not changed (saturating)
+        # Tested where it could tell, and where it changed: a caption that goes is forgotten.
+        cv2.add(t, 1, dst=t, mask=cv2.bitwise_or(textured, changed), dtype=cv2.CV_8U)
+        cv2.add(u, 1, dst=u, mask=still, dtype=cv2.CV_8U)
+        self._tests += 1
+        if self._tests % self.decide_every == 0:
+            self._mask = None  # decided anew at the next request
+
+    def _mask_at(self, work_size: tuple[int, int]) -> np.ndarray | None:
+        if self._tests < self.min_tests or self._tested is None or self._unchanged is None:
+            return None
+        if self._mask is not None and self._mask.shape == work_size[::-1]:
+            return self._mask
+        tested, unchanged = self._tested, self._unchanged
+        fixed = cv2.compare(tested, self.min_tests, cv2.CMP_GE)
+        rows, cols = fixed.shape
+        my, mx = int(round(self.margin * rows)), int(round(self.margin * cols))
+        fixed[my : rows - my, mx : cols - mx] = 0  # only near the border (see ImageFixedPixels)
+        if cv2.countNonZero(fixed):
+            percent = int(round(100 * self.share))
+            enough = cv2.compare(
+                cv2.multiply(unchanged, 100, dtype=cv2.CV_16U),
+                cv2.multiply(tested, percent, dtype=cv2.CV_16U),
+                cv2.CMP_GE,
+            )
+            cv2.bitwise_and(fixed, enough, dst=fixed)
+        if cv2.minMaxLoc(tested)[1] >= 2 * self.min_tests:
+            # Halved when the most tested sample reaches twice min_tests: recent tests weigh most.
+            np.right_shift(tested, 1, out=tested)
+            np.right_shift(unchanged, 1, out=unchanged)
+        if not cv2.countNonZero(fixed):
+            self._mask = np.zeros(work_size[::-1], bool)
+            return self._mask
+        # A working pixel holding a fixed stroke is fixed, and so is the flow's smear around it: grown
+        # at the samples' size so that the nearest reduction keeps every stroke, then at working size.
+        kernel = np.ones((3, 3), np.uint8)
+        reduced = cv2.resize(cv2.dilate(fixed, kernel), work_size, interpolation=cv2.INTER_NEAREST)
+        self._mask = cv2.dilate(reduced, kernel) > 0
+        return self._mask

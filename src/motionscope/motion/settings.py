@@ -159,6 +159,10 @@ class EvidenceSettings:
         taken for something fixed to the camera (a logo, a caption, the camera's own vehicle:
         :class:`~motionscope.motion.image_fixed.ImageFixedPixels`), which gets no evidence; 0 = off.
         It needs the reference warped by the predicted camera motion (``MotionSettings.prewarp``).
+    fixed_fine : bool
+        With ``fixed_frames``, also test the frame's border bands at the frame's own size, every 4th
+        frame, for thin overlays the working size cannot see (text, a clock's digits:
+        :class:`~motionscope.motion.image_fixed.FineFixedPixels`).
     """
 
     noise_floor: float = 0.25
@@ -177,6 +181,7 @@ class EvidenceSettings:
     guided_radius: int = 0
     guided_eps: float = 0.01
     fixed_frames: int = 25
+    fixed_fine: bool = True
 
 
 @dataclass

@@ -50,7 +50,7 @@ from .evidence import (
     texture_confidence,
 )
 from .flow import DenseFlow, FlowEngine, flow_consistency
-from .image_fixed import ImageFixedPixels
+from .image_fixed import FineFixedPixels, ImageFixedPixels
 from .regions import Region, core_region, extract_regions, tighten_region
 from .settings import (
     EvidenceSettings,
@@ -137,6 +137,8 @@ class SequenceState:
         Each track's last cast-shadow cut (measured every other frame).
     image_fixed : ImageFixedPixels
         What stays put in the image while the camera moves (overlays, the camera's own vehicle).
+    fine_fixed : FineFixedPixels
+        The same for thin overlays, at the frame's own size (text, a clock's digits).
     fixed_mask : ndarray or None
         Last frame's pixels fixed to the image at working size: no evidence there, and left out of
         the next camera fit (they do not move with the scene).
@@ -152,6 +154,7 @@ class SequenceState:
     repeated: dict[int, FrameInput] = field(default_factory=dict)
     shadow_cuts: TrackShadowCuts = field(default_factory=TrackShadowCuts)
     image_fixed: ImageFixedPixels = field(default_factory=ImageFixedPixels)
+    fine_fixed: FineFixedPixels = field(default_factory=FineFixedPixels)
     fixed_mask: np.ndarray | None = None
 
     @classmethod
