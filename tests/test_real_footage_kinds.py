@@ -8,7 +8,8 @@ world is wide enough for the whole pan), so the answer is known exactly:
 - a static 3-D scene with strong parallax (a near wall moving 3x faster than the far background);
 - two objects a few pixels apart moving differently (they were merged into one box);
 - a 120 px/frame pan (fast pans lost the object);
-- and, not one of the issue's five, an overlay fixed in the image (a logo) under a panning camera.
+- and, not one of the issue's five, an overlay fixed in the image (a logo, thin burnt-in text) under a
+  panning camera.
 """
 
 from __future__ import annotations
@@ -184,6 +185,29 @@ def test_an_overlay_fixed_in_the_image_is_not_an_object_once_the_camera_has_move
     outputs = _run(frames)
     assert on_logo(outputs, 40) == []
     assert _found_fraction(outputs, truth, 0.5) >= 0.9  # the object moving beside it is still found
+
+
+def test_thin_burnt_in_text_is_not_an_object_once_the_camera_has_moved_past_it():
+    # A timestamp's 2-px strokes blur into the moving scene at the working size: only the test at
+    # the frame's own size (fixed_fine) learns them, in 8 tests 4 frames apart.
+    from motionscope.motion.settings import EvidenceSettings
+
+    frames, truth = _render((640, 360), 60, pan=5.0, objects=[((300, 150), (50, 60), (2.0, 1.0))], seed=21)
+    for frame in frames:
+        for colour, thickness in ((0, 4), (255, 2)):
+            cv2.putText(
+                frame, "2026-12-24 12:00", (400, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (colour,) * 3, thickness
+            )
+    near_text = np.array([[380.0, 0.0, 640.0, 50.0]])
+
+    def on_text(outputs, start):
+        return [t for t in range(start, len(outputs)) if (box_iou(near_text, _boxes(outputs[t])) > 0).any()]
+
+    coarse_only = _run(frames, DefaultSettings(evidence=EvidenceSettings(fixed_fine=False)))
+    assert len(on_text(coarse_only, 40)) >= 18
+    outputs = _run(frames)
+    assert on_text(outputs, 40) == []
+    assert _found_fraction(outputs, truth, 0.5) >= 0.9
 
 
 # -- the pieces: working scale, box fit, repeated frames, --min-object ---------------------------------
