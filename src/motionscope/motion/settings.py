@@ -424,7 +424,7 @@ class DefaultSettings:
         ``noise_floor``, ``z_low``, ``z_high``, ``texture_contrast``, ``photometric``,
         ``flow_error_scale``, ``long_gate_low``, ``long_gate_high``, ``long_ratio_low``,
         ``long_ratio_high``, ``evidence_keep``, ``unreliable_trust``, ``carry_along_flow``,
-        ``guided_radius``, ``guided_eps``, ``fixed_frames``.
+        ``guided_radius``, ``guided_eps``, ``fixed_frames``, ``fixed_fine``.
     regions : RegionSettings
         ``mask_threshold``, ``min_area_frac``, ``merge_frac``, ``colour_fill``, ``colour_weight``,
         ``colour_bins``, ``tighten_boxes``, ``core_level``, ``core_rim_weight``, ``boxes_from_mask``,
