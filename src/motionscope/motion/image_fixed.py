@@ -30,6 +30,27 @@ def scene_shift(
     return float((px / pw - cx) * scale[0]), float((py / pw - cy) * scale[1])
 
 
+def fixed_from_counts(
+    tested: np.ndarray, unchanged: np.ndarray, min_count: int, share: float, margin: float
+) -> np.ndarray:
+    """The ``uint8`` (0 / 255) mask of the pixels tested ``min_count`` times or more and unchanged in
+    ``share`` of their tests, within ``margin`` of the border (a share of the rows and columns)."""
+    fixed = cv2.compare(tested, min_count, cv2.CMP_GE)
+    rows, cols = fixed.shape
+    my, mx = int(round(margin * rows)), int(round(margin * cols))
+    fixed[my : rows - my, mx : cols - mx] = 0  # only near the border (see ImageFixedPixels)
+    if cv2.countNonZero(fixed):
+        # unchanged >= share * tested, in integers (percent).
+        percent = int(round(100 * share))
+        enough = cv2.compare(
+            cv2.multiply(unchanged, 100, dtype=cv2.CV_32S),
+            cv2.multiply(tested, percent, dtype=cv2.CV_32S),
+            cv2.CMP_GE,
+        )
+        cv2.bitwise_and(fixed, enough, dst=fixed)
+    return fixed
+
+
 class ImageFixedPixels:
     """The pixels that stay put in the image while the camera moves (see the module docstring).
 
@@ -143,17 +164,7 @@ class ImageFixedPixels:
         if full.any():  # halved where they reach ``memory``: the last pairs weigh most
             np.right_shift(self._tested, 1, out=self._tested, where=full)
             np.right_shift(self._unchanged, 1, out=self._unchanged, where=full)
-        fixed = cv2.compare(self._tested, self.min_frames, cv2.CMP_GE)
-        rows, cols = fixed.shape
-        my, mx = int(round(self.margin * rows)), int(round(self.margin * cols))
-        fixed[my : rows - my, mx : cols - mx] = 0  # only near the border (see the class docstring)
-        if cv2.countNonZero(fixed):
-            # unchanged >= share * tested, in integers (percent).
-            percent = int(round(100 * self.share))
-            enough = cv2.compare(
-                cv2.multiply(self._unchanged, 100), cv2.multiply(self._tested, percent), cv2.CMP_GE
-            )
-            cv2.bitwise_and(fixed, enough, dst=fixed)
+        fixed = fixed_from_counts(self._tested, self._unchanged, self.min_frames, self.share, self.margin)
         if not cv2.countNonZero(fixed):
             return np.zeros(size[::-1], bool)
         # The overlay's flat inside is never tested and its rim is averaged with the scene beside it
@@ -295,18 +306,7 @@ class FineFixedPixels:
         if self._mask is not None and self._mask.shape == work_size[::-1]:
             return self._mask
         tested, unchanged = self._tested, self._unchanged
-        fixed = cv2.compare(tested, self.min_tests, cv2.CMP_GE)
-        rows, cols = fixed.shape
-        my, mx = int(round(self.margin * rows)), int(round(self.margin * cols))
-        fixed[my : rows - my, mx : cols - mx] = 0  # only near the border (see ImageFixedPixels)
-        if cv2.countNonZero(fixed):
-            percent = int(round(100 * self.share))
-            enough = cv2.compare(
-                cv2.multiply(unchanged, 100, dtype=cv2.CV_16U),
-                cv2.multiply(tested, percent, dtype=cv2.CV_16U),
-                cv2.CMP_GE,
-            )
-            cv2.bitwise_and(fixed, enough, dst=fixed)
+        fixed = fixed_from_counts(tested, unchanged, self.min_tests, self.share, self.margin)
         if cv2.minMaxLoc(tested)[1] >= 2 * self.min_tests:
             # Halved when the most tested sample reaches twice min_tests: recent tests weigh most.
             np.right_shift(tested, 1, out=tested)
