@@ -160,9 +160,9 @@ class EvidenceSettings:
         :class:`~motionscope.motion.image_fixed.ImageFixedPixels`), which gets no evidence; 0 = off.
         It needs the reference warped by the predicted camera motion (``MotionSettings.prewarp``).
     fixed_fine : bool
-        With ``fixed_frames``, also test the frame's border bands at the frame's own size, every 4th
-        frame, for thin overlays the working size cannot see (text, a clock's digits:
-        :class:`~motionscope.motion.image_fixed.FineFixedPixels`).
+        With ``fixed_frames``, also look for thin overlays the working size cannot see (text, a clock's
+        digits) at every second pixel of the frame itself, every 4th frame
+        (:class:`~motionscope.motion.image_fixed.FineFixedPixels`).
     """
 
     noise_floor: float = 0.25
