@@ -1,8 +1,10 @@
-"""Small geometry helpers shared by both detection methods (ground floor: imports nothing of ours)."""
+"""Small geometry helpers shared by the detection methods and recognition (ground floor: imports nothing of ours)."""
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 _DIRECTION_WORDS = ("right", "down-right", "down", "down-left", "left", "up-left", "up", "up-right")
 
@@ -26,3 +28,13 @@ def direction_word(dx: float, dy: float, still: float = 0.5) -> str:
         return "none"
     sector = int(round(math.degrees(math.atan2(dy, dx)) / 45.0)) % 8
     return _DIRECTION_WORDS[sector]
+
+
+def homography_displacement(transform, point: tuple[float, float]) -> tuple[float, float]:
+    """How far the homography ``transform`` (3x3, reference -> current) moves the point ``point``;
+    (0, 0) where it sends the point to infinity."""
+    x, y = point
+    px, py, pw = np.asarray(transform, np.float64).reshape(3, 3) @ np.array([x, y, 1.0])
+    if abs(pw) < 1e-12:
+        return 0.0, 0.0
+    return float(px / pw - x), float(py / pw - y)

@@ -17,17 +17,16 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..geometry import homography_displacement
+
 
 def scene_shift(
     transform: np.ndarray, size: tuple[int, int], scale: tuple[float, float]
 ) -> tuple[float, float]:
     """How far the camera ``transform`` (working px, reference -> current) moves the scene at the
     centre of a working frame of ``size`` (w, h), in frame px (``scale``: frame px per working px)."""
-    cx, cy = size[0] / 2, size[1] / 2
-    px, py, pw = np.asarray(transform, np.float64).reshape(3, 3) @ np.array([cx, cy, 1.0])
-    if abs(pw) < 1e-12:
-        return 0.0, 0.0
-    return float((px / pw - cx) * scale[0]), float((py / pw - cy) * scale[1])
+    dx, dy = homography_displacement(transform, (size[0] / 2, size[1] / 2))
+    return dx * scale[0], dy * scale[1]
 
 
 def fixed_from_counts(

@@ -32,6 +32,7 @@ import numpy as np
 from ..boxes import enclosing_box, iou_and_inside, pixel_box
 from ..colour_codes import colour_codes
 from ..dis import DenseFlow
+from ..geometry import homography_displacement
 
 Box = tuple[float, float, float, float]
 
@@ -173,12 +174,7 @@ def camera_displacement(transform, point: tuple[float, float]) -> tuple[float, f
     """Image motion of a static point at ``point`` (reference frame) under the camera ``transform``."""
     if transform is IDENTITY:
         return 0.0, 0.0
-    h = np.asarray(transform, np.float64).reshape(3, 3)
-    x, y = point
-    px, py, pw = h @ np.array([x, y, 1.0])
-    if abs(pw) < 1e-12:
-        return 0.0, 0.0
-    return float(px / pw - x), float(py / pw - y)
+    return homography_displacement(transform, point)
 
 
 def relative_motion(sample: LearnedTrackSample) -> tuple[float, float]:
@@ -1162,16 +1158,15 @@ class LearnedTracks:
         last_work, self._previous_work_gray = self._previous_work_gray, field.gray
         if last_work is not None and last_work.shape != field.gray.shape:
             last_work = None
-        back = None  # the inverse pre-warp, computed only where something is to be moved
-        if not self._others_placed and self._other_objects:
-            back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
+        move_others = not self._others_placed and bool(self._other_objects)
+        # The inverse pre-warp, only where something is to be moved.
+        back = np.linalg.inv(np.asarray(field.prewarp, np.float64)) if move_others or self.tracks else None
+        if move_others:
             self._other_objects = [propagate_box(field, b, back=back) for b in self._other_objects]
         self._others_placed = False
         if not self.tracks:
             self._placed = set()
             return
-        if back is None:
-            back = np.linalg.inv(np.asarray(field.prewarp, np.float64))
         texture = None
         window = self.settings.window
         coarse = min(field.scale)  # frame px per working px
