@@ -1,11 +1,20 @@
-"""Auto contrast (thesis 3.1): dark-to-bright ratio and Matlab ``histeq(im, 70)`` semantics."""
+"""Auto contrast (thesis 3.1): dark-to-bright ratio and Matlab ``histeq(im, 70)`` semantics; the
+default profile's exposure lift."""
 
 import warnings
 
+import cv2
 import numpy as np
 import pytest
 
-from motionscope.contrast import auto_contrast, dark_bright_ratio, histeq, histeq_lut
+from motionscope.contrast import (
+    ExposureLift,
+    auto_contrast,
+    dark_bright_ratio,
+    histeq,
+    histeq_lut,
+    percentile_level,
+)
 from motionscope.errors import OptionError
 
 
@@ -97,3 +106,51 @@ def test_bad_input_raises_option_error():
         auto_contrast(np.zeros((4, 4), np.float32))
     with pytest.raises(OptionError):
         histeq_lut(np.zeros((4, 4), np.uint8), 1)
+
+
+# -- the default profile's exposure lift ---------------------------------------------------------
+
+
+def test_percentile_level_matches_numpy():
+    rng = np.random.default_rng(4)
+    gray = rng.integers(0, 256, (90, 120)).astype(np.uint8)
+    for q in (1.0, 50.0, 99.0):
+        assert percentile_level(gray, q) == int(np.percentile(gray, q, method="inverted_cdf"))
+
+
+def test_exposure_lift_leaves_normal_frames_alone_and_lifts_dark_ones_to_the_floor():
+    rng = np.random.default_rng(5)
+    normal = rng.integers(0, 231, (120, 160, 3)).astype(np.uint8)  # brightest pixels near 230
+    lift = ExposureLift(floor=160.0)
+    lift.update(cv2.cvtColor(normal, cv2.COLOR_BGR2GRAY))
+    assert not lift.applies() and lift.apply(normal) is normal
+    dim = (normal * 0.35).astype(np.uint8)
+    lift.reset()
+    lift.update(cv2.cvtColor(dim, cv2.COLOR_BGR2GRAY))
+    lifted = lift.apply(dim)
+    assert lift.gain == pytest.approx(
+        160.0 / percentile_level(cv2.cvtColor(dim, cv2.COLOR_BGR2GRAY), 99), rel=1e-6
+    )
+    assert abs(percentile_level(cv2.cvtColor(lifted, cv2.COLOR_BGR2GRAY), 99) - 160) <= 2
+    assert lifted.dtype == np.uint8 and lifted.shape == dim.shape
+
+
+def test_exposure_lift_follows_a_change_of_exposure_slowly_and_can_be_turned_off():
+    lift = ExposureLift(floor=160.0, smoothing=0.1)
+    dark, darker = np.full((40, 40), 80, np.uint8), np.full((40, 40), 40, np.uint8)
+    assert lift.update(dark) == pytest.approx(2.0)
+    gains = [lift.update(darker) for _ in range(30)]
+    # Geometric steps of a tenth of the way in log gain: no jump between frames, 4x reached in time.
+    assert all(b > a for a, b in zip(gains, gains[1:], strict=False))
+    assert gains[0] == pytest.approx(2.0**0.9 * 4.0**0.1)
+    assert gains[-1] == pytest.approx(4.0, rel=0.1)
+    assert ExposureLift(floor=0.0).update(darker) == 1.0
+    assert ExposureLift(floor=160.0, max_gain=3.0).update(np.full((8, 8), 10, np.uint8)) == 3.0
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{"floor": -1.0}, {"floor": 300.0}, {"smoothing": 0.0}, {"smoothing": 1.5}, {"max_gain": 0.5}]
+)
+def test_exposure_lift_rejects_bad_settings(kwargs):
+    with pytest.raises(OptionError):
+        ExposureLift(**kwargs)

@@ -99,6 +99,7 @@ def _one_line_error(code, err):
         ["detect", "{folder}", "--pair-gap", "0"],
         ["detect", "{folder}", "--resize", "ax3"],
         ["detect", "{folder}", "--max-side", "4"],
+        ["detect", "{folder}", "--exposure-floor", "300"],
         ["detect", "{folder}", "--set", "novalue"],
         ["detect", "{corrupt}"],
         ["detect", "{one}"],

@@ -1,10 +1,15 @@
-"""Automatic contrast enhancement of dark frames (thesis section 3.1, "Auto Image contrast").
+"""Automatic contrast enhancement of dark frames (thesis section 3.1, "Auto Image contrast"), and the
+default profile's exposure lift of underexposed video.
 
 The thesis counts the 256-bin histogram of a grayscale frame, divides the mean count of the dark bins
 ``0..70`` by the mean count of the bright bins ``71..255`` and, when that dark-to-bright ratio exceeds 4,
 equalises the frame with Matlab's ``histeq(im, 70)``: the cumulative histogram is mapped onto a flat target
 histogram with 70 equally spaced output levels over ``0..255``. This module reproduces that mapping as a
 256-entry lookup table (Matlab's ``histeq`` transformation, not OpenCV's ``equalizeHist``).
+
+:class:`ExposureLift` is not the thesis's: it brightens video shot too dark (dusk, indoors, a closed
+aperture) by one gain that varies slowly over the frames, so that the gray-level noise and texture
+limits the default profile was tuned with hold; footage exposed as usual is left alone.
 """
 
 from __future__ import annotations
@@ -16,7 +21,15 @@ import numpy as np
 
 from .errors import OptionError
 
-__all__ = ["ContrastResult", "auto_contrast", "dark_bright_ratio", "histeq", "histeq_lut"]
+__all__ = [
+    "ContrastResult",
+    "ExposureLift",
+    "auto_contrast",
+    "dark_bright_ratio",
+    "histeq",
+    "histeq_lut",
+    "percentile_level",
+]
 
 
 @dataclass
@@ -173,3 +186,90 @@ def auto_contrast(
     if ratio <= ratio_limit:
         return ContrastResult(image, ratio, False)
     return ContrastResult(histeq(image, n_levels), ratio, True)
+
+
+def percentile_level(gray: np.ndarray, q: float) -> int:
+    """The smallest gray level at or below which ``q`` percent of the pixels of ``gray`` lie.
+
+    Parameters
+    ----------
+    gray : ndarray
+        ``(H, W)`` uint8 image.
+    q : float
+        Percentage, 0-100.
+
+    Returns
+    -------
+    int
+        The level, 0-255.
+    """
+    counts = _histogram(_check_gray(gray))
+    cumulative = np.cumsum(counts)
+    return int(np.searchsorted(cumulative, cumulative[-1] * q / 100.0, side="left"))
+
+
+class ExposureLift:
+    """Brighten underexposed video by one gain that follows the exposure slowly.
+
+    A frame whose brightest pixels (the 99th percentile of its gray levels: a few lamps or
+    highlights do not count) lie below ``floor`` is multiplied by ``floor / level``, at most
+    ``max_gain``. Frames exposed as usual (level at ``floor`` or above) are returned as they are.
+    The gain is smoothed over the frames (geometric mean with weight ``smoothing`` on the new
+    frame), so that it does not flicker between frames: the motion steps compare gray levels across
+    frames.
+
+    Parameters
+    ----------
+    floor : float
+        Gray level the brightest pixels are lifted to; 0 turns the lift off. 160 is the dimmest
+        exposure of the footage the default profile was tuned on (night and forest drone clips).
+    smoothing : float
+        Weight of the current frame's gain, 0-1 (1 = no smoothing).
+    max_gain : float
+        Largest gain (noise is amplified with the signal).
+    """
+
+    #: Gains closer to 1 than this are not applied (below the coding noise, and they cost a pass).
+    MIN_EFFECT = 0.02
+
+    def __init__(self, floor: float = 160.0, smoothing: float = 0.1, max_gain: float = 4.0) -> None:
+        if not 0.0 <= floor <= 255.0:
+            raise OptionError(f"exposure floor must be in 0..255, got {floor:g}")
+        if not 0.0 < smoothing <= 1.0:
+            raise OptionError(f"exposure smoothing must be in (0, 1], got {smoothing:g}")
+        if max_gain < 1.0:
+            raise OptionError(f"exposure max_gain must be at least 1, got {max_gain:g}")
+        self.floor = float(floor)
+        self.smoothing = float(smoothing)
+        self.max_gain = float(max_gain)
+        self.gain = 1.0
+        self._seen = False
+
+    def reset(self) -> None:
+        """Forget the gain (a new sequence)."""
+        self.gain = 1.0
+        self._seen = False
+
+    def update(self, gray: np.ndarray) -> float:
+        """Take one frame's ``(H, W)`` uint8 gray image into the gain; return the gain to apply now."""
+        if self.floor <= 0.0:
+            return 1.0
+        # Every 4th pixel of every 4th row: the percentile of a frame does not need all of them.
+        level = percentile_level(np.ascontiguousarray(gray[::4, ::4]), 99.0)
+        wanted = min(self.max_gain, max(1.0, self.floor / max(level, 1)))
+        if self._seen:
+            wanted = float(
+                np.exp((1.0 - self.smoothing) * np.log(self.gain) + self.smoothing * np.log(wanted))
+            )
+        self.gain, self._seen = wanted, True
+        return self.gain
+
+    def applies(self) -> bool:
+        """Whether the current gain changes frames at all."""
+        return self.gain > 1.0 + self.MIN_EFFECT
+
+    def apply(self, image: np.ndarray) -> np.ndarray:
+        """``image`` (uint8, any channels) times the current gain, saturated at 255; itself when 1."""
+        if not self.applies():
+            return image
+        return cv2.convertScaleAbs(image, alpha=self.gain)

@@ -31,10 +31,11 @@ from typing import Any, Protocol
 import cv2
 import numpy as np
 
+from .contrast import ExposureLift
 from .detector import DetectorOutput, FrameInput
 from .errors import InputError, MotionscopeError, OptionError
 from .outputs.sinks import RunEnd, RunInfo, Sink
-from .profiles import DEFAULT_RECOGNISER, build_detector, has_setting
+from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
 from .results import CameraMotion, FrameResult, Scene
 from .sources import FrameSource, SourceFrame
 
@@ -76,6 +77,12 @@ class EngineSettings:
         ADE20K scene parser is added.
     figures : bool
         Ask the detector for figure data (thesis panels).
+    exposure_floor : float or None
+        Brighten underexposed video until its brightest pixels reach this gray level, by one slowly
+        varying gain, before the detector and the recogniser see it
+        (:class:`~motionscope.contrast.ExposureLift`); 0 = off. None (the default) takes the
+        profile's own (:data:`~motionscope.profiles.DEFAULT_EXPOSURE_FLOOR`: 160 for ``default``, off
+        for ``thesis``). Outputs drawn on frames show the frames as decoded.
     """
 
     profile: str = "default"
@@ -88,8 +95,11 @@ class EngineSettings:
     recogniser: str | None = None
     models_dir: str | None = None
     figures: bool = False
+    exposure_floor: float | None = None
 
     def __post_init__(self) -> None:
+        if self.exposure_floor is None:
+            self.exposure_floor = DEFAULT_EXPOSURE_FLOOR.get(self.profile, 0.0)
         if self.recogniser is None:  # the profile's own; a --models folder asks for the learned one
             self.recogniser = (
                 "learned" if self.models_dir else DEFAULT_RECOGNISER.get(self.profile, "learned")
@@ -106,6 +116,8 @@ class EngineSettings:
             raise OptionError("give --resize or --max-side, not both")
         if self.threads is not None and self.threads < 0:
             raise OptionError(f"--threads must be >= 0, got {self.threads}")
+        if not 0.0 <= float(self.exposure_floor or 0.0) <= 255.0:
+            raise OptionError(f"--exposure-floor must be a gray level in 0..255, got {self.exposure_floor:g}")
         if self.recogniser not in RECOGNISERS:
             raise OptionError(
                 f"--recogniser: choose one of {', '.join(RECOGNISERS)}, got {self.recogniser!r}"
@@ -232,6 +244,7 @@ class Engine:
             overrides.setdefault("figures", True)  # the profile can draw its own panels
         self.detector = build_detector(self.settings.profile, overrides)
         self.recogniser = make_recogniser(self.settings)
+        self.exposure = ExposureLift(float(self.settings.exposure_floor or 0.0))
 
     @property
     def min_frames(self) -> int:
@@ -283,6 +296,7 @@ class Engine:
 
     def _detect_steps(self, source: FrameSource) -> Iterator[EngineStep]:
         self.detector.reset()
+        self.exposure.reset()
         if self.recogniser is not None:
             self.recogniser.reset()
         history: deque[FrameInput] = deque(maxlen=self.settings.pair_gap)
@@ -308,7 +322,14 @@ class Engine:
                 # 854->640); bilinear does not alias to speak of down to half size.
                 interp = cv2.INTER_AREA if proc_size[0] <= w / 2 else cv2.INTER_LINEAR
                 bgr = cv2.resize(frame.image, proc_size, interpolation=interp)
-            current = FrameInput(index=frame.index, bgr=bgr, gray=cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+            gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
+            image = frame.image  # what the recogniser sees: the decoded frame, lifted where too dark
+            self.exposure.update(gray)
+            if self.exposure.applies():
+                lifted = self.exposure.apply(bgr)
+                image = lifted if bgr is frame.image else self.exposure.apply(frame.image)
+                bgr, gray = lifted, cv2.cvtColor(lifted, cv2.COLOR_BGR2GRAY)
+            current = FrameInput(index=frame.index, bgr=bgr, gray=gray)
             prepare_ms = (time.perf_counter() - t0) * 1000
             reference = history[0] if len(history) == history.maxlen else None
             t1 = time.perf_counter()
@@ -330,7 +351,7 @@ class Engine:
                         motion_field, scale=(motion_field.scale[0] * sx, motion_field.scale[1] * sy)
                     )
                 detections, scene_summary = self.recogniser.recognise(
-                    frame.image,
+                    image,
                     detections,
                     camera,
                     motion=motion_field,
@@ -367,7 +388,7 @@ class Engine:
                 if self.recogniser is not None:
                     # Cue-found objects have no motion mask; grown boxes hold more of their object.
                     t3 = time.perf_counter()
-                    mask = self.recogniser.draw_learned_objects(frame.image, detections, mask)
+                    mask = self.recogniser.draw_learned_objects(image, detections, mask)
                     cue_mask_ms = (time.perf_counter() - t3) * 1000
                     if "recognition" in timings:
                         timings["recognition"] += cue_mask_ms

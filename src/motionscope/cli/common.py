@@ -62,6 +62,13 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
         help="default profile: smallest object to find, in frame px (default 12): sets the working "
         "scale (smaller = finds smaller objects, slower; see docs/default_profile.md)",
     )
+    g.add_argument(
+        "--exposure-floor",
+        type=float,
+        metavar="LEVEL",
+        help="brighten underexposed video until its brightest pixels reach this gray level, by one "
+        "slowly varying gain (default 160 for the default profile, 0 = off; off for thesis)",
+    )
     g.add_argument("--threads", type=int, metavar="N", help="OpenCV threads (1 = single-threaded)")
     g.add_argument("--no-recognition", action="store_true", help="skip labelling objects and the scene")
     g.add_argument(
@@ -99,6 +106,7 @@ def settings_from_args(args: argparse.Namespace) -> EngineSettings:
         recogniser=args.recogniser,
         models_dir=args.models,
         figures=bool(getattr(args, "figures", None)),
+        exposure_floor=getattr(args, "exposure_floor", None),
     )
     settings.validate()
     return settings

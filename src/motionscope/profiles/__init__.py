@@ -21,6 +21,11 @@ PROFILES: dict[str, str] = {
 #: thesis's colour rules and case base alone; the default profile adds the packaged learned detector.
 DEFAULT_RECOGNISER: dict[str, str] = {"default": "learned", "thesis": "heuristics"}
 
+#: The exposure lift a profile uses unless ``--exposure-floor`` says otherwise
+#: (:class:`~motionscope.contrast.ExposureLift`; 0 = off): the thesis's method keeps the thesis's own
+#: contrast step alone.
+DEFAULT_EXPOSURE_FLOOR: dict[str, float] = {"default": 160.0, "thesis": 0.0}
+
 
 def profile_names() -> list[str]:
     return sorted(PROFILES)
