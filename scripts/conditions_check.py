@@ -1,0 +1,135 @@
+"""How the default profile holds up on footage unlike its data: DAVIS frames under other conditions.
+
+Each condition rewrites a DAVIS-layout set (``JPEGImages/480p/<seq>/*.jpg`` with
+``Annotations/480p/<seq>/*.png`` and ``labels.json``) into a temporary folder, frames and masks
+alike, then runs ``motionscope batch ... --masks --workers N`` and ``motionscope eval`` on it:
+
+- ``normal``: the frames as they are (re-encoded as JPEG quality 92 like the others);
+- ``dim``: every value times 0.35 (an underexposure by 1.5 stops: dusk, indoors);
+- ``dark``: gamma 2.2 then times 0.6 (shadows crushed to a few gray levels);
+- ``noisy``: Gaussian noise of 6 gray levels added (a high sensor gain), the same on every run;
+- ``dim-noisy``: ``dim`` with noise of 3 gray levels added after it (low light: the noise does not
+  dim with the scene);
+- ``flip``: mirrored left to right (the method has no preferred direction);
+- ``half-rate``: every second frame (12 fps instead of 24-25, or ``--step 2``);
+- ``360p``: scaled to 640x360.
+
+    python scripts/conditions_check.py [--data ../shared/data/davis2016-train] [--conditions dim,dark]
+        [--workers 2] [--keep DIR] [-- extra batch options, e.g. --exposure-floor 0]
+
+Prints one line per condition: frames, J, TP / FP / FN, recall, precision, box F1, class. The
+``half-rate`` line counts every frame of its shorter clips, so its first frames without output (the
+warm-up) weigh twice as much as in the others.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+
+def _dark(a: np.ndarray) -> np.ndarray:
+    return (255.0 * (a / 255.0) ** 2.2 * 0.6).astype(np.uint8)
+
+
+_NOISE = np.random.default_rng(0)
+
+
+def _noisy(a: np.ndarray, sigma: float) -> np.ndarray:
+    return np.clip(a + _NOISE.normal(0.0, sigma, a.shape), 0, 255).astype(np.uint8)
+
+
+#: name -> (frame transform, mask transform, keep frame k?)
+CONDITIONS = {
+    "normal": (lambda a: a, lambda m: m, lambda k: True),
+    "dim": (lambda a: (a * 0.35).astype(np.uint8), lambda m: m, lambda k: True),
+    "dark": (_dark, lambda m: m, lambda k: True),
+    "noisy": (lambda a: _noisy(a.astype(np.float32), 6.0), lambda m: m, lambda k: True),
+    "dim-noisy": (lambda a: _noisy(a * 0.35, 3.0), lambda m: m, lambda k: True),
+    "flip": (lambda a: a[:, ::-1].copy(), lambda m: m[:, ::-1].copy(), lambda k: True),
+    "half-rate": (lambda a: a, lambda m: m, lambda k: k % 2 == 0),
+    "360p": (
+        lambda a: cv2.resize(a, (640, 360), interpolation=cv2.INTER_AREA),
+        lambda m: cv2.resize(m, (640, 360), interpolation=cv2.INTER_NEAREST),
+        lambda k: True,
+    ),
+}
+
+
+def write_condition(data: Path, out: Path, name: str) -> None:
+    """``data`` rewritten under condition ``name`` into ``out`` (DAVIS layout, renumbered frames)."""
+    frame_fn, mask_fn, keep = CONDITIONS[name]
+    for seq_dir in sorted((data / "JPEGImages/480p").iterdir()):
+        frames = sorted(seq_dir.glob("*.jpg"))
+        masks = sorted((data / "Annotations/480p" / seq_dir.name).glob("*.png"))
+        (out / "JPEGImages/480p" / seq_dir.name).mkdir(parents=True)
+        (out / "Annotations/480p" / seq_dir.name).mkdir(parents=True)
+        j = 0
+        for k, (f, m) in enumerate(zip(frames, masks, strict=False)):
+            if not keep(k):
+                continue
+            image = frame_fn(cv2.imread(str(f)))
+            cv2.imwrite(
+                str(out / "JPEGImages/480p" / seq_dir.name / f"{j:05d}.jpg"),
+                image,
+                [cv2.IMWRITE_JPEG_QUALITY, 92],
+            )
+            cv2.imwrite(
+                str(out / "Annotations/480p" / seq_dir.name / f"{j:05d}.png"), mask_fn(cv2.imread(str(m), 0))
+            )
+            j += 1
+    shutil.copy(data / "labels.json", out / "labels.json")
+
+
+def run_condition(root: Path, run: Path, workers: int, extra: list[str]) -> str:
+    """Batch and eval on ``root``; the eval's ``overall`` line."""
+    inputs = [str(p) for p in sorted((root / "JPEGImages/480p").iterdir())]
+    cli = [sys.executable, "-m", "motionscope.cli.main"]
+    subprocess.run(
+        [*cli, "batch", *inputs, "--out", str(run), "--masks", "--workers", str(workers), "--quiet", *extra],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
+    report = subprocess.run(
+        [*cli, "eval", "--gt", str(root), "--pred", str(run)], check=True, capture_output=True, text=True
+    ).stdout
+    return next(line for line in report.splitlines() if line.startswith("overall"))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--data", default="../shared/data/davis2016-train")
+    p.add_argument("--conditions", default=",".join(CONDITIONS))
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--keep", help="write the conditions and runs here (kept) instead of a temporary folder")
+    args, extra = p.parse_known_args()
+    extra = [a for a in extra if a != "--"]
+    names = args.conditions.split(",")
+    unknown = sorted(set(names) - set(CONDITIONS))
+    if unknown:
+        p.error(f"unknown condition(s) {', '.join(unknown)}; choose from {', '.join(CONDITIONS)}")
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(args.keep) if args.keep else Path(tmp)
+        print(
+            f"{'condition':10s} frames J TP FP FN recall precision F1 class   (batch options: {' '.join(extra) or 'none'})"
+        )
+        for name in names:
+            root, run = base / name, base / f"{name}-run"
+            if not root.exists():
+                write_condition(Path(args.data), root, name)
+            shutil.rmtree(run, ignore_errors=True)
+            print(
+                f"{name:10s} " + " ".join(run_condition(root, run, args.workers, extra).split()[1:]),
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()
