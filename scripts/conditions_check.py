@@ -11,6 +11,8 @@ alike, then runs ``motionscope batch ... --masks --workers N`` and ``motionscope
 - ``dim-noisy``: ``dim`` with noise of 3 gray levels added after it (low light: the noise does not
   dim with the scene);
 - ``flip``: mirrored left to right (the method has no preferred direction);
+- ``sideways``: turned a quarter (480x854 portrait frames; the world turns with them, so the
+  learned detector sees people lying down: the class figure means little there);
 - ``half-rate``: every second frame (12 fps instead of 24-25, or ``--step 2``);
 - ``360p``: scaled to 640x360.
 
@@ -54,6 +56,11 @@ CONDITIONS = {
     "noisy": (lambda a: _noisy(a.astype(np.float32), 6.0), lambda m: m, lambda k: True),
     "dim-noisy": (lambda a: _noisy(a * 0.35, 3.0), lambda m: m, lambda k: True),
     "flip": (lambda a: a[:, ::-1].copy(), lambda m: m[:, ::-1].copy(), lambda k: True),
+    "sideways": (
+        lambda a: np.ascontiguousarray(np.rot90(a)),
+        lambda m: np.ascontiguousarray(np.rot90(m)),
+        lambda k: True,
+    ),
     "half-rate": (lambda a: a, lambda m: m, lambda k: k % 2 == 0),
     "360p": (
         lambda a: cv2.resize(a, (640, 360), interpolation=cv2.INTER_AREA),

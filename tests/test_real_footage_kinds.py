@@ -225,6 +225,11 @@ def test_working_scale_follows_the_frame_and_min_object():
     assert working_size((720, 1280), FrameSettings(min_object=24))[0] == 256
     assert working_size((720, 1280), FrameSettings(min_object=0))[0] == 256  # fixed, as before
     assert working_size((100, 160), s)[0] == 160  # never wider than the frame
+    # A portrait frame is worked at the scale of the same frame turned landscape: the limits hold
+    # for the longer side (a 480x854 phone clip was worked at 256x455, 3x the pixels of 854x480).
+    for shape in ((480, 854), (720, 1280), (2160, 3840), (100, 160)):
+        assert working_size(shape[::-1], FrameSettings()) == working_size(shape, FrameSettings())[::-1]
+        assert working_size(shape[::-1], s) == working_size(shape, s)[::-1]
 
 
 def test_boxes_fitted_to_the_mask_keep_a_bounded_rim_and_split_parts():

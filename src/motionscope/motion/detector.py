@@ -2,8 +2,8 @@
 
 :class:`DefaultDetector` runs these named steps per frame (:mod:`motionscope.motion.steps`; each reads one
 settings group of :mod:`motionscope.motion.settings`, and the sequence's state is one
-:class:`~motionscope.motion.steps.SequenceState`). The working size is ``work_width`` px; the mask is
-upsampled at the end.
+:class:`~motionscope.motion.steps.SequenceState`). The working size follows the frame and ``min_object``
+(:func:`~motionscope.motion.steps.working_size`); the mask is upsampled at the end.
 
 1. prepare frames (``frame``): reduced to the working size, dark frames equalised (thesis 3.1,
    :func:`motionscope.contrast.auto_contrast`);

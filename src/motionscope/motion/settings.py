@@ -23,18 +23,20 @@ from ..mask_edges import SNAP_LEVEL, SNAP_RADIUS
 class FrameSettings:
     """Sizes the frames are worked at, and their contrast (:func:`prepare_frames`).
 
-    The working scale follows the frame and the smallest object asked for: the working width is the
-    frame width times ``object_work_px / min_object`` (an object of ``min_object`` frame px is then
-    ``object_work_px`` working px, about the least the flow, the 3x3 opening of the motion mask and
-    the region size limit let through), clipped to [``work_width``, ``max_work_width``] and to the
-    frame (:func:`~motionscope.motion.steps.working_size`). The flow is computed at the working size
-    (:attr:`MotionSettings.flow_finest_scale`).
+    The working scale follows the frame and the smallest object asked for: the working image's
+    longer side (the width of a landscape frame) is the frame's longer side times
+    ``object_work_px / min_object`` (an object of ``min_object`` frame px is then ``object_work_px``
+    working px, about the least the flow, the 3x3 opening of the motion mask and the region size
+    limit let through), clipped to [``work_width``, ``max_work_width``] and to the frame
+    (:func:`~motionscope.motion.steps.working_size`). The limits hold for the longer side so that a
+    portrait frame is worked at the same scale as the same frame turned landscape. The flow is
+    computed at the working size (:attr:`MotionSettings.flow_finest_scale`).
 
     Attributes
     ----------
     work_width : int
-        Smallest width of the internal working image, px (height keeps the aspect ratio); frames
-        narrower are used as they are. With ``min_object`` 0 it is the working width.
+        Smallest longer side of the internal working image, px (the other keeps the aspect ratio);
+        frames smaller are used as they are. With ``min_object`` 0 it is the working longer side.
     min_object : float
         Smallest object to find, frame px (its shorter side): sets the working scale (see above) and
         the smallest region (:attr:`RegionSettings.min_area_frac`). Smaller finds smaller objects at
@@ -45,7 +47,7 @@ class FrameSettings:
     object_work_px : float
         Working px an object of ``min_object`` frame px spans.
     max_work_width : int
-        Largest working width, px (bounds the cost on large frames; reach beyond it needs a smaller
+        Largest longer side of the working image, px (bounds the cost on large frames; reach beyond it needs a smaller
         ``min_object`` on a cropped or ``--resize``d input).
     contrast : bool
         Equalise dark frames before the flow.

@@ -194,17 +194,22 @@ def shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 def working_size(shape: tuple[int, int], settings: FrameSettings) -> tuple[int, int]:
     """(w, h) of the working image for a frame of ``shape`` (h, w).
 
-    With ``min_object`` set, the width at which an object of ``min_object`` frame px spans
-    ``object_work_px`` working px, clipped to [``work_width``, ``max_work_width``]; else
-    ``work_width``. Never wider than the frame.
+    Its longer side: with ``min_object`` set, the size at which an object of ``min_object`` frame px
+    spans ``object_work_px`` working px, clipped to [``work_width``, ``max_work_width``]; else
+    ``work_width``. Never larger than the frame; the same scale for a frame and its transpose.
     """
     h, w = shape
-    ww = float(settings.work_width)
+    long_side = max(h, w)
+    work_long = float(settings.work_width)
     if settings.min_object > 0:
-        ww = w * settings.object_work_px / settings.min_object
-        ww = min(max(ww, settings.work_width), max(settings.max_work_width, settings.work_width))
-    ww = min(w, int(round(ww)))
-    return ww, max(8, int(round(h * ww / w)))
+        work_long = long_side * settings.object_work_px / settings.min_object
+        work_long = min(
+            max(work_long, settings.work_width), max(settings.max_work_width, settings.work_width)
+        )
+    work_long = min(long_side, int(round(work_long)))
+    if w >= h:
+        return work_long, max(8, int(round(h * work_long / w)))
+    return max(8, int(round(w * work_long / h))), work_long
 
 
 def smallest_object_px(shape: tuple[int, int], size: tuple[int, int], settings: FrameSettings) -> float:
