@@ -13,6 +13,8 @@ alike, then runs ``motionscope batch ... --masks --workers N`` and ``motionscope
 - ``flip``: mirrored left to right (the method has no preferred direction);
 - ``sideways``: turned a quarter (480x854 portrait frames; the world turns with them, so the
   learned detector sees people lying down: the class figure means little there);
+- ``letterbox``: black bars of 80 px above and below (854x640: a wide film shown in a taller frame);
+- ``pillarbox``: bars of gray level 16 (video black) 160 px wide left and right (1174x480);
 - ``half-rate``: every second frame (12 fps instead of 24-25, or ``--step 2``);
 - ``360p``: scaled to 640x360.
 
@@ -41,6 +43,14 @@ def _dark(a: np.ndarray) -> np.ndarray:
     return (255.0 * (a / 255.0) ** 2.2 * 0.6).astype(np.uint8)
 
 
+def _letterbox(a: np.ndarray) -> np.ndarray:
+    return cv2.copyMakeBorder(a, 80, 80, 0, 0, cv2.BORDER_CONSTANT, value=0)
+
+
+def _pillarbox(a: np.ndarray, level: int = 16) -> np.ndarray:
+    return cv2.copyMakeBorder(a, 0, 0, 160, 160, cv2.BORDER_CONSTANT, value=(level,) * 3)
+
+
 _NOISE = np.random.default_rng(0)
 
 
@@ -61,6 +71,8 @@ CONDITIONS = {
         lambda m: np.ascontiguousarray(np.rot90(m)),
         lambda k: True,
     ),
+    "letterbox": (_letterbox, _letterbox, lambda k: True),
+    "pillarbox": (_pillarbox, lambda m: _pillarbox(m, 0), lambda k: True),
     "half-rate": (lambda a: a, lambda m: m, lambda k: k % 2 == 0),
     "360p": (
         lambda a: cv2.resize(a, (640, 360), interpolation=cv2.INTER_AREA),

@@ -67,7 +67,8 @@ def settings_from_options(profile: str = "default", **options: Any) -> EngineSet
         Profile name.
     **options
         Any :data:`SETTING_OPTIONS` field (``overrides``, ``pair_gap``, ``resize``, ``max_side``,
-        ``threads``, ``recognise``, ``recogniser``, ``models_dir``, ``figures``, ``exposure_floor``).
+        ``threads``, ``recognise``, ``recogniser``, ``models_dir``, ``figures``, ``exposure_floor``,
+        ``crop_bars``).
 
     Raises
     ------

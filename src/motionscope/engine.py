@@ -34,6 +34,7 @@ import numpy as np
 from .contrast import ExposureLift
 from .detector import DetectorOutput, FrameInput
 from .errors import InputError, MotionscopeError, OptionError
+from .letterbox import ActivePicture
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
 from .results import CameraMotion, FrameResult, Scene
@@ -83,6 +84,10 @@ class EngineSettings:
         (:class:`~motionscope.contrast.ExposureLift`); 0 = off. None (the default) takes the
         profile's own (:data:`~motionscope.profiles.DEFAULT_EXPOSURE_FLOOR`: 160 for ``default``, off
         for ``thesis``). Outputs drawn on frames show the frames as decoded.
+    crop_bars : bool
+        Cut black bars (letterbox, pillarbox) found on the first frame off before the profile sees
+        the frames, and map its results back onto the whole frame
+        (:class:`~motionscope.letterbox.ActivePicture`); not with ``resize``.
     """
 
     profile: str = "default"
@@ -96,6 +101,7 @@ class EngineSettings:
     models_dir: str | None = None
     figures: bool = False
     exposure_floor: float | None = None
+    crop_bars: bool = True
 
     def __post_init__(self) -> None:
         if self.exposure_floor is None:
@@ -245,6 +251,8 @@ class Engine:
         self.detector = build_detector(self.settings.profile, overrides)
         self.recogniser = make_recogniser(self.settings)
         self.exposure = ExposureLift(float(self.settings.exposure_floor or 0.0))
+        # An explicit --resize is the processing size of the whole frame: no bars cut off then.
+        self.picture = ActivePicture(enabled=self.settings.crop_bars and self.settings.resize is None)
 
     @property
     def min_frames(self) -> int:
@@ -297,6 +305,7 @@ class Engine:
     def _detect_steps(self, source: FrameSource) -> Iterator[EngineStep]:
         self.detector.reset()
         self.exposure.reset()
+        self.picture.reset()
         if self.recogniser is not None:
             self.recogniser.reset()
         history: deque[FrameInput] = deque(maxlen=self.settings.pair_gap)
@@ -305,29 +314,44 @@ class Engine:
         t_decode = time.perf_counter()
         for frame in source:
             decode_ms = (time.perf_counter() - t_decode) * 1000
-            h, w = frame.image.shape[:2]
-            if first_size is None:
-                first_size = (w, h)
-                proc_size = self.processing_size(w, h)
-            elif (w, h) != first_size:
+            frame_h, frame_w = frame.image.shape[:2]
+            if first_size is not None and (frame_w, frame_h) != first_size:
                 raise InputError(
-                    f"frame {frame.name} is {w}x{h} but earlier frames are {first_size[0]}x{first_size[1]}; "
-                    "all frames of one input must have the same size (results up to here are kept)"
+                    f"frame {frame.name} is {frame_w}x{frame_h} but earlier frames are "
+                    f"{first_size[0]}x{first_size[1]}; all frames of one input must have the same size "
+                    "(results up to here are kept)"
                 )
             t0 = time.perf_counter()
+            # The profile sees the active picture only (black bars cut off); results are mapped back.
+            px1, py1, px2, py2 = self.picture.update(frame.image)
+            if self.picture.widened:  # content where the bars were: start afresh on the whole frame
+                self.detector.reset()
+                if self.recogniser is not None:
+                    self.recogniser.reset()
+                history.clear()
+                first_size = None
+            picture = frame.image
+            if self.picture.cropped:
+                picture = frame.image[py1:py2, px1:px2]
+                if px1 or px2 < frame_w:
+                    picture = np.ascontiguousarray(picture)
+            h, w = picture.shape[:2]
+            if first_size is None:
+                first_size = (frame_w, frame_h)
+                proc_size = self.processing_size(w, h)
             if proc_size == (w, h):
-                bgr = frame.image
+                bgr = picture
             else:
                 # INTER_AREA averages properly for large reductions but is slow at odd ratios (~3 ms for
                 # 854->640); bilinear does not alias to speak of down to half size.
                 interp = cv2.INTER_AREA if proc_size[0] <= w / 2 else cv2.INTER_LINEAR
-                bgr = cv2.resize(frame.image, proc_size, interpolation=interp)
+                bgr = cv2.resize(picture, proc_size, interpolation=interp)
             gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
-            image = frame.image  # what the recogniser sees: the decoded frame, lifted where too dark
+            image = picture  # what the recogniser sees: the decoded picture, lifted where too dark
             self.exposure.update(gray)
             if self.exposure.applies():
                 lifted = self.exposure.apply(bgr)
-                image = lifted if bgr is frame.image else self.exposure.apply(frame.image)
+                image = lifted if bgr is picture else self.exposure.apply(picture)
                 bgr, gray = lifted, cv2.cvtColor(lifted, cv2.COLOR_BGR2GRAY)
             current = FrameInput(index=frame.index, bgr=bgr, gray=gray)
             prepare_ms = (time.perf_counter() - t0) * 1000
@@ -361,6 +385,8 @@ class Engine:
                 last = self.recogniser.last_scene
                 # Upsampled to frame size only when a sink or a user reads it.
                 scene_map = partial(self.recogniser.full_map, last, (h, w))
+                if self.picture.cropped:
+                    scene_map = partial(_map_on_frame, scene_map, (px1, py1), (frame_w, frame_h))
                 figures["recognition"] = last
                 recog_ms = (time.perf_counter() - t2) * 1000
             scene = Scene.from_dict(scene_record)
@@ -408,6 +434,8 @@ class Engine:
                 mask=mask,
                 figures=figures,
             )
+            if self.picture.cropped:
+                result = _picture_to_frame(result, (px1, py1), (frame_w, frame_h))
             yield EngineStep(result=result, frame=frame, output=output)
             t_decode = time.perf_counter()
 
@@ -458,6 +486,41 @@ class Engine:
         if end.error is not None:
             raise end.error
         return end
+
+
+def _picture_to_frame(result: FrameResult, offset: tuple[int, int], size: tuple[int, int]) -> FrameResult:
+    """A result on the active picture, at ``offset`` (x, y) in a frame of ``size`` (w, h), on the frame."""
+    dx, dy = offset
+    w, h = size
+    shift = np.array([[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]])
+    camera = result.camera
+    if camera is not None:
+        t = shift @ np.asarray(camera.transform, float) @ np.linalg.inv(shift)
+        camera = CameraMotion(**{**asdict(camera), "transform": t.tolist()})
+    mask = None
+    if result.mask is not None:
+        mask = np.zeros((h, w), result.mask.dtype)
+        mask[dy : dy + result.height, dx : dx + result.width] = result.mask
+    detections = []
+    for d in result.detections:
+        moved = d.scaled(1.0, 1.0)
+        x1, y1, x2, y2 = d.box
+        moved.box = (x1 + dx, y1 + dy, x2 + dx, y2 + dy)
+        if mask is not None:
+            bx1, by1, bx2, by2 = moved.pixel_box(w, h)
+            moved.mask = mask[by1:by2, bx1:bx2]
+        detections.append(moved)
+    return replace(result, width=w, height=h, camera=camera, detections=detections, mask=mask)
+
+
+def _map_on_frame(picture_map, offset: tuple[int, int], size: tuple[int, int]) -> np.ndarray | None:
+    """The scene-part map ``picture_map()`` of the active picture placed in the frame; bars unlabelled."""
+    inner = picture_map()
+    if inner is None:
+        return None
+    full = np.zeros((size[1], size[0]), inner.dtype)
+    full[offset[1] : offset[1] + inner.shape[0], offset[0] : offset[0] + inner.shape[1]] = inner
+    return full
 
 
 def _camera_to_source(camera: CameraMotion, sx: float, sy: float) -> CameraMotion:

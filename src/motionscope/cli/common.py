@@ -69,6 +69,12 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
         help="brighten underexposed video until its brightest pixels reach this gray level, by one "
         "slowly varying gain (default 160 for the default profile, 0 = off; off for thesis)",
     )
+    g.add_argument(
+        "--keep-bars",
+        action="store_true",
+        help="process black bars (letterbox, pillarbox) as picture; by default they are cut off and the "
+        "results mapped back onto the whole frame",
+    )
     g.add_argument("--threads", type=int, metavar="N", help="OpenCV threads (1 = single-threaded)")
     g.add_argument("--no-recognition", action="store_true", help="skip labelling objects and the scene")
     g.add_argument(
@@ -107,6 +113,7 @@ def settings_from_args(args: argparse.Namespace) -> EngineSettings:
         models_dir=args.models,
         figures=bool(getattr(args, "figures", None)),
         exposure_floor=getattr(args, "exposure_floor", None),
+        crop_bars=not getattr(args, "keep_bars", False),
     )
     settings.validate()
     return settings

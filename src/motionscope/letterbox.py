@@ -1,0 +1,146 @@
+"""The active picture of a frame with black bars (letterbox, pillarbox), so the profiles see only it.
+
+A wide film shown in a taller frame has black bars above and below it; a portrait phone clip shown
+in a landscape frame has them left and right. The bars never move while the picture does, so where
+the camera moves, the frame's content slides under their edges: the motion steps took those edges
+for objects (DAVIS train with 80-px bars above and below: box F1 0.786 -> 0.530). The engine crops
+the bars off, runs the profile on the active picture and maps the results back to the frame
+(:class:`ActivePicture`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["ActivePicture", "find_bars"]
+
+
+def _bar_run(lines: np.ndarray, dark: int, spread: int, ringing: int) -> int:
+    """How many of ``lines`` (``(n, m)`` uint8, the first at the frame's edge) are bar lines.
+
+    The strict run (every pixel dark, the line even) goes on by up to ``ringing`` lines that are
+    mostly dark (median): the coding's ringing of the picture's edge spills into the bar.
+    """
+    ok = (lines.max(axis=1) <= dark) & ((lines.max(axis=1).astype(np.int16) - lines.min(axis=1)) <= spread)
+    bad = np.flatnonzero(~ok)
+    run = int(bad[0]) if bad.size else len(lines)
+    if run == 0:
+        return 0
+    tail = lines[run : run + ringing]
+    if not len(tail):
+        return run
+    brighter = np.flatnonzero(np.median(tail, axis=1) > dark)
+    return run + (int(brighter[0]) if brighter.size else len(tail))
+
+
+def find_bars(
+    gray: np.ndarray,
+    dark: int = 24,
+    spread: int = 12,
+    ringing: int = 16,
+    min_bar: int = 4,
+    min_picture: float = 0.5,
+) -> tuple[int, int, int, int]:
+    """The black bars at the edges of ``gray``: their thickness (left, top, right, bottom), px.
+
+    A bar is a run of rows (at the top or bottom) or columns (left or right), from the frame's edge,
+    whose every pixel is at most ``dark`` and which vary by ``spread`` gray levels at most.
+
+    Parameters
+    ----------
+    gray : ndarray
+        ``(H, W)`` uint8 frame.
+    dark, spread : int
+        Gray level a bar pixel is at most, and its line's largest range.
+    ringing : int
+        Lines beyond that run that still count as bar where their median is at most ``dark`` (the
+        coding's ringing of the picture's edge; a coding block is 8-16 px).
+    min_bar : int
+        Bars thinner than this, px, count as none (an encoder's black edge of a pixel or two).
+    min_picture : float
+        The picture between the bars must keep at least this share of each side; otherwise there
+        are no bars (a frame that is black nearly all over is a fade, not a letterbox).
+
+    Returns
+    -------
+    tuple of int
+        ``(left, top, right, bottom)``; all 0 when the frame has no bars.
+    """
+    h, w = gray.shape[:2]
+    top = _bar_run(gray, dark, spread, ringing)
+    bottom = _bar_run(gray[::-1], dark, spread, ringing)
+    left = _bar_run(gray.T, dark, spread, ringing)
+    right = _bar_run(gray.T[::-1], dark, spread, ringing)
+    left, top, right, bottom = (v if v >= min_bar else 0 for v in (left, top, right, bottom))
+    if h - top - bottom < min_picture * h or w - left - right < min_picture * w:
+        return 0, 0, 0, 0
+    return left, top, right, bottom
+
+
+class ActivePicture:
+    """The active picture of a video: bars found on its first frame, checked on every later one.
+
+    Where a frame shows content in what were bars (the camera tilted away from a night sky that was
+    black all over), the whole frame is the picture from then on and :attr:`widened` is set: the
+    engine starts the detector afresh on the whole frame.
+
+    Parameters
+    ----------
+    enabled : bool
+        False: the whole frame is always the picture.
+    dark : int
+        Gray level (of any colour channel) a bar pixel of a later frame may reach before the bars
+        count as gone; above :func:`find_bars`'s level to leave room for coding noise.
+    edge : int
+        Lines of picture cut off with each bar: the coding's ringing next to a bar's hard edge.
+    ringing : int
+        Lines of ringing a bar may end in (:func:`find_bars`); the bars are checked without them.
+    """
+
+    def __init__(self, enabled: bool = True, dark: int = 40, edge: int = 2, ringing: int = 16) -> None:
+        self.enabled = enabled
+        self.ringing = ringing
+        self.dark = dark
+        self.edge = edge
+        self.rect: tuple[int, int, int, int] | None = None
+        self.widened = False
+        self._size = (0, 0)
+        self._bars = (0, 0, 0, 0)
+
+    def reset(self) -> None:
+        """Forget the bars (a new video)."""
+        self.rect = None
+        self.widened = False
+
+    @property
+    def cropped(self) -> bool:
+        """Whether bars are being cut off."""
+        return self.rect is not None and self.rect != (0, 0, *self._size)
+
+    def update(self, image: np.ndarray) -> tuple[int, int, int, int]:
+        """The picture's ``(x1, y1, x2, y2)`` in ``image`` (``(H, W)`` or ``(H, W, C)`` uint8), x2/y2
+        exclusive: inside the bars by ``edge`` px more (the coding's ringing next to their edges)."""
+        h, w = image.shape[:2]
+        self.widened = False
+        if self.rect is None:
+            self._size = (w, h)
+            self._bars = (0, 0, 0, 0)
+            if self.enabled:
+                self._bars = find_bars(image if image.ndim == 2 else image.max(axis=2), ringing=self.ringing)
+            cut = [b + self.edge if b else 0 for b in self._bars]
+            self.rect = (cut[0], cut[1], w - cut[2], h - cut[3])
+            return self.rect
+        if self.cropped:
+            # The outer part of each bar (its inner lines carry the ringing of the picture's edge),
+            # every 4th line and pixel: a tilt that brings content in shows at once.
+            left, top, right, bottom = (max(0, b - self.ringing) for b in self._bars)
+            bars = [
+                image[:top:4, ::4],
+                image[h - bottom :: 4, ::4],
+                image[::4, :left:4],
+                image[::4, w - right :: 4],
+            ]
+            if any(b.size and int(b.max()) > self.dark for b in bars):
+                self.rect = (0, 0, w, h)
+                self.widened = True
+        return self.rect
