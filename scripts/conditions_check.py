@@ -10,6 +10,9 @@ alike, then runs ``motionscope batch ... --masks --workers N`` and ``motionscope
 - ``noisy``: Gaussian noise of 6 gray levels added (a high sensor gain), the same on every run;
 - ``dim-noisy``: ``dim`` with noise of 3 gray levels added after it (low light: the noise does not
   dim with the scene);
+- ``flicker``: the brightness changing by up to 15 % over each second (gain 1 + 0.15 sin(2 pi k /
+  25) on frame k: a camera's automatic exposure hunting);
+- ``blocky``: coded as JPEG at quality 25 (a low bit rate's blocks and ringing);
 - ``flip``: mirrored left to right (the method has no preferred direction);
 - ``sideways``: turned a quarter (480x854 portrait frames; the world turns with them, so the
   learned detector sees people lying down: the class figure means little there);
@@ -58,6 +61,18 @@ def _noisy(a: np.ndarray, sigma: float) -> np.ndarray:
     return np.clip(a + _NOISE.normal(0.0, sigma, a.shape), 0, 255).astype(np.uint8)
 
 
+class _Flicker:
+    """Frame k times 1 + 0.15 sin(2 pi k / 25), counting the frames it is called on per sequence."""
+
+    def __init__(self) -> None:
+        self.k = 0
+
+    def __call__(self, a: np.ndarray) -> np.ndarray:
+        gain = 1.0 + 0.15 * np.sin(2.0 * np.pi * self.k / 25.0)
+        self.k += 1
+        return np.clip(a * gain, 0, 255).astype(np.uint8)
+
+
 #: name -> (frame transform, mask transform, keep frame k?)
 CONDITIONS = {
     "normal": (lambda a: a, lambda m: m, lambda k: True),
@@ -65,6 +80,12 @@ CONDITIONS = {
     "dark": (_dark, lambda m: m, lambda k: True),
     "noisy": (lambda a: _noisy(a.astype(np.float32), 6.0), lambda m: m, lambda k: True),
     "dim-noisy": (lambda a: _noisy(a * 0.35, 3.0), lambda m: m, lambda k: True),
+    "flicker": (_Flicker(), lambda m: m, lambda k: True),
+    "blocky": (
+        lambda a: cv2.imdecode(cv2.imencode(".jpg", a, [cv2.IMWRITE_JPEG_QUALITY, 25])[1], cv2.IMREAD_COLOR),
+        lambda m: m,
+        lambda k: True,
+    ),
     "flip": (lambda a: a[:, ::-1].copy(), lambda m: m[:, ::-1].copy(), lambda k: True),
     "sideways": (
         lambda a: np.ascontiguousarray(np.rot90(a)),
@@ -90,6 +111,8 @@ def write_condition(data: Path, out: Path, name: str) -> None:
         masks = sorted((data / "Annotations/480p" / seq_dir.name).glob("*.png"))
         (out / "JPEGImages/480p" / seq_dir.name).mkdir(parents=True)
         (out / "Annotations/480p" / seq_dir.name).mkdir(parents=True)
+        if isinstance(frame_fn, _Flicker):
+            frame_fn.k = 0  # each sequence from the same phase
         j = 0
         for k, (f, m) in enumerate(zip(frames, masks, strict=False)):
             if not keep(k):
