@@ -155,7 +155,8 @@ class EngineStep:
     frame : SourceFrame
         The decoded source frame (sinks draw on it).
     output : DetectorOutput or None
-        What the detector returned, in processing pixels (None in scene-only mode).
+        What the detector returned, in processing pixels of the active picture (the frame less any
+        black bars cut off; None in scene-only mode).
     """
 
     result: FrameResult
@@ -503,9 +504,8 @@ def _picture_to_frame(result: FrameResult, offset: tuple[int, int], size: tuple[
         mask[dy : dy + result.height, dx : dx + result.width] = result.mask
     detections = []
     for d in result.detections:
-        moved = d.scaled(1.0, 1.0)
         x1, y1, x2, y2 = d.box
-        moved.box = (x1 + dx, y1 + dy, x2 + dx, y2 + dy)
+        moved = replace(d, box=(x1 + dx, y1 + dy, x2 + dx, y2 + dy), mask=None)
         if mask is not None:
             bx1, by1, bx2, by2 = moved.pixel_box(w, h)
             moved.mask = mask[by1:by2, bx1:bx2]
