@@ -10,27 +10,30 @@ the bars off, runs the profile on the active picture and maps the results back t
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 __all__ = ["ActivePicture", "find_bars"]
 
 
-def _bar_run(lines: np.ndarray, dark: int, spread: int, ringing: int) -> int:
-    """How many of ``lines`` (``(n, m)`` uint8, the first at the frame's edge) are bar lines.
+def _bar_run(
+    line_max: np.ndarray, line_min: np.ndarray, tail_medians, dark: int, spread: int, ringing: int
+) -> int:
+    """How many lines from a frame's edge are bar lines, given each line's largest and smallest value
+    (the first at the edge).
 
     The strict run (every pixel dark, the line even) goes on by up to ``ringing`` lines that are
-    mostly dark (median): the coding's ringing of the picture's edge spills into the bar.
+    mostly dark (``tail_medians(run, n)``: the medians of the ``n`` lines after the run): the
+    coding's ringing of the picture's edge spills into the bar.
     """
-    ok = (lines.max(axis=1) <= dark) & ((lines.max(axis=1).astype(np.int16) - lines.min(axis=1)) <= spread)
+    ok = (line_max <= dark) & ((line_max.astype(np.int16) - line_min) <= spread)
     bad = np.flatnonzero(~ok)
-    run = int(bad[0]) if bad.size else len(lines)
-    if run == 0:
-        return 0
-    tail = lines[run : run + ringing]
-    if not len(tail):
+    run = int(bad[0]) if bad.size else len(line_max)
+    n = min(ringing, len(line_max) - run)
+    if run == 0 or n == 0:
         return run
-    brighter = np.flatnonzero(np.median(tail, axis=1) > dark)
-    return run + (int(brighter[0]) if brighter.size else len(tail))
+    brighter = np.flatnonzero(tail_medians(run, n) > dark)
+    return run + (int(brighter[0]) if brighter.size else n)
 
 
 def find_bars(
@@ -67,10 +70,27 @@ def find_bars(
         ``(left, top, right, bottom)``; all 0 when the frame has no bars.
     """
     h, w = gray.shape[:2]
-    top = _bar_run(gray, dark, spread, ringing)
-    bottom = _bar_run(gray[::-1], dark, spread, ringing)
-    left = _bar_run(gray.T, dark, spread, ringing)
-    right = _bar_run(gray.T[::-1], dark, spread, ringing)
+    # Each row's and column's extremes by OpenCV's reductions (NumPy's along columns is 10x slower).
+    rows = [cv2.reduce(gray, 1, op).ravel() for op in (cv2.REDUCE_MAX, cv2.REDUCE_MIN)]
+    cols = [cv2.reduce(gray, 0, op).ravel() for op in (cv2.REDUCE_MAX, cv2.REDUCE_MIN)]
+    top = _bar_run(*rows, lambda i, n: np.median(gray[i : i + n], axis=1), dark, spread, ringing)
+    bottom = _bar_run(
+        rows[0][::-1],
+        rows[1][::-1],
+        lambda i, n: np.median(gray[h - i - n : h - i], axis=1)[::-1],
+        dark,
+        spread,
+        ringing,
+    )
+    left = _bar_run(*cols, lambda i, n: np.median(gray[:, i : i + n], axis=0), dark, spread, ringing)
+    right = _bar_run(
+        cols[0][::-1],
+        cols[1][::-1],
+        lambda i, n: np.median(gray[:, w - i - n : w - i], axis=0)[::-1],
+        dark,
+        spread,
+        ringing,
+    )
     left, top, right, bottom = (v if v >= min_bar else 0 for v in (left, top, right, bottom))
     if h - top - bottom < min_picture * h or w - left - right < min_picture * w:
         return 0, 0, 0, 0
@@ -126,7 +146,12 @@ class ActivePicture:
             self._size = (w, h)
             self._bars = (0, 0, 0, 0)
             if self.enabled:
-                self._bars = find_bars(image if image.ndim == 2 else image.max(axis=2), ringing=self.ringing)
+                gray = (
+                    image
+                    if image.ndim == 2
+                    else cv2.max(cv2.max(image[..., 0], image[..., 1]), image[..., 2])
+                )
+                self._bars = find_bars(gray, ringing=self.ringing)
             cut = [b + self.edge if b else 0 for b in self._bars]
             self.rect = (cut[0], cut[1], w - cut[2], h - cut[3])
             return self.rect
