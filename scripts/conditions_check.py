@@ -12,6 +12,8 @@ alike, then runs ``motionscope batch ... --masks --workers N`` and ``motionscope
   dim with the scene);
 - ``flicker``: the brightness changing by up to 15 % over each second (gain 1 + 0.15 sin(2 pi k /
   25) on frame k: a camera's automatic exposure hunting);
+- ``exposure-steps``: the brightness stepping down by 20 % and back every 10 frames (a camera
+  whose automatic exposure jumps);
 - ``blocky``: coded as JPEG at quality 25 (a low bit rate's blocks and ringing);
 - ``flip``: mirrored left to right (the method has no preferred direction);
 - ``sideways``: turned a quarter (480x854 portrait frames; the world turns with them, so the
@@ -62,13 +64,14 @@ def _noisy(a: np.ndarray, sigma: float) -> np.ndarray:
 
 
 class _Flicker:
-    """Frame k times 1 + 0.15 sin(2 pi k / 25), counting the frames it is called on per sequence."""
+    """Frame k times ``gain(k)``, counting the frames it is called on per sequence."""
 
-    def __init__(self) -> None:
+    def __init__(self, gain) -> None:
+        self.gain = gain
         self.k = 0
 
     def __call__(self, a: np.ndarray) -> np.ndarray:
-        gain = 1.0 + 0.15 * np.sin(2.0 * np.pi * self.k / 25.0)
+        gain = self.gain(self.k)
         self.k += 1
         return np.clip(a * gain, 0, 255).astype(np.uint8)
 
@@ -80,7 +83,8 @@ CONDITIONS = {
     "dark": (_dark, lambda m: m, lambda k: True),
     "noisy": (lambda a: _noisy(a.astype(np.float32), 6.0), lambda m: m, lambda k: True),
     "dim-noisy": (lambda a: _noisy(a * 0.35, 3.0), lambda m: m, lambda k: True),
-    "flicker": (_Flicker(), lambda m: m, lambda k: True),
+    "flicker": (_Flicker(lambda k: 1.0 + 0.15 * np.sin(2.0 * np.pi * k / 25.0)), lambda m: m, lambda k: True),
+    "exposure-steps": (_Flicker(lambda k: 1.0 if (k // 10) % 2 == 0 else 0.8), lambda m: m, lambda k: True),
     "blocky": (
         lambda a: cv2.imdecode(cv2.imencode(".jpg", a, [cv2.IMWRITE_JPEG_QUALITY, 25])[1], cv2.IMREAD_COLOR),
         lambda m: m,
