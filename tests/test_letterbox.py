@@ -26,6 +26,9 @@ def test_bars_are_found_on_each_side_and_a_frame_without_them_is_whole():
     assert find_bars(_bars(picture, 20, 30, 0, 0).max(axis=2)) == (0, 20, 0, 30)
     assert find_bars(_bars(picture, 0, 0, 40, 24, level=16).max(axis=2)) == (40, 0, 24, 0)
     assert find_bars(_bars(picture, 2, 2, 0, 0).max(axis=2)) == (0, 0, 0, 0)  # an encoder's black edge
+    # One dark band alone (a night sky) is not a bar: bars come in pairs.
+    assert find_bars(_bars(picture, 30, 0, 0, 0).max(axis=2)) == (0, 0, 0, 0)
+    assert find_bars(_bars(picture, 30, 0, 20, 20).max(axis=2)) == (20, 0, 20, 0)
     # A frame black nearly all over is a fade, not a letterbox.
     assert find_bars(np.zeros((120, 160), np.uint8)) == (0, 0, 0, 0)
     fade = np.zeros((120, 160), np.uint8)

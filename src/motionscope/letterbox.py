@@ -47,7 +47,8 @@ def find_bars(
     """The black bars at the edges of ``gray``: their thickness (left, top, right, bottom), px.
 
     A bar is a run of rows (at the top or bottom) or columns (left or right), from the frame's edge,
-    whose every pixel is at most ``dark`` and which vary by ``spread`` gray levels at most.
+    whose every pixel is at most ``dark`` and which vary by ``spread`` gray levels at most; bars are
+    taken in pairs only (top and bottom, left and right).
 
     Parameters
     ----------
@@ -92,6 +93,12 @@ def find_bars(
         ringing,
     )
     left, top, right, bottom = (v if v >= min_bar else 0 for v in (left, top, right, bottom))
+    # Bars come in pairs (a picture centred in a larger frame); one dark band alone at one edge is
+    # more likely a night sky or a shadow than a bar.
+    if not (top and bottom):
+        top = bottom = 0
+    if not (left and right):
+        left = right = 0
     if h - top - bottom < min_picture * h or w - left - right < min_picture * w:
         return 0, 0, 0, 0
     return left, top, right, bottom
