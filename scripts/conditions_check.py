@@ -7,6 +7,7 @@ alike, then runs ``motionscope batch ... --masks --workers N`` and ``motionscope
 - ``normal``: the frames as they are (re-encoded as JPEG quality 92 like the others);
 - ``dim``: every value times 0.35 (an underexposure by 1.5 stops: dusk, indoors);
 - ``dark``: gamma 2.2 then times 0.6 (shadows crushed to a few gray levels);
+- ``haze``: half the contrast, lifted towards white (``0.5 x + 110``: fog, haze, a washed-out sensor);
 - ``noisy``: Gaussian noise of 6 gray levels added (a high sensor gain), the same on every run;
 - ``dim-noisy``: ``dim`` with noise of 3 gray levels added after it (low light: the noise does not
   dim with the scene);
@@ -81,6 +82,7 @@ CONDITIONS = {
     "normal": (lambda a: a, lambda m: m, lambda k: True),
     "dim": (lambda a: (a * 0.35).astype(np.uint8), lambda m: m, lambda k: True),
     "dark": (_dark, lambda m: m, lambda k: True),
+    "haze": (lambda a: (a * 0.5 + 110).astype(np.uint8), lambda m: m, lambda k: True),
     "noisy": (lambda a: _noisy(a.astype(np.float32), 6.0), lambda m: m, lambda k: True),
     "dim-noisy": (lambda a: _noisy(a * 0.35, 3.0), lambda m: m, lambda k: True),
     "flicker": (_Flicker(lambda k: 1.0 + 0.15 * np.sin(2.0 * np.pi * k / 25.0)), lambda m: m, lambda k: True),
