@@ -1,8 +1,11 @@
-"""How the default profile holds up on footage unlike its data: DAVIS frames under other conditions.
+"""How the default profile holds up on footage unlike its data: a data set rewritten under other conditions.
 
-Each condition rewrites a DAVIS-layout set (``JPEGImages/480p/<seq>/*.jpg`` with
-``Annotations/480p/<seq>/*.png`` and ``labels.json``) into a temporary folder, frames and masks
-alike, then runs ``motionscope batch ... --masks --workers N`` and ``motionscope eval`` on it:
+Each condition rewrites a set into a temporary folder, frames and ground truth alike, then runs
+``motionscope batch ... --masks --workers N`` and ``motionscope eval`` on it. The set is DAVIS
+(``JPEGImages/480p/<seq>/*.jpg`` or ``Videos/<seq>.mp4``, with ``Annotations/480p/<seq>/*.png`` and
+``labels.json``), or clips with a box per frame (``<clip>/video.mp4`` and ``<clip>/gt.txt``, as
+moving-camera-boxes; re-encoded with OpenCV's mp4v, so "normal" is the figure to compare with; only
+the conditions that leave the geometry alone). The conditions:
 
 - ``normal``: the frames as they are (re-encoded as JPEG quality 92 like the others);
 - ``dim``: every value times 0.35 (an underexposure by 1.5 stops: dusk, indoors);
@@ -77,19 +80,23 @@ class _Flicker:
         return np.clip(a * gain, 0, 255).astype(np.uint8)
 
 
+def _identity(m: np.ndarray) -> np.ndarray:
+    return m
+
+
 #: name -> (frame transform, mask transform, keep frame k?)
 CONDITIONS = {
-    "normal": (lambda a: a, lambda m: m, lambda k: True),
-    "dim": (lambda a: (a * 0.35).astype(np.uint8), lambda m: m, lambda k: True),
-    "dark": (_dark, lambda m: m, lambda k: True),
-    "haze": (lambda a: (a * 0.5 + 110).astype(np.uint8), lambda m: m, lambda k: True),
-    "noisy": (lambda a: _noisy(a.astype(np.float32), 6.0), lambda m: m, lambda k: True),
-    "dim-noisy": (lambda a: _noisy(a * 0.35, 3.0), lambda m: m, lambda k: True),
-    "flicker": (_Flicker(lambda k: 1.0 + 0.15 * np.sin(2.0 * np.pi * k / 25.0)), lambda m: m, lambda k: True),
-    "exposure-steps": (_Flicker(lambda k: 1.0 if (k // 10) % 2 == 0 else 0.8), lambda m: m, lambda k: True),
+    "normal": (lambda a: a, _identity, lambda k: True),
+    "dim": (lambda a: (a * 0.35).astype(np.uint8), _identity, lambda k: True),
+    "dark": (_dark, _identity, lambda k: True),
+    "haze": (lambda a: (a * 0.5 + 110).astype(np.uint8), _identity, lambda k: True),
+    "noisy": (lambda a: _noisy(a.astype(np.float32), 6.0), _identity, lambda k: True),
+    "dim-noisy": (lambda a: _noisy(a * 0.35, 3.0), _identity, lambda k: True),
+    "flicker": (_Flicker(lambda k: 1.0 + 0.15 * np.sin(2.0 * np.pi * k / 25.0)), _identity, lambda k: True),
+    "exposure-steps": (_Flicker(lambda k: 1.0 if (k // 10) % 2 == 0 else 0.8), _identity, lambda k: True),
     "blocky": (
         lambda a: cv2.imdecode(cv2.imencode(".jpg", a, [cv2.IMWRITE_JPEG_QUALITY, 25])[1], cv2.IMREAD_COLOR),
-        lambda m: m,
+        _identity,
         lambda k: True,
     ),
     "flip": (lambda a: a[:, ::-1].copy(), lambda m: m[:, ::-1].copy(), lambda k: True),
@@ -100,7 +107,7 @@ CONDITIONS = {
     ),
     "letterbox": (_letterbox, _letterbox, lambda k: True),
     "pillarbox": (_pillarbox, lambda m: _pillarbox(m, 0), lambda k: True),
-    "half-rate": (lambda a: a, lambda m: m, lambda k: k % 2 == 0),
+    "half-rate": (lambda a: a, _identity, lambda k: k % 2 == 0),
     "360p": (
         lambda a: cv2.resize(a, (640, 360), interpolation=cv2.INTER_AREA),
         lambda m: cv2.resize(m, (640, 360), interpolation=cv2.INTER_NEAREST),
@@ -109,36 +116,90 @@ CONDITIONS = {
 }
 
 
+def _video_frames(path: Path):
+    capture = cv2.VideoCapture(str(path))
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            break
+        yield image
+    capture.release()
+
+
 def write_condition(data: Path, out: Path, name: str) -> None:
-    """``data`` rewritten under condition ``name`` into ``out`` (DAVIS layout, renumbered frames)."""
+    """``data`` rewritten under condition ``name`` into ``out``.
+
+    DAVIS data (JPEG frames under ``JPEGImages/480p`` or mp4 under ``Videos``, masks under
+    ``Annotations/480p``) is written in the JPEG layout with renumbered frames; box data
+    (``<clip>/video.mp4`` and ``<clip>/gt.txt``) as mp4 (OpenCV's mp4v) with its ``gt.txt`` lines,
+    for the conditions that leave the geometry alone.
+    """
     frame_fn, mask_fn, keep = CONDITIONS[name]
-    for seq_dir in sorted((data / "JPEGImages/480p").iterdir()):
-        frames = sorted(seq_dir.glob("*.jpg"))
-        masks = sorted((data / "Annotations/480p" / seq_dir.name).glob("*.png"))
-        (out / "JPEGImages/480p" / seq_dir.name).mkdir(parents=True)
-        (out / "Annotations/480p" / seq_dir.name).mkdir(parents=True)
+    if (data / "JPEGImages/480p").is_dir() or (data / "Videos").is_dir():
+        jpeg = (data / "JPEGImages/480p").is_dir()
+        sequences = (
+            sorted((data / "JPEGImages/480p").iterdir()) if jpeg else sorted((data / "Videos").glob("*.mp4"))
+        )
+        for seq in sequences:
+            seq_name = seq.name if jpeg else seq.stem
+            frames = (cv2.imread(str(f)) for f in sorted(seq.glob("*.jpg"))) if jpeg else _video_frames(seq)
+            masks = sorted((data / "Annotations/480p" / seq_name).glob("*.png"))
+            (out / "JPEGImages/480p" / seq_name).mkdir(parents=True)
+            (out / "Annotations/480p" / seq_name).mkdir(parents=True)
+            if isinstance(frame_fn, _Flicker):
+                frame_fn.k = 0  # each sequence from the same phase
+            j = 0
+            for k, (image, m) in enumerate(zip(frames, masks, strict=False)):
+                if not keep(k):
+                    continue
+                cv2.imwrite(
+                    str(out / "JPEGImages/480p" / seq_name / f"{j:05d}.jpg"),
+                    frame_fn(image),
+                    [cv2.IMWRITE_JPEG_QUALITY, 92],
+                )
+                cv2.imwrite(
+                    str(out / "Annotations/480p" / seq_name / f"{j:05d}.png"), mask_fn(cv2.imread(str(m), 0))
+                )
+                j += 1
+        shutil.copy(data / "labels.json", out / "labels.json")
+        return
+    if mask_fn is not _identity:
+        raise SystemExit(
+            f"condition {name!r} moves the picture: only DAVIS data (masks) can be rewritten with it"
+        )
+    for clip in sorted(d for d in data.iterdir() if (d / "video.mp4").is_file()):
+        (out / clip.name).mkdir(parents=True)
+        fps = cv2.VideoCapture(str(clip / "video.mp4")).get(cv2.CAP_PROP_FPS) or 25.0
+        lines = (clip / "gt.txt").read_text().splitlines()
         if isinstance(frame_fn, _Flicker):
-            frame_fn.k = 0  # each sequence from the same phase
-        j = 0
-        for k, (f, m) in enumerate(zip(frames, masks, strict=False)):
+            frame_fn.k = 0
+        writer, kept = None, []
+        for k, image in enumerate(_video_frames(clip / "video.mp4")):
             if not keep(k):
                 continue
-            image = frame_fn(cv2.imread(str(f)))
-            cv2.imwrite(
-                str(out / "JPEGImages/480p" / seq_dir.name / f"{j:05d}.jpg"),
-                image,
-                [cv2.IMWRITE_JPEG_QUALITY, 92],
-            )
-            cv2.imwrite(
-                str(out / "Annotations/480p" / seq_dir.name / f"{j:05d}.png"), mask_fn(cv2.imread(str(m), 0))
-            )
-            j += 1
-    shutil.copy(data / "labels.json", out / "labels.json")
+            image = frame_fn(image)
+            if writer is None:
+                size = (image.shape[1], image.shape[0])
+                writer = cv2.VideoWriter(
+                    str(out / clip.name / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), fps, size
+                )
+            writer.write(image)
+            if k < len(lines):
+                kept.append(lines[k])
+        if writer is not None:
+            writer.release()
+        (out / clip.name / "gt.txt").write_text("\n".join(kept) + "\n")
+    for f in data.iterdir():
+        if f.is_file():
+            shutil.copy(f, out / f.name)
 
 
 def run_condition(root: Path, run: Path, workers: int, extra: list[str]) -> str:
     """Batch and eval on ``root``; the eval's ``overall`` line."""
-    inputs = [str(p) for p in sorted((root / "JPEGImages/480p").iterdir())]
+    if (root / "JPEGImages/480p").is_dir():
+        inputs = [str(p) for p in sorted((root / "JPEGImages/480p").iterdir())]
+    else:
+        inputs = [str(p) for p in sorted(root.glob("*/video.mp4"))]
     cli = [sys.executable, "-m", "motionscope.cli.main"]
     subprocess.run(
         [*cli, "batch", *inputs, "--out", str(run), "--masks", "--workers", str(workers), "--quiet", *extra],
@@ -169,7 +230,7 @@ def main() -> None:
             f"{'condition':10s} frames J TP FP FN recall precision F1 class   (batch options: {' '.join(extra) or 'none'})"
         )
         for name in names:
-            root, run = base / name, base / f"{name}-run"
+            root, run = base / f"{Path(args.data).name}-{name}", base / f"{Path(args.data).name}-{name}-run"
             if not root.exists():
                 write_condition(Path(args.data), root, name)
             shutil.rmtree(run, ignore_errors=True)
