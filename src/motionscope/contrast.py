@@ -221,8 +221,9 @@ class ExposureLift:
     Parameters
     ----------
     floor : float
-        Gray level the brightest pixels are lifted to; 0 turns the lift off. 160 is the dimmest
-        exposure of the footage the default profile was tuned on (night and forest drone clips).
+        Gray level the brightest pixels are lifted to; 0 turns the lift off. 160 is below every
+        DAVIS frame and all but two of the drone and handheld clips the default profile was
+        developed on (a night and a forest clip, at 127-151).
     smoothing : float
         Weight of the current frame's gain, 0-1 (1 = no smoothing).
     max_gain : float
