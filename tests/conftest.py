@@ -30,6 +30,18 @@ def require_data(*parts: str) -> Path:
     return path
 
 
+def davis_frames(sequence: str, n: int) -> tuple[list[np.ndarray], list[tuple[int, int, int, int]]]:
+    """The first ``n`` frames of a davis2016-train sequence and the box of each frame's mask (x2/y2
+    exclusive), or skip the test when the data is absent."""
+    root = require_data("davis2016-train")
+    frames = [cv2.imread(str(p)) for p in sorted((root / "JPEGImages/480p" / sequence).glob("*.jpg"))[:n]]
+    boxes = []
+    for p in sorted((root / "Annotations/480p" / sequence).glob("*.png"))[:n]:
+        ys, xs = np.nonzero(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE))
+        boxes.append((int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1))
+    return frames, boxes
+
+
 class DifferenceDetector:
     """A tiny detector for pipeline tests: boxes around pixels that changed between the two frames."""
 

@@ -7,7 +7,6 @@ noise, texture and overlay limits the profile was tuned with stop holding.
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 import pytest
 
@@ -15,17 +14,7 @@ import motionscope as ms
 from motionscope.engine import EngineSettings
 from motionscope.errors import OptionError
 from motionscope.motion.tracking import box_iou
-from tests.conftest import require_data
-
-
-def _davis_frames(sequence: str, n: int) -> tuple[list[np.ndarray], list[tuple[int, int, int, int]]]:
-    root = require_data("davis2016-train")
-    frames = [cv2.imread(str(p)) for p in sorted((root / "JPEGImages/480p" / sequence).glob("*.jpg"))[:n]]
-    boxes = []
-    for p in sorted((root / "Annotations/480p" / sequence).glob("*.png"))[:n]:
-        ys, xs = np.nonzero(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE))
-        boxes.append((xs.min(), ys.min(), xs.max() + 1, ys.max() + 1))
-    return frames, boxes
+from tests.conftest import davis_frames
 
 
 def _hits(results, boxes) -> int:
@@ -37,7 +26,7 @@ def _hits(results, boxes) -> int:
 
 
 def test_an_underexposed_clip_is_found_as_when_exposed_normally():
-    frames, boxes = _davis_frames("paragliding", 30)
+    frames, boxes = davis_frames("paragliding", 30)
     dim = [(f * 0.35).astype(np.uint8) for f in frames]
     normal = _hits(ms.detect(frames), boxes)
     without = _hits(ms.detect(dim, exposure_floor=0), boxes)
@@ -47,7 +36,7 @@ def test_an_underexposed_clip_is_found_as_when_exposed_normally():
 
 
 def test_footage_exposed_as_usual_is_left_exactly_as_it_is():
-    frames, _ = _davis_frames("paragliding", 12)  # its brightest pixels are near 200 (floor 160)
+    frames, _ = davis_frames("paragliding", 12)  # its brightest pixels are near 200 (floor 160)
 
     def records(floor):
         return [

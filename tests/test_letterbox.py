@@ -10,6 +10,7 @@ import motionscope as ms
 from motionscope.letterbox import ActivePicture, find_bars
 from motionscope.motion.tracking import box_iou
 from motionscope.synthetic import make_sequence
+from tests.conftest import davis_frames
 
 
 def _picture(h: int = 120, w: int = 160, seed: int = 0) -> np.ndarray:
@@ -101,9 +102,7 @@ def test_content_appearing_in_the_bars_restarts_the_profile_on_the_whole_frame_w
 
 
 def test_a_letterboxed_davis_clip_has_no_boxes_on_the_bars_edges():
-    from tests.test_exposure import _davis_frames
-
-    frames, boxes = _davis_frames("tennis", 30)
+    frames, boxes = davis_frames("tennis", 30)
     framed = [_bars(f, 80, 80, 0, 0) for f in frames]
     truth = np.array([(x1, y1 + 80, x2, y2 + 80) for x1, y1, x2, y2 in boxes], float)
 
