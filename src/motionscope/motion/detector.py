@@ -64,7 +64,6 @@ from ..detector import DetectorOutput, FrameInput, MotionField
 from ..results import CameraMotion, Detection
 from .camera import HOMOGRAPHY_METHODS, CameraFit, scale_transform, summarise_transform
 from .flow import DIS_PRESETS
-from .image_fixed import scene_shift
 from .regions import Region, fit_boxes_to_mask
 from .settings import (
     GROUPS,
@@ -83,8 +82,8 @@ from .steps import (
     SequenceState,
     WorkingFrames,
     accumulate_evidence,
+    find_fixed_pixels,
     find_regions,
-    fixed_and_uncovered,
     forget_old,
     history_length,
     prepare_frames,
@@ -189,18 +188,7 @@ class DefaultDetector:
 
         motion = self.motion.estimate(frames, state, s.motion, timings)  # times flow, camera
         t1 = time.perf_counter()
-        fixed = None
-        if s.evidence.fixed_frames > 0:
-            state.fixed_mask = state.image_fixed.update(
-                frames.gray, frames.reference_gray, motion.short.reference
-            )
-            if s.evidence.fixed_fine:
-                fit = motion.short.fit
-                shift = scene_shift(fit.transform, frames.size, frames.scale) if fit.reliable else (0.0, 0.0)
-                fine = state.fine_fixed.update(current.gray, shift, frames.size)
-                if fine is not None:
-                    state.fixed_mask = state.fixed_mask | fine
-            fixed = fixed_and_uncovered(state.fixed_mask, motion)
+        fixed = find_fixed_pixels(motion, frames, current.gray, state, s.evidence)
         evidence = accumulate_evidence(motion, frames, s.evidence, state.evidence, timings, fixed)
         found = find_regions(evidence, frames, s.regions)
         state.last_mask = found.mask  # left out of the next frame's camera fit

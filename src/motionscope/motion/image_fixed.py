@@ -50,6 +50,12 @@ def fixed_from_counts(
     return fixed
 
 
+def _half(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``image`` at ``size`` (w, h), half its own, by 2x2 means (an odd last row or column dropped)."""
+    w, h = size
+    return cv2.resize(image[: 2 * h, : 2 * w], size, interpolation=cv2.INTER_AREA)
+
+
 class ImageFixedPixels:
     """The pixels that stay put in the image while the camera moves (see the module docstring).
 
@@ -135,14 +141,10 @@ class ImageFixedPixels:
             self._mask, self._pairs = None, 0
         assert self._unchanged is not None
         if camera_reference is not reference:
-
-            def half(image: np.ndarray) -> np.ndarray:
-                return cv2.resize(image[: 2 * hh, : 2 * hw], (hw, hh), interpolation=cv2.INTER_AREA)
-
             k = (self.window // 2 + 1, self.window // 2 + 1)
-            now = half(current)
-            by_camera = cv2.boxFilter(cv2.absdiff(now, half(camera_reference)), -1, k)
-            unwarped = cv2.boxFilter(cv2.absdiff(now, half(reference)), -1, k)
+            now = _half(current, (hw, hh))
+            by_camera = cv2.boxFilter(cv2.absdiff(now, _half(camera_reference, (hw, hh))), -1, k)
+            unwarped = cv2.boxFilter(cv2.absdiff(now, _half(reference, (hw, hh))), -1, k)
             # Tested where either explanation fails (the camera's: the scene moved past; standing
             # still: the pixel changed); unchanged where standing still explains it, twice as well.
             still = cv2.compare(unwarped, self.noise, cv2.CMP_LE)

@@ -7,7 +7,7 @@ step                        in                                     out
 ==========================  =====================================  ==========================
 :func:`prepare_frames`      two :class:`FrameInput`                :class:`WorkingFrames`
 :class:`MotionEstimator`    :class:`WorkingFrames`                 :class:`FrameMotion`
-:class:`ImageFixedPixels`   :class:`WorkingFrames`, the prewarp    mask fixed to the image
+:func:`find_fixed_pixels`   :class:`FrameMotion`, the frame        mask fixed to the image
 :func:`accumulate_evidence` :class:`FrameMotion`                   :class:`Evidence`
 :func:`find_regions`        :class:`Evidence`                      :class:`FoundRegions`
 :func:`refine_mask`         :class:`FoundRegions`                  :class:`MaskScore`
@@ -50,7 +50,7 @@ from .evidence import (
     texture_confidence,
 )
 from .flow import DenseFlow, FlowEngine, flow_consistency
-from .image_fixed import FineFixedPixels, ImageFixedPixels
+from .image_fixed import FineFixedPixels, ImageFixedPixels, scene_shift
 from .regions import Region, core_region, extract_regions, tighten_region
 from .settings import (
     EvidenceSettings,
@@ -600,6 +600,31 @@ def baseline_probability(
         # unseen pixels, ~4x faster than a boolean-mask assignment.
         np.multiply(probability, baseline.seen, out=probability)
     return probability, length, consistency
+
+
+def find_fixed_pixels(
+    motion: FrameMotion,
+    frames: WorkingFrames,
+    gray: np.ndarray,
+    state: SequenceState,
+    settings: EvidenceSettings,
+) -> np.ndarray | None:
+    """This frame's pixels fixed to the image, with the strip the camera brought out from under them.
+
+    Counts the frame pair into ``state.image_fixed`` (working size) and, with ``fixed_fine``, the
+    frame's own ``gray`` into ``state.fine_fixed``; ``state.fixed_mask`` (left out of the next camera
+    fit) is their union. None when nothing is fixed or ``fixed_frames`` is 0.
+    """
+    if settings.fixed_frames <= 0:
+        return None
+    state.fixed_mask = state.image_fixed.update(frames.gray, frames.reference_gray, motion.short.reference)
+    if settings.fixed_fine:
+        fit = motion.short.fit
+        shift = scene_shift(fit.transform, frames.size, frames.scale) if fit.reliable else (0.0, 0.0)
+        fine = state.fine_fixed.update(gray, shift, frames.size)
+        if fine is not None:
+            state.fixed_mask = state.fixed_mask | fine
+    return fixed_and_uncovered(state.fixed_mask, motion)
 
 
 def fixed_and_uncovered(fixed: np.ndarray, motion: FrameMotion) -> np.ndarray | None:
