@@ -47,6 +47,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from motionscope.sources import open_source
+
 
 def _dark(a: np.ndarray) -> np.ndarray:
     return (255.0 * (a / 255.0) ** 2.2 * 0.6).astype(np.uint8)
@@ -116,16 +118,6 @@ CONDITIONS = {
 }
 
 
-def _video_frames(path: Path):
-    capture = cv2.VideoCapture(str(path))
-    while True:
-        ok, image = capture.read()
-        if not ok:
-            break
-        yield image
-    capture.release()
-
-
 def write_condition(data: Path, out: Path, name: str) -> None:
     """``data`` rewritten under condition ``name`` into ``out``.
 
@@ -142,7 +134,7 @@ def write_condition(data: Path, out: Path, name: str) -> None:
         )
         for seq in sequences:
             seq_name = seq.name if jpeg else seq.stem
-            frames = (cv2.imread(str(f)) for f in sorted(seq.glob("*.jpg"))) if jpeg else _video_frames(seq)
+            frames = (frame.image for frame in open_source(seq))
             masks = sorted((data / "Annotations/480p" / seq_name).glob("*.png"))
             (out / "JPEGImages/480p" / seq_name).mkdir(parents=True)
             (out / "Annotations/480p" / seq_name).mkdir(parents=True)
@@ -174,7 +166,7 @@ def write_condition(data: Path, out: Path, name: str) -> None:
         if isinstance(frame_fn, _Flicker):
             frame_fn.k = 0
         writer, kept = None, []
-        for k, image in enumerate(_video_frames(clip / "video.mp4")):
+        for k, image in enumerate(frame.image for frame in open_source(clip / "video.mp4")):
             if not keep(k):
                 continue
             image = frame_fn(image)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from motionscope.detector import DetectorOutput
+from motionscope.evaluate.metrics import mask_bbox
 from motionscope.results import CameraMotion, Detection
 from motionscope.synthetic import make_sequence, write_video
 
@@ -35,10 +36,8 @@ def davis_frames(sequence: str, n: int) -> tuple[list[np.ndarray], list[tuple[in
     exclusive), or skip the test when the data is absent."""
     root = require_data("davis2016-train")
     frames = [cv2.imread(str(p)) for p in sorted((root / "JPEGImages/480p" / sequence).glob("*.jpg"))[:n]]
-    boxes = []
-    for p in sorted((root / "Annotations/480p" / sequence).glob("*.png"))[:n]:
-        ys, xs = np.nonzero(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE))
-        boxes.append((int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1))
+    masks = sorted((root / "Annotations/480p" / sequence).glob("*.png"))[:n]
+    boxes = [tuple(int(v) for v in mask_bbox(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE))) for p in masks]
     return frames, boxes
 
 
