@@ -493,11 +493,9 @@ def _picture_to_frame(result: FrameResult, offset: tuple[int, int], size: tuple[
     """A result on the active picture, at ``offset`` (x, y) in a frame of ``size`` (w, h), on the frame."""
     dx, dy = offset
     w, h = size
-    shift = np.array([[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]])
     camera = result.camera
     if camera is not None:
-        t = shift @ np.asarray(camera.transform, float) @ np.linalg.inv(shift)
-        camera = CameraMotion(**{**asdict(camera), "transform": t.tolist()})
+        camera = _camera_in(camera, np.array([[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]]))
     mask = None
     if result.mask is not None:
         mask = np.zeros((h, w), result.mask.dtype)
@@ -527,8 +525,12 @@ def _camera_to_source(camera: CameraMotion, sx: float, sy: float) -> CameraMotio
     """Express a processing-size camera motion in source pixels (T_src = S T_proc S^-1)."""
     if sx == 1.0 and sy == 1.0:
         return camera
-    s = np.diag([sx, sy, 1.0])
-    t = s @ np.asarray(camera.transform, float) @ np.linalg.inv(s)
-    scaled = CameraMotion(**{**asdict(camera), "transform": t.tolist()})
+    scaled = _camera_in(camera, np.diag([sx, sy, 1.0]))
     scaled.shift = camera.shift * (sx + sy) / 2
     return scaled
+
+
+def _camera_in(camera: CameraMotion, change: np.ndarray) -> CameraMotion:
+    """``camera`` in other pixel coordinates ``p' = change p`` (T' = change T change^-1)."""
+    t = change @ np.asarray(camera.transform, float) @ np.linalg.inv(change)
+    return CameraMotion(**{**asdict(camera), "transform": t.tolist()})
