@@ -261,6 +261,17 @@ def test_the_learned_extent_is_a_box_of_a_moving_class_that_holds_the_motion_box
     assert learned_extent(flank, [rider, rhino, far]) == pytest.approx(rhino.box)
 
 
+def test_a_looser_box_around_the_object_is_not_its_extent():
+    # davis2016-train rollerblade at 12 fps, frame 9: the skater's motion box, FastestDet's box of
+    # her (IoU 0.53, holds 0.76 of the motion box) and a weaker, 2.3x wider person box around both.
+    motion = (333, 13, 473, 253)
+    skater = LearnedBox((366, 9, 517, 279), "person", "person", 0.69)
+    duplicate = LearnedBox((236, 11, 585, 301), "person", "person", 0.44)
+    assert learned_extent(motion, [duplicate]) == pytest.approx(duplicate.box)  # alone, it holds the box
+    assert learned_extent(motion, [skater, duplicate]) is None  # the object's own box does not
+    assert learned_extent((370, 20, 500, 260), [skater, duplicate]) == pytest.approx(skater.box)
+
+
 def test_a_tracks_extent_is_carried_between_looks_with_its_motion_box():
     schedule = TrackObjectEvidence(every_n_frames=8, min_gap=4, extend=(0.3, 0.85, 0.4))
     flank = Detection(box=(110, 95, 210, 170), track_id=1)

@@ -367,11 +367,13 @@ def learned_extent(
 
     Motion evidence covers only the part of an object that moves against the camera model clearly
     enough: the textured flank of a slowly walking rhino or bear, a child's legs on a swing, not the
-    smooth back or the head held still. The detector sees the whole object. A learned box of a moving
-    class (score at least ``min_score``) that agrees with the motion box (IoU at least ``agree_iou``)
-    and holds it (at least ``inside`` of the motion box lies in it) is that object's extent; the one
-    agreeing best is returned, None where none does. (A learned box inside the motion box is not an
-    extent: it is more often a part, a rider or a torso, than the object.)
+    smooth back or the head held still. The detector sees the whole object. The learned box of a
+    moving class (score at least ``min_score``) that agrees best with the motion box (the highest IoU,
+    at least ``agree_iou``) is the object the motion found; where it holds the motion box (at least
+    ``inside`` of the motion box lies in it) it is that object's extent, else there is none. (A
+    learned box inside the motion box is not an extent: it is more often a part, a rider or a torso,
+    than the object. Nor is a looser box around the best one: the detector's duplicates that its
+    suppression let through, a skater's box 2.3x as wide as her own, are not the object.)
 
     Parameters
     ----------
@@ -390,9 +392,11 @@ def learned_extent(
         if lb.label not in MOVING_LABELS or lb.score < min_score:
             continue
         iou, _ = iou_and_inside(lb.box, box)
-        if iou >= best_iou and iou_and_inside(box, lb.box)[1] >= inside:
-            best, best_iou = tuple(float(v) for v in lb.box), iou
-    return best
+        if iou >= best_iou:
+            best, best_iou = lb.box, iou
+    if best is None or iou_and_inside(box, best)[1] < inside:
+        return None
+    return tuple(float(v) for v in best)
 
 
 def object_crop(
