@@ -25,6 +25,11 @@ the conditions that leave the geometry alone). The conditions:
 - ``letterbox``: black bars of 80 px above and below (854x640: a wide film shown in a taller frame);
 - ``pillarbox``: bars of gray level 16 (video black) 160 px wide left and right (1174x480);
 - ``half-rate``: every second frame (12 fps instead of 24-25, or ``--step 2``);
+- ``dropped-frames``: one frame in ten left out (frames 3, 13, 23, ...: a stream or recorder that
+  drops frames, so the camera moves twice as far between some pairs);
+- ``shake``: zoomed in 6 % and jittered by up to 8 px and 0.4 degrees, new every frame (a hand-held
+  camera's shake on top of its own motion);
+- ``zoom``: zooming in about the centre by 0.6 % a frame;
 - ``360p``: scaled to 640x360.
 
     python scripts/conditions_check.py [--data ../shared/data/davis2016-train] [--conditions dim,dark]
@@ -86,6 +91,49 @@ def _identity(m: np.ndarray) -> np.ndarray:
     return m
 
 
+class _CameraMotion:
+    """Frame k (and its mask) warped by the affine ``matrix(k, w, h)``: motion the camera adds.
+
+    ``frame`` and ``mask`` are the condition's two transforms; the mask of frame k is warped by the
+    matrix its frame was, and each sequence starts again at k = 0 (``reset``).
+    """
+
+    def __init__(self, matrix) -> None:
+        self.matrix = matrix
+        self.reset()
+
+    def reset(self) -> None:
+        self.k, self.last = 0, None
+
+    def frame(self, a: np.ndarray) -> np.ndarray:
+        h, w = a.shape[:2]
+        self.last = self.matrix(self.k, w, h)
+        self.k += 1
+        return cv2.warpAffine(a, self.last, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+
+    def mask(self, m: np.ndarray) -> np.ndarray:
+        h, w = m.shape[:2]
+        return cv2.warpAffine(m, self.last, (w, h), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
+
+
+def _shake_matrix(k: int, w: int, h: int) -> np.ndarray:
+    """Zoomed in 6 % (no border shows) and jittered: up to 8 px and 0.4 degrees, new every frame."""
+    rng = np.random.default_rng(1000 + k)
+    angle = rng.uniform(-0.4, 0.4)
+    matrix = cv2.getRotationMatrix2D((w / 2, h / 2), angle, 1.06)
+    matrix[:, 2] += rng.uniform(-8.0, 8.0, 2)
+    return matrix
+
+
+def _zoom_matrix(k: int, w: int, h: int) -> np.ndarray:
+    """Zooming in about the centre by 0.6 % a frame (1.5x after 70 frames)."""
+    return cv2.getRotationMatrix2D((w / 2, h / 2), 0.0, 1.006**k)
+
+
+_SHAKE = _CameraMotion(_shake_matrix)
+_ZOOM = _CameraMotion(_zoom_matrix)
+
+
 #: name -> (frame transform, mask transform, keep frame k?)
 CONDITIONS = {
     "normal": (lambda a: a, _identity, lambda k: True),
@@ -110,6 +158,9 @@ CONDITIONS = {
     "letterbox": (_letterbox, _letterbox, lambda k: True),
     "pillarbox": (_pillarbox, lambda m: _pillarbox(m, 0), lambda k: True),
     "half-rate": (lambda a: a, _identity, lambda k: k % 2 == 0),
+    "dropped-frames": (lambda a: a, _identity, lambda k: (7 * k) % 10 != 3),
+    "shake": (_SHAKE.frame, _SHAKE.mask, lambda k: True),
+    "zoom": (_ZOOM.frame, _ZOOM.mask, lambda k: True),
     "360p": (
         lambda a: cv2.resize(a, (640, 360), interpolation=cv2.INTER_AREA),
         lambda m: cv2.resize(m, (640, 360), interpolation=cv2.INTER_NEAREST),
@@ -140,6 +191,8 @@ def write_condition(data: Path, out: Path, name: str) -> None:
             (out / "Annotations/480p" / seq_name).mkdir(parents=True)
             if isinstance(frame_fn, _Flicker):
                 frame_fn.k = 0  # each sequence from the same phase
+            for motion in (_SHAKE, _ZOOM):
+                motion.reset()
             j = 0
             for k, (image, m) in enumerate(zip(frames, masks, strict=False)):
                 if not keep(k):
