@@ -27,8 +27,10 @@ the conditions that leave the geometry alone). The conditions:
 - ``half-rate``: every second frame (12 fps instead of 24-25, or ``--step 2``);
 - ``dropped-frames``: one frame in ten left out (frames 3, 13, 23, ...: a stream or recorder that
   drops frames, so the camera moves twice as far between some pairs);
-- ``shake``: zoomed in 6 % and jittered by up to 8 px and 0.4 degrees, new every frame (a hand-held
-  camera's shake on top of its own motion);
+- ``shake``: zoomed in 6 % and shaken as a hand holds a camera (a 2 Hz sway of 6 px and a 5 Hz
+  tremor of 3 px each way, a roll of 0.3 degrees at 3 Hz), on top of the camera's own motion;
+- ``jitter``: zoomed in 6 % and jittered by up to 8 px and 0.4 degrees, new every frame (a worst
+  case: a shake faster than the frame rate, which no prediction of the camera's motion follows);
 - ``zoom``: zooming in about the centre by 0.6 % a frame;
 - ``360p``: scaled to 640x360.
 
@@ -117,11 +119,13 @@ class _CameraMotion:
 
 
 def _shake_matrix(k: int, w: int, h: int) -> np.ndarray:
-    """Zoomed in 6 % (no border shows) and jittered: up to 8 px and 0.4 degrees, new every frame."""
-    rng = np.random.default_rng(1000 + k)
-    angle = rng.uniform(-0.4, 0.4)
-    matrix = cv2.getRotationMatrix2D((w / 2, h / 2), angle, 1.06)
-    matrix[:, 2] += rng.uniform(-8.0, 8.0, 2)
+    """Zoomed in 6 % (no border shows) and shaken as a hand holds a camera: a 2 Hz sway of 6 px and a
+    5 Hz tremor of 3 px each way, and a roll of 0.3 degrees at 3 Hz (at 25 fps)."""
+    phase = 2.0 * np.pi * k / 25.0
+    dx = 6.0 * np.sin(2.0 * phase) + 3.0 * np.sin(5.0 * phase + 1.0)
+    dy = 6.0 * np.sin(2.0 * phase + 2.0) + 3.0 * np.sin(5.0 * phase + 4.0)
+    matrix = cv2.getRotationMatrix2D((w / 2, h / 2), 0.3 * np.sin(3.0 * phase), 1.06)
+    matrix[:, 2] += (dx, dy)
     return matrix
 
 
@@ -130,7 +134,16 @@ def _zoom_matrix(k: int, w: int, h: int) -> np.ndarray:
     return cv2.getRotationMatrix2D((w / 2, h / 2), 0.0, 1.006**k)
 
 
+def _jitter_matrix(k: int, w: int, h: int) -> np.ndarray:
+    """Zoomed in 6 % and jittered: up to 8 px and 0.4 degrees, new every frame."""
+    rng = np.random.default_rng(1000 + k)
+    matrix = cv2.getRotationMatrix2D((w / 2, h / 2), rng.uniform(-0.4, 0.4), 1.06)
+    matrix[:, 2] += rng.uniform(-8.0, 8.0, 2)
+    return matrix
+
+
 _SHAKE = _CameraMotion(_shake_matrix)
+_JITTER = _CameraMotion(_jitter_matrix)
 _ZOOM = _CameraMotion(_zoom_matrix)
 
 
@@ -160,6 +173,7 @@ CONDITIONS = {
     "half-rate": (lambda a: a, _identity, lambda k: k % 2 == 0),
     "dropped-frames": (lambda a: a, _identity, lambda k: (7 * k) % 10 != 3),
     "shake": (_SHAKE.frame, _SHAKE.mask, lambda k: True),
+    "jitter": (_JITTER.frame, _JITTER.mask, lambda k: True),
     "zoom": (_ZOOM.frame, _ZOOM.mask, lambda k: True),
     "360p": (
         lambda a: cv2.resize(a, (640, 360), interpolation=cv2.INTER_AREA),
@@ -191,7 +205,7 @@ def write_condition(data: Path, out: Path, name: str) -> None:
             (out / "Annotations/480p" / seq_name).mkdir(parents=True)
             if isinstance(frame_fn, _Flicker):
                 frame_fn.k = 0  # each sequence from the same phase
-            for motion in (_SHAKE, _ZOOM):
+            for motion in (_SHAKE, _JITTER, _ZOOM):
                 motion.reset()
             j = 0
             for k, (image, m) in enumerate(zip(frames, masks, strict=False)):
