@@ -25,7 +25,7 @@ the conditions that leave the geometry alone). The conditions:
 - ``letterbox``: black bars of 80 px above and below (854x640: a wide film shown in a taller frame);
 - ``pillarbox``: bars of gray level 16 (video black) 160 px wide left and right (1174x480);
 - ``half-rate``: every second frame (12 fps instead of 24-25, or ``--step 2``);
-- ``dropped-frames``: one frame in ten left out (frames 3, 13, 23, ...: a stream or recorder that
+- ``dropped-frames``: one frame in ten left out (frames 9, 19, 29, ...: a stream or recorder that
   drops frames, so the camera moves twice as far between some pairs);
 - ``shake``: zoomed in 6 % and shaken as a hand holds a camera (a 2 Hz sway of 6 px and a 5 Hz
   tremor of 3 px each way, a roll of 0.3 degrees at 3 Hz), on top of the camera's own motion;
@@ -171,7 +171,7 @@ CONDITIONS = {
     "letterbox": (_letterbox, _letterbox, lambda k: True),
     "pillarbox": (_pillarbox, lambda m: _pillarbox(m, 0), lambda k: True),
     "half-rate": (lambda a: a, _identity, lambda k: k % 2 == 0),
-    "dropped-frames": (lambda a: a, _identity, lambda k: (7 * k) % 10 != 3),
+    "dropped-frames": (lambda a: a, _identity, lambda k: k % 10 != 9),
     "shake": (_SHAKE.frame, _SHAKE.mask, lambda k: True),
     "jitter": (_JITTER.frame, _JITTER.mask, lambda k: True),
     "zoom": (_ZOOM.frame, _ZOOM.mask, lambda k: True),

@@ -1,0 +1,73 @@
+"""scripts/conditions_check.py: the conditions move a frame's ground truth with the frame."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "conditions_check.py"
+
+
+@pytest.fixture(scope="module")
+def conditions():
+    spec = importlib.util.spec_from_file_location("conditions_check", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _bright_box(image: np.ndarray) -> tuple[int, int, int, int]:
+    gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    ys, xs = np.nonzero(gray > 127)
+    return int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())
+
+
+def _davis_like(root: Path, n: int) -> None:
+    """``n`` frames of a white square moving right on a textured gray ground, with its masks."""
+    rng = np.random.default_rng(0)
+    (root / "JPEGImages/480p/square").mkdir(parents=True)
+    (root / "Annotations/480p/square").mkdir(parents=True)
+    for k in range(n):
+        frame = rng.integers(20, 90, (240, 320, 3)).astype(np.uint8)
+        mask = np.zeros((240, 320), np.uint8)
+        x = 100 + 5 * k
+        frame[100:150, x : x + 50] = 255
+        mask[100:150, x : x + 50] = 255
+        cv2.imwrite(str(root / f"JPEGImages/480p/square/{k:05d}.jpg"), frame, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        cv2.imwrite(str(root / f"Annotations/480p/square/{k:05d}.png"), mask)
+    (root / "labels.json").write_text(json.dumps({"square": {"label": "other"}}))
+
+
+@pytest.mark.parametrize("name", ["shake", "jitter", "zoom"])
+def test_a_camera_condition_moves_each_mask_as_its_frame(conditions, tmp_path, name):
+    _davis_like(tmp_path / "in", 12)
+    conditions.write_condition(tmp_path / "in", tmp_path / "out", name)
+    frames = sorted((tmp_path / "out/JPEGImages/480p/square").glob("*.jpg"))
+    masks = sorted((tmp_path / "out/Annotations/480p/square").glob("*.png"))
+    assert len(frames) == len(masks) == 12
+    shifts = []
+    for k, (f, m) in enumerate(zip(frames, masks, strict=True)):
+        frame_box = _bright_box(cv2.imread(str(f)))
+        mask_box = _bright_box(cv2.imread(str(m), cv2.IMREAD_GRAYSCALE))
+        assert np.abs(np.subtract(frame_box, mask_box)).max() <= 2, f"frame {k}: {frame_box} vs {mask_box}"
+        drawn = (100 + 5 * k, 100, 149 + 5 * k, 149)
+        shifts.append(tuple(np.subtract(frame_box, drawn)))
+    # The camera moved or scaled the picture (the square is not as it was drawn), not by one offset.
+    assert len(set(shifts)) > 3
+
+
+def test_dropped_frames_leave_out_one_frame_in_ten(conditions, tmp_path):
+    _davis_like(tmp_path / "in", 20)
+    conditions.write_condition(tmp_path / "in", tmp_path / "out", "dropped-frames")
+    masks = sorted((tmp_path / "out/Annotations/480p/square").glob("*.png"))
+    assert len(masks) == 18
+    # Frames 9 and 19 are gone: the square jumps 10 px where frame 9 was left out, 5 px elsewhere.
+    lefts = [_bright_box(cv2.imread(str(m), cv2.IMREAD_GRAYSCALE))[0] for m in masks]
+    steps = np.diff(lefts)
+    assert list(np.flatnonzero(steps == 10)) == [8]
+    assert (np.delete(steps, 8) == 5).all()
