@@ -15,6 +15,7 @@ from motionscope.recognition.cases import (
     detection_features,
     evaluate_cases,
     load_case_base,
+    motion_along_length,
     parse_case_base,
 )
 from motionscope.recognition.scene import CLASS_IDS
@@ -118,6 +119,42 @@ def test_a_tall_box_the_detector_calls_a_vehicle_is_a_car_seen_from_above(case_b
     # The detector sees a person on the "vehicle" too (a surfer on a board): not a vehicle.
     surfer = decide({"person": 0.3, "vehicle": 0.5, "animal": 0.0, "other": 0.0})
     assert surfer.label == "person"
+
+
+def test_motion_along_length_compares_the_own_motion_with_the_longer_side():
+    diag = float(np.hypot(W, H))
+    tall = Detection(box=(180, 120, 205, 160), motion=(0.4, -6.0))  # 25 x 40 moving up its length
+    assert motion_along_length(tall, diag) == pytest.approx(6.0 / np.hypot(0.4, 6.0))
+    walker = Detection(box=(180, 120, 205, 160), motion=(5.0, 0.5))  # the same box moving sideways
+    assert motion_along_length(walker, diag) == pytest.approx(0.5 / np.hypot(5.0, 0.5))
+    wide = Detection(box=(100, 170, 260, 230), motion=(-8.0, 0.0))  # a car seen from the side
+    assert motion_along_length(wide, diag) == pytest.approx(1.0)
+    assert motion_along_length(Detection(box=(0, 0, 30, 33), motion=(5.0, 0.0)), diag) is None  # squarish
+    assert motion_along_length(Detection(box=(180, 120, 205, 160), motion=(0.2, 0.2)), diag) is None  # still
+    assert "motion_along" not in detection_features(Detection(box=(180, 120, 205, 160)), (W, H))
+
+
+def test_a_tall_box_moving_along_its_length_is_a_car_seen_from_above(case_base):
+    # uav-car14: a drone follows a car up a road; its box is taller than wide, as a standing person's,
+    # but the car moves along its length and a person walks across it.
+    top_down = _scene(top="building", middle="building", bottom="building")
+
+    def decide(motion):
+        det = Detection(box=(180, 120, 205, 160), motion=motion)
+        f = detection_features(det, (W, H), CameraMotion(shift=2.0), None, top_down, "outdoor")
+        f["track_aspect"] = 1.6
+        return evaluate_cases(case_base, f)
+
+    car = decide((0.3, -6.0))
+    assert car.label == "vehicle" and "along-its-length" in car.why
+    assert not any(name in ("tall-narrow-shape", "tall-over-track") for name, _, _ in car.fired)
+    walker = decide((6.0, 0.3))
+    assert walker.label == "person" and "tall-over-track" in walker.why
+    # Among greenery the animal cases outweigh it: a deer walking along its length is no car.
+    deer = Detection(box=(120, 150, 220, 220), motion=(-2.0, 0.1))  # 100 x 70
+    decision, f = _decide(case_base, deer, _scene(top="tree", middle="grass", bottom="grass"))
+    assert f["motion_along"] > 0.9 and "along-its-length" in [name for name, _, _ in decision.fired]
+    assert decision.label == "animal"
 
 
 def test_label_scores_are_normalised(case_base):

@@ -328,11 +328,32 @@ def detection_features(
     if scene_map is not None:
         mh, mw = scene_map.shape[:2]
         f.update(context_features(scene_map, detection.box, (mw / max(width, 1), mh / max(height, 1))))
+    along = motion_along_length(detection, diag)
+    if along is not None:
+        f["motion_along"] = along
     if track_aspect is not None:
         f["track_aspect"] = float(track_aspect)
     for label, score in (learned or {}).items():
         f[f"learned_{label}"] = float(score)
     return f
+
+
+def motion_along_length(
+    detection: Detection, diag: float, min_speed_pct: float = 0.1, min_elongation: float = 1.3
+) -> float | None:
+    """How far a detection moves along its box's longer side: ``|cos|`` of the angle between them.
+
+    A car or an animal moves along its length, whatever the view (a car seen from a drone is a tall
+    box moving up the image); an upright person walks across it (a tall box moving sideways). Only
+    for a box at least ``min_elongation`` times as long as it is wide whose own motion is at least
+    ``min_speed_pct`` % of the frame diagonal per frame (else None: no direction to compare).
+    """
+    w, h = max(detection.width, 1e-6), max(detection.height, 1e-6)
+    mx, my = detection.motion
+    speed = math.hypot(mx, my)
+    if max(w, h) < min_elongation * min(w, h) or 100.0 * speed < min_speed_pct * diag:
+        return None
+    return abs(my if h > w else mx) / speed
 
 
 class _TrackWindows:
