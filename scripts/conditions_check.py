@@ -32,6 +32,11 @@ the conditions that leave the geometry alone). The conditions:
 - ``jitter``: zoomed in 6 % and jittered by up to 8 px and 0.4 degrees, new every frame (a worst
   case: a shake faster than the frame rate, which no prediction of the camera's motion follows);
 - ``zoom``: zooming in about the centre by 0.6 % a frame;
+- ``tripod``: the camera's motion taken out, as seen from a camera that stands still: each sequence
+  in segments of 25 frames, warped into the segment's first view and cropped to what every frame of
+  it covers (:func:`write_tripod`; only DAVIS data: the camera is fitted off the masks);
+- ``segments``: the same segments and crops of the frames as they are, the camera moving: what
+  ``tripod`` is to be compared with;
 - ``360p``: scaled to 640x360.
 
     python scripts/conditions_check.py [--data ../shared/data/davis2016-train] [--conditions dim,dark]
@@ -45,6 +50,7 @@ warm-up) weigh twice as much as in the others.
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import subprocess
 import sys
@@ -175,12 +181,102 @@ CONDITIONS = {
     "shake": (_SHAKE.frame, _SHAKE.mask, lambda k: True),
     "jitter": (_JITTER.frame, _JITTER.mask, lambda k: True),
     "zoom": (_ZOOM.frame, _ZOOM.mask, lambda k: True),
+    # Written by write_tripod, not frame by frame.
+    "tripod": (None, None, None),
+    "segments": (None, None, None),
     "360p": (
         lambda a: cv2.resize(a, (640, 360), interpolation=cv2.INTER_AREA),
         lambda m: cv2.resize(m, (640, 360), interpolation=cv2.INTER_NEAREST),
         lambda k: True,
     ),
 }
+
+
+def _step_homography(orb, previous, current, objects) -> np.ndarray | None:
+    """Homography from gray frame ``previous`` to ``current`` fitted to ORB matches off the
+    ``objects`` (their masks, grown; the two frames' masks), or None."""
+    grown = cv2.dilate(objects[0] | objects[1], np.ones((31, 31), np.uint8)) == 0
+    (p0, d0), (p1, d1) = (orb.detectAndCompute(g, grown.astype(np.uint8)) for g in (previous, current))
+    if d0 is None or d1 is None:
+        return None
+    matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(d0, d1)
+    if len(matches) < 12:
+        return None
+    src = np.float32([p0[m.queryIdx].pt for m in matches])
+    dst = np.float32([p1[m.trainIdx].pt for m in matches])
+    step, _ = cv2.findHomography(src, dst, cv2.RANSAC, 3.0)
+    return step
+
+
+def _inner_rectangle(transforms, width: int, height: int) -> tuple[int, int, int, int]:
+    """The largest axis-aligned rectangle inside every frame warped by its transform (x1, y1, x2, y2)."""
+    x1, y1, x2, y2 = 0.0, 0.0, float(width), float(height)
+    corners = np.float64([[[0, 0]], [[width, 0]], [[width, height]], [[0, height]]])
+    for t in transforms:
+        c = cv2.perspectiveTransform(corners, t).reshape(4, 2)
+        x1, x2 = max(x1, c[0, 0], c[3, 0]), min(x2, c[1, 0], c[2, 0])
+        y1, y2 = max(y1, c[0, 1], c[1, 1]), min(y2, c[2, 1], c[3, 1])
+    return int(np.ceil(x1)), int(np.ceil(y1)), int(np.floor(x2)), int(np.floor(y2))
+
+
+def write_tripod(data: Path, out: Path, segment: int = 25, min_share: float = 0.4, warp: bool = True) -> None:
+    """DAVIS ``data`` as seen from a camera on a tripod: the camera's motion taken out.
+
+    Each sequence is cut into segments of ``segment`` frames (a last shorter one of at least 15 is
+    kept); each frame of a segment is warped into its first frame's view (homographies fitted to ORB
+    matches off the annotated object and chained) and all are cropped to the rectangle every warped
+    frame covers, so no border moves. A segment whose rectangle is under ``min_share`` of the frame
+    (the camera panned too far) is left out. Segments are written as sequences ``<seq>-<first>``.
+    Without ``warp`` the same segments and rectangles are cut from the frames as they are (the
+    camera still moving): the figures to compare with.
+    """
+    labels = json.loads((data / "labels.json").read_text())
+    out_labels = {}
+    orb = cv2.ORB_create(2000)
+    jpeg = (data / "JPEGImages/480p").is_dir()
+    sequences = (
+        sorted((data / "JPEGImages/480p").iterdir()) if jpeg else sorted((data / "Videos").glob("*.mp4"))
+    )
+    for seq in sequences:
+        seq_name = seq.name if jpeg else seq.stem
+        frames = [frame.image for frame in open_source(seq)]
+        masks = [cv2.imread(str(m), 0) for m in sorted((data / "Annotations/480p" / seq_name).glob("*.png"))]
+        n = min(len(frames), len(masks))
+        grays = [cv2.cvtColor(f, cv2.COLOR_BGR2GRAY) for f in frames[:n]]
+        steps = [None] + [
+            _step_homography(orb, grays[k - 1], grays[k], (masks[k - 1], masks[k])) for k in range(1, n)
+        ]
+        height, width = grays[0].shape
+        for start in range(0, n, segment):
+            stop = min(start + segment, n)
+            if stop - start < 15:
+                continue
+            transforms = [np.eye(3)]  # frame k -> the segment's first frame
+            for k in range(start + 1, stop):
+                step = steps[k] if steps[k] is not None else np.eye(3)
+                transforms.append(transforms[-1] @ np.linalg.inv(step))
+            x1, y1, x2, y2 = _inner_rectangle(transforms, width, height)
+            if x2 <= x1 or y2 <= y1 or (x2 - x1) * (y2 - y1) < min_share * width * height:
+                continue
+            name = f"{seq_name}-{start:02d}"
+            (out / "JPEGImages/480p" / name).mkdir(parents=True)
+            (out / "Annotations/480p" / name).mkdir(parents=True)
+            for j, (k, t) in enumerate(zip(range(start, stop), transforms, strict=True)):
+                t = t if warp else np.eye(3)
+                frame = cv2.warpPerspective(frames[k], t, (width, height), flags=cv2.INTER_LINEAR)[
+                    y1:y2, x1:x2
+                ]
+                mask = cv2.warpPerspective(masks[k], t, (width, height), flags=cv2.INTER_NEAREST)[
+                    y1:y2, x1:x2
+                ]
+                cv2.imwrite(
+                    str(out / "JPEGImages/480p" / name / f"{j:05d}.jpg"),
+                    frame,
+                    [cv2.IMWRITE_JPEG_QUALITY, 92],
+                )
+                cv2.imwrite(str(out / "Annotations/480p" / name / f"{j:05d}.png"), mask)
+            out_labels[name] = labels[seq_name]
+    (out / "labels.json").write_text(json.dumps(out_labels, indent=1))
 
 
 def write_condition(data: Path, out: Path, name: str) -> None:
@@ -192,6 +288,11 @@ def write_condition(data: Path, out: Path, name: str) -> None:
     for the conditions that leave the geometry alone.
     """
     frame_fn, mask_fn, keep = CONDITIONS[name]
+    if name in ("tripod", "segments"):
+        if not ((data / "JPEGImages/480p").is_dir() or (data / "Videos").is_dir()):
+            raise SystemExit(f"condition {name!r} needs DAVIS data (it fits the camera off the masks)")
+        write_tripod(data, out, warp=name == "tripod")
+        return
     if (data / "JPEGImages/480p").is_dir() or (data / "Videos").is_dir():
         jpeg = (data / "JPEGImages/480p").is_dir()
         sequences = (

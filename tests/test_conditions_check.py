@@ -71,3 +71,42 @@ def test_dropped_frames_leave_out_one_frame_in_ten(conditions, tmp_path):
     steps = np.diff(lefts)
     assert list(np.flatnonzero(steps == 10)) == [8]
     assert (np.delete(steps, 8) == 5).all()
+
+
+def _panning_davis(root: Path, n: int, pan: int = 4) -> None:
+    """``n`` frames of a camera panning ``pan`` px a frame over a textured world, a white square moving
+    through it, with its masks."""
+    from motionscope.synthetic import textured_image
+
+    world = textured_image(240, 320 + pan * n, np.random.default_rng(5))
+    (root / "JPEGImages/480p/pan").mkdir(parents=True)
+    (root / "Annotations/480p/pan").mkdir(parents=True)
+    for k in range(n):
+        frame = world[:, pan * k : pan * k + 320].copy()
+        mask = np.zeros((240, 320), np.uint8)
+        x = 60 + 3 * k
+        frame[100:140, x : x + 40] = 255
+        mask[100:140, x : x + 40] = 255
+        cv2.imwrite(str(root / f"JPEGImages/480p/pan/{k:05d}.jpg"), frame, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        cv2.imwrite(str(root / f"Annotations/480p/pan/{k:05d}.png"), mask)
+    (root / "labels.json").write_text(json.dumps({"pan": {"label": "other"}}))
+
+
+def test_tripod_takes_the_camera_motion_out(conditions, tmp_path):
+    _panning_davis(tmp_path / "in", 30)
+    conditions.write_condition(tmp_path / "in", tmp_path / "out", "tripod")
+    conditions.write_condition(tmp_path / "in", tmp_path / "moving", "segments")
+    labels = json.loads((tmp_path / "out/labels.json").read_text())
+    assert list(labels) == ["pan-00"]  # 30 frames: one segment of 25, the last 5 too short
+    for root, still in ((tmp_path / "out", True), (tmp_path / "moving", False)):
+        frames = [cv2.imread(str(f), 0) for f in sorted((root / "JPEGImages/480p/pan-00").glob("*.jpg"))]
+        masks = [cv2.imread(str(m), 0) for m in sorted((root / "Annotations/480p/pan-00").glob("*.png"))]
+        assert len(frames) == len(masks) == 25
+        assert frames[0].shape == masks[0].shape and frames[0].shape[1] < 320  # cropped to the common view
+        for k in range(1, 25):
+            background = (masks[k] == 0) & (masks[k - 1] == 0)
+            change = np.abs(frames[k].astype(int) - frames[k - 1].astype(int))[background].mean()
+            assert (change < 6) == still, f"frame {k}: background changed by {change:.1f} levels"
+            assert (
+                frames[k][cv2.erode(masks[k], np.ones((3, 3), np.uint8)) > 0].min() > 230
+            )  # the mask on the square
