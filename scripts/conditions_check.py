@@ -19,6 +19,7 @@ the conditions that leave the geometry alone). The conditions:
 - ``exposure-steps``: the brightness stepping down by 20 % and back every 10 frames (a camera
   whose automatic exposure jumps);
 - ``blocky``: coded as JPEG at quality 25 (a low bit rate's blocks and ringing);
+- ``soft``: blurred (Gaussian, sigma 2 px: a soft lens, a focus missed, a cheap camera's optics);
 - ``flip``: mirrored left to right (the method has no preferred direction);
 - ``sideways``: turned a quarter (480x854 portrait frames; the world turns with them, so the
   learned detector sees people lying down: the class figure means little there);
@@ -168,6 +169,7 @@ CONDITIONS = {
         _identity,
         lambda k: True,
     ),
+    "soft": (lambda a: cv2.GaussianBlur(a, (0, 0), 2.0), _identity, lambda k: True),
     "flip": (lambda a: a[:, ::-1].copy(), lambda m: m[:, ::-1].copy(), lambda k: True),
     "sideways": (
         lambda a: np.ascontiguousarray(np.rot90(a)),
