@@ -490,6 +490,36 @@ def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
     assert sole([cyclist, parked]) == {}
 
 
+def test_two_objects_apart_in_one_motion_box_are_a_group_though_one_agrees_with_it():
+    # indoor-video/bedroom: two children jumping on a bed, apart, in one motion box; the girl's box
+    # agrees with it (IoU 0.37) and the bed FastestDet sees overlaps it.
+    motion = (22.0, 0.0, 495.0, 480.0)
+    girl = LearnedBox((290.0, 26.0, 531.0, 463.0), "person", "person", 0.91)
+    boy = LearnedBox((30.0, 0.0, 198.0, 453.0), "person", "person", 0.88)
+    bed = LearnedBox((10.0, 322.0, 783.0, 535.0), "bed", "other", 0.88)
+
+    def sole(found, box=motion):
+        tracks = LearnedTracks(first_id=500, groups=True)
+        tracks.observe(found)
+        tracks.advance(_field(size=(960, 540)))
+        return {k: [t.box for t in objects] for k, objects in tracks.sole_objects([box]).items()}
+
+    assert sole([girl, boy, bed]) == {0: [girl.box, boy.box]}
+    # An object of another class lying in the motion box beside them may be a third thing that moves.
+    ball = LearnedBox((220.0, 300.0, 270.0, 350.0), "sports ball", "other", 0.8)
+    assert sole([girl, boy, ball]) == {}
+    # Overlapping, they are not apart: the box agreeing with one of them is hers (and her part).
+    leaning = LearnedBox((150.0, 0.0, 310.0, 453.0), "person", "person", 0.88)
+    assert sole([girl, leaning]) == {}
+    # Nor are two small boxes in a large motion box (a bicycle FastestDet sees as two vehicles in
+    # its rider's box: each under a quarter of it).
+    rider_box = (560.0, 208.0, 602.0, 248.0)
+    wheels = LearnedBox((556.0, 225.0, 585.0, 245.0), "car", "vehicle", 0.6)
+    frame_part = LearnedBox((588.0, 204.0, 600.0, 216.0), "car", "vehicle", 0.5)
+    agreeing = LearnedBox((562.0, 210.0, 600.0, 246.0), "bench", "other", 0.5)
+    assert sole([wheels, frame_part, agreeing], box=rider_box) == {}
+
+
 class FixedRun:
     """A learned detector that finds the same boxes wherever it looks."""
 

@@ -893,6 +893,21 @@ def riders_as_one(objects: Sequence[LearnedTrack]) -> list[LearnedTrack]:
     return out
 
 
+def _apart_objects(objects, box: Box, min_share: float = 0.25) -> bool:
+    """Whether two or more learned objects lie apart in the motion ``box``, each a large part of it:
+    pairwise disjoint boxes, each at least ``min_share`` of the motion box's area. One of them
+    agreeing with the motion box (IoU >= ``agree_iou``) then does not make the box its own
+    (:meth:`LearnedTracks.sole_objects`): two children jumping on a bed, apart, in one motion box;
+    not a bicycle FastestDet sees as two small vehicle boxes."""
+    if len(objects) < 2:
+        return False
+    area = max((box[2] - box[0]) * (box[3] - box[1]), 1e-9)
+    boxes = [o.box for o in objects]
+    if any((b[2] - b[0]) * (b[3] - b[1]) < min_share * area for b in boxes):
+        return False
+    return all(iou_and_inside(a, b)[1] == 0.0 for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+
+
 def side_by_side(boxes: Sequence[Box]) -> bool:
     """Whether ``boxes`` form one cluster of neighbours: each reachable from the others through boxes
     at most the shortest side of the two apart (people walking together are within a body's width
@@ -1316,7 +1331,10 @@ class LearnedTracks:
         With ``groups``, a motion box holding several such objects, all of one class, side by side
         and each on its own as above, holds those objects: people walking together move as one, so
         the motion evidence has one box for the group, and the detector tells them apart
-        (uav-group1).
+        (uav-group1). So does one holding them apart, each a large part of it
+        (:func:`_apart_objects`), though one of them agrees with it, and with only another class's
+        box lying mostly in the motion box, outside them, counting against them: two children
+        jumping on a bed (indoor-video/bedroom), whose motion box the bed overlaps.
         """
         seen = [t for t in self.tracks.values() if t.missed == 0]
         out: dict[int, list[LearnedTrack]] = {}
@@ -1325,7 +1343,7 @@ class LearnedTracks:
             inside = sorted(
                 (t for t in seen if iou_and_inside(t.box, box)[1] >= self.covered), key=lambda t: -t.score
             )
-            if not inside or any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects):
+            if not inside:
                 continue
             objects: list[LearnedTrack] = []
             for track in inside:
@@ -1335,9 +1353,26 @@ class LearnedTracks:
             objects = riders_as_one(objects)
             if len(objects) > 1 and not self._a_group(objects):
                 continue
-            if all(self._held_alone(o.box, box) for o in objects):
+            apart = _apart_objects(objects, box)
+            if self._holds_another_object(box, objects, apart):
+                continue
+            if apart or all(self._held_alone(o.box, box) for o in objects):
                 out[k] = objects
         return out
+
+    def _holds_another_object(self, box: Box, objects: Sequence[LearnedTrack], apart: bool) -> bool:
+        """Whether the motion ``box`` may hold an object of another class besides its learned
+        ``objects`` (:meth:`sole_objects`): any learned box of another class that overlaps it (the
+        paraglider's canopy); where the objects lie ``apart`` (:func:`_apart_objects`), only one that
+        lies mostly (``covered``) inside the motion box and not mostly inside one of them (the bed
+        two children jump on overlaps their motion box, and is not in it)."""
+        if not apart:
+            return any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects)
+        return any(
+            iou_and_inside(b, box)[1] >= self.covered
+            and not any(iou_and_inside(b, o.box)[1] >= self.covered for o in objects)
+            for b in self._other_objects
+        )
 
     def _a_group(self, objects: Sequence[LearnedTrack]) -> bool:
         """Whether distinct learned objects are a group (:meth:`sole_objects`): ``groups`` is on, they
