@@ -508,9 +508,13 @@ def test_two_objects_apart_in_one_motion_box_are_a_group_though_one_agrees_with_
     # An object of another class lying in the motion box beside them may be a third thing that moves.
     ball = LearnedBox((220.0, 300.0, 270.0, 350.0), "sports ball", "other", 0.8)
     assert sole([girl, boy, ball]) == {}
-    # Overlapping, they are not apart: the box agreeing with one of them is hers (and her part).
-    leaning = LearnedBox((150.0, 0.0, 310.0, 453.0), "person", "person", 0.88)
-    assert sole([girl, leaning]) == {}
+    # Furniture there does not move by itself: not another mover.
+    chair = LearnedBox(ball.box, "chair", "other", 0.8)
+    assert sole([girl, boy, chair]) == {0: [girl.box, boy.box]}
+    # Close together they are not apart: the box agreeing with one of them is hers (DAVIS stroller:
+    # a woman and the stroller FastestDet calls a person, 3 px apart).
+    close = LearnedBox((120.0, 0.0, 287.0, 453.0), "person", "person", 0.88)
+    assert sole([girl, close]) == {}
     # Nor are two small boxes in a large motion box (a bicycle FastestDet sees as two vehicles in
     # its rider's box: each under a quarter of it).
     rider_box = (560.0, 208.0, 602.0, 248.0)

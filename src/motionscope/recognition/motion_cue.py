@@ -136,6 +136,16 @@ class CueSettings:
 #: scores boxes with).
 SAME_OBJECT_IOU = 0.5
 
+#: COCO classes that stand where they are (furniture, appliances, street fixtures): a box of one in a
+#: motion box is not something else that moves with its objects (:meth:`LearnedTracks.sole_objects`).
+FIXTURES = frozenset(
+    [
+        *("bed", "sofa", "chair", "diningtable", "toilet", "tvmonitor", "sink", "refrigerator"),
+        *("oven", "microwave", "toaster", "bench", "pottedplant"),
+        *("traffic light", "fire hydrant", "stop sign", "parking meter"),
+    ]
+)
+
 
 @dataclass(frozen=True)
 class CueBox:
@@ -893,19 +903,26 @@ def riders_as_one(objects: Sequence[LearnedTrack]) -> list[LearnedTrack]:
     return out
 
 
-def _apart_objects(objects, box: Box, min_share: float = 0.25) -> bool:
+def _apart_objects(objects, box: Box, share: float = 0.25) -> bool:
     """Whether two or more learned objects lie apart in the motion ``box``, each a large part of it:
-    pairwise disjoint boxes, each at least ``min_share`` of the motion box's area. One of them
-    agreeing with the motion box (IoU >= ``agree_iou``) then does not make the box its own
-    (:meth:`LearnedTracks.sole_objects`): two children jumping on a bed, apart, in one motion box;
-    not a bicycle FastestDet sees as two small vehicle boxes."""
+    each at least ``share`` of the motion box's area, and any two a gap of at least ``share`` of the
+    shortest side of the two apart. One of them agreeing with the motion box (IoU >= ``agree_iou``)
+    then does not make the box its own (:meth:`LearnedTracks.sole_objects`): two children jumping on
+    a bed in one motion box (gaps of 0.38-0.68 of the narrower child's width); not a woman and the
+    stroller she pushes, which FastestDet calls a person too (DAVIS stroller: 3 px apart), nor a
+    bicycle it sees as two small vehicle boxes in its rider's motion box."""
     if len(objects) < 2:
         return False
     area = max((box[2] - box[0]) * (box[3] - box[1]), 1e-9)
     boxes = [o.box for o in objects]
-    if any((b[2] - b[0]) * (b[3] - b[1]) < min_share * area for b in boxes):
+    if any((b[2] - b[0]) * (b[3] - b[1]) < share * area for b in boxes):
         return False
-    return all(iou_and_inside(a, b)[1] == 0.0 for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1 :]:
+            gap = max(max(a[0], b[0]) - min(a[2], b[2]), max(a[1], b[1]) - min(a[3], b[3]))
+            if gap < share * min(a[2] - a[0], a[3] - a[1], b[2] - b[0], b[3] - b[1]):
+                return False
+    return True
 
 
 def side_by_side(boxes: Sequence[Box]) -> bool:
@@ -1031,6 +1048,7 @@ class LearnedTracks:
         # Boxes of the last whole-frame run of classes that do not move by themselves (a paraglider's
         # canopy, a kite, a surfboard), moved with the flow like the tracks: see sole_objects.
         self._other_objects: list[Box] = []
+        self._other_names: list[str] = []  # their COCO names, in the same order
         self._others_placed = False
         self._frame_size: tuple[float, float] | None = None
         self._fixed: np.ndarray | None = None
@@ -1046,9 +1064,9 @@ class LearnedTracks:
         more gives way to it (:meth:`_whole_object`).
         """
         others = [b for b in learned if b.label not in MOVING_LABELS and b.score >= self.min_score]
-        self._other_objects = [
-            tuple(b.box) for b in sorted(others, key=lambda b: -b.score)[: self.max_tracks]
-        ]
+        others = sorted(others, key=lambda b: -b.score)[: self.max_tracks]
+        self._other_objects = [tuple(b.box) for b in others]
+        self._other_names = [getattr(b, "coco_name", "") for b in others]
         self._others_placed = True
         moving = [b for b in learned if b.label in MOVING_LABELS and b.score >= self.min_score]
         moving = sorted(moving, key=lambda b: -b.score)
@@ -1369,9 +1387,10 @@ class LearnedTracks:
         if not apart:
             return any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects)
         return any(
-            iou_and_inside(b, box)[1] >= self.covered
+            name not in FIXTURES
+            and iou_and_inside(b, box)[1] >= self.covered
             and not any(iou_and_inside(b, o.box)[1] >= self.covered for o in objects)
-            for b in self._other_objects
+            for b, name in zip(self._other_objects, self._other_names, strict=True)
         )
 
     def _a_group(self, objects: Sequence[LearnedTrack]) -> bool:
