@@ -27,20 +27,28 @@ def _bright_box(image: np.ndarray) -> tuple[int, int, int, int]:
     return int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())
 
 
-def _davis_like(root: Path, n: int) -> None:
-    """``n`` frames of a white square moving right on a textured gray ground, with its masks."""
+def _davis_like(root: Path, n: int, pan: int = 0, name: str = "square") -> None:
+    """``n`` frames of a white 50-px square moving right 5 px a frame, with its masks, in a DAVIS
+    layout: on noise new every frame, or (``pan`` > 0) on a textured world a camera pans over by
+    ``pan`` px a frame."""
+    from motionscope.synthetic import textured_image
+
     rng = np.random.default_rng(0)
-    (root / "JPEGImages/480p/square").mkdir(parents=True)
-    (root / "Annotations/480p/square").mkdir(parents=True)
+    world = textured_image(240, 320 + pan * n, np.random.default_rng(5)) if pan else None
+    (root / "JPEGImages/480p" / name).mkdir(parents=True)
+    (root / "Annotations/480p" / name).mkdir(parents=True)
     for k in range(n):
-        frame = rng.integers(20, 90, (240, 320, 3)).astype(np.uint8)
+        if world is None:
+            frame = rng.integers(20, 90, (240, 320, 3)).astype(np.uint8)
+        else:
+            frame = world[:, pan * k : pan * k + 320].copy()
         mask = np.zeros((240, 320), np.uint8)
         x = 100 + 5 * k
         frame[100:150, x : x + 50] = 255
         mask[100:150, x : x + 50] = 255
-        cv2.imwrite(str(root / f"JPEGImages/480p/square/{k:05d}.jpg"), frame, [cv2.IMWRITE_JPEG_QUALITY, 95])
-        cv2.imwrite(str(root / f"Annotations/480p/square/{k:05d}.png"), mask)
-    (root / "labels.json").write_text(json.dumps({"square": {"label": "other"}}))
+        cv2.imwrite(str(root / f"JPEGImages/480p/{name}/{k:05d}.jpg"), frame, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        cv2.imwrite(str(root / f"Annotations/480p/{name}/{k:05d}.png"), mask)
+    (root / "labels.json").write_text(json.dumps({name: {"label": "other"}}))
 
 
 @pytest.mark.parametrize("name", ["shake", "jitter", "zoom"])
@@ -73,27 +81,8 @@ def test_dropped_frames_leave_out_one_frame_in_ten(conditions, tmp_path):
     assert (np.delete(steps, 8) == 5).all()
 
 
-def _panning_davis(root: Path, n: int, pan: int = 4) -> None:
-    """``n`` frames of a camera panning ``pan`` px a frame over a textured world, a white square moving
-    through it, with its masks."""
-    from motionscope.synthetic import textured_image
-
-    world = textured_image(240, 320 + pan * n, np.random.default_rng(5))
-    (root / "JPEGImages/480p/pan").mkdir(parents=True)
-    (root / "Annotations/480p/pan").mkdir(parents=True)
-    for k in range(n):
-        frame = world[:, pan * k : pan * k + 320].copy()
-        mask = np.zeros((240, 320), np.uint8)
-        x = 60 + 3 * k
-        frame[100:140, x : x + 40] = 255
-        mask[100:140, x : x + 40] = 255
-        cv2.imwrite(str(root / f"JPEGImages/480p/pan/{k:05d}.jpg"), frame, [cv2.IMWRITE_JPEG_QUALITY, 95])
-        cv2.imwrite(str(root / f"Annotations/480p/pan/{k:05d}.png"), mask)
-    (root / "labels.json").write_text(json.dumps({"pan": {"label": "other"}}))
-
-
 def test_tripod_takes_the_camera_motion_out(conditions, tmp_path):
-    _panning_davis(tmp_path / "in", 30)
+    _davis_like(tmp_path / "in", 30, pan=4, name="pan")
     conditions.write_condition(tmp_path / "in", tmp_path / "out", "tripod")
     conditions.write_condition(tmp_path / "in", tmp_path / "moving", "segments")
     labels = json.loads((tmp_path / "out/labels.json").read_text())
