@@ -1351,8 +1351,8 @@ class LearnedTracks:
         the motion evidence has one box for the group, and the detector tells them apart
         (uav-group1). So does one holding them apart, each a large part of it
         (:func:`_apart_objects`), though one of them agrees with it, and with only another class's
-        box lying mostly in the motion box, outside them, counting against them: two children
-        jumping on a bed (indoor-video/bedroom), whose motion box the bed overlaps.
+        box lying mostly in the motion box, outside them and not furniture, counting against them:
+        two children jumping on a bed (indoor-video/bedroom), whose motion box the bed overlaps.
         """
         seen = [t for t in self.tracks.values() if t.missed == 0]
         out: dict[int, list[LearnedTrack]] = {}
@@ -1382,8 +1382,8 @@ class LearnedTracks:
         """Whether the motion ``box`` may hold an object of another class besides its learned
         ``objects`` (:meth:`sole_objects`): any learned box of another class that overlaps it (the
         paraglider's canopy); where the objects lie ``apart`` (:func:`_apart_objects`), only one that
-        lies mostly (``covered``) inside the motion box and not mostly inside one of them (the bed
-        two children jump on overlaps their motion box, and is not in it)."""
+        lies mostly (``covered``) inside the motion box, not mostly inside one of them and not of a
+        class that stands where it is (:data:`FIXTURES`: the bed two children jump on)."""
         if not apart:
             return any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects)
         return any(
