@@ -194,6 +194,13 @@ CONDITIONS = {
 }
 
 
+def _davis_sequences(data: Path) -> list[tuple[Path, str]]:
+    """(frames folder or mp4, sequence name) of a DAVIS set: ``JPEGImages/480p/<seq>`` or ``Videos/<seq>.mp4``."""
+    if (data / "JPEGImages/480p").is_dir():
+        return [(p, p.name) for p in sorted((data / "JPEGImages/480p").iterdir())]
+    return [(p, p.stem) for p in sorted((data / "Videos").glob("*.mp4"))]
+
+
 def _step_homography(orb, previous, current, objects) -> np.ndarray | None:
     """Homography from gray frame ``previous`` to ``current`` fitted to ORB matches off the
     ``objects`` (their masks, grown; the two frames' masks), or None."""
@@ -235,12 +242,7 @@ def write_tripod(data: Path, out: Path, segment: int = 25, min_share: float = 0.
     labels = json.loads((data / "labels.json").read_text())
     out_labels = {}
     orb = cv2.ORB_create(2000)
-    jpeg = (data / "JPEGImages/480p").is_dir()
-    sequences = (
-        sorted((data / "JPEGImages/480p").iterdir()) if jpeg else sorted((data / "Videos").glob("*.mp4"))
-    )
-    for seq in sequences:
-        seq_name = seq.name if jpeg else seq.stem
+    for seq, seq_name in _davis_sequences(data):
         frames = [frame.image for frame in open_source(seq)]
         masks = [cv2.imread(str(m), 0) for m in sorted((data / "Annotations/480p" / seq_name).glob("*.png"))]
         n = min(len(frames), len(masks))
@@ -296,12 +298,7 @@ def write_condition(data: Path, out: Path, name: str) -> None:
         write_tripod(data, out, warp=name == "tripod")
         return
     if (data / "JPEGImages/480p").is_dir() or (data / "Videos").is_dir():
-        jpeg = (data / "JPEGImages/480p").is_dir()
-        sequences = (
-            sorted((data / "JPEGImages/480p").iterdir()) if jpeg else sorted((data / "Videos").glob("*.mp4"))
-        )
-        for seq in sequences:
-            seq_name = seq.name if jpeg else seq.stem
+        for seq, seq_name in _davis_sequences(data):
             frames = (frame.image for frame in open_source(seq))
             masks = sorted((data / "Annotations/480p" / seq_name).glob("*.png"))
             (out / "JPEGImages/480p" / seq_name).mkdir(parents=True)
