@@ -617,3 +617,22 @@ def test_boxes_side_by_side_are_neighbours_through_gaps_of_at_most_their_shortes
     assert not side_by_side([walker, (150.0, 60.0, 180.0, 120.0), (300.0, 60.0, 330.0, 120.0)])
     assert side_by_side([walker, (110.0, 130.0, 140.0, 190.0)])  # below it, 10 px apart
     assert side_by_side([walker]) and side_by_side([])
+
+
+def test_the_bedroom_children_apart_are_two_boxes():
+    # indoor-video/bedroom (no ground truth): from frame 81 on the two children jump apart on the bed.
+    # Their motion box held both until the learned objects lying apart were taken for its objects.
+    from motionscope import api
+
+    from .conftest import require_data
+
+    frames = require_data("indoor-video", "bedroom")
+    apart = 0
+    for result in api.detect(str(frames)):
+        if not 81 <= result.frame_index <= 96:
+            continue
+        people = [d.box for d in result.detections if d.label == "person"]
+        if len(people) == 2:
+            (a, b) = sorted(people)
+            apart += a[2] < b[0] and min(a[3] - a[1], b[3] - b[1]) > 200  # two children, side by side
+    assert apart >= 8, f"two boxes on {apart} of frames 81-96"
