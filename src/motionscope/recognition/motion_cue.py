@@ -903,6 +903,17 @@ def riders_as_one(objects: Sequence[LearnedTrack]) -> list[LearnedTrack]:
     return out
 
 
+def _gap(a: Box, b: Box) -> float:
+    """How far apart two boxes are (the larger of the horizontal and vertical gaps; 0 where they
+    touch or overlap)."""
+    return max(max(a[0], b[0]) - min(a[2], b[2]), max(a[1], b[1]) - min(a[3], b[3]), 0.0)
+
+
+def _shortest_side(a: Box, b: Box) -> float:
+    """The shortest side of two boxes."""
+    return min(a[2] - a[0], a[3] - a[1], b[2] - b[0], b[3] - b[1])
+
+
 def _apart_objects(objects, box: Box, share: float = 0.25) -> bool:
     """Whether two or more learned objects lie apart in the motion ``box``, each a large part of it:
     each at least ``share`` of the motion box's area, and any two a gap of at least ``share`` of the
@@ -917,12 +928,9 @@ def _apart_objects(objects, box: Box, share: float = 0.25) -> bool:
     boxes = [o.box for o in objects]
     if any((b[2] - b[0]) * (b[3] - b[1]) < share * area for b in boxes):
         return False
-    for i, a in enumerate(boxes):
-        for b in boxes[i + 1 :]:
-            gap = max(max(a[0], b[0]) - min(a[2], b[2]), max(a[1], b[1]) - min(a[3], b[3]))
-            if gap < share * min(a[2] - a[0], a[3] - a[1], b[2] - b[0], b[3] - b[1]):
-                return False
-    return True
+    return all(
+        _gap(a, b) >= share * _shortest_side(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1 :]
+    )
 
 
 def side_by_side(boxes: Sequence[Box]) -> bool:
@@ -937,8 +945,7 @@ def side_by_side(boxes: Sequence[Box]) -> bool:
         for j, b in enumerate(boxes):
             if j in reached:
                 continue
-            gap = max(max(a[0], b[0]) - min(a[2], b[2]), max(a[1], b[1]) - min(a[3], b[3]), 0.0)
-            if gap <= min(a[2] - a[0], a[3] - a[1], b[2] - b[0], b[3] - b[1]):
+            if _gap(a, b) <= _shortest_side(a, b):
                 reached.add(j)
                 frontier.append(j)
     return len(reached) == len(boxes)
@@ -1047,8 +1054,7 @@ class LearnedTracks:
         self._motion_objects: dict[int, int] = {}
         # Boxes of the last whole-frame run of classes that do not move by themselves (a paraglider's
         # canopy, a kite, a surfboard), moved with the flow like the tracks: see sole_objects.
-        self._other_objects: list[Box] = []
-        self._other_names: list[str] = []  # their COCO names, in the same order
+        self._other_objects: list[tuple[Box, str]] = []  # (box, COCO name)
         self._others_placed = False
         self._frame_size: tuple[float, float] | None = None
         self._fixed: np.ndarray | None = None
@@ -1065,8 +1071,7 @@ class LearnedTracks:
         """
         others = [b for b in learned if b.label not in MOVING_LABELS and b.score >= self.min_score]
         others = sorted(others, key=lambda b: -b.score)[: self.max_tracks]
-        self._other_objects = [tuple(b.box) for b in others]
-        self._other_names = [getattr(b, "coco_name", "") for b in others]
+        self._other_objects = [(tuple(b.box), getattr(b, "coco_name", "")) for b in others]
         self._others_placed = True
         moving = [b for b in learned if b.label in MOVING_LABELS and b.score >= self.min_score]
         moving = sorted(moving, key=lambda b: -b.score)
@@ -1195,7 +1200,9 @@ class LearnedTracks:
         # The inverse pre-warp, only where something is to be moved.
         back = np.linalg.inv(np.asarray(field.prewarp, np.float64)) if move_others or self.tracks else None
         if move_others:
-            self._other_objects = [propagate_box(field, b, back=back) for b in self._other_objects]
+            self._other_objects = [
+                (propagate_box(field, b, back=back), name) for b, name in self._other_objects
+            ]
         self._others_placed = False
         if not self.tracks:
             self._placed = set()
@@ -1385,12 +1392,12 @@ class LearnedTracks:
         lies mostly (``covered``) inside the motion box, not mostly inside one of them and not of a
         class that stands where it is (:data:`FIXTURES`: the bed two children jump on)."""
         if not apart:
-            return any(iou_and_inside(b, box)[1] > 0.0 for b in self._other_objects)
+            return any(iou_and_inside(b, box)[1] > 0.0 for b, _ in self._other_objects)
         return any(
             name not in FIXTURES
             and iou_and_inside(b, box)[1] >= self.covered
             and not any(iou_and_inside(b, o.box)[1] >= self.covered for o in objects)
-            for b, name in zip(self._other_objects, self._other_names, strict=True)
+            for b, name in self._other_objects
         )
 
     def _a_group(self, objects: Sequence[LearnedTrack]) -> bool:
