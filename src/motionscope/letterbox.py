@@ -17,14 +17,14 @@ __all__ = ["ActivePicture", "find_bars"]
 
 
 def _bar_run(
-    line_max: np.ndarray, line_min: np.ndarray, tail_medians, dark: int, spread: int, ringing: int
+    lines: np.ndarray, line_max: np.ndarray, line_min: np.ndarray, dark: int, spread: int, ringing: int
 ) -> int:
-    """How many lines from a frame's edge are bar lines, given each line's largest and smallest value
-    (the first at the edge).
+    """How many lines from a frame's edge are bar lines: ``lines`` holds the frame's lines from that
+    edge inwards (rows, or columns as rows), ``line_max`` / ``line_min`` each line's largest and
+    smallest value.
 
-    The strict run (every pixel dark, the line even) goes on by up to ``ringing`` lines that are
-    mostly dark (``tail_medians(run, n)``: the medians of the ``n`` lines after the run): the
-    coding's ringing of the picture's edge spills into the bar.
+    The strict run (every pixel dark, the line even) goes on by up to ``ringing`` lines whose median
+    is dark: the coding's ringing of the picture's edge spills into the bar.
     """
     ok = (line_max <= dark) & ((line_max.astype(np.int16) - line_min) <= spread)
     bad = np.flatnonzero(~ok)
@@ -32,7 +32,7 @@ def _bar_run(
     n = min(ringing, len(line_max) - run)
     if run == 0 or n == 0:
         return run
-    brighter = np.flatnonzero(tail_medians(run, n) > dark)
+    brighter = np.flatnonzero(np.median(lines[run : run + n], axis=1) > dark)
     return run + (int(brighter[0]) if brighter.size else n)
 
 
@@ -74,24 +74,10 @@ def find_bars(
     # Each row's and column's extremes by OpenCV's reductions (NumPy's along columns is 10x slower).
     rows = [cv2.reduce(gray, 1, op).ravel() for op in (cv2.REDUCE_MAX, cv2.REDUCE_MIN)]
     cols = [cv2.reduce(gray, 0, op).ravel() for op in (cv2.REDUCE_MAX, cv2.REDUCE_MIN)]
-    top = _bar_run(*rows, lambda i, n: np.median(gray[i : i + n], axis=1), dark, spread, ringing)
-    bottom = _bar_run(
-        rows[0][::-1],
-        rows[1][::-1],
-        lambda i, n: np.median(gray[h - i - n : h - i], axis=1)[::-1],
-        dark,
-        spread,
-        ringing,
-    )
-    left = _bar_run(*cols, lambda i, n: np.median(gray[:, i : i + n], axis=0), dark, spread, ringing)
-    right = _bar_run(
-        cols[0][::-1],
-        cols[1][::-1],
-        lambda i, n: np.median(gray[:, w - i - n : w - i], axis=0)[::-1],
-        dark,
-        spread,
-        ringing,
-    )
+    top = _bar_run(gray, *rows, dark, spread, ringing)
+    bottom = _bar_run(gray[::-1], rows[0][::-1], rows[1][::-1], dark, spread, ringing)
+    left = _bar_run(gray.T, *cols, dark, spread, ringing)
+    right = _bar_run(gray.T[::-1], cols[0][::-1], cols[1][::-1], dark, spread, ringing)
     left, top, right, bottom = (v if v >= min_bar else 0 for v in (left, top, right, bottom))
     # Bars come in pairs (a picture centred in a larger frame); one dark band alone at one edge is
     # more likely a night sky or a shadow than a bar.
