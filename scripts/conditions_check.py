@@ -90,6 +90,9 @@ class _Flicker:
         self.gain = gain
         self.k = 0
 
+    def reset(self) -> None:
+        self.k = 0
+
     def __call__(self, a: np.ndarray) -> np.ndarray:
         gain = self.gain(self.k)
         self.k += 1
@@ -183,15 +186,27 @@ CONDITIONS = {
     "shake": (_SHAKE.frame, _SHAKE.mask, lambda k: True),
     "jitter": (_JITTER.frame, _JITTER.mask, lambda k: True),
     "zoom": (_ZOOM.frame, _ZOOM.mask, lambda k: True),
-    # Written by write_tripod, not frame by frame.
-    "tripod": (None, None, None),
-    "segments": (None, None, None),
     "360p": (
         lambda a: cv2.resize(a, (640, 360), interpolation=cv2.INTER_AREA),
         lambda m: cv2.resize(m, (640, 360), interpolation=cv2.INTER_NEAREST),
         lambda k: True,
     ),
 }
+
+
+#: Conditions written segment by segment (:func:`write_tripod`): name -> the camera's motion taken out?
+SEGMENT_CONDITIONS = {"tripod": True, "segments": False}
+
+#: Every condition's name, in the order they run by default.
+NAMES = [*CONDITIONS, *SEGMENT_CONDITIONS]
+
+
+def _new_sequence(frame_fn) -> None:
+    """Reset the per-sequence state behind a frame transform (a frame counter, a camera path): each
+    sequence starts from the same phase."""
+    state = getattr(frame_fn, "__self__", frame_fn)  # a bound method's object, or the callable itself
+    if hasattr(state, "reset"):
+        state.reset()
 
 
 def _davis_sequences(data: Path) -> list[tuple[Path, str]]:
@@ -291,22 +306,19 @@ def write_condition(data: Path, out: Path, name: str) -> None:
     (``<clip>/video.mp4`` and ``<clip>/gt.txt``) as mp4 (OpenCV's mp4v) with its ``gt.txt`` lines,
     for the conditions that leave the geometry alone.
     """
-    frame_fn, mask_fn, keep = CONDITIONS[name]
-    if name in ("tripod", "segments"):
+    if name in SEGMENT_CONDITIONS:
         if not ((data / "JPEGImages/480p").is_dir() or (data / "Videos").is_dir()):
             raise SystemExit(f"condition {name!r} needs DAVIS data (it fits the camera off the masks)")
-        write_tripod(data, out, warp=name == "tripod")
+        write_tripod(data, out, warp=SEGMENT_CONDITIONS[name])
         return
+    frame_fn, mask_fn, keep = CONDITIONS[name]
     if (data / "JPEGImages/480p").is_dir() or (data / "Videos").is_dir():
         for seq, seq_name in _davis_sequences(data):
             frames = (frame.image for frame in open_source(seq))
             masks = sorted((data / "Annotations/480p" / seq_name).glob("*.png"))
             (out / "JPEGImages/480p" / seq_name).mkdir(parents=True)
             (out / "Annotations/480p" / seq_name).mkdir(parents=True)
-            if isinstance(frame_fn, _Flicker):
-                frame_fn.k = 0  # each sequence from the same phase
-            for motion in (_SHAKE, _JITTER, _ZOOM):
-                motion.reset()
+            _new_sequence(frame_fn)
             j = 0
             for k, (image, m) in enumerate(zip(frames, masks, strict=False)):
                 if not keep(k):
@@ -330,8 +342,7 @@ def write_condition(data: Path, out: Path, name: str) -> None:
         (out / clip.name).mkdir(parents=True)
         fps = cv2.VideoCapture(str(clip / "video.mp4")).get(cv2.CAP_PROP_FPS) or 25.0
         lines = (clip / "gt.txt").read_text().splitlines()
-        if isinstance(frame_fn, _Flicker):
-            frame_fn.k = 0
+        _new_sequence(frame_fn)
         writer, kept = None, []
         for k, image in enumerate(frame.image for frame in open_source(clip / "video.mp4")):
             if not keep(k):
@@ -374,15 +385,15 @@ def run_condition(root: Path, run: Path, workers: int, extra: list[str]) -> str:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--data", default="../shared/data/davis2016-train")
-    p.add_argument("--conditions", default=",".join(CONDITIONS))
+    p.add_argument("--conditions", default=",".join(NAMES))
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--keep", help="write the conditions and runs here (kept) instead of a temporary folder")
     args, extra = p.parse_known_args()
     extra = [a for a in extra if a != "--"]
     names = args.conditions.split(",")
-    unknown = sorted(set(names) - set(CONDITIONS))
+    unknown = sorted(set(names) - set(NAMES))
     if unknown:
-        p.error(f"unknown condition(s) {', '.join(unknown)}; choose from {', '.join(CONDITIONS)}")
+        p.error(f"unknown condition(s) {', '.join(unknown)}; choose from {', '.join(NAMES)}")
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(args.keep) if args.keep else Path(tmp)
         print(
