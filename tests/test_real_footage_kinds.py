@@ -263,8 +263,34 @@ def test_a_repeated_frame_gets_the_last_distinct_frames_result():
         previous = frame
     assert [d.box for d in outputs[5].detections] == [d.box for d in outputs[4].detections]
     assert np.array_equal(outputs[5].mask, outputs[4].mask)
+    assert outputs[5].repeats == 4 and all(o.repeats is None for k, o in enumerate(outputs) if k != 5)
     # Frame 6 is two camera steps after the last distinct frame: its pair shows both.
     assert outputs[6].camera.shift == pytest.approx(2 * outputs[4].camera.shift, abs=1.0)
+
+
+def test_a_repeated_frame_keeps_the_objects_the_learned_cue_found():
+    # dtb-mountainbike6 is a low-rate clip stored at a higher rate (41 of its 75 frames repeat the one
+    # before). The second cue's objects blinked: found on a distinct frame, gone on the repeats after
+    # it, because recognition ran again there without a motion field. A repeat now gets the whole
+    # result of the frame it repeats, recognition included.
+    from motionscope import api
+
+    from .conftest import require_data
+
+    video = require_data("moving-camera-boxes", "dtb-mountainbike6", "video.mp4")
+    from motionscope.engine import Engine, EngineSettings
+
+    engine_steps = Engine(EngineSettings()).steps(api.as_source(str(video), end=45))
+    distinct, repeats, cue_repeats = None, 0, 0
+    for step in engine_steps:
+        seen = [(d.box, d.label, d.why) for d in step.result.detections]
+        if step.output.repeats is None:
+            distinct = seen
+            continue
+        repeats += 1
+        assert seen == distinct, f"frame {step.result.frame_index} differs from the frame it repeats"
+        cue_repeats += any("learned detector" in (why or "") for _, _, why in seen)
+    assert repeats >= 20 and cue_repeats >= 3
 
 
 def test_min_object_option(tmp_path):

@@ -90,6 +90,9 @@ class DetectorOutput:
         Optional arrays for figure panels (flow vectors, clusters, ...), only when asked for.
     motion : MotionField or None
         The dense motion the detector measured (None for detectors without one).
+    repeats : int or None
+        Index of the earlier frame this one repeats (a low-rate clip stored at a higher frame rate):
+        the output is that frame's, and what comes after the detector should be too. None otherwise.
     """
 
     detections: list[Detection] = field(default_factory=list)
@@ -99,6 +102,7 @@ class DetectorOutput:
     scene: dict[str, Any] = field(default_factory=dict)
     figures: dict[str, Any] = field(default_factory=dict)
     motion: MotionField | None = None
+    repeats: int | None = None
 
 
 class Detector(Protocol):

@@ -37,7 +37,7 @@ from .errors import InputError, MotionscopeError, OptionError
 from .letterbox import ActivePicture
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
-from .results import CameraMotion, FrameResult, Scene
+from .results import CameraMotion, Detection, FrameResult, Scene
 from .sources import FrameSource, SourceFrame
 
 #: Frames larger than this on their longer side are processed scaled down unless the user chose a size.
@@ -142,6 +142,17 @@ class SceneAnalyser(Protocol):
     """Scene recognition of one still image, for the engine's scene-only mode (``motionscope scene``)."""
 
     def analyse(self, bgr: np.ndarray) -> Scene: ...
+
+
+@dataclass
+class _DistinctResult:
+    """What the engine made of the last frame that repeated none before it, for the repeats after it."""
+
+    detections: list[Detection]
+    scene_record: dict[str, Any]
+    scene_map: Any
+    mask: np.ndarray | None
+    figures: dict[str, Any]
 
 
 @dataclass
@@ -310,6 +321,7 @@ class Engine:
         if self.recogniser is not None:
             self.recogniser.reset()
         history: deque[FrameInput] = deque(maxlen=self.settings.pair_gap)
+        last_distinct: _DistinctResult | None = None
         first_size: tuple[int, int] | None = None
         proc_size: tuple[int, int] = (0, 0)
         t_decode = time.perf_counter()
@@ -368,7 +380,16 @@ class Engine:
             scene_map = None
             figures = dict(output.figures)
             recog_ms = 0.0
-            if self.recogniser is not None and reference is not None:
+            # A frame repeating an earlier one gets that frame's result: the recogniser's second cue
+            # and its strides count distinct frames, so it does not run on the repeat.
+            repeated = last_distinct if output.repeats is not None else None
+            if repeated is not None:
+                detections = [replace(d, mask=None) for d in repeated.detections]
+                scene_record = repeated.scene_record
+                scene_map = repeated.scene_map
+                if "recognition" in repeated.figures:
+                    figures["recognition"] = repeated.figures["recognition"]
+            elif self.recogniser is not None and reference is not None:
                 t2 = time.perf_counter()
                 motion_field = output.motion
                 if motion_field is not None:  # its scale to source pixels
@@ -400,13 +421,16 @@ class Engine:
                 # The object model runs every few frames: its own stage time (0 on the frames between),
                 # whose mean is its amortised cost; the second cue's work on its tracks is timed apart.
                 # Recognition includes both.
-                parts = self.recogniser.last_timings_ms if reference is not None else {}
+                ran = reference is not None and repeated is None
+                parts = self.recogniser.last_timings_ms if ran else {}
                 timings["learned"] = parts.get("learned", 0.0)
                 timings["cue"] = parts.get("cue", 0.0)
                 timings["recognition"] = recog_ms
             timings["total"] = prepare_ms + detect_ms + recog_ms
             mask = None
-            if output.mask is not None:
+            if repeated is not None:
+                mask = repeated.mask
+            elif output.mask is not None:
                 mask = (
                     output.mask
                     if output.mask.shape[:2] == (h, w)
@@ -420,6 +444,7 @@ class Engine:
                     if "recognition" in timings:
                         timings["recognition"] += cue_mask_ms
                     timings["total"] += cue_mask_ms
+            if mask is not None:
                 for d in detections:  # each detection's view of the frame mask inside its box
                     x1, y1, x2, y2 = d.pixel_box(w, h)
                     d.mask = mask[y1:y2, x1:x2]
@@ -435,6 +460,8 @@ class Engine:
                 mask=mask,
                 figures=figures,
             )
+            if repeated is None:
+                last_distinct = _DistinctResult(detections, scene_record, scene_map, mask, figures)
             if self.picture.cropped:
                 result = _picture_to_frame(result, (px1, py1), (frame_w, frame_h))
             yield EngineStep(result=result, frame=frame, output=output)

@@ -163,7 +163,11 @@ class DefaultDetector:
             previous = state.distinct_output
             # No motion field: the appearance cue must not count the same motion twice.
             return dataclasses.replace(
-                previous, detections=list(previous.detections), timings_ms={"resize": 0.0}, motion=None
+                previous,
+                detections=list(previous.detections),
+                timings_ms={"resize": 0.0},
+                motion=None,
+                repeats=last.index,
             )
         out = self._process(current, reference)
         state.distinct, state.distinct_output = current, out
