@@ -87,6 +87,21 @@ def test_camera_motion_is_used_in_prediction():
     assert np.allclose(tracker.tracks[0].velocity, 0.0, atol=1e-6)
 
 
+def test_a_new_track_starts_with_the_velocity_measured_for_its_box():
+    # The camera pans 30 px/frame after an object it follows: the object stays put in the image,
+    # 30 px/frame against the scene. A new track predicted to move with the scene is 30 px off in
+    # the next frame, further than the centre fallback reaches for a 20x30 box, and the object
+    # starts a new track every frame; with its measured own motion it keeps one.
+    pan = np.array([[1.0, 0.0, -30.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    box = np.array([_box(300, 80)])
+    measured = [np.array([30.0, 0.0])]
+    unmeasured, tracker = BoxTracker(), BoxTracker()
+    assert len({unmeasured.update(box, np.ones(1), transform=pan)[0] for _ in range(3)}) == 3
+    ids = {tracker.update(box, np.ones(1), transform=pan, velocities=measured)[0] for _ in range(3)}
+    assert len(ids) == 1
+    assert tracker.tracks[0].velocity == pytest.approx([30.0, 0.0])
+
+
 def test_parts_inside_a_predicted_box_are_grouped_and_merged():
     boxes = np.array([[10, 10, 30, 40], [32, 12, 50, 45], [200, 200, 220, 220]])
     predicted = np.array([[5, 5, 55, 50]])

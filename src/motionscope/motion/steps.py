@@ -818,7 +818,8 @@ def track_regions(
     scores = np.array([sum(regions[i].score * regions[i].area for i in g) for g in groups]) / np.maximum(
         areas, 1
     )
-    ids = tracker.update(merged, scores, transform, predicted=predicted)
+    owns = [_group_motion(labels, regions, g, b, residual) for g, b in zip(groups, merged, strict=True)]
+    ids = tracker.update(merged, scores, transform, predicted=predicted, velocities=owns)
     gate = settings.min_track_score
     if settings.track_score_background > 0:
         # The gate rises with the evidence outside every region: where the camera model explains
@@ -832,27 +833,11 @@ def track_regions(
             gate += settings.track_score_background * max(rest, 0.0) / outside
     detections: list[Detection] = []
     working_boxes: list[tuple[int, int, int, int]] = []
-    for group, box, score, area, track_id in zip(groups, merged, scores, areas, ids, strict=True):
+    for box, score, area, track_id, own in zip(merged, scores, areas, ids, owns, strict=True):
         track = tracker.track(track_id)
         if track is None or track.hits < settings.min_hits or track.mean_score < gate:
             continue
-        # Mean residual over the group's pixels, read inside the merged box only.
-        x1, y1, x2, y2 = (int(v) for v in box)
-        working_boxes.append((x1, y1, x2, y2))
-        inside = labels[y1:y2, x1:x2]
-        # One region per group is the usual case: a comparison is ~10x cheaper than np.isin.
-        if len(group) == 1:
-            members = inside == regions[group[0]].label
-        else:
-            members = np.isin(inside, [regions[i].label for i in group])
-        px = max(int(np.count_nonzero(members)), 1)
-        # Residual points back to where the pixel came from: the own motion is its negative.
-        # numpy sums an (N, 2) array along axis 0 row after row, in float32; the last row of
-        # the running sum is that same sum, and selecting from a flat copy of the box is ~4x
-        # cheaper than the boolean index over the box's (h, w, 2) view.
-        picked = np.compress(members.ravel(), residual[y1:y2, x1:x2].reshape(-1, 2), axis=0)
-        total = np.cumsum(picked, axis=0)[-1] if len(picked) else np.zeros(2, np.float32)
-        own = -total / px
+        working_boxes.append(tuple(int(v) for v in box))
         detections.append(
             Detection(
                 box=(box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy),
@@ -864,6 +849,28 @@ def track_regions(
             )
         )
     return TrackedObjects(detections=detections, boxes=working_boxes)
+
+
+def _group_motion(
+    labels: np.ndarray, regions: list[Region], group: list[int], box: np.ndarray, residual: np.ndarray
+) -> np.ndarray:
+    """Own motion (working px/frame) of the regions ``group`` on one object: minus the mean residual
+    of their pixels, read inside their merged ``box`` only."""
+    x1, y1, x2, y2 = (int(v) for v in box)
+    inside = labels[y1:y2, x1:x2]
+    # One region per group is the usual case: a comparison is ~10x cheaper than np.isin.
+    if len(group) == 1:
+        members = inside == regions[group[0]].label
+    else:
+        members = np.isin(inside, [regions[i].label for i in group])
+    px = max(int(np.count_nonzero(members)), 1)
+    # Residual points back to where the pixel came from: the own motion is its negative.
+    # numpy sums an (N, 2) array along axis 0 row after row, in float32; the last row of
+    # the running sum is that same sum, and selecting from a flat copy of the box is ~4x
+    # cheaper than the boolean index over the box's (h, w, 2) view.
+    picked = np.compress(members.ravel(), residual[y1:y2, x1:x2].reshape(-1, 2), axis=0)
+    total = np.cumsum(picked, axis=0)[-1] if len(picked) else np.zeros(2, np.float32)
+    return -total / px
 
 
 # -- refine the mask -----------------------------------------------------------------------------------
