@@ -273,14 +273,13 @@ def test_a_repeated_frame_keeps_the_objects_the_learned_cue_found():
     # before). The second cue's objects blinked: found on a distinct frame, gone on the repeats after
     # it, because recognition ran again there without a motion field. A repeat now gets the whole
     # result of the frame it repeats, recognition included.
-    from motionscope import api
+    from motionscope.api import as_source
+    from motionscope.engine import Engine, EngineSettings
 
     from .conftest import require_data
 
     video = require_data("moving-camera-boxes", "dtb-mountainbike6", "video.mp4")
-    from motionscope.engine import Engine, EngineSettings
-
-    engine_steps = Engine(EngineSettings()).steps(api.as_source(str(video), end=45))
+    engine_steps = Engine(EngineSettings()).steps(as_source(str(video), end=45))
     distinct, repeats, cue_repeats = None, 0, 0
     for step in engine_steps:
         seen = [(d.box, d.label, d.why) for d in step.result.detections]
