@@ -585,6 +585,45 @@ def test_the_recogniser_reports_each_member_of_a_group_that_one_motion_box_holds
     assert [d.box for d in kept] == [motion.box] and kept_mask is mask
 
 
+def test_a_person_standing_on_an_added_vehicle_is_part_of_it():
+    # DAVIS boat: FastestDet boxes the hull, and the fishermen on the deck above it, each on his own.
+    from motionscope.recognition.motion_cue import CueBox, people_aboard
+
+    def cue(box, label, score, track_id, motion_index=None):
+        return CueBox(box, label, score, track_id, motion_index, 9.0, 30.0, "learned detector")
+
+    hull = cue((123.0, 209.0, 498.0, 296.0), "vehicle", 0.6, 1)
+    crew = cue((188.0, 171.0, 207.0, 192.0), "person", 0.5, 2)  # 17 px above the hull, 21 px tall
+    (boat,) = people_aboard([hull, crew])
+    assert boat.track_id == 1 and boat.box == (123.0, 171.0, 498.0, 296.0)
+    # A person beside the vehicle, one far above it, or one only the motion evidence has are not aboard.
+    beside = cue((510.0, 230.0, 530.0, 290.0), "person", 0.5, 3)
+    above = cue((188.0, 120.0, 207.0, 141.0), "person", 0.5, 4)
+    tightening = cue((188.0, 171.0, 207.0, 192.0), "person", 0.5, 5, motion_index=0)
+    assert people_aboard([hull, beside, above, tightening]) == [hull, beside, above, tightening]
+    assert people_aboard([crew]) == [crew]
+
+
+def test_the_boats_crew_is_part_of_the_boat():
+    # davis2016-train boat, frames 40-72: the fishermen on deck were reported as persons of their own
+    # above the boat's box on most frames.
+    from motionscope import api
+    from motionscope.recognition.motion_cue import aboard
+
+    from .conftest import require_data
+
+    frames = require_data("davis2016-train", "JPEGImages", "480p", "boat")
+    crew, boat = 0, 0
+    for result in api.detect(str(frames), end=73):
+        if result.frame_index < 40:
+            continue
+        vehicles = [d.box for d in result.detections if d.label == "vehicle"]
+        people = [d.box for d in result.detections if d.label == "person"]
+        boat += bool(vehicles)
+        crew += any(aboard(p, v) for p in people for v in vehicles)
+    assert boat >= 25 and crew == 0, f"boat on {boat} frames, crew apart on {crew}"
+
+
 def test_a_person_overlapping_one_vehicle_or_animal_is_its_rider():
     from motionscope.recognition.motion_cue import LearnedTrack, riders_as_one
 

@@ -881,6 +881,39 @@ def grown_object_mask(
     return (added > 0) | (mask[y1:y2, x1:x2] > 0)
 
 
+def aboard(person: Box, vehicle: Box) -> bool:
+    """Whether a person's box stands on a vehicle's: its foot at the vehicle box's top edge, within
+    the person's own height of it, and its centre over the vehicle (a boat's crew on deck, above the
+    hull FastestDet boxes)."""
+    height = person[3] - person[1]
+    centre = (person[0] + person[2]) / 2
+    return vehicle[0] <= centre <= vehicle[2] and vehicle[1] - height <= person[3] <= vehicle[1] + height
+
+
+def people_aboard(found: Sequence[CueBox]) -> list[CueBox]:
+    """``found`` with each added person standing on exactly one added vehicle (:func:`aboard`) merged
+    into it: the vehicle's box grown to hold the person, the person left out.
+
+    People ride vehicles and stand on their decks, and move with them: one object, as DAVIS labels a
+    boat with its crew (DAVIS boat: the fishermen on deck were false boxes of their own, and the
+    hull's box missed the deck the ground truth holds: 32 -> 45 of 73 frames found, 42 -> 13 false
+    boxes).
+    """
+    added = [c for c in found if c.motion_index is None]
+    vehicles = [c for c in added if c.label == "vehicle"]
+    if not vehicles:
+        return list(found)
+    grown = {id(v): v for v in vehicles}
+    merged: set[int] = set()
+    for person in (c for c in added if c.label == "person"):
+        hosts = [v for v in vehicles if aboard(person.box, v.box)]
+        if len(hosts) == 1:
+            host = grown[id(hosts[0])]
+            grown[id(hosts[0])] = replace(host, box=enclosing_box([host.box, person.box]))
+            merged.add(id(person))
+    return [grown.get(id(c), c) for c in found if id(c) not in merged]
+
+
 def riders_as_one(objects: Sequence[LearnedTrack]) -> list[LearnedTrack]:
     """``objects`` with each person that overlaps exactly one vehicle or animal among them merged with it.
 
@@ -1294,7 +1327,9 @@ class LearnedTracks:
         a better-scored added one at all: two learned boxes on one object, or a person on a boat,
         touching and moving with it, are one object (as the thesis merges overlapping clusters,
         3.7; DAVIS boat: 78 false boxes with the rule at IoU 0.3 / half inside, 56 with it at any
-        overlap, 8 without the fine measurement, where the person was never seen to move).
+        overlap, 8 without the fine measurement, where the person was never seen to move). A person
+        standing on an added vehicle without overlapping its box is merged into it
+        (:func:`people_aboard`).
         """
         handed = (
             self._hand_offs(motion_boxes, motion_ids)
@@ -1331,7 +1366,7 @@ class LearnedTracks:
                     continue
                 added.append(cue.box)
             out.append(cue)
-        return sorted(out, key=lambda c: c.track_id)
+        return sorted(people_aboard(out), key=lambda c: c.track_id)
 
     def sole_objects(self, motion_boxes: Sequence[Box]) -> dict[int, list[LearnedTrack]]:
         """The motion boxes that hold learned objects of one class and nothing else the detector
