@@ -94,10 +94,13 @@ def test_a_new_track_starts_with_the_velocity_measured_for_its_box():
     # starts a new track every frame; with its measured own motion it keeps one.
     pan = np.array([[1.0, 0.0, -30.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     box = np.array([_box(300, 80)])
-    measured = [np.array([30.0, 0.0])]
+
+    def measured(k):
+        return np.array([30.0, 0.0])
+
     unmeasured, tracker = BoxTracker(), BoxTracker()
     assert len({unmeasured.update(box, np.ones(1), transform=pan)[0] for _ in range(3)}) == 3
-    ids = {tracker.update(box, np.ones(1), transform=pan, velocities=measured)[0] for _ in range(3)}
+    ids = {tracker.update(box, np.ones(1), transform=pan, velocity_of=measured)[0] for _ in range(3)}
     assert len(ids) == 1
     assert tracker.tracks[0].velocity == pytest.approx([30.0, 0.0])
 

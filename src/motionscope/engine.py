@@ -152,7 +152,7 @@ class _DistinctResult:
     scene_record: dict[str, Any]
     scene_map: Any
     mask: np.ndarray | None
-    figures: dict[str, Any]
+    recognition: Any  # the recogniser's figure of the frame (None when it did not run)
 
 
 @dataclass
@@ -387,8 +387,8 @@ class Engine:
                 detections = [replace(d, mask=None) for d in repeated.detections]
                 scene_record = repeated.scene_record
                 scene_map = repeated.scene_map
-                if "recognition" in repeated.figures:
-                    figures["recognition"] = repeated.figures["recognition"]
+                if repeated.recognition is not None:
+                    figures["recognition"] = repeated.recognition
             elif self.recogniser is not None and reference is not None:
                 t2 = time.perf_counter()
                 motion_field = output.motion
@@ -461,7 +461,9 @@ class Engine:
                 figures=figures,
             )
             if repeated is None:
-                last_distinct = _DistinctResult(detections, scene_record, scene_map, mask, figures)
+                last_distinct = _DistinctResult(
+                    detections, scene_record, scene_map, mask, figures.get("recognition")
+                )
             if self.picture.cropped:
                 result = _picture_to_frame(result, (px1, py1), (frame_w, frame_h))
             yield EngineStep(result=result, frame=frame, output=output)

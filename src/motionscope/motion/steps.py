@@ -818,8 +818,15 @@ def track_regions(
     scores = np.array([sum(regions[i].score * regions[i].area for i in g) for g in groups]) / np.maximum(
         areas, 1
     )
-    owns = [_group_motion(labels, regions, g, b, residual) for g, b in zip(groups, merged, strict=True)]
-    ids = tracker.update(merged, scores, transform, predicted=predicted, velocities=owns)
+    # Measured only for the groups that need it: those that start a track, and the reported ones.
+    owns: dict[int, np.ndarray] = {}
+
+    def own_motion(k: int) -> np.ndarray:
+        if k not in owns:
+            owns[k] = _group_motion(labels, regions, groups[k], merged[k], residual)
+        return owns[k]
+
+    ids = tracker.update(merged, scores, transform, predicted=predicted, velocity_of=own_motion)
     gate = settings.min_track_score
     if settings.track_score_background > 0:
         # The gate rises with the evidence outside every region: where the camera model explains
@@ -833,11 +840,12 @@ def track_regions(
             gate += settings.track_score_background * max(rest, 0.0) / outside
     detections: list[Detection] = []
     working_boxes: list[tuple[int, int, int, int]] = []
-    for box, score, area, track_id, own in zip(merged, scores, areas, ids, owns, strict=True):
+    for k, (box, score, area, track_id) in enumerate(zip(merged, scores, areas, ids, strict=True)):
         track = tracker.track(track_id)
         if track is None or track.hits < settings.min_hits or track.mean_score < gate:
             continue
         working_boxes.append(tuple(int(v) for v in box))
+        own = own_motion(k)
         detections.append(
             Detection(
                 box=(box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy),

@@ -9,7 +9,7 @@ tracks survive a few missed frames, and merges boxes that fall on the same track
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -158,7 +158,7 @@ class BoxTracker:
         scores: np.ndarray,
         transform: np.ndarray | None = None,
         predicted: np.ndarray | None = None,
-        velocities: Sequence[np.ndarray] | None = None,
+        velocity_of: Callable[[int], np.ndarray] | None = None,
     ) -> list[int]:
         """Associate this frame's boxes with the tracks; return the track id of each box.
 
@@ -172,10 +172,11 @@ class BoxTracker:
             ``(3, 3)`` reference -> current camera homography.
         predicted : ndarray, optional
             ``predict(transform)`` when the caller has computed it already this frame (not modified).
-        velocities : sequence of ndarray, optional
-            ``(2,)`` own motion measured for each box (px/frame, after the camera's): a box that starts
-            a track gives it this velocity, so its first prediction is right for an object moving
-            fast against the camera (otherwise a new track is predicted to move with the scene).
+        velocity_of : callable, optional
+            ``velocity_of(k)``: the ``(2,)`` own motion measured for box ``k`` (px/frame, after the
+            camera's), asked for the boxes that start a track only: the track starts with it, so its
+            first prediction is right for an object moving fast against the camera (otherwise a new
+            track is predicted to move with the scene).
 
         Returns
         -------
@@ -220,8 +221,8 @@ class BoxTracker:
             if ids[c] == 0:
                 score = float(scores[c])
                 track = Track(track_id=self._next_id, box=boxes[c].copy(), score=score, mean_score=score)
-                if velocities is not None:
-                    track.velocity = np.asarray(velocities[c], np.float64).copy()
+                if velocity_of is not None:
+                    track.velocity = np.array(velocity_of(c), np.float64)
                 self.tracks.append(track)
                 ids[c] = self._next_id
                 self._next_id += 1
