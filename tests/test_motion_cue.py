@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -407,3 +408,48 @@ def test_the_masks_drawn_for_learned_objects_are_snapped_to_the_frames_edges_at_
     assert drawn[0.0][75:165, 100:220].any()
     want = snap_mask_to_edges(drawn[0.0], frame, [boat.box], radius=2.5 * 2.0)
     assert np.array_equal(drawn[2.5], want) and not np.array_equal(want, drawn[0.0])
+
+
+def _recognise_with_cue(found, detections, frame_size=(320, 240)):
+    """The recogniser's output when its cue finds ``found`` (CueBoxes) beside motion ``detections``."""
+    from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
+    from motionscope.results import CameraMotion
+
+    class _NoBoxes:
+        def detect(self, image):
+            return []
+
+    frame = np.full((frame_size[1], frame_size[0], 3), 120, np.uint8)
+    rec = Recogniser(RecogniserSettings(object_view="frame"))
+    rec.object_model, rec.learned_tracks = _NoBoxes(), StubCue(found)
+    out, _ = rec.recognise(frame, detections, CameraMotion(), motion=SimpleNamespace(scale=(1.0, 1.0)))
+    return out, set(rec.cue_track_ids)
+
+
+def test_a_cue_object_agreeing_with_a_motion_box_as_reported_is_that_object():
+    from motionscope.recognition.motion_cue import CueBox
+    from motionscope.results import Detection
+
+    # The motion box (as grown to an older, looser learned box) and the cue's track box on one rhino.
+    rhino = Detection(box=(40.0, 50.0, 250.0, 180.0), track_id=2, points=900)
+    why = "animal: learned detector (score 0.58) moving against its surroundings"
+    found = CueBox((70.0, 55.0, 280.0, 185.0), "animal", 0.58, 1_000_003, None, 9.0, 30.0, why)
+    out, drawn = _recognise_with_cue([found], [rhino])
+    assert len(out) == 1 and out[0].track_id == 2 and out[0].points == 900
+    assert out[0].box == pytest.approx(found.box) and "track of the object" in out[0].why
+    assert drawn == {2}  # its mask is drawn as the cue's object's was
+    # Apart, both are reported.
+    far = dataclasses.replace(rhino, box=(250.0, 150.0, 310.0, 230.0))
+    out, drawn = _recognise_with_cue([found], [far])
+    assert len(out) == 2 and drawn == {1_000_003}
+
+
+def test_a_box_moved_past_the_frames_border_is_cut_to_the_frame():
+    from motionscope.recognition.motion_cue import CueBox
+
+    why = "person: learned detector (score 0.70), seen moving against its surroundings earlier"
+    leaving = CueBox((280.0, 100.0, 350.0, 260.0), "person", 0.7, 1_000_001, None, 0.0, 0.0, why)
+    gone = CueBox((330.0, 100.0, 380.0, 200.0), "person", 0.7, 1_000_002, None, 0.0, 0.0, why)
+    out, _ = _recognise_with_cue([leaving, gone], [])
+    assert [d.track_id for d in out] == [1_000_001]
+    assert out[0].box == pytest.approx((280, 100, 320, 240))

@@ -22,6 +22,14 @@ def pixel_box(box, width: int, height: int) -> tuple[int, int, int, int]:
     )
 
 
+def clip_box(box, width: float, height: float) -> tuple[float, float, float, float]:
+    """``box`` cut to a ``width`` x ``height`` frame (a box moved past the border by a track's flow)."""
+    x1, y1, x2, y2 = box
+    x1, x2 = min(max(x1, 0.0), width), min(max(x2, 0.0), width)
+    y1, y2 = min(max(y1, 0.0), height), min(max(y2, 0.0), height)
+    return float(x1), float(y1), float(x2), float(y2)
+
+
 def as_boxes(boxes) -> np.ndarray:
     """Any sequence of boxes as an ``(N, 4)`` float64 array (``(0, 4)`` when empty)."""
     a = np.asarray(boxes, dtype=np.float64)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..boxes import enclosing_box, mask_within, pixel_box
+from ..boxes import clip_box, enclosing_box, iou_and_inside, mask_within, pixel_box
 from ..detector import MotionField
 from ..errors import InputError, OptionError
 from ..mask_edges import SNAP_RADIUS, snap_mask_to_edges
@@ -535,7 +535,7 @@ class Recogniser:
             box = det.box
             if i in grown:
                 box = grown[i]
-                why += "; box grown to the learned detector's box of the object"
+                why += GROWN_WHY
             if i in sole_objects:
                 sole, *group = sole_objects[i]
                 label, scores = sole.label, {sole.label: sole.score}
@@ -558,7 +558,8 @@ class Recogniser:
         added = [self._crop_label(frame_number, det) for det in added]
         if self.settings.absorb_parts and added:
             out, added = self._absorb_parts(out, added)
-        return out + added, scene.summary()
+        out, added = self._without_duplicates(out, added)
+        return _inside_frame(out + added, size), scene.summary()
 
     def _absorb_parts(
         self, detections: list[Detection], added: list[Detection]
@@ -592,6 +593,40 @@ class Recogniser:
             dropped.update(rest)
         kept = [d for k, d in enumerate(detections) if k not in dropped]
         return kept, [d for j, d in enumerate(added) if j not in parts]
+
+    def _without_duplicates(
+        self, detections: list[Detection], added: list[Detection]
+    ) -> tuple[list[Detection], list[Detection]]:
+        """One detection per object where a cue-found object agrees with a motion box as reported.
+
+        The cue adds no box that agrees (IoU >= ``agree_iou``) with a motion box
+        (:func:`~.motion_cue.learned_motion_cue`), but it compares them before the motion boxes are
+        grown to a learned box of their object (``object_extent``), which may be an older or looser
+        one than the cue's track has now (DAVIS rhino: two boxes on the rhino at IoU 0.7). The motion
+        detection is kept (its track, motion and class) with the cue's box and mask; the cue's is left
+        out.
+        """
+        detections = list(detections)
+        kept = []
+        for det in added:
+            agree = [
+                (iou, k)
+                for k, d in enumerate(detections)
+                if (iou := iou_and_inside(det.box, d.box)[0]) >= ENGINE_CUE.agree_iou
+            ]
+            if not agree:
+                kept.append(det)
+                continue
+            motion = detections[max(agree)[1]]
+            why = motion.why.replace(GROWN_WHY, "")
+            detections[max(agree)[1]] = dataclasses.replace(
+                motion, box=det.box, why=f"{why}; box from the learned detector's track of the object"
+            )
+            # Its mask is drawn as the cue's object's was (the motion mask's pixels and its colour's).
+            self.cue_track_ids.discard(det.track_id)
+            self.cue_track_ids.add(motion.track_id)
+            self.grown_track_ids.discard(motion.track_id)
+        return detections, kept
 
     def _cue_detections(
         self,
@@ -725,6 +760,22 @@ class StillSceneRecogniser:
                 result.parts,
             )
         return Scene(setting=setting, setting_confidence=float(confidence), parts=dict(parts), map=scene_map)
+
+
+#: What a detection's ``why`` says when its box was grown to the learned detector's (``object_extent``).
+GROWN_WHY = "; box grown to the learned detector's box of the object"
+
+
+def _inside_frame(detections: list[Detection], size: tuple[int, int]) -> list[Detection]:
+    """The detections with their boxes cut to the frame (``size``, width and height), those wholly
+    outside it left out: a learned track's box is moved by its flow between detector runs and may
+    leave the frame with its object."""
+    out = []
+    for det in detections:
+        box = clip_box(det.box, *size)
+        if box[2] > box[0] and box[3] > box[1]:
+            out.append(det if box == det.box else dataclasses.replace(det, box=box))
+    return out
 
 
 def _learned_detection(box: Box, label: str, score: float, track_id: int, why: str) -> Detection:
