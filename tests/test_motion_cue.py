@@ -453,3 +453,41 @@ def test_a_box_moved_past_the_frames_border_is_cut_to_the_frame():
     out, _ = _recognise_with_cue([leaving, gone], [])
     assert [d.track_id for d in out] == [1_000_001]
     assert out[0].box == pytest.approx((280, 100, 320, 240))
+
+
+def test_a_piece_beside_a_seen_object_moving_with_it_is_part_of_it():
+    from motionscope.recognition.motion_cue import pieces_beside_objects
+
+    body = (200.0, 120.0, 600.0, 380.0)  # the rhino the detector sees, right of a tree trunk
+    head = (130.0, 210.0, 160.0, 270.0)  # left of the trunk, moving with it, nothing seen in it
+    walker = (140.0, 150.0, 190.0, 380.0)  # a person the detector sees beside it
+    moving, still = (-3.0, 0.5), (0.0, 0.0)
+    assert pieces_beside_objects([body, head], [moving, (-2.4, 0.2)], [True, False]) == {0: [1]}
+    # Not a piece: it moves otherwise; the detector sees an object in it; the larger box is not seen;
+    # a motion not measured; below the object; too far from it.
+    assert pieces_beside_objects([body, head], [moving, still], [True, False]) == {}
+    assert pieces_beside_objects([body, walker], [moving, moving], [True, True]) == {}
+    assert pieces_beside_objects([body, head], [moving, moving], [False, False]) == {}
+    assert pieces_beside_objects([body, head], [None, moving], [True, False]) == {}
+    low = (130.0, 360.0, 160.0, 440.0)
+    assert pieces_beside_objects([body, low], [moving, moving], [True, False]) == {}
+    far = (20.0, 210.0, 50.0, 270.0)
+    assert pieces_beside_objects([body, far], [moving, moving], [True, False]) == {}
+
+
+def test_the_rhinos_head_beyond_the_trunk_is_part_of_the_rhino():
+    # davis2016-train-more rhino, frames 51-61: a tree trunk in front cuts the walking rhino's head off
+    # its body; the head was a second box ("person") on every one of these frames.
+    from motionscope import api
+
+    from .conftest import require_data
+
+    video = require_data("davis2016-train-more", "Videos", "rhino.mp4")
+    apart = found = 0
+    for result in api.detect(str(video), end=62):
+        if result.frame_index < 51:
+            continue
+        boxes = [d.box for d in result.detections]
+        found += any(b[0] < 150 and b[2] > 560 for b in boxes)  # head to tail
+        apart += any(b[2] < 200 for b in boxes)  # a box left of the trunk alone
+    assert found >= 7 and apart <= 4, f"rhino whole on {found} frames, head apart on {apart}"

@@ -339,6 +339,51 @@ def parts_of_added_objects(
     return {j: sorted(ks, key=lambda k: -area[k]) for j, ks in parts.items()}
 
 
+def pieces_beside_objects(
+    boxes: Sequence[Box],
+    motions: Sequence[tuple[float, float] | None],
+    seen: Sequence[bool],
+    max_gap: float = 0.5,
+    max_motion_difference: float = 0.5,
+) -> dict[int, list[int]]:
+    """The boxes that are pieces of a seen object beside them, split off by something in front.
+
+    A tree trunk or a post in front of a walking animal cuts its motion region in two (DAVIS rhino:
+    the head left of a trunk, the body right of it); the smaller piece is a second box on one object,
+    labelled on its own shape (the rhino's head as a person). A box ``j`` is a piece of box ``i`` when
+    the learned detector sees an object in ``i`` (``seen``) and none in ``j``; ``j`` is at most half
+    ``i``'s area; ``j``'s vertical extent lies within ``i``'s (widened by a tenth of its height at each
+    side); the horizontal gap between them is at most ``max_gap`` of ``i``'s height; and both have a
+    measured own motion (``motions``, px per frame; None where not measured) that differs by at most
+    ``max_motion_difference`` of the larger speed (one pixel at least). Neighbours the detector sees
+    as objects of their own (people walking side by side) are never pieces. Returns the index of
+    each object that has pieces -> the indices of its pieces; a piece goes to the largest object it
+    fits (the thesis merges clusters near each other into one object, 3.7).
+    """
+    area = [max(b[2] - b[0], 0.0) * max(b[3] - b[1], 0.0) for b in boxes]
+    order = sorted(range(len(boxes)), key=lambda i: -area[i])
+    pieces: dict[int, list[int]] = {}
+    for j, piece in enumerate(boxes):
+        if seen[j] or motions[j] is None:
+            continue
+        for i in order:
+            whole = boxes[i]
+            height = whole[3] - whole[1]
+            if i == j or not seen[i] or motions[i] is None or area[j] > 0.5 * area[i]:
+                continue
+            if piece[1] < whole[1] - 0.1 * height or piece[3] > whole[3] + 0.1 * height:
+                continue
+            if max(whole[0], piece[0]) - min(whole[2], piece[2]) > max_gap * height:
+                continue
+            (ax, ay), (bx, by) = motions[i], motions[j]
+            speed = max(math.hypot(ax, ay), math.hypot(bx, by), 1.0)
+            if math.hypot(ax - bx, ay - by) > max_motion_difference * speed:
+                continue
+            pieces.setdefault(i, []).append(j)
+            break
+    return pieces
+
+
 def _median_xy(values: np.ndarray) -> np.ndarray:
     """Per-column median of an ``(N, 2)`` array (the upper middle value for even N: np.median's call
     overhead is most of the cost on the few hundred vectors of a box)."""

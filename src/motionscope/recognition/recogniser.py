@@ -53,6 +53,7 @@ from .motion_cue import (
     colour_object_mask,
     grown_object_mask,
     parts_of_added_objects,
+    pieces_beside_objects,
 )
 from .scene import SceneResult, SceneRules, SequenceSetting, part_shares, recognise_scene, upsample_map
 
@@ -183,6 +184,10 @@ class RecogniserSettings:
         A motion box lying inside an object the second cue adds (``inside`` of its area) is a part of
         that object: the two are reported as one, the object as the cue found it under the motion
         box's track (:func:`~.motion_cue.parts_of_added_objects`), not as two boxes on one object.
+    join_pieces : bool
+        A motion box the learned detector sees nothing in, beside an object it sees and moving with
+        it, is a piece of that object split off by something in front of it (a tree trunk before a
+        rhino): the object is reported holding it (:func:`~.motion_cue.pieces_beside_objects`).
     object_setting_weight : float
         Weight of the objects the whole-frame runs find in the video's indoor/outdoor setting
         (:class:`~.learned.ObjectSettingEvidence`: cars and cows say outdoors, beds and sinks
@@ -228,6 +233,7 @@ class RecogniserSettings:
     object_tiles: int = 4
     object_extent: bool = True
     absorb_parts: bool = True
+    join_pieces: bool = True
     object_setting_weight: float = 0.5
     learned_mask_snap: float = SNAP_RADIUS
 
@@ -312,6 +318,7 @@ class Recogniser:
         #: held (:meth:`~.motion_cue.LearnedTracks.sole_objects`), by track id, each with the box of
         #: what is kept of it (the objects' enclosing box): the mask keeps only that part of them.
         self.shrunk_from: dict[int, tuple[Box, Box]] = {}
+        self.joined_from: dict[int, Box] = {}
         #: Frame px per working px of the last motion field (None before one is seen).
         self._work_scale: float | None = None
         self.last_timings_ms: dict[str, float] = {}
@@ -350,6 +357,7 @@ class Recogniser:
             self.learned_tracks.reset()
         self.cue_track_ids = set()
         self.shrunk_from = {}
+        self.joined_from = {}
         self._work_scale = None
         self.last_scene = None
         self._frame_shape = None
@@ -417,6 +425,11 @@ class Recogniser:
         box of ``cue_mask=box``). Returns ``mask`` itself when there is nothing to draw, else a changed
         copy.
         """
+        # An object holding a piece beside it is drawn in its own box (the piece has its motion mask).
+        detections = [
+            dataclasses.replace(d, box=self.joined_from[d.track_id]) if d.track_id in self.joined_from else d
+            for d in detections
+        ]
         found = self.mask_boxes(detections)
         grown = [d for d in detections if d.track_id in self.grown_track_ids]
         shrunk = [d for d in detections if d.track_id in self.shrunk_from]
@@ -492,6 +505,7 @@ class Recogniser:
         added: list[Detection] = []
         self.cue_track_ids = set()
         self.shrunk_from = {}
+        self.joined_from = {}
         sole_objects: dict[int, list[LearnedTrack]] = {}
         t2 = time.perf_counter()
         if cue is not None:
@@ -559,6 +573,8 @@ class Recogniser:
         if self.settings.absorb_parts and added:
             out, added = self._absorb_parts(out, added)
         out, added = self._without_duplicates(out, added)
+        if self.settings.join_pieces and self.object_model is not None:
+            out = self._join_pieces(frame_number, out)
         return _inside_frame(out + added, size), scene.summary()
 
     def _absorb_parts(
@@ -593,6 +609,35 @@ class Recogniser:
             dropped.update(rest)
         kept = [d for k, d in enumerate(detections) if k not in dropped]
         return kept, [d for j, d in enumerate(added) if j not in parts]
+
+    def _join_pieces(self, frame_number: int, detections: list[Detection]) -> list[Detection]:
+        """The motion detections the learned detector sees nothing in, joined to a seen object beside
+        them that they move with (:func:`~.motion_cue.pieces_beside_objects`)."""
+        if len(detections) < 2:
+            return detections
+        seen = []
+        for det in detections:
+            evidence = self.object_evidence.evidence(frame_number, det)
+            strong = max(evidence.values(), default=0.0) if evidence else 0.0
+            seen.append(det.track_id in self.cue_track_ids or strong >= PIECE_SEEN_SCORE)
+        # A cue-found object's own motion is not measured (its ``motion`` is zero): only motion boxes'.
+        motions = [d.motion if d.points > 0 else None for d in detections]
+        pieces = pieces_beside_objects([d.box for d in detections], motions, seen)
+        if not pieces:
+            return detections
+        out = list(detections)
+        dropped: set[int] = set()
+        for i, ks in pieces.items():
+            ids = ", ".join(str(detections[k].track_id) for k in ks)
+            if detections[i].track_id is not None:
+                self.joined_from[detections[i].track_id] = detections[i].box
+            out[i] = dataclasses.replace(
+                detections[i],
+                box=enclosing_box([detections[i].box] + [detections[k].box for k in ks]),
+                why=f"{detections[i].why}; holds the motion box beside it that moves with it (track {ids})",
+            )
+            dropped.update(ks)
+        return [d for k, d in enumerate(out) if k not in dropped]
 
     def _without_duplicates(
         self, detections: list[Detection], added: list[Detection]
@@ -761,6 +806,10 @@ class StillSceneRecogniser:
             )
         return Scene(setting=setting, setting_confidence=float(confidence), parts=dict(parts), map=scene_map)
 
+
+#: Learned support (:func:`~.learned.box_evidence`) at which a box holds an object the detector sees
+#: (its threshold for a box of its own is 0.3): see :meth:`Recogniser._join_pieces`.
+PIECE_SEEN_SCORE = 0.3
 
 #: What a detection's ``why`` says when its box was grown to the learned detector's (``object_extent``).
 GROWN_WHY = "; box grown to the learned detector's box of the object"
