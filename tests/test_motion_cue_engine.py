@@ -478,10 +478,18 @@ def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
     rider = LearnedBox((100.0, 60.0, 130.0, 100.0), "person", "person", 0.8)
     bicycle = LearnedBox((102.0, 85.0, 128.0, 122.0), "bicycle", "vehicle", 0.6)
     assert sole([rider, bicycle]) == {1: [(100.0, 60.0, 130.0, 122.0)]}
-    # A box lying inside another is that object again or its part (a person's upper body), not a
-    # second member: no group, and no sole object either.
+    # A weaker box of its class lying mostly inside another is that object's part (a person's upper
+    # body), not a second member: the object alone (uav-bike1: the rider's upper body in his box, half
+    # the bicycle in the bicycle's box).
     upper_body = LearnedBox((104.0, 60.0, 128.0, 85.0), "person", "person", 0.5)
-    assert sole([cyclist, upper_body]) == {}
+    assert sole([cyclist, upper_body]) == {1: [cyclist.box]}
+    half_bicycle = LearnedBox((104.0, 100.0, 126.0, 121.0), "bicycle", "vehicle", 0.5)
+    assert sole([rider, bicycle, upper_body, half_bicycle]) == {1: [(100.0, 60.0, 130.0, 122.0)]}
+    # Of another class, or the better-scored one, it is another object: nothing is the box's alone.
+    ball = LearnedBox(upper_body.box, "sports ball", "other", 0.5)
+    assert sole([cyclist, ball]) == {}
+    strong_upper_body = LearnedBox(upper_body.box, "person", "person", 0.9)
+    assert sole([cyclist, strong_upper_body]) == {}
     # A moving object only partly in the box (a third of it) is a neighbour the box touches, not a
     # second object it holds; one mostly inside is (of another class: no group, so neither).
     neighbour = LearnedBox((180.0, 60.0, 240.0, 120.0), "car", "vehicle", 0.7)

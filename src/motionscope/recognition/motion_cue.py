@@ -1426,9 +1426,10 @@ class LearnedTracks:
         object and the rest of the motion box is not. One only partly inside it is a neighbour the
         box touches, not an object it holds (uav-boat5: a second vehicle box a third inside the
         boat's motion box kept it from being shrunk to the boat; 44 -> 53 of 73 frames found). Two
-        tracks on one object (IoU >= :data:`SAME_OBJECT_IOU` with a better-scored one) count as one,
-        the best-scored, and a person overlapping one vehicle or animal is its rider, one object with
-        it (:func:`riders_as_one`). A box of another class overlapping the motion box at all means it
+        tracks on one object (IoU >= :data:`SAME_OBJECT_IOU` with a better-scored one), or one on a
+        part of it (of its class, mostly inside a better-scored one), count as one, the best-scored
+        (:meth:`_same_object`), and a person overlapping one vehicle or animal is its rider, one
+        object with it (:func:`riders_as_one`). A box of another class overlapping the motion box at all means it
         may hold more than the one object: a paraglider and the canopy FastestDet sees as an object
         of its own (DAVIS paragliding: without the other classes' boxes, 20 of its 68 boxes shrank
         to the pilot).
@@ -1452,8 +1453,9 @@ class LearnedTracks:
                 continue
             objects: list[LearnedTrack] = []
             for track in inside:
-                # Another track on the same object (a rider seen as a person twice) is no other.
-                if all(iou_and_inside(track.box, o.box)[0] < SAME_OBJECT_IOU for o in objects):
+                # Another track on the same object (a rider seen as a person twice) or on its part (his
+                # upper body: mostly inside a better-scored box of its class) is no other.
+                if not any(self._same_object(track, o) for o in objects):
                     objects.append(track)
             objects = riders_as_one(objects)
             if len(objects) > 1 and not self._a_group(objects):
@@ -1464,6 +1466,14 @@ class LearnedTracks:
             if apart or all(self._held_alone(o.box, box) for o in objects):
                 out[k] = objects
         return out
+
+    def _same_object(self, track: LearnedTrack, better: LearnedTrack) -> bool:
+        """Whether ``track`` is on the object of the better-scored ``better`` (:meth:`sole_objects`):
+        the two agree (IoU >= :data:`SAME_OBJECT_IOU`), or ``track`` is of its class and lies mostly
+        (``covered``) inside it, a part of it (uav-bike1: the cyclist's upper body inside his box, half
+        the bicycle inside the bicycle's; 38 -> 46 of 73 frames found, DAVIS bmx-bumps 38 -> 45)."""
+        iou, inside = iou_and_inside(track.box, better.box)
+        return iou >= SAME_OBJECT_IOU or (track.label == better.label and inside >= self.covered)
 
     def _holds_another_object(self, box: Box, objects: Sequence[LearnedTrack], apart: bool) -> bool:
         """Whether the motion ``box`` may hold an object of another class besides its learned
