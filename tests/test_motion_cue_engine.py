@@ -683,3 +683,26 @@ def test_the_bedroom_children_apart_are_two_boxes():
             (a, b) = sorted(people)
             apart += a[2] < b[0] and min(a[3] - a[1], b[3] - b[1]) > 200  # two children, side by side
     assert apart >= 8, f"two boxes on {apart} of frames 81-96"
+
+
+def test_a_learned_samples_motions_are_displacements_and_a_cue_object_reports_its_own():
+    # The residual flow maps the current frame to the reference: an object that moved 3 px right
+    # and 1 px up against a still background has residual (-3, +1) in its box.
+    from motionscope.recognition.motion_cue import (
+        learned_motion_cue,
+        measure_sample,
+        own_motion,
+        texture_mask,
+    )
+
+    field = _field(size=(200, 160))
+    field.residual[:] = 0.0
+    field.residual[60:100, 80:120] = (-3.0, 1.0)
+    texture = texture_mask(field.gray[::2, ::2], 24.0)
+    sample = measure_sample(field, texture, (80.0, 60.0, 120.0, 100.0), "person", 0.8)
+    assert sample.object_motion == pytest.approx((3.0, -1.0))
+    assert sample.background_motion == pytest.approx((0.0, 0.0))
+    assert own_motion([sample]) == pytest.approx((3.0, -1.0)) and own_motion([]) == (0.0, 0.0)
+    # The object the cue adds carries it (a motion box's ``motion`` is the same quantity).
+    (found,) = learned_motion_cue({7: [sample] * 10}, [])
+    assert found.motion_index is None and found.motion == pytest.approx((3.0, -1.0))

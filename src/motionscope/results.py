@@ -52,7 +52,9 @@ class Detection:
     label_scores : dict
         Score per candidate label.
     motion : tuple of float
-        ``(dx, dy)``: the object's own motion in px/frame after removing the camera motion.
+        ``(dx, dy)``: the object's own motion in px/frame after removing the camera motion (of an
+        object the learned cue found: its box's motion against the ring around it, which reads lower
+        than a motion box's; ``(0, 0)`` where it was not measured).
     points : int
         Number of supporting points (keypoints or pixels, per the detector).
     track_id : int or None

@@ -62,8 +62,8 @@ class LearnedTrackSample:
     score : float
         The detector's score.
     object_motion : (dx, dy)
-        Median image motion inside the box, reference frame -> this frame (px), e.g. of the dense flow
-        (:func:`box_flow_motion`).
+        Median image motion inside the box, reference frame -> this frame (px): a displacement, so
+        minus the median of a flow that maps this frame to the reference (:func:`box_flow_motion`).
     background_motion : (dx, dy) or None
         Median image motion of the textured pixels in a ring around the box; None where the ring has
         too little texture to measure (water, sky), and then the camera model is the reference.
@@ -168,6 +168,8 @@ class CueBox:
         Accumulated relative displacement over the window (px).
     why : str
         Which evidence found the object, for ``Detection.why``.
+    motion : (dx, dy)
+        The object's own motion in its last sample (:func:`own_motion`), px per frame.
     """
 
     box: Box
@@ -178,6 +180,7 @@ class CueBox:
     significance: float
     travel: float
     why: str
+    motion: tuple[float, float] = (0.0, 0.0)
 
 
 def camera_displacement(transform, point: tuple[float, float]) -> tuple[float, float]:
@@ -195,6 +198,18 @@ def relative_motion(sample: LearnedTrackSample) -> tuple[float, float]:
         x1, y1, x2, y2 = sample.box
         ref = camera_displacement(sample.transform, ((x1 + x2) / 2, (y1 + y2) / 2))
     return sample.object_motion[0] - ref[0], sample.object_motion[1] - ref[1]
+
+
+def own_motion(samples: Sequence[LearnedTrackSample]) -> tuple[float, float]:
+    """A learned track's own motion in its last sample, px per frame: its image motion less its
+    surroundings' (:func:`relative_motion`), as :attr:`~motionscope.results.Detection.motion` has it
+    for a motion box. Read on the median of the box's core against its ring, it is lower than a
+    motion box's for the same object, whose regions are the object alone (DAVIS rhino: 0.8-1.5
+    against 1.5-2.3 px a frame for its head's motion box). ``(0, 0)`` without samples."""
+    if not samples:
+        return 0.0, 0.0
+    dx, dy = relative_motion(samples[-1])
+    return float(dx), float(dy)
 
 
 def track_significance(
@@ -313,6 +328,7 @@ def learned_motion_cue(
                 if significant
                 else f"{label}: learned detector (score {score:.2f}), seen moving against its surroundings "
                 f"earlier (z {z:.1f} now); the detector still has it",
+                own_motion(samples),
             )
         )
     return out
@@ -744,12 +760,13 @@ def measure_sample(
     if bg is None:
         noise = field.noise
     mean_scale = (sx + sy) / 2
+    # Displacements: the residual flow maps the current frame to the reference, so it is minus them.
     return LearnedTrackSample(
         box=box,
         label=label,
         score=score,
-        object_motion=(obj[0] * sx, obj[1] * sy),
-        background_motion=None if bg is None else (bg[0] * sx, bg[1] * sy),
+        object_motion=(-obj[0] * sx, -obj[1] * sy),
+        background_motion=None if bg is None else (-bg[0] * sx, -bg[1] * sy),
         noise=noise * mean_scale,
         transform=IDENTITY,
     )
@@ -1305,9 +1322,9 @@ class LearnedTracks:
                     gray, previous, transform, track.box, max_side=self.fine_max_side, flow=self._crop_flow
                 )
                 if measured is not None:
-                    obj, bg, noise = measured
+                    (ox, oy), (bx, by), noise = measured  # flow: minus the displacements
                     sample = LearnedTrackSample(
-                        track.box, track.label, track.score, obj, bg, noise, transform=IDENTITY
+                        track.box, track.label, track.score, (-ox, -oy), (-bx, -by), noise, transform=IDENTITY
                     )
             if sample is None:
                 if texture is None:
@@ -1540,6 +1557,7 @@ class LearnedTracks:
                     0.0,
                     f"{track.label}: learned detector (score {score:.2f}) on the object that motion track "
                     f"{motion_id} had until it lost it",
+                    own_motion(track.samples),
                 )
             )
         self._motion_objects = on_object

@@ -620,7 +620,8 @@ class Recogniser:
             evidence = self.object_evidence.evidence(frame_number, det)
             strong = max(evidence.values(), default=0.0) if evidence else 0.0
             seen.append(det.track_id in self.cue_track_ids or strong >= PIECE_SEEN_SCORE)
-        # A cue-found object's own motion is not measured (its ``motion`` is zero): only motion boxes'.
+        # A cue-found object's motion is its box's core against its ring, lower than a motion box's
+        # (its regions alone): only motion boxes' motions are compared.
         motions = [d.motion if d.points > 0 else None for d in detections]
         pieces = pieces_beside_objects([d.box for d in detections], motions, seen)
         if not pieces:
@@ -702,7 +703,7 @@ class Recogniser:
                         enclosing_box([first.box] + [t.box for t in rest]),
                     )
                 detections[k] = dataclasses.replace(detections[k], box=first.box)
-                added.extend(self._group_member(t, detections[k].track_id, len(rest) + 1) for t in rest)
+                added.extend(self._group_member(t, detections[k], len(rest) + 1) for t in rest)
         ids = [d.track_id for d in detections]
         for found in cue.cue(boxes, tighten=self.settings.cue_tighten, motion_ids=ids):
             if found.motion_index is not None:
@@ -713,16 +714,21 @@ class Recogniser:
                     )
                 continue
             self.cue_track_ids.add(found.track_id)
-            added.append(_learned_detection(found.box, found.label, found.score, found.track_id, found.why))
+            added.append(
+                _learned_detection(
+                    found.box, found.label, found.score, found.track_id, found.why, found.motion
+                )
+            )
         return detections, added, sole_objects
 
     @staticmethod
-    def _group_member(track: LearnedTrack, motion_track_id: int | None, size: int) -> Detection:
-        """A learned object of a group that one motion box held, other than the first (:meth:`_cue_detections`)."""
+    def _group_member(track: LearnedTrack, group: Detection, size: int) -> Detection:
+        """A learned object of a group that one motion box (``group``) held, other than the first
+        (:meth:`_cue_detections`): it moves with the group."""
         why = _group_why(track, size) + (
-            f" (motion track {motion_track_id})" if motion_track_id is not None else ""
+            f" (motion track {group.track_id})" if group.track_id is not None else ""
         )
-        return _learned_detection(track.box, track.label, track.score, track.track_id, why)
+        return _learned_detection(track.box, track.label, track.score, track.track_id, why, group.motion)
 
     def _look_at_tracks(
         self, frame_number: int, frame_bgr: np.ndarray, size: tuple[int, int], detections: list[Detection]
@@ -827,10 +833,19 @@ def _inside_frame(detections: list[Detection], size: tuple[int, int]) -> list[De
     return out
 
 
-def _learned_detection(box: Box, label: str, score: float, track_id: int, why: str) -> Detection:
-    """A detection the learned detector's box, class and score stand for (the second cue's)."""
+def _learned_detection(
+    box: Box, label: str, score: float, track_id: int, why: str, motion: tuple[float, float] = (0.0, 0.0)
+) -> Detection:
+    """A detection the learned detector's box, class and score stand for (the second cue's), with its
+    own motion as the cue measured it (``(0, 0)`` where it has none)."""
     return Detection(
-        box=box, score=score, label=label, label_scores={label: round(score, 4)}, track_id=track_id, why=why
+        box=box,
+        score=score,
+        label=label,
+        label_scores={label: round(score, 4)},
+        motion=motion,
+        track_id=track_id,
+        why=why,
     )
 
 
