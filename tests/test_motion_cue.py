@@ -483,20 +483,25 @@ def test_the_rhinos_head_beyond_the_trunk_is_part_of_the_rhino():
     from .conftest import require_data
 
     video = require_data("davis2016-train-more", "Videos", "rhino.mp4")
-    apart = found = 0
+    apart = found = apart_late = 0
     cue_motions, head_motions = [], []
     for result in api.detect(str(video), end=76):
+        boxes = [d.box for d in result.detections]
         if 51 <= result.frame_index < 62:
-            boxes = [d.box for d in result.detections]
             found += any(b[0] < 150 and b[2] > 560 for b in boxes)  # head to tail
             apart += any(b[2] < 200 for b in boxes)  # a box left of the trunk alone
-        # Frames 62-75: the rhino is a cue-found object (no motion box of its own), its head apart.
-        for d in result.detections if result.frame_index >= 62 else ():
+        if result.frame_index < 62:
+            continue
+        # Frames 62-75: the rhino is mostly a cue-found object (no motion box of its own); its head
+        # was apart on 13 of these 14 frames.
+        apart_late += any(b[2] < 200 for b in boxes)
+        for d in result.detections:
             if d.points == 0 and "learned detector" in d.why:
                 cue_motions.append(d.motion[0])
             elif d.box[2] < 200:
                 head_motions.append(d.motion[0])
     assert found >= 7 and apart <= 4, f"rhino whole on {found} frames, head apart on {apart}"
+    assert apart_late <= 9, f"head apart on {apart_late} of frames 62-75"
     # The cue's object reports the own motion it measured: walking left, as its head's motion box says.
-    assert len(cue_motions) >= 5 and len(head_motions) >= 5
+    assert len(cue_motions) >= 5 and len(head_motions) >= 3
     assert max(cue_motions) < -0.3 and max(head_motions) < -0.3

@@ -573,9 +573,10 @@ class Recogniser:
         if self.settings.absorb_parts and added:
             out, added = self._absorb_parts(out, added)
         out, added = self._without_duplicates(out, added)
+        reported = out + added
         if self.settings.join_pieces and self.object_model is not None:
-            out = self._join_pieces(frame_number, out)
-        return _inside_frame(out + added, size), scene.summary()
+            reported = self._join_pieces(frame_number, reported)
+        return _inside_frame(reported, size), scene.summary()
 
     def _absorb_parts(
         self, detections: list[Detection], added: list[Detection]
@@ -620,9 +621,8 @@ class Recogniser:
             evidence = self.object_evidence.evidence(frame_number, det)
             strong = max(evidence.values(), default=0.0) if evidence else 0.0
             seen.append(det.track_id in self.cue_track_ids or strong >= PIECE_SEEN_SCORE)
-        # A cue-found object's motion is its box's core against its ring, lower than a motion box's
-        # (its regions alone): only motion boxes' motions are compared.
-        motions = [d.motion if d.points > 0 else None for d in detections]
+        # A cue-found object's motion (its box's core against its ring) is (0, 0) where not measured.
+        motions = [None if d.points == 0 and d.motion == (0.0, 0.0) else d.motion for d in detections]
         pieces = pieces_beside_objects([d.box for d in detections], motions, seen)
         if not pieces:
             return detections
