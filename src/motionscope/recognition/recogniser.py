@@ -612,8 +612,9 @@ class Recogniser:
         return kept, [d for j, d in enumerate(added) if j not in parts]
 
     def _join_pieces(self, frame_number: int, detections: list[Detection]) -> list[Detection]:
-        """The motion detections the learned detector sees nothing in, joined to a seen object beside
-        them that they move with (:func:`~.motion_cue.pieces_beside_objects`)."""
+        """The reported ``detections`` with the motion boxes the learned detector sees nothing in
+        joined to a seen object beside them that they move with, a motion box's or one the cue found
+        (:func:`~.motion_cue.pieces_beside_objects`)."""
         if len(detections) < 2:
             return detections
         seen = []
@@ -663,9 +664,10 @@ class Recogniser:
             if not agree:
                 kept.append(det)
                 continue
-            motion = detections[max(agree)[1]]
+            k = max(agree)[1]
+            motion = detections[k]
             why = motion.why.replace(GROWN_WHY, "")
-            detections[max(agree)[1]] = dataclasses.replace(
+            detections[k] = dataclasses.replace(
                 motion, box=det.box, why=f"{why}; box from the learned detector's track of the object"
             )
             # Its mask is drawn as the cue's object's was (the motion mask's pixels and its colour's).
