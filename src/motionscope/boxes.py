@@ -23,7 +23,7 @@ def pixel_box(box, width: int, height: int) -> tuple[int, int, int, int]:
 
 
 def clip_box(box, width: float, height: float) -> tuple[float, float, float, float]:
-    """``box`` cut to a ``width`` x ``height`` frame (a box moved past the border by a track's flow)."""
+    """``box`` cut to a ``width`` x ``height`` frame (each corner clamped to it; the box may come out empty)."""
     x1, y1, x2, y2 = box
     x1, x2 = min(max(x1, 0.0), width), min(max(x2, 0.0), width)
     y1, y2 = min(max(y1, 0.0), height), min(max(y2, 0.0), height)

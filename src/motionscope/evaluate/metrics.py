@@ -13,7 +13,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from ..boxes import as_boxes, pairwise_iou
+from ..boxes import as_boxes, clip_box, pairwise_iou
 
 __all__ = [
     "Match",
@@ -232,11 +232,8 @@ def fill_boxes(boxes, height: int, width: int) -> np.ndarray:
     the frame.
     """
     out = np.zeros((int(height), int(width)), dtype=bool)
-    for x1, y1, x2, y2 in as_boxes(boxes):
-        a = min(max(int(round(x1)), 0), width)
-        b = min(max(int(round(x2)), 0), width)
-        c = min(max(int(round(y1)), 0), height)
-        d = min(max(int(round(y2)), 0), height)
+    for box in as_boxes(boxes):
+        a, c, b, d = (int(v) for v in clip_box([round(v) for v in box], width, height))
         if b > a and d > c:
             out[c:d, a:b] = True
     return out

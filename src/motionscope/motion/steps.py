@@ -24,6 +24,7 @@ inside each reported box; the mask steps never change the boxes.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -818,13 +819,11 @@ def track_regions(
     scores = np.array([sum(regions[i].score * regions[i].area for i in g) for g in groups]) / np.maximum(
         areas, 1
     )
-    # Measured only for the groups that need it: those that start a track, and the reported ones.
-    owns: dict[int, np.ndarray] = {}
 
+    # Measured only for the groups that need it: those that start a track, and the reported ones.
+    @functools.cache
     def own_motion(k: int) -> np.ndarray:
-        if k not in owns:
-            owns[k] = _group_motion(labels, regions, groups[k], merged[k], residual)
-        return owns[k]
+        return _group_motion(labels, regions, groups[k], merged[k], residual)
 
     ids = tracker.update(merged, scores, transform, predicted=predicted, velocity_of=own_motion)
     gate = settings.min_track_score
