@@ -555,6 +555,47 @@ def _recognise_once(found, motion, mask, **settings):
     return detections, rec.draw_learned_objects(frame, detections, mask)
 
 
+def test_a_box_at_the_border_the_detector_sees_nothing_in_is_not_reported():
+    from motionscope.results import Detection
+
+    # A light pole entering the view at the frame's top: motion evidence, but nothing the detector sees.
+    mask = np.zeros((200, 400), np.uint8)
+    mask[0:60, 30:50] = 255
+    mask[80:140, 200:230] = 255
+    pole = Detection(box=(30.0, 0.0, 50.0, 60.0), track_id=3)
+    inside = Detection(box=(200.0, 80.0, 230.0, 140.0), track_id=4)
+    person = LearnedBox((30.0, 0.0, 50.0, 58.0), "person", "person", 0.8)
+    found, drawn = _recognise_once([], pole, mask)
+    assert found == [] and not drawn[0:60, 30:50].any()
+    assert drawn[80:140, 200:230].all()  # the mask of what is not in the box is kept
+    kept, kept_mask = _recognise_once([], pole, mask, unseen_at_border=False)
+    assert [d.box for d in kept] == [pole.box] and kept_mask is mask
+    # Kept: an object the detector sees there (coming into view), a box away from the border.
+    seen, _ = _recognise_once([person], pole, mask)
+    assert [d.track_id for d in seen] == [3]
+    away, _ = _recognise_once([], inside, mask)
+    assert [d.track_id for d in away] == [4]
+
+
+def test_light_poles_at_the_border_of_a_drone_clip_are_not_objects():
+    # moving-camera-boxes uav-car16, frames 0-39: a drone over a road; the light poles and clouds at
+    # the frame's top edge, moving against the camera model (parallax), were boxes on 36 of 40 frames.
+    from motionscope import api
+    from motionscope.motion.tracking import box_iou
+
+    from .conftest import require_data
+
+    video = require_data("moving-camera-boxes", "uav-car16", "video.mp4")
+    truth = [[float(v) for v in line.split(",")] for line in video.with_name("gt.txt").read_text().split()]
+    at_border = target = 0
+    for result in api.detect(str(video), end=40):
+        boxes = [d.box for d in result.detections]
+        at_border += any(b[0] <= 1 or b[1] <= 1 for b in boxes)
+        gt = np.array([truth[result.frame_index]])
+        target += bool(boxes) and box_iou(gt, np.array(boxes)).max() >= 0.5
+    assert at_border <= 3 and target >= 28, f"boxes at the border on {at_border} frames, target on {target}"
+
+
 def test_the_recogniser_reports_a_sole_learned_object_with_its_box_class_and_mask():
     from motionscope.results import Detection
 

@@ -30,6 +30,12 @@ def clip_box(box, width: float, height: float) -> tuple[float, float, float, flo
     return float(x1), float(y1), float(x2), float(y2)
 
 
+def touches_border(box, width: float, height: float, margin: float = 1.0) -> bool:
+    """Whether ``box`` reaches within ``margin`` px of a ``width`` x ``height`` frame's border."""
+    x1, y1, x2, y2 = box
+    return x1 <= margin or y1 <= margin or x2 >= width - margin or y2 >= height - margin
+
+
 def as_boxes(boxes) -> np.ndarray:
     """Any sequence of boxes as an ``(N, 4)`` float64 array (``(0, 4)`` when empty)."""
     a = np.asarray(boxes, dtype=np.float64)
@@ -109,4 +115,23 @@ def mask_within(mask: np.ndarray, boxes, kept_boxes) -> np.ndarray:
         kept = out[fy1:fy2, fx1:fx2].copy()
         out[y1:y2, x1:x2] = 0
         out[fy1:fy2, fx1:fx2] = kept
+    return out
+
+
+def clear_boxes(mask: np.ndarray, boxes, kept_boxes) -> np.ndarray:
+    """``mask`` with the pixels of ``boxes`` cleared, except those inside any of ``kept_boxes``.
+
+    Returns ``mask`` itself when ``boxes`` is empty, else a changed copy.
+    """
+    if not boxes:
+        return mask
+    h, w = mask.shape[:2]
+    keep = np.zeros((h, w), bool)
+    for box in kept_boxes:
+        x1, y1, x2, y2 = pixel_box(box, w, h)
+        keep[y1:y2, x1:x2] = True
+    out = mask.copy()
+    for box in boxes:
+        x1, y1, x2, y2 = pixel_box(box, w, h)
+        out[y1:y2, x1:x2][~keep[y1:y2, x1:x2]] = 0
     return out

@@ -19,7 +19,15 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..boxes import clip_box, enclosing_box, iou_and_inside, mask_within, pixel_box
+from ..boxes import (
+    clear_boxes,
+    clip_box,
+    enclosing_box,
+    iou_and_inside,
+    mask_within,
+    pixel_box,
+    touches_border,
+)
 from ..detector import MotionField
 from ..errors import InputError, OptionError
 from ..mask_edges import SNAP_RADIUS, snap_mask_to_edges
@@ -188,6 +196,12 @@ class RecogniserSettings:
         A motion box the learned detector sees nothing in, beside an object it sees and moving with
         it, is a piece of that object split off by something in front of it (a tree trunk before a
         rhino): the object is reported holding it (:func:`~.motion_cue.pieces_beside_objects`).
+    unseen_at_border : bool
+        A motion box at the frame's border that the learned detector has looked at and sees nothing
+        in is not reported (nor drawn in the mask): there the motion evidence is least sure (content
+        just entering the view, structure near the camera with the strongest parallax: grass, poles,
+        palms), while an object coming into view is one the detector sees once enough of it is in.
+        Boxes the second cue found, and every box before the detector's first run, are kept.
     object_setting_weight : float
         Weight of the objects the whole-frame runs find in the video's indoor/outdoor setting
         (:class:`~.learned.ObjectSettingEvidence`: cars and cows say outdoors, beds and sinks
@@ -234,6 +248,7 @@ class RecogniserSettings:
     object_extent: bool = True
     absorb_parts: bool = True
     join_pieces: bool = True
+    unseen_at_border: bool = True
     object_setting_weight: float = 0.5
     learned_mask_snap: float = SNAP_RADIUS
 
@@ -319,6 +334,8 @@ class Recogniser:
         #: what is kept of it (the objects' enclosing box): the mask keeps only that part of them.
         self.shrunk_from: dict[int, tuple[Box, Box]] = {}
         self.joined_from: dict[int, Box] = {}
+        #: The boxes of the last frame's detections left out at the frame's border (``unseen_at_border``).
+        self.unseen_at_border: list[Box] = []
         #: Frame px per working px of the last motion field (None before one is seen).
         self._work_scale: float | None = None
         self.last_timings_ms: dict[str, float] = {}
@@ -433,10 +450,12 @@ class Recogniser:
         found = self.mask_boxes(detections)
         grown = [d for d in detections if d.track_id in self.grown_track_ids]
         shrunk = [d for d in detections if d.track_id in self.shrunk_from]
-        if not found and not grown and not shrunk:
+        if not found and not grown and not shrunk and not self.unseen_at_border:
             return mask
         out = mask.copy()
         h, w = out.shape[:2]
+        if self.unseen_at_border:  # a box left out is not in the mask either, but where another box is
+            out = clear_boxes(out, self.unseen_at_border, [d.box for d in detections])
         if shrunk:  # what moved with a sole object (its shadow, wake) leaves its mask too
             cuts = [self.shrunk_from[d.track_id] for d in shrunk]
             out = mask_within(out, [motion for motion, _ in cuts], [kept for _, kept in cuts])
@@ -506,6 +525,7 @@ class Recogniser:
         self.cue_track_ids = set()
         self.shrunk_from = {}
         self.joined_from = {}
+        self.unseen_at_border = []
         sole_objects: dict[int, list[LearnedTrack]] = {}
         t2 = time.perf_counter()
         if cue is not None:
@@ -576,7 +596,10 @@ class Recogniser:
         reported = out + added
         if self.settings.join_pieces and self.object_model is not None:
             reported = self._join_pieces(frame_number, reported)
-        return _inside_frame(reported, size), scene.summary()
+        reported = _inside_frame(reported, size)
+        if self.settings.unseen_at_border and self.object_model is not None:
+            reported = self._without_unseen_at_border(frame_number, reported, size)
+        return reported, scene.summary()
 
     def _absorb_parts(
         self, detections: list[Detection], added: list[Detection]
@@ -617,11 +640,7 @@ class Recogniser:
         (:func:`~.motion_cue.pieces_beside_objects`)."""
         if len(detections) < 2:
             return detections
-        seen = []
-        for det in detections:
-            evidence = self.object_evidence.evidence(frame_number, det)
-            strong = max(evidence.values(), default=0.0) if evidence else 0.0
-            seen.append(det.track_id in self.cue_track_ids or strong >= PIECE_SEEN_SCORE)
+        seen = [self._seen_by_detector(frame_number, det) is True for det in detections]
         # A cue-found object's motion (its box's core against its ring) is (0, 0) where not measured.
         motions = [None if d.points == 0 and d.motion == (0.0, 0.0) else d.motion for d in detections]
         pieces = pieces_beside_objects([d.box for d in detections], motions, seen)
@@ -640,6 +659,30 @@ class Recogniser:
             )
             dropped.update(ks)
         return [d for k, d in enumerate(out) if k not in dropped]
+
+    def _seen_by_detector(self, frame_number: int, det: Detection) -> bool | None:
+        """Whether the learned detector sees an object in ``det``: a cue-found one, or its learned
+        evidence (the track's looks, else the last run's boxes) at least :data:`SEEN_SCORE` for
+        some class; None where the detector has not run yet."""
+        if det.track_id in self.cue_track_ids:
+            return True
+        evidence = self.object_evidence.evidence(frame_number, det)
+        if evidence is None:
+            return None
+        return max(evidence.values(), default=0.0) >= SEEN_SCORE
+
+    def _without_unseen_at_border(
+        self, frame_number: int, detections: list[Detection], size: tuple[int, int]
+    ) -> list[Detection]:
+        """``detections`` without the boxes at the frame's border the learned detector has looked at
+        and sees nothing in (``unseen_at_border``); their boxes go to :attr:`unseen_at_border`."""
+        kept = []
+        for det in detections:
+            if touches_border(det.box, *size) and self._seen_by_detector(frame_number, det) is False:
+                self.unseen_at_border.append(det.box)
+            else:
+                kept.append(det)
+        return kept
 
     def _without_duplicates(
         self, detections: list[Detection], added: list[Detection]
@@ -816,8 +859,8 @@ class StillSceneRecogniser:
 
 
 #: Learned support (:func:`~.learned.box_evidence`) at which a box holds an object the detector sees
-#: (its threshold for a box of its own is 0.3): see :meth:`Recogniser._join_pieces`.
-PIECE_SEEN_SCORE = 0.3
+#: (its threshold for a box of its own is 0.3): see :meth:`Recogniser._seen_by_detector`.
+SEEN_SCORE = 0.3
 
 #: What a detection's ``why`` says when its box was grown to the learned detector's (``object_extent``).
 GROWN_WHY = "; box grown to the learned detector's box of the object"
