@@ -577,6 +577,20 @@ def test_a_box_at_the_border_the_detector_sees_nothing_in_is_not_reported():
     assert [d.track_id for d in away] == [4]
 
 
+def test_a_box_left_out_clears_its_mask_but_not_where_a_reported_box_overlaps_it():
+    from motionscope.boxes import clear_boxes, touches_border
+
+    mask = np.full((100, 200), 255, np.uint8)
+    out = clear_boxes(mask, [(0.0, 0.0, 60.0, 50.0)], [(40.0, 20.0, 90.0, 80.0)])
+    assert not out[:50, :40].any() and not out[:20, 40:60].any()  # the box left out, outside the other
+    assert out[20:50, 40:60].all() and out[50:, :].all() and out[:, 60:].all()
+    assert mask.all() and clear_boxes(mask, [], [(0.0, 0.0, 10.0, 10.0)]) is mask
+    assert touches_border((0.0, 30.0, 20.0, 60.0), 200, 100) and touches_border(
+        (50.0, 30.0, 199.5, 60.0), 200, 100
+    )
+    assert not touches_border((2.0, 2.0, 197.0, 97.0), 200, 100)
+
+
 def test_light_poles_at_the_border_of_a_drone_clip_are_not_objects():
     # moving-camera-boxes uav-car16, frames 0-39: a drone over a road; the light poles and clouds at
     # the frame's top edge, moving against the camera model (parallax), were boxes on 36 of 40 frames.
