@@ -335,7 +335,7 @@ class Recogniser:
         self.shrunk_from: dict[int, tuple[Box, Box]] = {}
         self.joined_from: dict[int, Box] = {}
         #: The boxes of the last frame's detections left out at the frame's border (``unseen_at_border``).
-        self.unseen_at_border: list[Box] = []
+        self.left_out_at_border: list[Box] = []
         #: Frame px per working px of the last motion field (None before one is seen).
         self._work_scale: float | None = None
         self.last_timings_ms: dict[str, float] = {}
@@ -450,12 +450,12 @@ class Recogniser:
         found = self.mask_boxes(detections)
         grown = [d for d in detections if d.track_id in self.grown_track_ids]
         shrunk = [d for d in detections if d.track_id in self.shrunk_from]
-        if not found and not grown and not shrunk and not self.unseen_at_border:
+        if not found and not grown and not shrunk and not self.left_out_at_border:
             return mask
         out = mask.copy()
         h, w = out.shape[:2]
-        if self.unseen_at_border:  # a box left out is not in the mask either, but where another box is
-            out = clear_boxes(out, self.unseen_at_border, [d.box for d in detections])
+        if self.left_out_at_border:  # a box left out is not in the mask either, but where another box is
+            out = clear_boxes(out, self.left_out_at_border, [d.box for d in detections])
         if shrunk:  # what moved with a sole object (its shadow, wake) leaves its mask too
             cuts = [self.shrunk_from[d.track_id] for d in shrunk]
             out = mask_within(out, [motion for motion, _ in cuts], [kept for _, kept in cuts])
@@ -525,7 +525,7 @@ class Recogniser:
         self.cue_track_ids = set()
         self.shrunk_from = {}
         self.joined_from = {}
-        self.unseen_at_border = []
+        self.left_out_at_border = []
         sole_objects: dict[int, list[LearnedTrack]] = {}
         t2 = time.perf_counter()
         if cue is not None:
@@ -675,11 +675,11 @@ class Recogniser:
         self, frame_number: int, detections: list[Detection], size: tuple[int, int]
     ) -> list[Detection]:
         """``detections`` without the boxes at the frame's border the learned detector has looked at
-        and sees nothing in (``unseen_at_border``); their boxes go to :attr:`unseen_at_border`."""
+        and sees nothing in (``unseen_at_border``); their boxes go to :attr:`left_out_at_border`."""
         kept = []
         for det in detections:
             if touches_border(det.box, *size) and self._seen_by_detector(frame_number, det) is False:
-                self.unseen_at_border.append(det.box)
+                self.left_out_at_border.append(det.box)
             else:
                 kept.append(det)
         return kept
