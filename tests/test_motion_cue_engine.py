@@ -575,6 +575,14 @@ def test_a_box_at_the_border_the_detector_sees_nothing_in_is_not_reported():
     assert [d.track_id for d in seen] == [3]
     away, _ = _recognise_once([], inside, mask)
     assert [d.track_id for d in away] == [4]
+    # Without a motion field (the thesis profile's boxes, labelled by the learned recogniser): kept.
+    from motionscope.recognition.recogniser import Recogniser, RecogniserSettings
+    from motionscope.results import CameraMotion
+
+    rec = Recogniser(RecogniserSettings(object_view="frame"))
+    rec.object_model = FixedRun([])
+    thesis_boxes, _ = rec.recognise(np.full((200, 400, 3), 110, np.uint8), [pole], CameraMotion())
+    assert [d.track_id for d in thesis_boxes] == [3]
 
 
 def test_a_box_left_out_clears_its_mask_but_not_where_a_reported_box_overlaps_it():

@@ -201,7 +201,9 @@ class RecogniserSettings:
         in is not reported (nor drawn in the mask): there the motion evidence is least sure (content
         just entering the view, structure near the camera with the strongest parallax: grass, poles,
         palms), while an object coming into view is one the detector sees once enough of it is in.
-        Boxes the second cue found, and every box before the detector's first run, are kept.
+        Boxes the second cue found, and every box before the detector's first run, are kept; only
+        with a motion field (the default profile), so the ``thesis`` profile's boxes stay its own
+        with ``--recogniser learned`` too.
     object_setting_weight : float
         Weight of the objects the whole-frame runs find in the video's indoor/outdoor setting
         (:class:`~.learned.ObjectSettingEvidence`: cars and cows say outdoors, beds and sinks
@@ -597,7 +599,8 @@ class Recogniser:
         if self.settings.join_pieces and self.object_model is not None:
             reported = self._join_pieces(frame_number, reported)
         reported = _inside_frame(reported, size)
-        if self.settings.unseen_at_border and self.object_model is not None:
+        if self.settings.unseen_at_border and self.object_model is not None and motion is not None:
+            # The default profile's boxes only (those with a motion field): the thesis's are its own.
             reported = self._without_unseen_at_border(frame_number, reported, size)
         return reported, scene.summary()
 
