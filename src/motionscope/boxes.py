@@ -30,10 +30,12 @@ def clip_box(box, width: float, height: float) -> tuple[float, float, float, flo
     return float(x1), float(y1), float(x2), float(y2)
 
 
-def touches_border(box, width: float, height: float, margin: float = 1.0) -> bool:
-    """Whether ``box`` reaches within ``margin`` px of a ``width`` x ``height`` frame's border."""
+def touches_border(box, width: float, height: float, margin: float | tuple[float, float] = 1.0) -> bool:
+    """Whether ``box`` reaches within ``margin`` px of a ``width`` x ``height`` frame's border
+    (one margin, or ``(across, down)``: the left and right edges' and the top and bottom edges')."""
+    mx, my = margin if isinstance(margin, tuple) else (margin, margin)
     x1, y1, x2, y2 = box
-    return x1 <= margin or y1 <= margin or x2 >= width - margin or y2 >= height - margin
+    return x1 <= mx or y1 <= my or x2 >= width - mx or y2 >= height - my
 
 
 def as_boxes(boxes) -> np.ndarray:

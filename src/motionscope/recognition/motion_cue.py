@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..boxes import enclosing_box, iou_and_inside, pixel_box
+from ..boxes import enclosing_box, iou_and_inside, pixel_box, touches_border
 from ..colour_codes import colour_codes
 from ..dis import DenseFlow
 from ..geometry import homography_displacement
@@ -1580,5 +1580,4 @@ class LearnedTracks:
         if self._frame_size is None:
             return False
         w, h = self._frame_size
-        mx, my = self.border * w, self.border * h
-        return box[0] < mx or box[1] < my or box[2] > w - mx or box[3] > h - my
+        return touches_border(box, w, h, (self.border * w, self.border * h))
