@@ -338,6 +338,9 @@ class Recogniser:
         self.joined_from: dict[int, Box] = {}
         #: The boxes of the last frame's detections left out at the frame's border (``unseen_at_border``).
         self.left_out_at_border: list[Box] = []
+        # This frame's learned evidence by (track id, box): the labels, the pieces and the border
+        # test ask for the same detections' (:meth:`_evidence`).
+        self._frame_evidence: dict[tuple[int | None, Box], dict[str, float] | None] = {}
         #: Frame px per working px of the last motion field (None before one is seen).
         self._work_scale: float | None = None
         self.last_timings_ms: dict[str, float] = {}
@@ -528,6 +531,7 @@ class Recogniser:
         self.shrunk_from = {}
         self.joined_from = {}
         self.left_out_at_border = []
+        self._frame_evidence = {}
         sole_objects: dict[int, list[LearnedTrack]] = {}
         t2 = time.perf_counter()
         if cue is not None:
@@ -557,9 +561,7 @@ class Recogniser:
         context_map = scene.work_map if scene.work_map is not None else scene.map
         out = []
         for i, det in enumerate(detections):
-            evidence = (
-                self.object_evidence.evidence(frame_number, det) if self.object_model is not None else None
-            )
+            evidence = self._evidence(frame_number, det) if self.object_model is not None else None
             track_aspect = self.aspects.update(det.track_id, det.height / max(det.width, 1e-6))
             features = detection_features(
                 det, size, camera, detections, context_map, scene.setting, evidence, track_aspect
@@ -663,13 +665,21 @@ class Recogniser:
             dropped.update(ks)
         return [d for k, d in enumerate(out) if k not in dropped]
 
+    def _evidence(self, frame_number: int, det: Detection) -> dict[str, float] | None:
+        """The detection's learned evidence this frame (:meth:`~.learned.TrackObjectEvidence.evidence`),
+        looked up once per track and box."""
+        key = (det.track_id, tuple(det.box))
+        if key not in self._frame_evidence:
+            self._frame_evidence[key] = self.object_evidence.evidence(frame_number, det)
+        return self._frame_evidence[key]
+
     def _seen_by_detector(self, frame_number: int, det: Detection) -> bool | None:
         """Whether the learned detector sees an object in ``det``: a cue-found one, or its learned
         evidence (the track's looks, else the last run's boxes) at least :data:`SEEN_SCORE` for
         some class; None where the detector has not run yet."""
         if det.track_id in self.cue_track_ids:
             return True
-        evidence = self.object_evidence.evidence(frame_number, det)
+        evidence = self._evidence(frame_number, det)
         if evidence is None:
             return None
         return max(evidence.values(), default=0.0) >= SEEN_SCORE
