@@ -128,12 +128,14 @@ def clear_boxes(mask: np.ndarray, boxes, kept_boxes) -> np.ndarray:
     if not boxes:
         return mask
     h, w = mask.shape[:2]
-    keep = np.zeros((h, w), bool)
-    for box in kept_boxes:
-        x1, y1, x2, y2 = pixel_box(box, w, h)
-        keep[y1:y2, x1:x2] = True
+    kept = [pixel_box(box, w, h) for box in kept_boxes]
     out = mask.copy()
     for box in boxes:
         x1, y1, x2, y2 = pixel_box(box, w, h)
-        out[y1:y2, x1:x2][~keep[y1:y2, x1:x2]] = 0
+        if x2 <= x1 or y2 <= y1:
+            continue  # outside the frame
+        cleared = np.ones((y2 - y1, x2 - x1), bool)  # within the box only, not the whole frame
+        for kx1, ky1, kx2, ky2 in kept:
+            cleared[max(ky1 - y1, 0) : max(ky2 - y1, 0), max(kx1 - x1, 0) : max(kx2 - x1, 0)] = False
+        out[y1:y2, x1:x2][cleared] = 0
     return out
