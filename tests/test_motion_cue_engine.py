@@ -485,11 +485,19 @@ def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
     assert sole([cyclist, upper_body]) == {1: [cyclist.box]}
     half_bicycle = LearnedBox((104.0, 100.0, 126.0, 121.0), "bicycle", "vehicle", 0.5)
     assert sole([rider, bicycle, upper_body, half_bicycle]) == {1: [(100.0, 60.0, 130.0, 122.0)]}
-    # Of another class, or the better-scored one, it is another object: nothing is the box's alone.
+    # Of another class it is another object: nothing is the box's alone.
     ball = LearnedBox(upper_body.box, "sports ball", "other", 0.5)
     assert sole([cyclist, ball]) == {}
+    # The better-scored one inside a weaker box of its class is the object, the weaker one the same
+    # object boxed with what is around it (uav-wakeboard5: the rider, and him with his spray).
     strong_upper_body = LearnedBox(upper_body.box, "person", "person", 0.9)
-    assert sole([cyclist, strong_upper_body]) == {}
+    assert sole([cyclist, strong_upper_body], boxes=(far, with_shadow)) == {1: [strong_upper_body.box]}
+    # The gear people stand on moves with them: a surfboard in the box is the person's, not another
+    # object (uav-wakeboard5: the spray beside the rider boxed as one); beside a car it is another.
+    board = LearnedBox((150.0, 100.0, 198.0, 124.0), "surfboard", "other", 0.6)
+    assert sole([cyclist, board]) == {1: [cyclist.box]}
+    car = LearnedBox(cyclist.box, "car", "vehicle", 0.8)
+    assert sole([car, board]) == {}
     # A moving object only partly in the box (a third of it) is a neighbour the box touches, not a
     # second object it holds; one mostly inside is (of another class: no group, so neither).
     neighbour = LearnedBox((180.0, 60.0, 240.0, 120.0), "car", "vehicle", 0.7)
@@ -616,6 +624,25 @@ def test_light_poles_at_the_border_of_a_drone_clip_are_not_objects():
         gt = np.array([truth[result.frame_index]])
         target += bool(boxes) and box_iou(gt, np.array(boxes)).max() >= 0.5
     assert at_border <= 3 and target >= 28, f"boxes at the border on {at_border} frames, target on {target}"
+
+
+def test_a_wakeboarder_in_the_motion_box_of_his_spray_is_found():
+    # moving-camera-boxes uav-wakeboard5, frames 44-73: a drone follows a wakeboarder; the motion box
+    # holds him and his spray, which FastestDet boxes as a surfboard, or boxes him with it as a second,
+    # weaker person. Both kept the motion box from being his: he was found on 12 of these 30 frames.
+    from motionscope import api
+    from motionscope.motion.tracking import box_iou
+
+    from .conftest import require_data
+
+    video = require_data("moving-camera-boxes", "uav-wakeboard5", "video.mp4")
+    truth = [[float(v) for v in line.split(",")] for line in video.with_name("gt.txt").read_text().split()]
+    found = 0
+    for result in api.detect(str(video), start=0, end=74):
+        boxes = [d.box for d in result.detections]
+        gt = np.array([truth[result.frame_index]])
+        found += result.frame_index >= 44 and bool(boxes) and box_iou(gt, np.array(boxes)).max() >= 0.5
+    assert found >= 25, f"the rider found on {found} of frames 44-73"
 
 
 def test_the_recogniser_reports_a_sole_learned_object_with_its_box_class_and_mask():

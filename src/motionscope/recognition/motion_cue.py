@@ -146,6 +146,11 @@ FIXTURES = frozenset(
     ]
 )
 
+#: COCO classes of the sports gear a person stands on: in a motion box that holds people, a box of
+#: one is their gear, which moves with them, not something else that moves (uav-wakeboard5: the
+#: spray beside the wakeboarder, which FastestDet takes for a surfboard; :meth:`LearnedTracks.sole_objects`).
+RIDDEN_GEAR = frozenset(["skis", "snowboard", "surfboard", "skateboard"])
+
 
 @dataclass(frozen=True)
 class CueBox:
@@ -1443,13 +1448,14 @@ class LearnedTracks:
         object and the rest of the motion box is not. One only partly inside it is a neighbour the
         box touches, not an object it holds (uav-boat5: a second vehicle box a third inside the
         boat's motion box kept it from being shrunk to the boat; 44 -> 53 of 73 frames found). Two
-        tracks on one object (IoU >= :data:`SAME_OBJECT_IOU` with a better-scored one), or one on a
-        part of it (of its class, mostly inside a better-scored one), count as one, the best-scored
-        (:meth:`_same_object`), and a person overlapping one vehicle or animal is its rider, one
-        object with it (:func:`riders_as_one`). A box of another class overlapping the motion box at all means it
-        may hold more than the one object: a paraglider and the canopy FastestDet sees as an object
-        of its own (DAVIS paragliding: without the other classes' boxes, 20 of its 68 boxes shrank
-        to the pilot).
+        tracks on one object (IoU >= :data:`SAME_OBJECT_IOU` with a better-scored one), or of one
+        class with one mostly inside the other (a part of it, or it boxed with its surroundings),
+        count as one, the best-scored (:meth:`_same_object`), and a person overlapping one vehicle or
+        animal is its rider, one object with it (:func:`riders_as_one`). A box of another class
+        overlapping the motion box at all means it may hold more than the one object: a paraglider
+        and the canopy FastestDet sees as an object of its own (DAVIS paragliding: without the other
+        classes' boxes, 20 of its 68 boxes shrank to the pilot); the gear people stand on
+        (:data:`RIDDEN_GEAR`) does not.
 
         With ``groups``, a motion box holding several such objects, all of one class, side by side
         and each on its own as above, holds those objects: people walking together move as one, so
@@ -1486,25 +1492,34 @@ class LearnedTracks:
 
     def _same_object(self, track: LearnedTrack, better: LearnedTrack) -> bool:
         """Whether ``track`` is on the object of the better-scored ``better`` (:meth:`sole_objects`):
-        the two agree (IoU >= :data:`SAME_OBJECT_IOU`), or ``track`` is of its class and lies mostly
-        (``covered``) inside it, a part of it (uav-bike1: the cyclist's upper body inside his box, half
-        the bicycle inside the bicycle's; 38 -> 46 of 73 frames found, DAVIS bmx-bumps 38 -> 45)."""
+        the two agree (IoU >= :data:`SAME_OBJECT_IOU`), or they are of one class and one lies mostly
+        (``covered``) inside the other: ``track`` a part of ``better`` (uav-bike1: the cyclist's upper
+        body inside his box, half the bicycle inside the bicycle's; 38 -> 46 of 73 frames found, DAVIS
+        bmx-bumps 38 -> 45), or ``better`` the object and ``track`` the same one boxed with what is
+        around it (uav-wakeboard5: the rider at 0.80, inside a box of him and his spray at 0.46)."""
         iou, inside = iou_and_inside(track.box, better.box)
-        return iou >= SAME_OBJECT_IOU or (track.label == better.label and inside >= self.covered)
+        if iou >= SAME_OBJECT_IOU:
+            return True
+        if track.label != better.label:
+            return False
+        return max(inside, iou_and_inside(better.box, track.box)[1]) >= self.covered
 
     def _holds_another_object(self, box: Box, objects: Sequence[LearnedTrack], apart: bool) -> bool:
         """Whether the motion ``box`` may hold an object of another class besides its learned
         ``objects`` (:meth:`sole_objects`): any learned box of another class that overlaps it (the
         paraglider's canopy); where the objects lie ``apart`` (:func:`_apart_objects`), only one that
         lies mostly (``covered``) inside the motion box, not mostly inside one of them and not of a
-        class that stands where it is (:data:`FIXTURES`: the bed two children jump on)."""
+        class that stands where it is (:data:`FIXTURES`: the bed two children jump on). Where the
+        objects are people, their gear (:data:`RIDDEN_GEAR`) is not another object."""
+        riders = all(o.label == "person" for o in objects)
+        others = [(b, name) for b, name in self._other_objects if not (riders and name in RIDDEN_GEAR)]
         if not apart:
-            return any(iou_and_inside(b, box)[1] > 0.0 for b, _ in self._other_objects)
+            return any(iou_and_inside(b, box)[1] > 0.0 for b, _ in others)
         return any(
             name not in FIXTURES
             and iou_and_inside(b, box)[1] >= self.covered
             and not any(iou_and_inside(b, o.box)[1] >= self.covered for o in objects)
-            for b, name in self._other_objects
+            for b, name in others
         )
 
     def _a_group(self, objects: Sequence[LearnedTrack]) -> bool:
