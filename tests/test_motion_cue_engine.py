@@ -467,6 +467,11 @@ def test_a_motion_box_holding_one_learned_object_alone_is_that_objects():
     friend = LearnedBox((150.0, 60.0, 180.0, 120.0), "person", "person", 0.7)
     assert sole([cyclist, friend]) == {1: [cyclist.box, friend.box]}
     assert sole([cyclist, friend], groups=False) == {}
+    # A weaker box holding both is theirs, not one of them: it is not taken for either, and as a box
+    # nested with theirs it keeps them from being a group (DAVIS drift-turn at 12 fps: a car's box
+    # holding FastestDet's boxes of its front and its back).
+    both = LearnedBox((98.0, 58.0, 182.0, 122.0), "person", "person", 0.5)
+    assert sole([cyclist, friend, both]) == {}
     # Two people far apart in one large motion box (parallax, a flood of motion) are not a group
     # moving as one: one of them may be standing there.
     wide = (90.0, 55.0, 390.0, 125.0)

@@ -1478,7 +1478,7 @@ class LearnedTracks:
             for track in inside:
                 # Another track on the same object (a rider seen as a person twice) or on its part (his
                 # upper body: mostly inside a better-scored box of its class) is no other.
-                if not any(self._same_object(track, o) for o in objects):
+                if not any(self._same_object(track, o, inside) for o in objects):
                     objects.append(track)
             objects = riders_as_one(objects)
             if len(objects) > 1 and not self._a_group(objects):
@@ -1490,19 +1490,38 @@ class LearnedTracks:
                 out[k] = objects
         return out
 
-    def _same_object(self, track: LearnedTrack, better: LearnedTrack) -> bool:
+    def _same_object(
+        self, track: LearnedTrack, better: LearnedTrack, held: Sequence[LearnedTrack] = ()
+    ) -> bool:
         """Whether ``track`` is on the object of the better-scored ``better`` (:meth:`sole_objects`):
         the two agree (IoU >= :data:`SAME_OBJECT_IOU`), or they are of one class and one lies mostly
         (``covered``) inside the other: ``track`` a part of ``better`` (uav-bike1: the cyclist's upper
         body inside his box, half the bicycle inside the bicycle's; 38 -> 46 of 73 frames found, DAVIS
         bmx-bumps 38 -> 45), or ``better`` the object and ``track`` the same one boxed with what is
-        around it (uav-wakeboard5: the rider at 0.80, inside a box of him and his spray at 0.46)."""
-        iou, inside = iou_and_inside(track.box, better.box)
-        if iou >= SAME_OBJECT_IOU:
+        around it (uav-wakeboard5: the rider at 0.80, inside a box of him and his spray at 0.46), if
+        ``track`` holds no other of ``held`` (the learned boxes in the motion box) of its class but
+        ``better``'s parts: a box holding two objects side by side is theirs, not one of them (DAVIS
+        drift-turn at 12 fps: the car's box holding FastestDet's boxes of its front and back)."""
+        if iou_and_inside(track.box, better.box)[0] >= SAME_OBJECT_IOU:
             return True
         if track.label != better.label:
             return False
-        return max(inside, iou_and_inside(better.box, track.box)[1]) >= self.covered
+        if self._holds(better, track):
+            return True
+        if not self._holds(track, better):
+            return False
+        return not any(
+            o is not track
+            and o is not better
+            and o.label == track.label
+            and self._holds(track, o)
+            and not self._holds(better, o)
+            for o in held
+        )
+
+    def _holds(self, outer: LearnedTrack, inner: LearnedTrack) -> bool:
+        """Whether ``inner``'s box lies mostly (``covered``) inside ``outer``'s."""
+        return iou_and_inside(inner.box, outer.box)[1] >= self.covered
 
     def _holds_another_object(self, box: Box, objects: Sequence[LearnedTrack], apart: bool) -> bool:
         """Whether the motion ``box`` may hold an object of another class besides its learned
