@@ -612,22 +612,30 @@ def test_a_box_left_out_clears_its_mask_but_not_where_a_reported_box_overlaps_it
     assert not touches_border((2.0, 2.0, 197.0, 97.0), 200, 100)
 
 
-def test_light_poles_at_the_border_of_a_drone_clip_are_not_objects():
-    # moving-camera-boxes uav-car16, frames 0-39: a drone over a road; the light poles and clouds at
-    # the frame's top edge, moving against the camera model (parallax), were boxes on 36 of 40 frames.
+def _drone_clip_results(clip: str, end: int):
+    """The default profile's results on the first ``end`` frames of a moving-camera-boxes clip, each
+    with its boxes and whether one of them finds the annotated target (IoU >= 0.5); skips without
+    the data."""
     from motionscope import api
     from motionscope.motion.tracking import box_iou
 
     from .conftest import require_data
 
-    video = require_data("moving-camera-boxes", "uav-car16", "video.mp4")
+    video = require_data("moving-camera-boxes", clip, "video.mp4")
     truth = [[float(v) for v in line.split(",")] for line in video.with_name("gt.txt").read_text().split()]
-    at_border = target = 0
-    for result in api.detect(str(video), end=40):
+    for result in api.detect(str(video), end=end):
         boxes = [d.box for d in result.detections]
-        at_border += any(b[0] <= 1 or b[1] <= 1 for b in boxes)
         gt = np.array([truth[result.frame_index]])
-        target += bool(boxes) and box_iou(gt, np.array(boxes)).max() >= 0.5
+        yield result.frame_index, boxes, bool(boxes) and box_iou(gt, np.array(boxes)).max() >= 0.5
+
+
+def test_light_poles_at_the_border_of_a_drone_clip_are_not_objects():
+    # moving-camera-boxes uav-car16, frames 0-39: a drone over a road; the light poles and clouds at
+    # the frame's top edge, moving against the camera model (parallax), were boxes on 36 of 40 frames.
+    at_border = target = 0
+    for _, boxes, found in _drone_clip_results("uav-car16", 40):
+        at_border += any(b[0] <= 1 or b[1] <= 1 for b in boxes)
+        target += found
     assert at_border <= 3 and target >= 28, f"boxes at the border on {at_border} frames, target on {target}"
 
 
@@ -635,18 +643,7 @@ def test_a_wakeboarder_in_the_motion_box_of_his_spray_is_found():
     # moving-camera-boxes uav-wakeboard5, frames 44-73: a drone follows a wakeboarder; the motion box
     # holds him and his spray, which FastestDet boxes as a surfboard, or boxes him with it as a second,
     # weaker person. Both kept the motion box from being his: he was found on 12 of these 30 frames.
-    from motionscope import api
-    from motionscope.motion.tracking import box_iou
-
-    from .conftest import require_data
-
-    video = require_data("moving-camera-boxes", "uav-wakeboard5", "video.mp4")
-    truth = [[float(v) for v in line.split(",")] for line in video.with_name("gt.txt").read_text().split()]
-    found = 0
-    for result in api.detect(str(video), start=0, end=74):
-        boxes = [d.box for d in result.detections]
-        gt = np.array([truth[result.frame_index]])
-        found += result.frame_index >= 44 and bool(boxes) and box_iou(gt, np.array(boxes)).max() >= 0.5
+    found = sum(hit for k, _, hit in _drone_clip_results("uav-wakeboard5", 74) if k >= 44)
     assert found >= 25, f"the rider found on {found} of frames 44-73"
 
 

@@ -1476,8 +1476,9 @@ class LearnedTracks:
                 continue
             objects: list[LearnedTrack] = []
             for track in inside:
-                # Another track on the same object (a rider seen as a person twice) or on its part (his
-                # upper body: mostly inside a better-scored box of its class) is no other.
+                # Another track on the same object (a rider seen as a person twice), on its part (his
+                # upper body: mostly inside a better-scored box of its class) or on it with its
+                # surroundings (him and his spray) is no other.
                 if not any(self._same_object(track, o, inside) for o in objects):
                     objects.append(track)
             objects = riders_as_one(objects)
@@ -1550,7 +1551,7 @@ class LearnedTracks:
         if not side_by_side([o.box for o in objects]):
             return False
         return all(
-            max(iou_and_inside(a.box, b.box)[1], iou_and_inside(b.box, a.box)[1]) < self.covered
+            not (self._holds(a, b) or self._holds(b, a))
             for i, a in enumerate(objects)
             for b in objects[i + 1 :]
         )
