@@ -1319,7 +1319,7 @@ class LearnedTracks:
                     work = last_work if side >= APPEARANCE_PATCH_PX else None
                     moved = self._follow(track.box, moved, last_gray, gray, field, work)
                 track.box = moved
-            if any(iou_and_inside(track.box, m)[1] >= self.covered for m in motion_boxes):
+            if self._inside_a_motion_box(track.box, motion_boxes):
                 continue
             sample = None
             if previous is not None and side <= self.fine_work_px:
@@ -1412,7 +1412,7 @@ class LearnedTracks:
                 for tid, t in self.tracks.items()
                 if len(t.samples) >= self.settings.min_samples
                 and tid not in taken
-                and not any(iou_and_inside(t.box, m)[1] >= self.covered for m in motion_boxes)
+                and not self._inside_a_motion_box(t.box, motion_boxes)
             }
         if not tracks and not handed:
             return []
@@ -1425,7 +1425,7 @@ class LearnedTracks:
         self._moved.update(c.track_id for c in found if c.motion_index is None)
         for cue in sorted(found, key=lambda c: -c.score):
             if cue.motion_index is None:
-                if any(iou_and_inside(cue.box, m)[1] >= self.covered for m in motion_boxes):
+                if self._inside_a_motion_box(cue.box, motion_boxes):
                     continue
                 if self._touches_border(cue.box) or self._on_fixed_pixels(cue.box):
                     continue
@@ -1469,9 +1469,7 @@ class LearnedTracks:
         out: dict[int, list[LearnedTrack]] = {}
         for k, box in enumerate(motion_boxes):
             # A learned object only partly in the motion box is a neighbour it touches, not one it holds.
-            inside = sorted(
-                (t for t in seen if iou_and_inside(t.box, box)[1] >= self.covered), key=lambda t: -t.score
-            )
+            inside = sorted((t for t in seen if self._mostly_inside(t.box, box)), key=lambda t: -t.score)
             if not inside:
                 continue
             objects: list[LearnedTrack] = []
@@ -1491,9 +1489,7 @@ class LearnedTracks:
                 out[k] = objects
         return out
 
-    def _same_object(
-        self, track: LearnedTrack, better: LearnedTrack, held: Sequence[LearnedTrack] = ()
-    ) -> bool:
+    def _same_object(self, track: LearnedTrack, better: LearnedTrack, held: Sequence[LearnedTrack]) -> bool:
         """Whether ``track`` is on the object of the better-scored ``better`` (:meth:`sole_objects`):
         the two agree (IoU >= :data:`SAME_OBJECT_IOU`), or they are of one class and one lies mostly
         (``covered``) inside the other: ``track`` a part of ``better`` (uav-bike1: the cyclist's upper
@@ -1507,22 +1503,27 @@ class LearnedTracks:
             return True
         if track.label != better.label:
             return False
-        if self._holds(better, track):
+        if self._mostly_inside(track.box, better.box):
             return True
-        if not self._holds(track, better):
+        if not self._mostly_inside(better.box, track.box):
             return False
         return not any(
             o is not track
             and o is not better
             and o.label == track.label
-            and self._holds(track, o)
-            and not self._holds(better, o)
+            and self._mostly_inside(o.box, track.box)
+            and not self._mostly_inside(o.box, better.box)
             for o in held
         )
 
-    def _holds(self, outer: LearnedTrack, inner: LearnedTrack) -> bool:
-        """Whether ``inner``'s box lies mostly (``covered``) inside ``outer``'s."""
-        return iou_and_inside(inner.box, outer.box)[1] >= self.covered
+    def _mostly_inside(self, inner: Box, outer: Box) -> bool:
+        """Whether ``inner`` lies mostly (``covered``) inside ``outer``: the part level of every
+        containment test here (an object's part, a motion box's part, a box of two)."""
+        return iou_and_inside(inner, outer)[1] >= self.covered
+
+    def _inside_a_motion_box(self, box: Box, motion_boxes: Sequence[Box]) -> bool:
+        """Whether ``box`` lies mostly inside one of ``motion_boxes`` (the motion evidence has it)."""
+        return any(self._mostly_inside(box, m) for m in motion_boxes)
 
     def _holds_another_object(self, box: Box, objects: Sequence[LearnedTrack], apart: bool) -> bool:
         """Whether the motion ``box`` may hold an object of another class besides its learned
@@ -1537,8 +1538,8 @@ class LearnedTracks:
             return any(iou_and_inside(b, box)[1] > 0.0 for b, _ in others)
         return any(
             name not in FIXTURES
-            and iou_and_inside(b, box)[1] >= self.covered
-            and not any(iou_and_inside(b, o.box)[1] >= self.covered for o in objects)
+            and self._mostly_inside(b, box)
+            and not any(self._mostly_inside(b, o.box) for o in objects)
             for b, name in others
         )
 
@@ -1551,7 +1552,7 @@ class LearnedTracks:
         if not side_by_side([o.box for o in objects]):
             return False
         return all(
-            not (self._holds(a, b) or self._holds(b, a))
+            not (self._mostly_inside(b.box, a.box) or self._mostly_inside(a.box, b.box))
             for i, a in enumerate(objects)
             for b in objects[i + 1 :]
         )
