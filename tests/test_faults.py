@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import cv2
+import numpy as np
 import pytest
 
 import motionscope as ms
@@ -138,6 +139,46 @@ def test_enospc_on_every_write_ends_in_one_line_and_never_a_partial_line(
     assert code == 3 and "detections.jsonl" in one_error_line(err)
     assert len(whole_records(tmp_path / "out2" / "detections.jsonl")) == 3
     assert not list((tmp_path / "out2").glob("*.tmp"))
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs Linux's /dev/full")
+def test_a_mask_the_disk_cannot_take_is_a_write_error_not_an_empty_file(tmp_path):
+    from motionscope.errors import OutputError
+    from motionscope.outputs.writers import write_png_atomic
+
+    path = tmp_path / "00000.png"
+    # The temporary file is /dev/full: every write to it fails with ENOSPC, as on a full disk.
+    (tmp_path / "00000.png.tmp").symlink_to("/dev/full")
+    with pytest.raises(OutputError, match="00000.png: No space left on device"):
+        write_png_atomic(path, np.zeros((8, 8), np.uint8))
+    assert not path.exists() and not (tmp_path / "00000.png.tmp").exists()
+
+
+def test_an_annotated_video_the_disk_cannot_finish_is_one_line(tmp_path):
+    pytest.importorskip("av")
+    from motionscope.errors import OutputError
+    from motionscope.outputs.video_encode import h264_encoder_name, open_mp4_encoder
+
+    if h264_encoder_name() is None:
+        pytest.skip("PyAV has no H.264 encoder here")
+    encoder = open_mp4_encoder(tmp_path / "annotated.mp4", 25.0, (64, 48))
+    encoder.write(np.zeros((48, 64, 3), np.uint8))
+    real = encoder._container
+
+    class FullDiskContainer:
+        """Muxes as the real one; closing fails as PyAV does when the index (moved to the front for
+        +faststart) no longer fits on the disk."""
+
+        mux = real.mux
+
+        def close(self):
+            real.close()
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(tmp_path / "annotated.mp4"))
+
+    encoder._container = FullDiskContainer()
+    with pytest.raises(OutputError) as caught:
+        encoder.close()
+    assert str(caught.value) == f"cannot write {tmp_path / 'annotated.mp4'}: No space left on device"
 
 
 def test_a_torn_last_line_is_left_out_and_reported_by_every_reader(

@@ -21,6 +21,11 @@ from ..errors import OutputError
 H264_ENCODERS = ("libx264", "libopenh264", "h264")
 
 
+def _reason(exc: Exception) -> str:
+    """An FFmpeg or OS error without the path PyAV appends (the message names the file already)."""
+    return getattr(exc, "strerror", None) or str(exc)
+
+
 def h264_encoder_name() -> str | None:
     """The first H.264 encoder PyAV offers, or None when PyAV or every H.264 encoder is missing."""
     try:
@@ -55,7 +60,7 @@ class H264Mp4Encoder:
             self._container = av.open(str(path), mode="w", format="mp4", options={"movflags": "+faststart"})
             self._stream = self._container.add_stream(encoder, rate=Fraction(fps).limit_denominator(1001))
         except (OSError, av.FFmpegError) as exc:
-            raise OutputError(f"cannot open a video writer for {path}: {exc}") from None
+            raise OutputError(f"cannot open a video writer for {path}: {_reason(exc)}") from None
         self._stream.width, self._stream.height = self.padded
         self._stream.pix_fmt = "yuv420p"
         if encoder == "libx264":
@@ -73,18 +78,20 @@ class H264Mp4Encoder:
             for packet in self._stream.encode(av.VideoFrame.from_ndarray(frame, format="bgr24")):
                 self._container.mux(packet)
         except (OSError, av.FFmpegError) as exc:
-            raise OutputError(f"cannot write {self.path}: {exc}") from None
+            raise OutputError(f"cannot write {self.path}: {_reason(exc)}") from None
 
     def close(self) -> None:
         import av
 
         try:
-            for packet in self._stream.encode():  # flush the encoder's delayed frames
-                self._container.mux(packet)
+            try:
+                for packet in self._stream.encode():  # flush the encoder's delayed frames
+                    self._container.mux(packet)
+            finally:
+                # Closing writes the index and, for +faststart, rewrites the file: it can fail too.
+                self._container.close()
         except (OSError, av.FFmpegError) as exc:
-            raise OutputError(f"cannot write {self.path}: {exc}") from None
-        finally:
-            self._container.close()
+            raise OutputError(f"cannot write {self.path}: {_reason(exc)}") from None
 
 
 class OpenCvMp4Encoder:

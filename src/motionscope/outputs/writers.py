@@ -59,7 +59,9 @@ def write_png_atomic(path: Path, image: np.ndarray) -> None:
         raise OutputError(f"cannot encode {path}")
     tmp = path.with_name(path.name + ".tmp")
     try:
-        buf.tofile(str(tmp))
+        # Not ndarray.tofile: it ignores a full disk and leaves an empty file.
+        with open(tmp, "wb") as fh:
+            fh.write(buf.tobytes())
         os.replace(tmp, path)
     except OSError as exc:
         raise _write_error(path, exc, tmp) from None
