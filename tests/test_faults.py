@@ -272,6 +272,74 @@ def test_ctrl_c_in_a_batch_input_keeps_its_partial_results(
     assert not list(tmp_path.glob(".*.partial-*"))
 
 
+# -- SIGTERM (kill, timeout, docker stop, a scheduler) ---------------------------------------------
+
+
+def _terminate_once(proc: subprocess.Popen, ready, timeout: float = 90) -> None:
+    """SIGTERM to ``proc`` as soon as ``ready()`` holds; skip the test when it finished first."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        if ready():
+            proc.send_signal(signal.SIGTERM)
+            return
+        time.sleep(0.02)
+    proc.kill()
+    pytest.skip("the run finished (or hung) before it could be terminated mid-way")
+
+
+def _lines(path: Path) -> int:
+    return path.read_bytes().count(b"\n") if path.is_file() else 0
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGTERM is POSIX")
+def test_sigterm_mid_run_keeps_the_results_and_writes_the_summary_like_ctrl_c(tmp_path):
+    clip = tmp_path / "clip.avi"
+    write_video(str(clip), make_sequence(150, size=(160, 120), motion="pan").frames)
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "motionscope.cli.main", "detect", str(clip), "--out", str(out),
+            "--quiet", "--no-recognition", "--masks"]  # fmt: skip
+    proc = subprocess.Popen(argv, env=subprocess_env(), stderr=subprocess.PIPE, text=True)
+    _terminate_once(proc, lambda: _lines(out / "detections.jsonl") >= 3)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    line = one_error_line(err, start="motionscope: terminated; the results of")
+    records = whole_records(out / "detections.jsonl")
+    assert f"of {len(records)} frame(s)" in line
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["frames"] == len(records)
+    for r in records:
+        assert (out / "masks" / f"{r.frame_name}.png").is_file()
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGTERM is POSIX")
+def test_sigterm_mid_batch_counts_the_frames_of_the_inputs_it_stopped(tmp_path):
+    clips = []
+    for n in range(2):
+        clips.append(tmp_path / f"clip{n}.avi")
+        write_video(str(clips[-1]), make_sequence(400, size=(160, 120), motion="pan", seed=n).frames)
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "motionscope.cli.main", "batch", *map(str, clips), "--out", str(out),
+            "--quiet", "--workers", "2", "--no-recognition"]  # fmt: skip
+    proc = subprocess.Popen(argv, env=subprocess_env(), stderr=subprocess.PIPE, text=True)
+    _terminate_once(
+        proc,
+        lambda: all(
+            any(_lines(p / "detections.jsonl") >= 3 for p in out.glob(f".clip{n}.partial-*"))
+            for n in range(2)
+        ),
+    )
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    line = one_error_line(err, start="motionscope: terminated; the results of")
+    manifest = read_manifest(out)
+    kept = {i["folder"]: i for i in manifest["inputs"]}
+    assert {i["status"] for i in kept.values()} == {"interrupted"}
+    for folder, item in kept.items():  # each stopped input's frames, as its folder holds them
+        assert item["frames"] == len(whole_records(out / folder / "detections.jsonl")) >= 3
+    assert f"of {sum(i['frames'] for i in kept.values())} frame(s)" in line
+    assert not list(out.glob(".*.partial-*"))
+
+
 # -- kill -9, then resume --------------------------------------------------------------------------
 
 

@@ -182,13 +182,19 @@ def read_manifest(out_dir: Path) -> dict[str, Any] | None:
     return data if isinstance(data, dict) and isinstance(data.get("inputs"), list) else None
 
 
-def finished_summary(folder: Path) -> dict[str, Any] | None:
-    """``folder/summary.json`` when it says the run finished (status ``done``), else ``None``."""
+def read_summary(folder: Path) -> dict[str, Any] | None:
+    """``folder/summary.json`` as a dict, or ``None`` when there is none (or it is unreadable)."""
     try:
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    return summary if isinstance(summary, dict) and summary.get("status") == "done" else None
+    return summary if isinstance(summary, dict) else None
+
+
+def finished_summary(folder: Path) -> dict[str, Any] | None:
+    """``folder/summary.json`` when it says the run finished (status ``done``), else ``None``."""
+    summary = read_summary(folder)
+    return summary if summary is not None and summary.get("status") == "done" else None
 
 
 #: Settings that do not change what a run writes: a done input made with other values is still done.
@@ -416,7 +422,9 @@ def _run_local(
             _stop_workers(pool, out_dir)
             for item in pending:
                 if item.status == "pending":
-                    item.status = "interrupted"
+                    # Its folder holds the frames the worker wrote before it was stopped.
+                    kept = read_summary(out_dir / item.folder) or {}
+                    item.status, item.frames = "interrupted", int(kept.get("frames") or 0)
             raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -576,7 +584,7 @@ def run_batch(
         elif todo:
             _run_ray(todo, out_dir, options, workers, max_retries, done, process, address)
     except KeyboardInterrupt as exc:
-        frames = sum(i.frames for i in result.items if i.status == "done")
+        frames = sum(i.frames for i in result.items if i.status in ("done", "interrupted"))
         raise Interrupted(str(out_dir), frames) from exc
     finally:
         result.wall_s = time.perf_counter() - t0

@@ -38,3 +38,11 @@ class Interrupted(KeyboardInterrupt):
         super().__init__(kept)
         self.kept = kept
         self.frames = frames
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, ``timeout``, docker stop, a batch scheduler), handled exactly as Ctrl-C.
+
+    Raised by the command line's signal handler, so every path that keeps results on Ctrl-C keeps
+    them on SIGTERM too; the process then exits with 143 (128 + 15) instead of 130.
+    """

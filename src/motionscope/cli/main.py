@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 
 from .. import __version__
-from ..errors import Interrupted, MotionscopeError
+from ..errors import Interrupted, MotionscopeError, Terminated
 from ..sources import set_library_logging
 
 VERBOSE_HELP = "also show OpenCV's and FFmpeg's own messages (hidden otherwise)"
@@ -44,14 +46,45 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def by_sigterm(exc: BaseException) -> bool:
+    """Whether an interrupt came from SIGTERM (:class:`Terminated`, or an interrupt raised from one)."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, Terminated):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def interrupted_message(exc: KeyboardInterrupt) -> str:
-    """The one line for Ctrl-C: what was kept, only when something was."""
+    """The one line for Ctrl-C or SIGTERM: what was kept, only when something was."""
+    what = "terminated" if by_sigterm(exc) else "interrupted"
     if isinstance(exc, Interrupted) and exc.kept is not None:
-        return f"motionscope: interrupted; the results of {exc.frames} frame(s) written so far are kept in {exc.kept}"
-    return "motionscope: interrupted"
+        return (
+            f"motionscope: {what}; the results of {exc.frames} frame(s) written so far are kept in {exc.kept}"
+        )
+    return f"motionscope: {what}"
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated
 
 
 def main(argv: list[str] | None = None) -> int:
+    # SIGTERM takes Ctrl-C's path (results kept, summary written), in the main thread only (where
+    # Python delivers signals); the previous handler is back when main() returns.
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        return _main(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: list[str] | None) -> int:
     # Ctrl-C is answered with one line at any moment, start-up (imports, option parsing) included.
     try:
         parser = build_parser()
@@ -70,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         return exc.exit_code
     except KeyboardInterrupt as exc:
         print(interrupted_message(exc), file=sys.stderr)
-        return 130
+        return 143 if by_sigterm(exc) else 130
     except BrokenPipeError:
         return 1
 
