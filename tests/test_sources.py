@@ -39,6 +39,15 @@ def test_folder_source_natural_order_and_stems(image_folder):
     assert names == ["img_0", "img_1", "img_2", "img_3", "img_4", "img_5", "img_10"]
 
 
+def test_hidden_files_in_a_folder_are_not_frames(image_folder):
+    # A folder copied from a Mac: an AppleDouble file ("._img_0.png", not an image) beside each frame.
+    for frame in list(image_folder.glob("img_*.png")):
+        (image_folder / f"._{frame.name}").write_bytes(b"\x00\x05\x16\x07 AppleDouble")
+    src = open_source(image_folder)
+    assert [f.name for f in src] == ["img_0", "img_1", "img_2", "img_3", "img_4", "img_5"]
+    assert not src.warnings and not src.skipped_frames
+
+
 def test_glob_source_and_step(image_folder):
     src = open_source(str(image_folder / "img_*.png"), step=2)
     assert [f.name for f in src] == ["img_0", "img_2", "img_4"]

@@ -159,10 +159,14 @@ class ImageFilesSource(FrameSource):
         return self._frames()
 
 
+def is_frame_file(path: Path) -> bool:
+    """An image file that is a frame: not a hidden one (macOS's ``._name.jpg`` resource forks,
+    editors' ``.name.png`` temporaries), as the shell's ``*`` and :func:`glob.glob` leave them out."""
+    return not path.name.startswith(".") and path.suffix.lower() in IMAGE_SUFFIXES and path.is_file()
+
+
 def folder_source(folder: Path, partial_images: bool = False, **slicing) -> ImageFilesSource:
-    files = sorted(
-        (p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES), key=natural_key
-    )
+    files = sorted((p for p in folder.iterdir() if is_frame_file(p)), key=natural_key)
     return ImageFilesSource(files, f"folder {folder}", partial_images, **slicing)
 
 
