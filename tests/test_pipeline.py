@@ -97,6 +97,8 @@ def _one_line_error(code, err):
         ["detect", "{folder}", "--profile", "nope"],
         ["detect", "{folder}", "--step", "0"],
         ["detect", "{folder}", "--pair-gap", "0"],
+        ["detect", "{folder}", "--pair-gap", "6"],  # 6 frames: none has a reference 6 back
+        ["detect", "{folder}", "--models", "MISSING/models"],
         ["detect", "{folder}", "--resize", "ax3"],
         ["detect", "{folder}", "--max-side", "4"],
         ["detect", "{folder}", "--exposure-floor", "300"],

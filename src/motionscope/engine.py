@@ -26,6 +26,7 @@ from collections import deque
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from functools import partial
+from pathlib import Path
 from typing import Any, Protocol
 
 import cv2
@@ -130,6 +131,8 @@ class EngineSettings:
             )
         if self.recogniser == "heuristics" and self.models_dir is not None:
             raise OptionError("--models adds learned models: it cannot go with --recogniser heuristics")
+        if self.models_dir is not None and not Path(self.models_dir).is_dir():
+            raise InputError(f"models folder not found: {self.models_dir}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able settings (for ``summary.json`` and manifests)."""
@@ -268,8 +271,9 @@ class Engine:
 
     @property
     def min_frames(self) -> int:
-        """Frames a run needs: two for motion, one for scene recognition alone."""
-        return 1 if self.detector is None else 2
+        """Frames a run needs: ``pair_gap + 1`` for motion (a frame and its reference), one for scene
+        recognition alone."""
+        return 1 if self.detector is None else self.settings.pair_gap + 1
 
     def processing_size(self, width: int, height: int) -> tuple[int, int]:
         """Size frames are scaled to before the detector."""
@@ -498,8 +502,12 @@ class Engine:
             if end.frames == 0:
                 raise InputError(f"no frames in the requested range of {info.input}")
             if end.frames < self.min_frames:
+                gap = self.settings.pair_gap
                 raise InputError(
                     f"{info.input} has only one frame in the requested range; motion needs at least two"
+                    if gap == 1
+                    else f"{info.input} has only {end.frames} frame(s) in the requested range; motion "
+                    f"with --pair-gap {gap} needs at least {gap + 1}"
                 )
         except KeyboardInterrupt as exc:
             end.status, end.error = "interrupted", exc
