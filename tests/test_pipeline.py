@@ -120,6 +120,53 @@ def test_bad_inputs_give_one_clear_line(difference_profile, image_folder, tmp_pa
     _one_line_error(code, err)
 
 
+@pytest.mark.parametrize(
+    "setting",
+    [
+        "merge_frac=nan",  # crashed in find_regions
+        "object_work_px=inf",
+        "hug_bins=100000",  # overflowed the colour codes
+        "merge_frac=100000",  # asked for petabytes
+        "guided_radius=100000",  # ran for minutes
+        "cue_z=-1",  # a recogniser setting: ran, every track significant
+        "z_low=-5",
+        "nonsense=1",
+    ],
+)
+def test_a_set_value_out_of_range_is_refused_before_the_run(image_folder, tmp_path, capsys, setting):
+    out = tmp_path / "out"
+    code, _, err = run_cli(["detect", image_folder, "--out", out, "--quiet", "--set", setting], capsys)
+    _one_line_error(code, err)
+    key = setting.split("=")[0]
+    assert code == 2 and (f"setting {key!r}" in err or f"--set {key}:" in err)
+    assert not out.exists()
+
+
+def test_an_internal_error_is_one_line_unless_verbose_and_keeps_the_results(
+    difference_profile, image_folder, tmp_path, monkeypatch, capsys
+):
+    from motionscope.engine import Engine
+
+    real_steps = Engine.steps
+
+    def steps_then_a_bug(self, source):
+        for n, step in enumerate(real_steps(self, source)):
+            if n == 3:
+                raise ValueError("cannot convert float NaN to integer")
+            yield step
+
+    monkeypatch.setattr(Engine, "steps", steps_then_a_bug)
+    out = tmp_path / "out"
+    code, _, err = run_cli(["detect", image_folder, "--out", out, "--quiet"], capsys)
+    assert code == 1
+    _one_line_error(code, err)
+    assert "internal error (ValueError: cannot convert float NaN to integer)" in err and "--verbose" in err
+    assert len(read_jsonl(out / "detections.jsonl")) == 3
+    assert json.loads((out / "summary.json").read_text())["status"] == "error"
+    with pytest.raises(ValueError, match="NaN"):  # --verbose: the traceback, for a bug report
+        run_cli(["detect", image_folder, "--out", out, "--quiet", "--verbose"], capsys)
+
+
 def test_mixed_frame_sizes_error_keeps_earlier_results(difference_profile, image_folder, tmp_path, capsys):
     cv2.imwrite(str(image_folder / "img_9.png"), np.zeros((50, 50, 3), np.uint8))
     out = tmp_path / "mixed"

@@ -208,9 +208,22 @@ def recogniser_settings(settings: EngineSettings):
 
 
 def detector_overrides(settings: EngineSettings) -> dict[str, str]:
-    """The ``--set`` keys of ``settings`` that belong to the profile's detector."""
+    """The ``--set`` keys of ``settings`` that belong to the profile's detector.
+
+    A key neither the recogniser nor the profile has is an :class:`OptionError` naming both's keys.
+    """
+    from .profiles import setting_names
+
     keys = recogniser_keys()
-    return {k: v for k, v in settings.overrides.items() if k not in keys}
+    chosen = {k: v for k, v in settings.overrides.items() if k not in keys}
+    profile_keys = setting_names(settings.profile)
+    for key in chosen:
+        if key not in profile_keys:
+            raise OptionError(
+                f"unknown setting {key!r}; the {settings.profile} profile has: {', '.join(sorted(profile_keys))}; "
+                f"recognition has: {', '.join(sorted(keys))}"
+            )
+    return chosen
 
 
 def check_settings(settings: EngineSettings) -> None:

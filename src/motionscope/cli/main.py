@@ -16,7 +16,8 @@ from .. import __version__
 from ..errors import Interrupted, MotionscopeError, Terminated
 from ..sources import set_library_logging
 
-VERBOSE_HELP = "also show OpenCV's and FFmpeg's own messages (hidden otherwise)"
+VERBOSE_HELP = "also show OpenCV's and FFmpeg's own messages, and the traceback of an internal error"
+VERBOSE_FLAGS = {"-v", "--verbose"}
 
 # verb -> module under motionscope.cli; each module has register(subparsers).
 VERBS = ["detect", "demo", "eval", "bench", "scene", "export", "report", "batch"]
@@ -105,6 +106,16 @@ def _main(argv: list[str] | None) -> int:
         print(interrupted_message(exc), file=sys.stderr)
         return 143 if by_sigterm(exc) else 130
     except BrokenPipeError:
+        return 1
+    except Exception as exc:  # noqa: BLE001 - a bug or an unforeseen input: still one line, unless asked
+        if VERBOSE_FLAGS & set(argv if argv is not None else sys.argv[1:]):
+            raise
+        message = (str(exc).strip().splitlines() or [""])[0]
+        print(
+            f"motionscope: error: internal error ({type(exc).__name__}: {message}); "
+            "run again with --verbose for the traceback, and please report it",
+            file=sys.stderr,
+        )
         return 1
 
 

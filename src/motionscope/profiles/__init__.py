@@ -45,11 +45,15 @@ def describe(name: str) -> str:
     return importlib.import_module(PROFILES[name]).DESCRIPTION
 
 
-def has_setting(name: str, key: str) -> bool:
-    """Whether profile ``name``'s settings have a field ``key`` (e.g. ``figures``)."""
+def setting_names(name: str) -> set[str]:
+    """The ``--set`` keys of profile ``name``'s settings."""
     if name not in PROFILES:
         raise OptionError(f"unknown profile {name!r}; choose one of: {', '.join(profile_names())}")
     from ._overrides import setting_fields
 
-    settings = importlib.import_module(PROFILES[name]).Settings
-    return key in {f.name for f in setting_fields(settings)}
+    return {f.name for f in setting_fields(importlib.import_module(PROFILES[name]).Settings)}
+
+
+def has_setting(name: str, key: str) -> bool:
+    """Whether profile ``name``'s settings have a field ``key`` (e.g. ``figures``)."""
+    return key in setting_names(name)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, TypeVar
 
 from ..errors import OptionError
@@ -22,7 +23,10 @@ def _convert(raw: str, current: Any, key: str) -> Any:
         if isinstance(current, int):
             return int(raw)
         if isinstance(current, float):
-            return float(raw)
+            value = float(raw)
+            if not math.isfinite(value):
+                raise OptionError(f"--set {key}: must be a finite number, got {raw!r}")
+            return value
         if current is None or isinstance(current, str):
             return raw
     except ValueError:
@@ -40,12 +44,25 @@ def setting_fields(settings: Any) -> list[dataclasses.Field]:
     return list(grouped()) if callable(grouped) else list(dataclasses.fields(settings))
 
 
+#: Number settings that take negative values although their default is not negative.
+SIGNED_SETTINGS = frozenset({"split_motion_px"})  # < 0: parts split by the gap alone
+
+
 def apply_overrides(settings: T, overrides: dict[str, str]) -> T:
-    """Return a copy of dataclass ``settings`` with ``overrides`` applied (unknown keys are errors)."""
+    """Return a copy of dataclass ``settings`` with ``overrides`` applied (unknown keys are errors).
+
+    A number setting whose default is not negative (sizes, counts, levels, fractions: all but a few,
+    :data:`SIGNED_SETTINGS`) takes no negative value.
+    """
     names = {f.name for f in setting_fields(settings)}
     changes = {}
     for key, raw in overrides.items():
         if key not in names:
             raise OptionError(f"unknown setting {key!r} for this profile; known: {', '.join(sorted(names))}")
-        changes[key] = _convert(raw, getattr(settings, key), key) if isinstance(raw, str) else raw
+        current = getattr(settings, key)
+        value = _convert(raw, current, key) if isinstance(raw, str) else raw
+        number = isinstance(current, (int, float)) and not isinstance(current, bool)
+        if number and current >= 0 and value < 0 and key not in SIGNED_SETTINGS:
+            raise OptionError(f"--set {key}: must be >= 0, got {raw}")
+        changes[key] = value
     return dataclasses.replace(settings, **changes)

@@ -22,6 +22,10 @@ DESCRIPTION = (
 Settings = DefaultSettings
 
 
+#: Largest radius (working px) of the mask filters that ``--set`` accepts.
+MAX_RADIUS = 64
+
+
 def _validate(settings: Settings) -> None:
     """Reject settings the detector cannot run with, as one-line :class:`OptionError`s."""
     from ..motion.camera import HOMOGRAPHY_METHODS
@@ -50,8 +54,21 @@ def _validate(settings: Settings) -> None:
         raise OptionError("--set shadow_low/shadow_high must satisfy 0 < low < high <= 1, shadow_chroma >= 0")
     if settings.snap_radius < 0 or not 0.0 < settings.snap_level < 1.0:
         raise OptionError("--set snap_radius must be >= 0 and snap_level in (0, 1)")
-    if settings.colour_bins < 2 or settings.colour_bins > 32:
-        raise OptionError(f"--set colour_bins: must be in 2..32, got {settings.colour_bins}")
+    for key in ("colour_bins", "hug_bins"):  # bins per channel: bins**3 colour codes
+        if not 2 <= getattr(settings, key) <= 32:
+            raise OptionError(f"--set {key}: must be in 2..32, got {getattr(settings, key)}")
+    for key in (
+        "min_area_frac",
+        "merge_frac",
+        "split_min_fraction",
+        "split_motion_fraction",
+        "hole_fraction",
+    ):
+        if getattr(settings, key) > 1.0:
+            raise OptionError(f"--set {key}: a fraction, must be in 0..1, got {getattr(settings, key)}")
+    for key in ("guided_radius", "hug_radius", "snap_radius"):  # working px: a few, at most a frame's part
+        if getattr(settings, key) > MAX_RADIUS:
+            raise OptionError(f"--set {key}: must be in 0..{MAX_RADIUS}, got {getattr(settings, key)}")
 
 
 def build(overrides: dict[str, str]) -> DefaultDetector:
