@@ -329,6 +329,32 @@ def test_strict_counts_missing_sequences(tmp_path, capsys):
     assert rc == 0 and json.loads(out)["missing"] == ["b"] and "warning" in err
 
 
+def test_results_of_part_of_a_sequence_or_an_unfinished_run_are_flagged(tmp_path, capsys):
+    gt = davis_gt(tmp_path / "gt", "a", [GT_BOX] * 8)
+    davis_gt(gt, "b", [GT_BOX] * 8)
+    # "a": a run over frames 0-4 only (detect --end 5); "b": every frame, but the run was interrupted.
+    pred = pred_jsonl(tmp_path / "pred", "a", {k: [(GT_BOX, "person")] for k in range(5)})
+    pred_jsonl(pred, "b", {k: [(GT_BOX, "person")] for k in range(8)})
+    (pred / "b" / "summary.json").write_text(json.dumps({"status": "interrupted", "input": "b"}))
+    r = evaluate_run(gt, pred)
+    a, b = sorted(r.sequences, key=lambda s: s.name)
+    assert (a.frames_without_result, a.tp, a.fn) == (3, 3, 3)  # frames 5-7 scored as nothing found
+    assert (b.frames_without_result, b.run_status, b.tp) == (0, "interrupted", 6)
+    assert [s.name for s in r.incomplete] == ["a", "b"]
+    rc, out, _ = run_cli(capsys, "--gt", gt, "--pred", pred)
+    assert rc == 0
+    assert (
+        "warning: 2 sequence(s) with incomplete results, frames without a result scored as nothing found: "
+        "a (3 of 6 scored frames without a result); b (run interrupted)"
+    ) in out
+    rc, out, err = run_cli(capsys, "--gt", gt, "--pred", pred, "--json")
+    assert json.loads(out)["sequences"][0]["frames_without_result"] == 3 and "incomplete results" in err
+    # A finished run over every frame is not flagged.
+    (pred / "b" / "summary.json").write_text(json.dumps({"status": "done", "input": "b"}))
+    pred_jsonl(pred, "a", {k: [(GT_BOX, "person")] for k in range(8)})
+    assert evaluate_run(gt, pred).incomplete == []
+
+
 def test_cli_json_output_keys(tmp_path, capsys):
     gt = davis_gt(tmp_path / "gt", "a", [GT_BOX] * 3)
     pred = pred_masks(tmp_path / "pred", "a", [GT_BOX] * 3)

@@ -87,7 +87,7 @@ def run_scene(args) -> int:
 def run(args) -> int:
     if args.scene:
         return run_scene(args)
-    from ..evaluate.score import BOX_PRECISION_WARNING, evaluate_run, format_report
+    from ..evaluate.score import BOX_PRECISION_WARNING, evaluate_run, format_report, incomplete_warning
 
     report = evaluate_run(
         args.gt,
@@ -102,6 +102,8 @@ def run(args) -> int:
         print(json.dumps(report.to_dict(), indent=1))
         if report.box_ground_truth:
             print(f"motionscope: warning: {BOX_PRECISION_WARNING}", file=sys.stderr)
+        if report.incomplete:
+            print(f"motionscope: warning: {incomplete_warning(report)}", file=sys.stderr)
         if report.missing:
             verb = "scored as empty" if args.strict else "not scored (use --strict to count them)"
             print(

@@ -34,6 +34,7 @@ class PredSequence:
     jsonl: Path | None = None
     masks_dir: Path | None = None
     input: str | None = None  # the input summary.json records, if any
+    status: str | None = None  # how the run ended, as summary.json records it (done, error, interrupted)
     _by_name: dict[str, Path] = field(default_factory=dict, repr=False)
     _by_int: dict[int, Path] = field(default_factory=dict, repr=False)
     _frames: dict[int, FrameResult] | None = field(default=None, repr=False)
@@ -103,18 +104,22 @@ def _as_pred(folder: Path, name: str) -> PredSequence | None:
         folder=folder,
         jsonl=jsonl if has_j else None,
         masks_dir=masks if has_m else None,
-        input=_recorded_input(folder),
+        **_recorded_run(folder),
     )
 
 
-def _recorded_input(folder: Path) -> str | None:
-    """The ``input`` of ``folder/summary.json``; ``None`` when there is no readable summary."""
+def _recorded_run(folder: Path) -> dict[str, str | None]:
+    """The ``input`` and ``status`` of ``folder/summary.json`` (``None`` where it has none)."""
     try:
         summary = json.loads((folder / SUMMARY_NAME).read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return None
-    spec = summary.get("input") if isinstance(summary, dict) else None
-    return spec if isinstance(spec, str) and spec.strip() else None
+        summary = None
+    summary = summary if isinstance(summary, dict) else {}
+    spec, status = summary.get("input"), summary.get("status")
+    return {
+        "input": spec if isinstance(spec, str) and spec.strip() else None,
+        "status": status if isinstance(status, str) else None,
+    }
 
 
 def input_names(spec: str) -> list[str]:

@@ -139,6 +139,15 @@ class SequenceScore(BoxFigures):
     setting_correct: int = 0
     setting_votes: dict[str, int] = field(default_factory=dict)
     missing: bool = False
+    #: Scored frames the results file has no record of (scored as having no detection).
+    frames_without_result: int = 0
+    #: How the run ended (``summary.json`` ``status``; None without a summary).
+    run_status: str | None = None
+
+    @property
+    def incomplete(self) -> bool:
+        """Whether the run did not finish or its results leave scored frames out."""
+        return self.frames_without_result > 0 or self.run_status not in (None, "done")
 
     @property
     def J(self) -> float | None:  # noqa: N802 - the figure's name
@@ -184,6 +193,8 @@ class SequenceScore(BoxFigures):
             "setting_accuracy": _rnd(self.setting_accuracy),
             "setting_majority": self.setting_majority,
             "missing": self.missing,
+            "frames_without_result": self.frames_without_result,
+            "run_status": self.run_status,
         }
 
 
@@ -228,6 +239,11 @@ class EvalReport(BoxFigures):
         """Mean of the per-sequence recalls (sequences with a scored ground-truth box)."""
         recalls = self._recalls()
         return float(np.mean(recalls)) if recalls else None
+
+    @property
+    def incomplete(self) -> list[SequenceScore]:
+        """Sequences whose run did not finish, or whose results leave scored frames out."""
+        return [s for s in self.sequences if s.incomplete]
 
     @property
     def sequences_at_zero_recall(self) -> list[str]:
@@ -299,6 +315,7 @@ def score_sequence(
     sc = SequenceScore(name=gt.name, gt_kind=gt.kind, pred_kind=pred.kind if pred else "none", frames=len(gt))
     sc.setting = setting
     sc.missing = pred is None
+    sc.run_status = pred.status if pred is not None else None
     shape: tuple[int, int] | None = None
     frames = pred.frames() if pred is not None else {}
     use_masks = pred is not None and pred.masks_dir is not None
@@ -331,6 +348,7 @@ def score_sequence(
         labels: list[str] = []
         if use_jsonl:
             pboxes, labels = pred.boxes(k)
+            sc.frames_without_result += int(k not in frames)
         elif pmask is not None:
             pboxes = boxes_from_mask(pmask, close_px, min_area)
         else:
@@ -459,6 +477,23 @@ def warmup_note(warmup: int) -> str:
     return f"{frames} of each sequence not scored (detector warm-up, --warmup {warmup})"
 
 
+def incomplete_warning(report: EvalReport) -> str:
+    """One line naming the sequences whose results are incomplete: their figures count the frames
+    without a result as frames where nothing was found."""
+    parts = []
+    for s in report.incomplete:
+        what = []
+        if s.run_status not in (None, "done"):
+            what.append(f"run {s.run_status}")
+        if s.frames_without_result:
+            what.append(f"{s.frames_without_result} of {s.frames_scored} scored frames without a result")
+        parts.append(f"{s.name} ({', '.join(what)})")
+    return (
+        f"{len(parts)} sequence(s) with incomplete results, frames without a result scored as nothing "
+        f"found: {'; '.join(parts)}"
+    )
+
+
 def format_report(report: EvalReport) -> str:
     """The human-readable table printed by ``motionscope eval``."""
     st = report.settings
@@ -548,6 +583,8 @@ def format_report(report: EvalReport) -> str:
             f"warning: {len(report.missing)} ground-truth sequences have no predictions, {verb}: "
             + ", ".join(report.missing)
         )
+    if report.incomplete:
+        lines.append("warning: " + incomplete_warning(report))
     if report.ignored:
         lines.append(
             f"note: {len(report.ignored)} predicted sequences have no ground truth, ignored: "
