@@ -13,6 +13,7 @@ import pytest
 from motionscope.batch import (
     BatchOptions,
     assign_folders,
+    expand_inputs,
     input_stem,
     process_input,
     read_manifest,
@@ -77,6 +78,29 @@ def test_folder_names_are_stems_made_unique_and_stable():
     assert input_stem("frames/seq01/") == "seq01"
     assert input_stem("data/*.png") == "data_.png"
     assert input_stem("../..") == "input"
+
+
+def test_a_quoted_pattern_of_videos_is_one_input_per_video_and_one_of_images_a_sequence(tmp_path, clips):
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for k in range(3):
+        (frames / f"{k:05d}.png").write_bytes(b"")
+    videos = str(tmp_path / "*.avi")
+    assert expand_inputs([videos, str(frames / "*.png")]) == [
+        str(tmp_path / "broken.avi"),
+        str(tmp_path / "other.avi"),
+        str(frames / "*.png"),  # an image sequence, as detect reads it
+    ]
+    assert expand_inputs([str(tmp_path / "?")]) == [str(tmp_path / "a"), str(tmp_path / "b")]  # folders
+    nothing = str(tmp_path / "*.mkv")
+    assert expand_inputs([nothing, "camera:0", "rtsp://host/live?x=[1]"]) == [
+        nothing,
+        "camera:0",
+        "rtsp://host/live?x=[1]",
+    ]
+    (tmp_path / "frames" / "clip.avi").write_bytes(b"")
+    with pytest.raises(OptionError, match="matches image files and other files"):
+        expand_inputs([str(frames / "*")])
 
 
 def test_batch_writes_one_folder_per_input_and_a_manifest(tmp_path, clips, stand_in_workers, capsys):

@@ -26,6 +26,7 @@ later run with more inputs keeps every folder where it was.
 
 from __future__ import annotations
 
+import glob as globlib
 import json
 import multiprocessing
 import os
@@ -111,6 +112,30 @@ class BatchResult:
 
 
 # -- folders and the manifest ----------------------------------------------------------------------
+
+
+def expand_inputs(inputs: Sequence[str]) -> list[str]:
+    """The batch's inputs, a glob pattern of videos or folders (quoted, so the shell left it alone)
+    expanded into one input each; a pattern of image files stays one input, an image sequence.
+
+    Raises :class:`OptionError` for a pattern that matches image files and other things both.
+    """
+    from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES
+
+    out: list[str] = []
+    for spec in inputs:
+        if not any(ch in spec for ch in "*?[") or spec.lower().startswith(("camera:", *STREAM_SCHEMES)):
+            out.append(spec)
+            continue
+        matches = sorted(globlib.glob(spec))
+        images = [m for m in matches if Path(m).suffix.lower() in IMAGE_SUFFIXES and Path(m).is_file()]
+        if images and len(images) < len(matches):
+            raise OptionError(
+                f"{spec!r} matches image files and other files or folders: give the images as one "
+                "pattern (an image sequence) and the videos or folders as others"
+            )
+        out.extend(matches if matches and not images else [spec])  # no match: the input's own error
+    return out
 
 
 def input_key(spec: str) -> str:

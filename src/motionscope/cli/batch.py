@@ -21,7 +21,13 @@ def register(sub) -> None:
             "--set, frame range, ...) is an error, not mixed in. See docs/batch.md."
         ),
     )
-    p.add_argument("inputs", nargs="+", metavar="INPUT", help="video files, image folders or glob patterns")
+    p.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="INPUT",
+        help="video files, image folders or glob patterns (a quoted pattern of videos or folders is "
+        "one input per match; one of image files is one image sequence)",
+    )
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="batch output folder")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="parallel workers (default 1)")
     p.add_argument("--engine", choices=["local", "ray"], default="local", help="process pool or Ray tasks")
@@ -40,7 +46,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..batch import BatchItem, BatchOptions, run_batch
+    from ..batch import BatchItem, BatchOptions, expand_inputs, run_batch
 
     options = BatchOptions(
         settings=settings_from_args(args),
@@ -64,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"[{finished}] {item.folder}: {what}", file=sys.stderr)
 
     result = run_batch(
-        args.inputs,
+        expand_inputs(args.inputs),
         args.out,
         options,
         workers=args.workers,
