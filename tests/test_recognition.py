@@ -131,6 +131,25 @@ def test_cli_scene_writes_maps_jsonl_and_legend(tmp_path, capsys):
     assert (out / "legend" / "a.png").is_file()
 
 
+def test_cli_scene_counts_the_images_it_wrote_and_reads_cut_short_jpegs_when_asked(tmp_path, capsys):
+    src = tmp_path / "imgs"
+    src.mkdir()
+    for k in range(6):
+        cv2.imwrite(str(src / f"{k}.png"), _street(90, 120, seed=k))
+    ok, jpeg = cv2.imencode(".jpg", _street(90, 120, seed=9))
+    (src / "6.jpg").write_bytes(jpeg.tobytes()[: len(jpeg) // 2])  # a JPEG cut short
+    (src / "7.png").write_bytes(b"not a png")
+    out = tmp_path / "out"
+    capsys.readouterr()
+    assert main(["scene", str(src), "--out", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == f"scene: 6 image(s) -> {out} (2 unreadable, skipped)"
+    assert main(["scene", str(src), "--out", str(out), "--partial-images"]) == 0  # as the warning says
+    assert capsys.readouterr().out.strip() == f"scene: 7 image(s) -> {out} (1 unreadable, skipped)"
+    assert len((out / "scene.jsonl").read_text().splitlines()) == 7
+    assert main(["scene", str(src), "--out", str(out), "--model-alone"]) == 2
+    assert "needs --models" in capsys.readouterr().err
+
+
 def test_cli_scene_bad_input_is_one_line_error(tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()

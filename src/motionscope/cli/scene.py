@@ -37,12 +37,17 @@ def register(sub) -> None:
         help="with --models: the model's map without the colour rules' texture check (for comparison)",
     )
     p.add_argument("--width", type=int, default=160, help="working width of the colour rules (default 160)")
+    p.add_argument(
+        "--partial-images",
+        action="store_true",
+        help="use the part of a cut-short JPEG that still decodes (rest grey) instead of skipping it",
+    )
     p.set_defaults(func=run)
 
 
-def image_source(path: Path) -> ImageFilesSource:
+def image_source(path: Path, partial_images: bool = False) -> ImageFilesSource:
     """The images of a folder (natural name order) or one image; InputError for anything else."""
-    source = open_source(path)
+    source = open_source(path, partial_images=partial_images)
     if not isinstance(source, ImageFilesSource):
         source.close()
         raise InputError(f"{path}: not an image or a folder of images")
@@ -56,7 +61,9 @@ def run(args) -> int:
 
     if args.width < 16:
         raise OptionError("--width must be at least 16")
-    images = image_source(Path(args.input))
+    if args.model_alone and not args.models:
+        raise OptionError("--model-alone measures the scene model alone: it needs --models DIR")
+    images = image_source(Path(args.input), args.partial_images)
     parser = load_scene_parser(args.models, args.model_alone) if args.models else None
     out = Path(args.out)
     # Scene recognition alone: the engine in scene-only mode, with the scene sinks attached.
@@ -71,6 +78,7 @@ def run(args) -> int:
     except BaseException:
         images.close()
         raise
-    engine.run_into(images, sinks, RunInfo(input=str(args.input), source=images))
-    print(f"scene: {len(images.files)} image(s) -> {out}")
+    end = engine.run_into(images, sinks, RunInfo(input=str(args.input), source=images))
+    skipped = len(images.skipped_frames)
+    print(f"scene: {end.frames} image(s) -> {out}" + (f" ({skipped} unreadable, skipped)" if skipped else ""))
     return 0
