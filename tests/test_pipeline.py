@@ -167,6 +167,24 @@ def test_an_internal_error_is_one_line_unless_verbose_and_keeps_the_results(
         run_cli(["detect", image_folder, "--out", out, "--quiet", "--verbose"], capsys)
 
 
+def test_json_progress_makes_every_stderr_line_json_warnings_and_the_error_too(
+    difference_profile, image_folder, tmp_path, capsys
+):
+    (image_folder / "img_6.png").write_bytes(b"not a png")  # skipped, with a warning
+    cv2.imwrite(str(image_folder / "img_9.png"), np.zeros((50, 50, 3), np.uint8))  # another size: the error
+    code, _, err = run_cli(["detect", image_folder, "--out", tmp_path / "out", "--json-progress"], capsys)
+    assert code == 2
+    events = [json.loads(line) for line in err.splitlines() if line.strip()]  # every line is JSON
+    kinds = [e["event"] for e in events]
+    assert "warning" in kinds and "img_6.png" in events[kinds.index("warning")]["message"]
+    end, error = events[-2], events[-1]
+    assert end["event"] == "end" and end["status"] == "error" and "same size" in end["error"]
+    assert error == {"event": "error", "message": end["error"], "exit_code": 2}
+    # The next run in this process is back to plain lines.
+    code, _, err = run_cli(["detect", image_folder, "--out", tmp_path / "out2", "--quiet"], capsys)
+    assert err.startswith("motionscope: warning:") and err.splitlines()[-1].startswith("motionscope: error:")
+
+
 def test_mixed_frame_sizes_error_keeps_earlier_results(difference_profile, image_folder, tmp_path, capsys):
     cv2.imwrite(str(image_folder / "img_9.png"), np.zeros((50, 50, 3), np.uint8))
     out = tmp_path / "mixed"

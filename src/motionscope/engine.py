@@ -20,7 +20,6 @@ Examples
 
 from __future__ import annotations
 
-import sys
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -34,7 +33,7 @@ import numpy as np
 
 from .contrast import ExposureLift
 from .detector import DetectorOutput, FrameInput
-from .errors import InputError, MotionscopeError, OptionError
+from .errors import InputError, MotionscopeError, OptionError, warn
 from .letterbox import ActivePicture
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
@@ -121,8 +120,11 @@ class EngineSettings:
             raise OptionError(f"--max-side must be >= 16, got {self.max_side}")
         if self.resize is not None and self.max_side is not None:
             raise OptionError("give --resize or --max-side, not both")
-        if self.threads is not None and self.threads < 0:
-            raise OptionError(f"--threads must be >= 0, got {self.threads}")
+        if self.threads is not None and self.threads < 1:
+            # 0 would mean "sequential" to OpenCV and "all cores" to onnxruntime: not one thing.
+            raise OptionError(
+                f"--threads must be >= 1 (leave it out for the libraries' defaults), got {self.threads}"
+            )
         if not 0.0 <= float(self.exposure_floor or 0.0) <= 255.0:
             raise OptionError(f"--exposure-floor must be a gray level in 0..255, got {self.exposure_floor:g}")
         if self.recogniser not in RECOGNISERS:
@@ -242,7 +244,7 @@ def make_recogniser(settings: EngineSettings):
 
     recogniser = Recogniser(recogniser_settings(settings))
     for message in recogniser.warnings:
-        print(f"motionscope: warning: {message}", file=sys.stderr)
+        warn(message)
     return recogniser
 
 

@@ -1,4 +1,32 @@
-"""Errors the command line turns into one clear line on stderr and a non-zero exit."""
+"""Errors the command line turns into one clear line on stderr and a non-zero exit, and warnings.
+
+Warnings go through :func:`warn`: one ``motionscope: warning: ...`` line on stderr, or, with
+``--json-progress`` (:func:`set_json_messages`), one JSON object per line like the progress events.
+"""
+
+import json
+import sys
+
+_json_messages = False
+
+
+def set_json_messages(on: bool) -> None:
+    """Write warnings (and the command line's final error) as JSON lines on stderr."""
+    global _json_messages
+    _json_messages = bool(on)
+
+
+def json_messages() -> bool:
+    """Whether warnings and errors are written as JSON lines (``--json-progress``)."""
+    return _json_messages
+
+
+def warn(message: str) -> None:
+    """One warning on stderr: ``motionscope: warning: <message>``, or ``{"event": "warning", ...}``."""
+    if _json_messages:
+        print(json.dumps({"event": "warning", "message": message}), file=sys.stderr, flush=True)
+    else:
+        print(f"motionscope: warning: {message}", file=sys.stderr)
 
 
 class MotionscopeError(Exception):

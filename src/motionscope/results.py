@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import InitVar, asdict, dataclass, field
 from pathlib import Path
@@ -25,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, warn
 
 Box = tuple[float, float, float, float]
 
@@ -435,10 +434,6 @@ class FrameResult:
         return cls.from_dict(d)
 
 
-def _warn(message: str) -> None:
-    print(f"motionscope: warning: {message}", file=sys.stderr)
-
-
 def is_torn_line(line: str) -> bool:
     """Whether ``line`` is a JSON record cut off while it was written (not malformed in another way).
 
@@ -457,7 +452,7 @@ def is_torn_line(line: str) -> bool:
     return False
 
 
-def read_jsonl(path, on_torn_line: Callable[[str], None] | None = _warn) -> list[FrameResult]:
+def read_jsonl(path, on_torn_line: Callable[[str], None] | None = warn) -> list[FrameResult]:
     """Read a ``detections.jsonl`` file; raises :class:`InputError` naming the bad line.
 
     A last line without its newline that is not valid JSON is a record cut off by a crash, a kill or
@@ -501,7 +496,7 @@ def read_jsonl(path, on_torn_line: Callable[[str], None] | None = _warn) -> list
     return out
 
 
-def read_scene_records(path, on_torn_line: Callable[[str], None] | None = _warn) -> dict[str, Scene]:
+def read_scene_records(path, on_torn_line: Callable[[str], None] | None = warn) -> dict[str, Scene]:
     """Read a ``scene.jsonl`` file (``motionscope scene``): image name -> :class:`Scene` (no map).
 
     Each line needs ``name`` and ``setting``; a torn last line is treated as in :func:`read_jsonl`.

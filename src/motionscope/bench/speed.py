@@ -143,9 +143,19 @@ def bench_profile(
     }
 
 
+def _processing_text(processing: dict) -> str:
+    """``--resize`` / ``--max-side`` as a user gives them, or the source size."""
+    if processing.get("resize"):
+        w, h = processing["resize"]
+        return f"--resize {w}x{h}"
+    if processing.get("max_side"):
+        return f"--max-side {processing['max_side']}"
+    return "source"
+
+
 def format_report(report: dict) -> str:
     lines = [
-        f"profile {report['profile']}  (processing {report['processing']})",
+        f"profile {report['profile']}  (processing size: {_processing_text(report['processing'])})",
         "",
         f"{'sequence':<20}{'frames':>7}{'ms/frame':>10}{'DIS ms':>9}{'ratio':>8}",
     ]

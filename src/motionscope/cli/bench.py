@@ -38,9 +38,13 @@ def register(sub) -> None:
         help="'profile' (default): time a profile; 'thesis': the thesis's Tables 3-1..3-3",
     )
     p.add_argument(
-        "--data", type=Path, default=None, help="dataset root (default ../shared/data/davis2016-train)"
+        "--data",
+        type=Path,
+        default=None,
+        help="dataset root (default $MOTIONSCOPE_DATA/davis2016-train, else "
+        "../shared/data/davis2016-train from the current folder)",
     )
-    p.add_argument("--sequences", help="comma-separated sequence names (default all)")
+    p.add_argument("--sequences", help="profile: comma-separated sequence names (default all)")
     p.add_argument("--max-frames", type=int, help="frames per sequence (default all)")
     p.add_argument("--pairs", type=int, default=10, help="thesis tables: frame pairs to use (default 10)")
     p.add_argument(
@@ -52,7 +56,7 @@ def register(sub) -> None:
     p.add_argument(
         "--speed",
         action="store_true",
-        help="thesis: also time the whole thesis profile per 640x360 pair (window and full search)",
+        help="with 'thesis': also time the whole thesis profile per 640x360 pair (window and full search)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_pipeline_options(p)
@@ -63,6 +67,10 @@ def run(args: argparse.Namespace) -> int:
     root = args.data or default_data_root()
     if args.max_frames is not None and args.max_frames < 3:
         raise OptionError("--max-frames must be >= 3")
+    if args.what == "thesis" and args.sequences:
+        raise OptionError("--sequences chooses the profile bench's sequences; 'thesis' uses --pairs")
+    if args.what != "thesis" and args.speed:
+        raise OptionError("--speed times the thesis profile: use it with 'bench thesis'")
     if args.what == "thesis":
         from ..bench.thesis_tables import format_speed, format_tables, thesis_profile_speed, thesis_tables
 

@@ -75,7 +75,12 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
         help="process black bars (letterbox, pillarbox) as picture; by default they are cut off and the "
         "results mapped back onto the whole frame",
     )
-    g.add_argument("--threads", type=int, metavar="N", help="OpenCV threads (1 = single-threaded)")
+    g.add_argument(
+        "--threads",
+        type=int,
+        metavar="N",
+        help="threads of OpenCV and the learned models (1 = single-threaded; default: the libraries' own)",
+    )
     g.add_argument("--no-recognition", action="store_true", help="skip labelling objects and the scene")
     g.add_argument(
         "--recogniser",

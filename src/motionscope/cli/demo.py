@@ -10,6 +10,7 @@ import numpy as np
 
 from ..boxes import pairwise_iou
 from ..engine import EngineSettings
+from ..errors import OptionError
 from ..outputs.writers import ensure_dir
 from ..pipeline import OutputOptions, detect_to_folder
 from ..results import read_jsonl
@@ -30,9 +31,9 @@ def register(sub) -> None:
         help="output folder (default ./motionscope-demo)",
     )
     p.add_argument("--motion", choices=MOTIONS, default="pan", help="camera motion of the clip (default pan)")
-    p.add_argument("--frames", type=int, default=40, help="clip length (default 40)")
+    p.add_argument("--frames", type=int, default=40, help="clip length, at least 3 (default 40)")
     p.add_argument("--profile", default="default", help="profile to run (default: default)")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -52,10 +53,14 @@ def demo_objects(width: int, height: int) -> list[SyntheticObject]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.frames < 3:
+        raise OptionError(
+            f"--frames must be >= 3 (a clip the tracker can confirm objects in), got {args.frames}"
+        )
     out = ensure_dir(args.out)
     width, height = 480, 270
     seq = make_sequence(
-        max(3, args.frames),
+        args.frames,
         size=(width, height),
         motion=args.motion,
         objects=demo_objects(width, height),

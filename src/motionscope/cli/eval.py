@@ -4,7 +4,8 @@
 from __future__ import annotations
 
 import json
-import sys
+
+from ..errors import warn
 
 
 def register(sub):
@@ -101,15 +102,14 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(report.to_dict(), indent=1))
         if report.box_ground_truth:
-            print(f"motionscope: warning: {BOX_PRECISION_WARNING}", file=sys.stderr)
+            warn(BOX_PRECISION_WARNING)
         if report.incomplete:
-            print(f"motionscope: warning: {incomplete_warning(report)}", file=sys.stderr)
+            warn(incomplete_warning(report))
         if report.missing:
             verb = "scored as empty" if args.strict else "not scored (use --strict to count them)"
-            print(
-                f"motionscope: warning: {len(report.missing)} ground-truth sequences have no predictions, "
-                f"{verb}: {', '.join(report.missing)}",
-                file=sys.stderr,
+            warn(
+                f"{len(report.missing)} ground-truth sequences have no predictions, "
+                f"{verb}: {', '.join(report.missing)}"
             )
     else:
         print(format_report(report))

@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import signal
 import sys
 import threading
 
 from .. import __version__
-from ..errors import Interrupted, MotionscopeError, Terminated
+from ..errors import Interrupted, MotionscopeError, Terminated, json_messages, set_json_messages
 from ..sources import set_library_logging
 
 VERBOSE_HELP = "also show OpenCV's and FFmpeg's own messages, and the traceback of an internal error"
@@ -81,8 +82,17 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _main(argv)
     finally:
+        set_json_messages(False)
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def print_error(message: str, exit_code: int) -> None:
+    """The run's one error line on stderr (a JSON event with ``--json-progress``)."""
+    if json_messages():
+        print(json.dumps({"event": "error", "message": message, "exit_code": exit_code}), file=sys.stderr)
+    else:
+        print(f"motionscope: error: {message}", file=sys.stderr)
 
 
 def _main(argv: list[str] | None) -> int:
@@ -100,7 +110,7 @@ def _main(argv: list[str] | None) -> int:
         set_library_logging(verbose=args.verbose)
         return int(args.func(args) or 0)
     except MotionscopeError as exc:
-        print(f"motionscope: error: {exc}", file=sys.stderr)
+        print_error(str(exc), exc.exit_code)
         return exc.exit_code
     except KeyboardInterrupt as exc:
         print(interrupted_message(exc), file=sys.stderr)
@@ -111,10 +121,10 @@ def _main(argv: list[str] | None) -> int:
         if VERBOSE_FLAGS & set(argv if argv is not None else sys.argv[1:]):
             raise
         message = (str(exc).strip().splitlines() or [""])[0]
-        print(
-            f"motionscope: error: internal error ({type(exc).__name__}: {message}); "
+        print_error(
+            f"internal error ({type(exc).__name__}: {message}); "
             "run again with --verbose for the traceback, and please report it",
-            file=sys.stderr,
+            1,
         )
         return 1
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import OptionError
+from ..errors import OptionError, warn
 
 
 def register(sub) -> None:
@@ -49,10 +49,6 @@ def run(args: argparse.Namespace) -> int:
     )
     out = write_report(data, args.out or args.dir / "report.html")
     if not have_matplotlib():
-        print(
-            "motionscope: warning: matplotlib is not installed, plots left out "
-            "(pip install 'motionscope[report]')",
-            file=sys.stderr,
-        )
+        warn("matplotlib is not installed, plots left out (pip install 'motionscope[report]')")
     print(f"report -> {out}", file=sys.stderr)
     return 0

@@ -53,13 +53,13 @@ class Progress:
             sys.stderr.write(text)
             sys.stderr.flush()
 
-    def close(self, status: str = "done") -> None:
+    def close(self, status: str = "done", error: str | None = None) -> None:
         if self.mode == "bar":
             sys.stderr.write("\n")
             sys.stderr.flush()
         elif self.mode == "json":
             print(
-                json.dumps({"event": "end", "status": status, "done": self.count}),
+                json.dumps({"event": "end", "status": status, "done": self.count, "error": error}),
                 file=sys.stderr,
                 flush=True,
             )

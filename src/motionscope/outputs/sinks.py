@@ -249,7 +249,7 @@ class ProgressSink:
 
     def close(self, end: RunEnd) -> None:
         if self._progress is not None:
-            self._progress.close(end.status)
+            self._progress.close(end.status, end.message)
 
 
 class MedianSample:

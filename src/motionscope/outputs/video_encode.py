@@ -8,14 +8,13 @@ file is still written, with OpenCV, and a one-line warning says it will not play
 
 from __future__ import annotations
 
-import sys
 from fractions import Fraction
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from ..errors import OutputError
+from ..errors import OutputError, warn
 
 #: H.264 encoders tried in order (FFmpeg names); the first one PyAV has is used.
 H264_ENCODERS = ("libx264", "libopenh264", "h264")
@@ -117,9 +116,8 @@ def open_mp4_encoder(path: Path, fps: float, size: tuple[int, int]) -> H264Mp4En
     encoder = h264_encoder_name()
     if encoder is not None:
         return H264Mp4Encoder(path, fps, size, encoder)
-    print(
-        f"motionscope: warning: no H.264 encoder (pip install 'motionscope[video]' for PyAV); {path.name} "
-        "is MPEG-4 Part 2, which plays in desktop players but not in browsers",
-        file=sys.stderr,
+    warn(
+        f"no H.264 encoder (pip install 'motionscope[video]' for PyAV); {path.name} "
+        "is MPEG-4 Part 2, which plays in desktop players but not in browsers"
     )
     return OpenCvMp4Encoder(path, fps, size)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, warn
 
 #: False once :func:`set_library_logging` asked for quiet libraries (the CLI without ``--verbose``).
 _LIBRARY_MESSAGES = True
@@ -160,7 +160,7 @@ class FrameSource:
 
     def warn(self, message: str) -> None:
         self.warnings.append(message)
-        print(f"motionscope: warning: {message}", file=sys.stderr)
+        warn(message)
 
     def close(self) -> None:
         pass
