@@ -6,6 +6,7 @@ import importlib.util
 import json
 import multiprocessing
 import os
+import time
 from pathlib import Path
 
 import pytest
@@ -98,9 +99,39 @@ def test_a_quoted_pattern_of_videos_is_one_input_per_video_and_one_of_images_a_s
         "camera:0",
         "rtsp://host/live?x=[1]",
     ]
-    (tmp_path / "frames" / "clip.avi").write_bytes(b"")
-    with pytest.raises(OptionError, match="matches image files and other files"):
+    (frames / "notes.txt").write_text("left out, as detect leaves it out")
+    assert expand_inputs([str(frames / "*")]) == [str(frames / "*")]
+    (frames / "clip.avi").write_bytes(b"")
+    with pytest.raises(OptionError, match="matches images and videos or folders"):
         expand_inputs([str(frames / "*")])
+    # A name with glob characters that exists is that file, not a pattern (here matching clip1.avi).
+    (tmp_path / "clip[1].avi").write_bytes(b"")
+    (tmp_path / "clip1.avi").write_bytes(b"")
+    assert expand_inputs([str(tmp_path / "clip[1].avi")]) == [str(tmp_path / "clip[1].avi")]
+
+
+def test_an_interrupt_counts_the_frames_this_run_kept_not_an_earlier_runs(tmp_path):
+    from motionscope.batch import BatchItem, _mark_interrupted
+
+    def folder(name, status, frames, age_s=0.0):
+        (tmp_path / name).mkdir()
+        path = tmp_path / name / "summary.json"
+        path.write_text(json.dumps({"status": status, "frames": frames}))
+        os.utime(path, (path.stat().st_atime, path.stat().st_mtime - age_s))
+
+    folder("stopped", "interrupted", 12)  # kept by the worker this run stopped
+    folder("finished", "done", 30)  # finished as the signal came
+    folder("stale", "error", 40, age_s=3600)  # an earlier run's: this run never started it
+    items = [BatchItem(input=n, folder=n) for n in ("stopped", "finished", "stale", "never")]
+    items.append(BatchItem(input="failed", folder="failed", status="error"))
+    _mark_interrupted(items, tmp_path, since=time.time() - 60)
+    assert [(i.status, i.frames) for i in items] == [
+        ("interrupted", 12),
+        ("done", 30),
+        ("interrupted", 0),
+        ("interrupted", 0),
+        ("error", 0),  # already recorded: left as it is
+    ]
 
 
 def test_batch_writes_one_folder_per_input_and_a_manifest(tmp_path, clips, stand_in_workers, capsys):

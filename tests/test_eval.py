@@ -329,6 +329,16 @@ def test_strict_counts_missing_sequences(tmp_path, capsys):
     assert rc == 0 and json.loads(out)["missing"] == ["b"] and "warning" in err
 
 
+def test_hidden_files_beside_the_masks_are_not_frames(tmp_path):
+    gt = davis_gt(tmp_path / "gt", "a", [GT_BOX] * 4)
+    pred = pred_masks(tmp_path / "pred", "a", [GT_BOX] * 4)
+    for folder in (gt / "Annotations" / "480p" / "a", pred / "a" / "masks"):  # copied from a Mac
+        for k in range(4):
+            (folder / f"._{k:05d}.png").write_bytes(b"\x00\x05\x16\x07 AppleDouble")
+    r = evaluate_run(gt, pred)
+    assert r.sequences[0].frames == 4 and r.J == 1.0
+
+
 def test_results_of_part_of_a_sequence_or_an_unfinished_run_are_flagged(tmp_path, capsys):
     gt = davis_gt(tmp_path / "gt", "a", [GT_BOX] * 8)
     davis_gt(gt, "b", [GT_BOX] * 8)

@@ -311,6 +311,34 @@ def test_sigterm_mid_run_keeps_the_results_and_writes_the_summary_like_ctrl_c(tm
         assert (out / "masks" / f"{r.frame_name}.png").is_file()
 
 
+def test_an_interrupt_under_json_progress_is_a_json_event_and_main_restores_sigterm(
+    tmp_path, image_folder, difference_profile, monkeypatch, capsys
+):
+    def handler(signum, frame):  # what an embedding program had installed
+        pass
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        real_steps = Engine.steps
+
+        def steps_then_interrupt(self, source):
+            for n, step in enumerate(real_steps(self, source)):
+                if n == 2:
+                    raise KeyboardInterrupt
+                yield step
+
+        monkeypatch.setattr(Engine, "steps", steps_then_interrupt)
+        code, err = run_cli(["detect", image_folder, "--out", tmp_path / "out", "--json-progress"], capsys)
+        assert code == 130
+        events = [json.loads(line) for line in err.splitlines()]  # every line is JSON
+        assert events[-2]["event"] == "end" and events[-2]["status"] == "interrupted"
+        assert events[-1]["event"] == "interrupted" and events[-1]["exit_code"] == 130
+        assert "the results of 2 frame(s) written so far are kept" in events[-1]["message"]
+        assert signal.getsignal(signal.SIGTERM) is handler
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGTERM is POSIX")
 def test_sigterm_mid_batch_counts_the_frames_of_the_inputs_it_stopped(tmp_path):
     clips = []

@@ -131,6 +131,7 @@ def test_bad_inputs_give_one_clear_line(difference_profile, image_folder, tmp_pa
         "cue_z=-1",  # a recogniser setting: ran, every track significant
         "z_low=-5",
         "nonsense=1",
+        "models_dir=MISSING/models",  # a recogniser setting: ran on the packaged model, silently
     ],
 )
 def test_a_set_value_out_of_range_is_refused_before_the_run(image_folder, tmp_path, capsys, setting):
@@ -138,7 +139,9 @@ def test_a_set_value_out_of_range_is_refused_before_the_run(image_folder, tmp_pa
     code, _, err = run_cli(["detect", image_folder, "--out", out, "--quiet", "--set", setting], capsys)
     _one_line_error(code, err)
     key = setting.split("=")[0]
-    assert code == 2 and (f"setting {key!r}" in err or f"--set {key}:" in err)
+    assert code == 2 and (
+        f"setting {key!r}" in err or f"--set {key}:" in err or "models folder not found" in err
+    )
     assert not out.exists()
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -46,6 +48,14 @@ def test_hidden_files_in_a_folder_are_not_frames(image_folder):
     src = open_source(image_folder)
     assert [f.name for f in src] == ["img_0", "img_1", "img_2", "img_3", "img_4", "img_5"]
     assert not src.warnings and not src.skipped_frames
+
+
+def test_a_file_whose_name_has_glob_characters_is_that_file(pan_video, tmp_path):
+    path, seq = pan_video
+    odd = tmp_path / "take[2].avi"
+    odd.write_bytes(Path(path).read_bytes())
+    with open_source(str(odd)) as src:
+        assert isinstance(src, VideoFileSource) and len(list(src)) == len(seq.frames)
 
 
 def test_glob_source_and_step(image_folder):

@@ -116,25 +116,30 @@ class BatchResult:
 
 def expand_inputs(inputs: Sequence[str]) -> list[str]:
     """The batch's inputs, a glob pattern of videos or folders (quoted, so the shell left it alone)
-    expanded into one input each; a pattern of image files stays one input, an image sequence.
+    expanded into one input each; a pattern of image files stays one input, an image sequence (other
+    files it matches are left out, as ``detect`` reads it).
 
-    Raises :class:`OptionError` for a pattern that matches image files and other things both.
+    Raises :class:`OptionError` for a pattern that matches images and videos or folders both.
     """
-    from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES
+    from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES, VIDEO_SUFFIXES, is_pattern
 
     out: list[str] = []
     for spec in inputs:
-        if not any(ch in spec for ch in "*?[") or spec.lower().startswith(("camera:", *STREAM_SCHEMES)):
+        if spec.lower().startswith(("camera:", *STREAM_SCHEMES)) or not is_pattern(spec):
             out.append(spec)
             continue
         matches = sorted(globlib.glob(spec))
         images = [m for m in matches if Path(m).suffix.lower() in IMAGE_SUFFIXES and Path(m).is_file()]
-        if images and len(images) < len(matches):
+        if not images:
+            out.extend(matches or [spec])  # no match at all: the input's own error
+            continue
+        others = [m for m in matches if Path(m).is_dir() or Path(m).suffix.lower() in VIDEO_SUFFIXES]
+        if others:
             raise OptionError(
-                f"{spec!r} matches image files and other files or folders: give the images as one "
-                "pattern (an image sequence) and the videos or folders as others"
+                f"{spec!r} matches images and videos or folders (e.g. {others[0]}): give the images as "
+                "one pattern (an image sequence) and the videos or folders as others"
             )
-        out.extend(matches if matches and not images else [spec])  # no match: the input's own error
+        out.append(spec)
     return out
 
 
@@ -359,14 +364,28 @@ def process_input(spec: str, out_dir: str, folder: str, options: BatchOptions) -
     except Exception as exc:  # noqa: BLE001 - one broken input must not end the batch
         outcome["error"] = f"internal error: {type(exc).__name__}: {exc}"
     if tmp.exists():
-        try:
-            summary = json.loads((tmp / "summary.json").read_text(encoding="utf-8"))
-            outcome["frames"] = summary.get("frames", outcome["frames"])
-        except (OSError, ValueError):
-            pass
+        outcome["frames"] = (read_summary(tmp) or {}).get("frames", outcome["frames"])
         _move_into_place(tmp, root / folder)
     outcome["wall_s"] = round(time.perf_counter() - t0, 3)
     return outcome
+
+
+def _mark_interrupted(items: Sequence[BatchItem], out_dir: Path, since: float) -> None:
+    """After an interrupt, the inputs still pending: ``interrupted`` with the frames their folder kept
+    (``done`` where it finished just before), counting only folders this run wrote (since ``since``)."""
+    for item in items:
+        if item.status != "pending":
+            continue
+        folder = out_dir / item.folder
+        summary = read_summary(folder)
+        try:
+            # (a second of slack for file systems that keep whole seconds)
+            fresh = summary is not None and (folder / "summary.json").stat().st_mtime >= since - 1.0
+        except OSError:
+            fresh = False
+        kept = summary if fresh else {}
+        item.status = "done" if kept.get("status") == "done" else "interrupted"
+        item.frames = int(kept.get("frames") or 0)
 
 
 def _worker_init() -> None:
@@ -445,11 +464,6 @@ def _run_local(
                     done_cb(item)
         except KeyboardInterrupt:
             _stop_workers(pool, out_dir)
-            for item in pending:
-                if item.status == "pending":
-                    # Its folder holds the frames the worker wrote before it was stopped.
-                    kept = read_summary(out_dir / item.folder) or {}
-                    item.status, item.frames = "interrupted", int(kept.get("frames") or 0)
             raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -500,11 +514,6 @@ def _run_ray(
                 # Ray already retried a dead worker max_retries times.
                 item.status, item.error = "error", f"ray task failed: {type(exc).__name__}: {exc}"
             done_cb(item)
-    except KeyboardInterrupt:
-        for item in todo:
-            if item.status == "pending":
-                item.status = "interrupted"
-        raise
     finally:
         if started_here:
             ray.shutdown()
@@ -593,7 +602,7 @@ def run_batch(
             item.fps, item.wall_s = summary.get("fps"), summary.get("wall_s")
         else:
             todo.append(item)
-    t0 = time.perf_counter()
+    t0, started = time.perf_counter(), time.time()
     result = BatchResult(items=items, wall_s=0.0, engine=engine, workers=workers)
 
     def done(item: BatchItem) -> None:
@@ -609,6 +618,7 @@ def run_batch(
         elif todo:
             _run_ray(todo, out_dir, options, workers, max_retries, done, process, address)
     except KeyboardInterrupt as exc:
+        _mark_interrupted(result.items, out_dir, started)
         frames = sum(i.frames for i in result.items if i.status in ("done", "interrupted"))
         raise Interrupted(str(out_dir), frames) from exc
     finally:

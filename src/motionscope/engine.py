@@ -25,7 +25,6 @@ from collections import deque
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from functools import partial
-from pathlib import Path
 from typing import Any, Protocol
 
 import cv2
@@ -133,8 +132,9 @@ class EngineSettings:
             )
         if self.recogniser == "heuristics" and self.models_dir is not None:
             raise OptionError("--models adds learned models: it cannot go with --recogniser heuristics")
-        if self.models_dir is not None and not Path(self.models_dir).is_dir():
-            raise InputError(f"models folder not found: {self.models_dir}")
+        from .recognition.learned import check_models_folder
+
+        check_models_folder(self.models_dir)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able settings (for ``summary.json`` and manifests)."""

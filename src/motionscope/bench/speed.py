@@ -19,7 +19,7 @@ import cv2
 
 from ..engine import Engine, EngineSettings
 from ..errors import InputError
-from ..sources import open_source
+from ..sources import VIDEO_SUFFIXES, open_source
 
 #: Stages that run on some frames only, reported by their mean (amortised) cost as well.
 AMORTISED = ("learned", "cue", "recognition")
@@ -45,9 +45,6 @@ class SequenceTiming:
             "dis_median_ms": round(ref, 3),
             "ratio_to_dis": round(med / ref, 3),
         }
-
-
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
 
 
 def find_sequences(root: Path) -> list[tuple[str, Path]]:

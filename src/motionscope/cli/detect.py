@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import OptionError, set_json_messages
+from ..errors import OptionError
 from ..pipeline import OutputOptions, detect_to_folder
 from .common import add_frame_range_options, add_pipeline_options, settings_from_args
 
@@ -64,7 +64,6 @@ def run(args: argparse.Namespace) -> int:
     if args.camera is None and not args.input:
         raise OptionError("missing INPUT (a video, folder, glob, camera:N or URL)")
     spec = f"camera:{args.camera}" if args.camera is not None else args.input
-    set_json_messages(args.json_progress)  # warnings and the final error as JSON lines, like the progress
     settings = settings_from_args(args)
     outputs = OutputOptions(
         masks=args.masks,

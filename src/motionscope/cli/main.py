@@ -75,28 +75,32 @@ def _raise_terminated(signum, frame) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     # SIGTERM takes Ctrl-C's path (results kept, summary written), in the main thread only (where
-    # Python delivers signals); the previous handler is back when main() returns.
-    previous = None
+    # Python delivers signals); the previous handler is back when main() returns (the default one
+    # where the earlier handler was not Python's: signal() then says None).
+    installed, previous = False, None
     if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+        previous, installed = signal.signal(signal.SIGTERM, _raise_terminated), True
+    json_before = json_messages()
     try:
         return _main(argv)
     finally:
-        set_json_messages(False)
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        set_json_messages(json_before)
+        if installed:
+            signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
 
 
-def print_error(message: str, exit_code: int) -> None:
-    """The run's one error line on stderr (a JSON event with ``--json-progress``)."""
+def print_error(message: str, exit_code: int, event: str = "error") -> None:
+    """The run's one closing line on stderr: ``motionscope: error: <message>`` (``message`` as it is
+    for another ``event``), or with ``--json-progress`` a JSON event."""
     if json_messages():
-        print(json.dumps({"event": "error", "message": message, "exit_code": exit_code}), file=sys.stderr)
+        print(json.dumps({"event": event, "message": message, "exit_code": exit_code}), file=sys.stderr)
     else:
-        print(f"motionscope: error: {message}", file=sys.stderr)
+        print(f"motionscope: error: {message}" if event == "error" else message, file=sys.stderr)
 
 
 def _main(argv: list[str] | None) -> int:
     # Ctrl-C is answered with one line at any moment, start-up (imports, option parsing) included.
+    args = None
     try:
         parser = build_parser()
         try:
@@ -106,6 +110,7 @@ def _main(argv: list[str] | None) -> int:
         if not getattr(args, "func", None):
             parser.print_help(sys.stderr)
             return 2
+        set_json_messages(getattr(args, "json_progress", False))  # warnings, errors as JSON events too
         # Before any video is opened: FFmpeg's level is read once, at OpenCV's first capture.
         set_library_logging(verbose=args.verbose)
         return int(args.func(args) or 0)
@@ -113,12 +118,14 @@ def _main(argv: list[str] | None) -> int:
         print_error(str(exc), exc.exit_code)
         return exc.exit_code
     except KeyboardInterrupt as exc:
-        print(interrupted_message(exc), file=sys.stderr)
-        return 143 if by_sigterm(exc) else 130
+        code = 143 if by_sigterm(exc) else 130
+        print_error(interrupted_message(exc), code, event="interrupted")
+        return code
     except BrokenPipeError:
         return 1
     except Exception as exc:  # noqa: BLE001 - a bug or an unforeseen input: still one line, unless asked
-        if VERBOSE_FLAGS & set(argv if argv is not None else sys.argv[1:]):
+        verbose = args.verbose if args is not None else bool(VERBOSE_FLAGS & set(argv or sys.argv[1:]))
+        if verbose:
             raise
         message = (str(exc).strip().splitlines() or [""])[0]
         print_error(

@@ -169,7 +169,9 @@ def load_ground_truth(root) -> dict[str, GTSequence]:
     if ann is not None:
         for d in sorted(p for p in ann.iterdir() if p.is_dir()):
             pngs = sorted(
-                (p for p in d.iterdir() if p.suffix.lower() == ".png"), key=lambda p: natural_key(p.name)
+                # Hidden files are not masks (macOS's "._00000.png" resource forks).
+                (p for p in d.iterdir() if p.suffix.lower() == ".png" and not p.name.startswith(".")),
+                key=lambda p: natural_key(p.name),
             )
             if pngs:
                 seqs[d.name] = GTSequence(

@@ -54,7 +54,7 @@ class PredSequence:
         if self.masks_dir is None or self._by_name:
             return
         for p in self.masks_dir.iterdir():
-            if p.suffix.lower() != ".png":
+            if p.suffix.lower() != ".png" or p.name.startswith("."):  # not "._00000.png" forks
                 continue
             self._by_name[p.stem] = p
             if p.stem.isdigit():

@@ -45,6 +45,7 @@ from .learned import (
     RUNTIMES,
     ObjectSettingEvidence,
     TrackObjectEvidence,
+    check_models_folder,
     crop_fits,
     detect_in_mosaic,
     load_object_detector,
@@ -916,7 +917,9 @@ def _group_why(track: LearnedTrack, size: int) -> str:
 
 
 def validate_settings(settings: RecogniserSettings) -> None:
-    """Reject recogniser settings it cannot run with, as one-line :class:`OptionError`s."""
+    """Reject recogniser settings it cannot run with, as one-line :class:`OptionError`s (a models
+    folder that is not there, e.g. ``--set models_dir=...``, as an :class:`InputError`)."""
+    check_models_folder(settings.models_dir)
     if settings.cue_mask not in CUE_MASKS:
         raise OptionError(f"--set cue_mask: choose one of {', '.join(CUE_MASKS)}")
     if settings.object_view not in OBJECT_VIEWS:

@@ -11,6 +11,16 @@ from .live import LiveSource
 from .video import VideoFileSource
 
 STREAM_SCHEMES = ("rtsp://", "rtsps://", "rtmp://", "http://", "https://", "udp://", "tcp://", "srt://")
+#: Suffixes of video files (any other non-image file is still tried as a video by :func:`open_source`).
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".ts", ".mts")
+GLOB_CHARACTERS = "*?["
+
+
+def is_pattern(spec: str) -> bool:
+    """Whether ``spec`` is a glob pattern: it has ``*``, ``?`` or ``[`` and names no existing file or
+    folder (``clip[1].mp4`` that exists is that file)."""
+    return any(ch in spec for ch in GLOB_CHARACTERS) and not Path(spec).exists()
+
 
 __all__ = [
     "FrameSource",
@@ -63,7 +73,7 @@ def open_source(
             raise InputError(f"bad camera spec {text!r}; use camera:N") from None
     if text.lower().startswith(STREAM_SCHEMES):
         return LiveSource(text, **slicing)
-    if any(ch in text for ch in "*?["):
+    if is_pattern(text):
         return glob_source(text, partial_images, **slicing)
     path = Path(text)
     if not path.exists():
