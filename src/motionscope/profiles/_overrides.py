@@ -51,8 +51,8 @@ SIGNED_SETTINGS = frozenset({"split_motion_px"})  # < 0: parts split by the gap 
 def apply_overrides(settings: T, overrides: dict[str, str]) -> T:
     """Return a copy of dataclass ``settings`` with ``overrides`` applied (unknown keys are errors).
 
-    A number setting whose default is not negative (sizes, counts, levels, fractions: all but a few,
-    :data:`SIGNED_SETTINGS`) takes no negative value.
+    A number setting whose value in ``settings`` (its default, for every caller here) is not negative
+    (sizes, counts, levels, fractions: all but a few, :data:`SIGNED_SETTINGS`) takes no negative value.
     """
     names = {f.name for f in setting_fields(settings)}
     changes = {}
@@ -61,7 +61,7 @@ def apply_overrides(settings: T, overrides: dict[str, str]) -> T:
             raise OptionError(f"unknown setting {key!r} for this profile; known: {', '.join(sorted(names))}")
         current = getattr(settings, key)
         value = _convert(raw, current, key) if isinstance(raw, str) else raw
-        number = isinstance(current, (int, float)) and not isinstance(current, bool)
+        number = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (current, value))
         if number and current >= 0 and value < 0 and key not in SIGNED_SETTINGS:
             raise OptionError(f"--set {key}: must be >= 0, got {raw}")
         changes[key] = value
