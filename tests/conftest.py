@@ -121,3 +121,26 @@ def pan_video(tmp_path):
     path = tmp_path / "pan.avi"
     write_video(str(path), seq.frames)
     return path, seq
+
+
+@pytest.fixture
+def fail_engine_after(monkeypatch):
+    """``fail_engine_after(n, exc)``: the engine raises ``exc`` (an instance or class: Ctrl-C,
+    a bug) after handing out ``n`` frames' results; returns the sources it was run on."""
+    from motionscope.engine import Engine
+
+    real_steps = Engine.steps
+    opened = []
+
+    def install(n: int, exc=KeyboardInterrupt):
+        def steps_then_fail(self, source):
+            opened.append(source)
+            for k, step in enumerate(real_steps(self, source)):
+                if k == n:
+                    raise exc
+                yield step
+
+        monkeypatch.setattr(Engine, "steps", steps_then_fail)
+        return opened
+
+    return install

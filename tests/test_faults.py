@@ -24,7 +24,7 @@ import pytest
 import motionscope as ms
 from motionscope.batch import BatchOptions, process_input, read_manifest
 from motionscope.cli.main import main
-from motionscope.engine import Engine, EngineSettings
+from motionscope.engine import EngineSettings
 from motionscope.pipeline import OutputOptions, detect_to_folder
 from motionscope.results import read_jsonl
 from motionscope.synthetic import make_sequence, write_video
@@ -254,17 +254,9 @@ def test_ctrl_c_during_start_up_is_one_line_not_a_traceback():
 
 
 def test_ctrl_c_in_a_batch_input_keeps_its_partial_results(
-    tmp_path, image_folder, difference_profile, monkeypatch
+    tmp_path, image_folder, difference_profile, fail_engine_after
 ):
-    real_steps = Engine.steps
-
-    def steps_then_interrupt(self, source):
-        for n, step in enumerate(real_steps(self, source)):
-            if n == 4:
-                raise KeyboardInterrupt
-            yield step
-
-    monkeypatch.setattr(Engine, "steps", steps_then_interrupt)
+    fail_engine_after(4)
     outcome = process_input(str(image_folder), str(tmp_path), "frames", BatchOptions())
     assert outcome["status"] == "interrupted"
     assert len(whole_records(tmp_path / "frames" / "detections.jsonl")) == 4
@@ -312,22 +304,14 @@ def test_sigterm_mid_run_keeps_the_results_and_writes_the_summary_like_ctrl_c(tm
 
 
 def test_an_interrupt_under_json_progress_is_a_json_event_and_main_restores_sigterm(
-    tmp_path, image_folder, difference_profile, monkeypatch, capsys
+    tmp_path, image_folder, difference_profile, fail_engine_after, capsys
 ):
     def handler(signum, frame):  # what an embedding program had installed
         pass
 
     previous = signal.signal(signal.SIGTERM, handler)
     try:
-        real_steps = Engine.steps
-
-        def steps_then_interrupt(self, source):
-            for n, step in enumerate(real_steps(self, source)):
-                if n == 2:
-                    raise KeyboardInterrupt
-                yield step
-
-        monkeypatch.setattr(Engine, "steps", steps_then_interrupt)
+        fail_engine_after(2)
         code, err = run_cli(["detect", image_folder, "--out", tmp_path / "out", "--json-progress"], capsys)
         assert code == 130
         events = [json.loads(line) for line in err.splitlines()]  # every line is JSON

@@ -215,21 +215,9 @@ def test_close_stops_the_reader_thread_while_the_stream_still_runs():
         assert list(frames) == []
 
 
-def test_ctrl_c_flushes_results_and_stops_the_reader(tmp_path: Path, difference_profile, monkeypatch):
+def test_ctrl_c_flushes_results_and_stops_the_reader(tmp_path: Path, difference_profile, fail_engine_after):
     # Ctrl-C arrives while the pipeline handles frame 5: the run keeps what it has and says so.
-    from motionscope.engine import Engine
-
-    real_run = Engine.steps
-    opened = []
-
-    def run_then_interrupt(self, source):
-        opened.append(source)
-        for n, step in enumerate(real_run(self, source)):
-            if n == 5:
-                raise KeyboardInterrupt
-            yield step
-
-    monkeypatch.setattr(Engine, "steps", run_then_interrupt)
+    opened = fail_engine_after(5)
     with MjpegServer(fps=50, max_frames=500, max_seconds=8) as server:
         with pytest.raises(KeyboardInterrupt):
             detect_to_folder(server.url, tmp_path, PipelineSettings(), OutputOptions(progress="quiet"))

@@ -146,19 +146,9 @@ def test_a_set_value_out_of_range_is_refused_before_the_run(image_folder, tmp_pa
 
 
 def test_an_internal_error_is_one_line_unless_verbose_and_keeps_the_results(
-    difference_profile, image_folder, tmp_path, monkeypatch, capsys
+    difference_profile, image_folder, tmp_path, fail_engine_after, capsys
 ):
-    from motionscope.engine import Engine
-
-    real_steps = Engine.steps
-
-    def steps_then_a_bug(self, source):
-        for n, step in enumerate(real_steps(self, source)):
-            if n == 3:
-                raise ValueError("cannot convert float NaN to integer")
-            yield step
-
-    monkeypatch.setattr(Engine, "steps", steps_then_a_bug)
+    fail_engine_after(3, ValueError("cannot convert float NaN to integer"))
     out = tmp_path / "out"
     code, _, err = run_cli(["detect", image_folder, "--out", out, "--quiet"], capsys)
     assert code == 1
@@ -206,18 +196,8 @@ def test_unwritable_output_folder(difference_profile, image_folder, tmp_path, ca
     _one_line_error(code, err)
 
 
-def test_interrupt_keeps_results(difference_profile, image_folder, tmp_path, monkeypatch, capsys):
-    from motionscope.engine import Engine
-
-    real_run = Engine.steps
-
-    def interrupted(self, source):
-        for i, step in enumerate(real_run(self, source)):
-            if i == 3:
-                raise KeyboardInterrupt
-            yield step
-
-    monkeypatch.setattr(Engine, "steps", interrupted)
+def test_interrupt_keeps_results(difference_profile, image_folder, tmp_path, fail_engine_after, capsys):
+    fail_engine_after(3)
     out = tmp_path / "int"
     code, _, err = run_cli(["detect", image_folder, "--out", out, "--quiet"], capsys)
     assert code == 130 and "Traceback" not in err
