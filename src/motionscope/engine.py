@@ -132,9 +132,10 @@ class EngineSettings:
             )
         if self.recogniser == "heuristics" and self.models_dir is not None:
             raise OptionError("--models adds learned models: it cannot go with --recogniser heuristics")
-        from .recognition.learned import check_models_folder
+        if self.models_dir is not None:  # (the recognition modules load only when a folder is given)
+            from .recognition.learned import check_models_folder
 
-        check_models_folder(self.models_dir)
+            check_models_folder(self.models_dir)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able settings (for ``summary.json`` and manifests)."""
