@@ -202,7 +202,14 @@ def test_ctrl_c_stops_the_workers_and_a_rerun_finishes(tmp_path, clips, stand_in
     with pytest.raises(KeyboardInterrupt):
         run_batch(good, out, workers=2, on_done=interrupt)
     manifest = read_manifest(out)
-    assert manifest["counts"] == {"done": 1, "interrupted": 2}
+    # The first input is done; the others are interrupted, or done where their worker finished before
+    # it was stopped: the manifest says what each folder holds.
+    assert manifest["counts"].get("done", 0) >= 1 and sum(manifest["counts"].values()) == 3
+    assert set(manifest["counts"]) <= {"done", "interrupted"}
+    for entry in manifest["inputs"]:  # (a queued input the interrupt cancelled has no folder)
+        summary = out / entry["folder"] / "summary.json"
+        finished = summary.is_file() and json.loads(summary.read_text())["status"] == "done"
+        assert (entry["status"] == "done") == finished, entry
     assert not list(out.glob(".*.partial-*"))
     result = run_batch(good, out, workers=2)
     assert [i.status for i in result.items] == ["done"] * 3
