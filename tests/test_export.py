@@ -265,6 +265,59 @@ def test_export_output_errors(tmp_path):
         export_text(sample_results(), "yaml")
 
 
+def test_out_never_overwrites_the_results_and_writes_through_links_and_pipes(results_dir, tmp_path, capsys):
+    import os
+    import threading
+
+    jsonl = results_dir / "detections.jsonl"
+    before = jsonl.read_bytes()
+    assert main(["export", str(results_dir), "--to", "csv", "--out", str(jsonl)]) == 3
+    assert "is the file this command reads" in capsys.readouterr().err and jsonl.read_bytes() == before
+    assert main(["report", str(results_dir), "--out", str(jsonl)]) == 3  # the report too
+    assert jsonl.read_bytes() == before
+    # A link is written through: the file it points to gets the export, the link stays a link.
+    target, link = tmp_path / "target.csv", tmp_path / "link.csv"
+    target.write_text("old")
+    link.symlink_to(target)
+    assert main(["export", str(results_dir), "--to", "csv", "--out", str(link)]) == 0
+    assert link.is_symlink() and target.read_text().startswith("frame_index")
+    # A named pipe (as /dev/stdout or a device) is written into, not renamed over.
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
+    reader.start()
+    assert main(["export", str(results_dir), "--to", "mot", "--out", str(fifo)]) == 0
+    reader.join(timeout=10)
+    assert got and len(got[0].splitlines()) == 5 and fifo.is_fifo()
+
+
+def test_export_refuses_a_frame_twice_and_says_when_there_is_nothing(results_dir, capsys):
+    jsonl = results_dir / "detections.jsonl"
+    jsonl.write_bytes(jsonl.read_bytes() * 2)  # two runs appended into one file
+    assert main(["export", str(results_dir), "--to", "coco"]) == 2
+    assert "frame_index 0 appears twice" in capsys.readouterr().err
+    jsonl.write_text("")
+    assert main(["export", str(results_dir), "--to", "csv"]) == 0
+    assert "holds no frames" in capsys.readouterr().err
+
+
+def test_export_to_a_full_standard_output_is_one_line(results_dir, monkeypatch, capsys):
+    import errno
+    import os
+
+    class FullStdout:
+        def write(self, text):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+        def flush(self):
+            pass
+
+    monkeypatch.setattr(sys, "stdout", FullStdout())
+    assert main(["export", str(results_dir), "--to", "mot", "--out", "-"]) == 3
+    assert "cannot write to standard output: No space left on device" in capsys.readouterr().err
+
+
 def test_exports_of_real_detect_output(difference_profile, image_folder, tmp_path):
     from motionscope.pipeline import OutputOptions, PipelineSettings, detect_to_folder
 
@@ -280,6 +333,20 @@ def test_exports_of_real_detect_output(difference_profile, image_folder, tmp_pat
     # no track ids from this detector: every MOT row has its own id
     ids = [line.split(",")[1] for line in (out / "mot.txt").read_text().splitlines()]
     assert len(set(ids)) == n
+
+
+def test_coco_file_names_do_not_depend_on_the_folder_export_runs_in(
+    difference_profile, image_folder, tmp_path, monkeypatch
+):
+    from motionscope.pipeline import OutputOptions, PipelineSettings, detect_to_folder
+
+    monkeypatch.chdir(image_folder.parent)
+    out = tmp_path / "rel"
+    detect_to_folder(image_folder.name, out, PipelineSettings(), OutputOptions(progress="quiet"))  # relative
+    monkeypatch.chdir(tmp_path.parent)  # export from elsewhere
+    assert main(["export", str(out), "--to", "coco"]) == 0
+    names = [i["file_name"] for i in json.loads((out / "coco.json").read_text())["images"]]
+    assert names == [f"img_{i}.png" for i in range(6)]
 
 
 def test_coco_file_names_have_the_extension(difference_profile, image_folder, tmp_path, capsys):

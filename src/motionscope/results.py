@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import InitVar, asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -450,6 +450,17 @@ def is_torn_line(line: str) -> bool:
     except (ValueError, RecursionError):
         return False
     return False
+
+
+def results_by_frame(results: Iterable[FrameResult], where: str | Path) -> dict[int, FrameResult]:
+    """``results`` by ``frame_index``; :class:`InputError` naming ``where`` when a frame appears twice
+    (two files concatenated, two runs appended into one)."""
+    out: dict[int, FrameResult] = {}
+    for r in results:
+        if r.frame_index in out:
+            raise InputError(f"{where}: frame_index {r.frame_index} appears twice")
+        out[r.frame_index] = r
+    return out
 
 
 def read_jsonl(path, on_torn_line: Callable[[str], None] | None = warn) -> list[FrameResult]:

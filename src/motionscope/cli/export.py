@@ -7,9 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import InputError, MotionscopeError
+from ..errors import InputError, MotionscopeError, warn
 from ..outputs.export import EXPORT_FORMATS, export_results
-from ..results import read_jsonl
+from ..results import read_jsonl, results_by_frame
 from ..sources import ImageFilesSource, open_source
 
 
@@ -33,8 +33,9 @@ def image_file_names(results_path: Path) -> dict[str, str]:
     Empty when there is no summary, the input was not images (a video, a stream) or is gone.
     """
     try:
-        spec = json.loads((results_path.parent / "summary.json").read_text(encoding="utf-8"))["input"]
-        source = open_source(spec)
+        summary = json.loads((results_path.parent / "summary.json").read_text(encoding="utf-8"))
+        # The absolute path, where the summary has it: "input" is as typed, relative to that run's folder.
+        source = open_source(summary.get("input_path") or summary["input"])
     except (OSError, ValueError, KeyError, TypeError, MotionscopeError):
         return {}
     source.close()
@@ -69,9 +70,12 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     source = results_file(args.dir)
     results = read_jsonl(source)
+    results_by_frame(results, source)  # one frame twice: two COCO images with one id, two MOT rows
+    if not results:
+        warn(f"{source} holds no frames: the export is empty")
     out = args.out if args.out is not None else source.parent / EXPORT_FORMATS[args.to]
     file_names = image_file_names(source) if args.to == "coco" else {}
-    written = export_results(results, args.to, out, file_names)
+    written = export_results(results, args.to, out, file_names, reads=(source,))
     if written is not None:
         n = sum(len(r.detections) for r in results)
         print(f"{n} detections in {len(results)} frames -> {written}", file=sys.stderr)

@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
         baseline_eval_json=args.baseline_eval,
         key_frames=args.frames,
     )
-    out = write_report(data, args.out or args.dir / "report.html")
+    reads = (args.dir / "detections.jsonl", args.dir / "summary.json")
+    out = write_report(data, args.out or args.dir / "report.html", reads=reads)
     if not have_matplotlib():
         warn("matplotlib is not installed, plots left out (pip install 'motionscope[report]')")
     print(f"report -> {out}", file=sys.stderr)

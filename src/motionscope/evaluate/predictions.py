@@ -18,7 +18,7 @@ from pathlib import Path, PurePath
 import numpy as np
 
 from ..errors import InputError
-from ..results import FrameResult, read_jsonl
+from ..results import FrameResult, read_jsonl, results_by_frame
 
 JSONL_NAME = "detections.jsonl"
 MASKS_NAME = "masks"
@@ -73,13 +73,7 @@ class PredSequence:
     def frames(self) -> dict[int, FrameResult]:
         """Results by ``frame_index`` (empty when there is no results file)."""
         if self._frames is None:
-            out: dict[int, FrameResult] = {}
-            if self.jsonl is not None:
-                for fr in read_jsonl(self.jsonl):
-                    if fr.frame_index in out:
-                        raise InputError(f"{self.jsonl}: frame_index {fr.frame_index} appears twice")
-                    out[fr.frame_index] = fr
-            self._frames = out
+            self._frames = results_by_frame(read_jsonl(self.jsonl), self.jsonl) if self.jsonl else {}
         return self._frames
 
     def boxes(self, index: int) -> tuple[np.ndarray, list[str]]:

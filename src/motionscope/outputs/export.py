@@ -33,7 +33,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -42,6 +41,7 @@ from typing import Any
 from ..convert import CLASS_NAMES
 from ..errors import OptionError, OutputError
 from ..results import Detection, FrameResult
+from .writers import write_text_file
 
 #: Export formats and the file name each is written to inside the results folder by default.
 EXPORT_FORMATS: dict[str, str] = {"mot": "mot.txt", "coco": "coco.json", "csv": "detections.csv"}
@@ -265,12 +265,17 @@ def export_text(results: Iterable[FrameResult], fmt: str, file_names: Mapping[st
 
 
 def export_results(
-    results: Iterable[FrameResult], fmt: str, out: Path | str, file_names: Mapping[str, str] | None = None
+    results: Iterable[FrameResult],
+    fmt: str,
+    out: Path | str,
+    file_names: Mapping[str, str] | None = None,
+    reads: tuple[Path, ...] = (),
 ) -> Path | None:
     """Write ``results`` in format ``fmt`` to ``out`` (``"-"`` = standard output).
 
-    The file is written to a temporary name and renamed, so an interrupted export never leaves a
-    half-written file under the final name.
+    The file is written whole (:func:`~.writers.write_text_file`: an interrupted export never leaves a
+    half-written file under the final name); ``reads`` are the files the results came from, which
+    ``out`` must not be.
 
     Returns
     -------
@@ -286,21 +291,12 @@ def export_results(
     """
     text = export_text(results, fmt, file_names)
     if str(out) == "-":
-        sys.stdout.write(text)
-        sys.stdout.flush()
-        return None
-    path = Path(out)
-    if path.is_dir():
-        raise OutputError(f"{path} is a folder; give a file name for --out")
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except OSError as exc:
         try:
-            tmp.unlink(missing_ok=True)
-        except OSError:  # the folder itself is missing or read-only: nothing was left behind
-            pass
-        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
-    return path
+            sys.stdout.write(text)
+            sys.stdout.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise OutputError(f"cannot write to standard output: {exc.strerror or exc}") from None
+        return None
+    return write_text_file(Path(out), text, reads)

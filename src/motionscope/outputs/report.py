@@ -37,10 +37,11 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..errors import InputError, OptionError, OutputError
+from ..errors import InputError, OptionError, OutputError, warn
 from ..jsonio import read_json_file
 from ..results import FrameResult, read_jsonl
 from .annotate import annotate_frame
+from .writers import write_text_file
 
 SECTION_IDS = ("summary", "timing", "timeline", "frames", "scene", "accuracy")
 
@@ -197,6 +198,8 @@ def load_report_data(
             f"{results_dir} holds no summary.json or detections.jsonl (run 'motionscope detect')"
         )
     summary = _read_json(summary_path, "summary") if summary_path.exists() else {}
+    if not jsonl_path.exists():
+        warn(f"{jsonl_path} is missing: the report has the run's summary but no detections")
     results = read_jsonl(jsonl_path) if jsonl_path.exists() else []
     data = ReportData(results_dir=results_dir, summary=summary, results=results)
     wanted = choose_key_frames(results, key_frames)
@@ -600,14 +603,9 @@ def render_html(data: ReportData, plots: bool | None = None) -> str:
     )
 
 
-def write_report(data: ReportData, out_path: Path, plots: bool | None = None) -> Path:
-    """Render ``data`` and write it atomically to ``out_path``."""
-    out_path = Path(out_path)
-    text = render_html(data, plots)
-    tmp = out_path.with_name(out_path.name + ".tmp")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(out_path)
-    except OSError as exc:
-        raise OutputError(f"cannot write {out_path}: {exc.strerror or exc}") from None
-    return out_path
+def write_report(
+    data: ReportData, out_path: Path, plots: bool | None = None, reads: tuple[Path, ...] = ()
+) -> Path:
+    """Render ``data`` and write it whole to ``out_path`` (:func:`~.writers.write_text_file`; not over
+    one of ``reads``, the files the report was made from)."""
+    return write_text_file(Path(out_path), render_html(data, plots), reads)

@@ -279,6 +279,13 @@ class MedianSample:
         return float(np.median(self.values[:n])) if n else None
 
 
+def _local_path(spec: str) -> str | None:
+    """The absolute path of an input that is a local file, folder or glob pattern, else None."""
+    if "://" in spec or spec.startswith("camera:"):
+        return None
+    return str(Path(spec).absolute())
+
+
 class SummarySink:
     """``summary.json``: how the run ended, frame counts, source warnings, median timings, machine.
 
@@ -316,6 +323,8 @@ class SummarySink:
             "status": end.status,
             "error": end.message,
             "input": run.input,
+            # The same input from anywhere (export finds the image names by it); None for a stream.
+            "input_path": _local_path(run.input),
             "settings": run.settings,
             "frames": self._frames,
             "skipped_frames": list(source.skipped_frames),

@@ -53,6 +53,38 @@ def write_json_atomic(path: Path, data: Any) -> None:
         raise _write_error(path, exc, tmp) from None
 
 
+def write_text_file(path: Path, text: str, reads: tuple[Path, ...] = ()) -> Path:
+    """Write ``text`` to ``path`` whole: via a temporary file renamed over it, so an interrupted write
+    never leaves half a file under the final name; through a symbolic link to its target; straight
+    into what is not a regular file (``/dev/stdout``, a pipe, a device), which cannot be renamed over.
+
+    ``reads`` are the files the command reads from: writing over one of them is an
+    :class:`~motionscope.errors.OutputError` (``--out`` mistyped as the input), as is any failure.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{path} is a folder; give a file name for --out")
+    target = path.resolve() if path.is_symlink() else path
+    for source in reads:
+        if target.exists() and Path(source).exists() and os.path.samefile(target, source):
+            raise OutputError(f"--out {path} is the file this command reads; give another file")
+    if target.exists() and not target.is_file():
+        try:
+            with open(target, "w", encoding="utf-8", newline="") as fh:
+                fh.write(text)
+        except OSError as exc:
+            raise _write_error(path, exc) from None
+        return path
+    tmp = target.with_name(target.name + ".tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, target)
+    except OSError as exc:
+        raise _write_error(path, exc, tmp if tmp.parent.is_dir() else None) from None
+    return path
+
+
 def write_png_atomic(path: Path, image: np.ndarray) -> None:
     ok, buf = cv2.imencode(".png", image)
     if not ok:
