@@ -33,11 +33,13 @@ def gt_txt(root: Path, clip: str, boxes) -> Path:
     return root
 
 
-def run_folder(folder: Path, spec: str, frames: dict[int, list]) -> Path:
-    """A results folder as ``detect`` writes it: detections.jsonl plus summary.json naming the input."""
+def run_folder(folder: Path, spec: str, frames: dict[int, list], size: tuple[int, int] | None = None) -> Path:
+    """A results folder as ``detect`` writes it: detections.jsonl (frames of ``size``, (w, h)) plus
+    summary.json naming the input."""
     folder.mkdir(parents=True, exist_ok=True)
+    hw = {} if size is None else {"w": size[0], "h": size[1]}
     (folder / "detections.jsonl").write_text(
-        "".join(frame_line(k, v) + "\n" for k, v in sorted(frames.items()))
+        "".join(frame_line(k, v, **hw) + "\n" for k, v in sorted(frames.items()))
     )
     (folder / "summary.json").write_text(json.dumps({"status": "done", "input": spec, "frames": len(frames)}))
     return folder
@@ -169,6 +171,71 @@ def test_bad_gt_txt_lines_give_one_line(tmp_path, capsys):
         assert len(err) == 1 and err[0].startswith("motionscope: error:") and where in err[0], err
 
 
+def test_gt_txt_that_would_shift_or_hide_frames_is_refused(tmp_path, capsys):
+    cases = (
+        ("1,2,3,4\n\n1,2,3,4\n", "gt.txt:2: empty line"),  # every later box one frame off
+        ("1,2,3,4\nnan,2,3,4\n", "some values NaN"),  # half a box is not "hidden"
+    )
+    for n, (text, where) in enumerate(cases):
+        gt = tmp_path / f"gt{n}"
+        (gt / "c").mkdir(parents=True)
+        (gt / "c" / "gt.txt").write_text(text)
+        run_folder(tmp_path / "r", "c/video.mp4", {2: []})
+        assert main(["eval", "--gt", str(gt), "--pred", str(tmp_path / "r")]) == 2
+        assert where in capsys.readouterr().err
+    gt = tmp_path / "bom"
+    gt_txt(gt, "c", [BOX] * 4)
+    (gt / "c" / "gt.txt").write_bytes(
+        "\ufeff".encode() + (gt / "c" / "gt.txt").read_bytes()
+    )  # an editor's BOM
+    (gt / "labels.json").write_bytes("\ufeff".encode() + json.dumps({"c": "person"}).encode())
+    assert len(load_ground_truth(gt)["c"]) == 4
+    assert evaluate_run(gt, run_folder(tmp_path / "rb" / "c", "c/video.mp4", {2: []}).parent).sequences
+
+
+def test_box_ground_truth_is_checked_against_its_video(tmp_path, capsys):
+    gt = gt_txt(tmp_path / "gt", "c", [BOX] * 6)
+    write_video(str(gt / "c" / "video.mp4"), [np.zeros((40, 60, 3), np.uint8)] * 8)  # 60x40, 8 frames
+    assert (load_ground_truth(gt)["c"].video_size, load_ground_truth(gt)["c"].video_frames) == ((60, 40), 8)
+    runs = run_folder(
+        tmp_path / "runs" / "c", str(gt / "c" / "video.mp4"), {k: [(BOX, "person")] for k in range(8)}
+    )
+    report = evaluate_run(gt, runs.parent)
+    assert report.warnings == [
+        f"{gt / 'c' / 'gt.txt'} has 6 line(s) but its video.mp4 has 8 frames",
+        "c: 2 result frame(s) past the ground truth's 6, not scored",
+    ]
+    assert main(["eval", "--gt", str(gt), "--pred", str(runs.parent)]) == 0
+    assert "warning: c: 2 result frame(s) past" in capsys.readouterr().out
+    # Results of another size (a scaled copy of the clip) are an error, as for mask ground truth.
+    (runs / "detections.jsonl").write_text(frame_line(2, [(BOX, "person")], h=20, w=30) + "\n")
+    with pytest.raises(InputError, match="is 30x20, but the video of c's ground truth is 60x40"):
+        evaluate_run(gt, runs.parent)
+
+
+@pytest.mark.parametrize(
+    "entry, message",
+    [
+        ({"accept": []}, "non-empty list"),
+        ({"label": None}, "must be strings"),
+        ({"label": ["person"]}, "must be strings"),
+        ({"label": "person", "setting": "inside"}, "indoor or outdoor"),
+    ],
+)
+def test_a_labels_entry_that_would_score_silently_wrong_is_refused(tmp_path, entry, message):
+    from motionscope.evaluate.groundtruth import normalise_labels
+
+    with pytest.raises(InputError, match=message):
+        normalise_labels({"c": entry})
+
+
+def test_a_label_no_detection_has_is_a_warning(capsys):
+    from motionscope.evaluate.groundtruth import normalise_labels
+
+    assert normalise_labels({"c": "persn"})["c"]["accept"] == {"persn"}
+    assert "'c' names 'persn', which no detection is labelled" in capsys.readouterr().err
+
+
 # ------------------------------------------------------------------------- batch over <clip>/video files
 def test_batch_over_clip_folders_then_eval(tmp_path, monkeypatch, difference_profile):
     """batch names the folders after the clips, and eval scores each against its own clip."""
@@ -223,6 +290,7 @@ def test_real_moving_camera_boxes_oracle_and_a_detect_folder(tmp_path):
             tmp_path / "oracle" / ("video" if n == 0 else f"video-{n + 1}"),
             str(root / name / "video.mp4"),
             frames,
+            size=g.video_size,
         )
     r = evaluate_run(root, tmp_path / "oracle")
     assert len(r.sequences) == 15 and not r.missing and not r.ignored

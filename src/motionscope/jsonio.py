@@ -25,7 +25,7 @@ def read_json_file(path: str | Path, what: str) -> Any:
     """Read and parse a JSON file; ``what`` names it in the error (e.g. ``"labels file"``)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (some editors write one) is not JSON
     except FileNotFoundError:
         raise InputError(f"{what} not found: {path}") from None
     except (OSError, UnicodeDecodeError) as exc:

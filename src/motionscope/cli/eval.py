@@ -105,6 +105,8 @@ def run(args) -> int:
             warn(BOX_PRECISION_WARNING)
         if report.incomplete:
             warn(incomplete_warning(report))
+        for message in report.warnings:
+            warn(message)
         if report.missing:
             verb = "scored as empty" if args.strict else "not scored (use --strict to count them)"
             warn(

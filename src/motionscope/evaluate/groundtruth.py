@@ -27,7 +27,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, warn
+from ..recognition.cases import LABELS
 
 BOX_FILE_NAMES = ("groundtruth.txt", "groundtruth_rect.txt")
 #: Per-clip box file with corner coordinates ``x1,y1,x2,y2`` (the moving-camera-boxes layout).
@@ -69,6 +70,9 @@ class GTSequence:
         Box files only: ``[x1, y1, x2, y2]`` (float, exclusive end) or ``None`` per frame.
     source : Path
         The annotation folder or box file.
+    video_size, video_frames : tuple of int, int or None
+        Corner box files: the size and header frame count of the clip's ``video.mp4``, to check
+        predictions against.
     """
 
     name: str
@@ -77,6 +81,9 @@ class GTSequence:
     source: Path
     mask_paths: list[Path] = field(default_factory=list)
     boxes: list[np.ndarray | None] = field(default_factory=list)
+    #: Corner box files: ``(width, height)`` and frame count of the ``video.mp4`` beside ``gt.txt``.
+    video_size: tuple[int, int] | None = None
+    video_frames: int | None = None
 
     def __len__(self) -> int:
         return len(self.frame_names)
@@ -95,8 +102,10 @@ def _line_numbers(text: str, where: str, counts: tuple[int, ...], expected: str)
         raise InputError(f"{where}: expected {expected}, got {text[:60]!r}") from None
     if len(vals) not in counts:
         raise InputError(f"{where}: expected {expected}, got {len(vals)}")
-    if any(math.isnan(v) for v in vals):
+    if all(math.isnan(v) for v in vals):
         return None
+    if any(math.isnan(v) for v in vals):
+        raise InputError(f"{where}: some values NaN in {text[:60]!r} (all NaN = no object in the frame)")
     if any(math.isinf(v) for v in vals):
         raise InputError(f"{where}: infinite coordinate")
     return vals
@@ -136,7 +145,7 @@ def read_box_file(path: Path, corners: bool = False) -> list[np.ndarray | None]:
     """All boxes of a box file, one per line (``corners``: ``gt.txt`` lines, else ``x,y,w,h``/polygon)."""
     parse = parse_corner_box_line if corners else parse_box_line
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (some editors write one) is not data
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a UTF-8 text file") from None
     except OSError as exc:
@@ -144,7 +153,25 @@ def read_box_file(path: Path, corners: bool = False) -> list[np.ndarray | None]:
     lines = text.splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
+    if corners:
+        # gt.txt says "hidden" with NaN: an empty line inside it would move every later box a frame.
+        for n, line in enumerate(lines, 1):
+            if not line.strip():
+                raise InputError(f"{path}:{n}: empty line (a frame without the target is nan,nan,nan,nan)")
     return [parse(line, f"{path}:{n}") for n, line in enumerate(lines, 1)]
+
+
+def _video_header(path: Path) -> tuple[tuple[int, int] | None, int | None]:
+    """``(width, height)`` and frame count a video's header gives, or Nones when it cannot be read."""
+    cap = cv2.VideoCapture(str(path))
+    try:
+        if not cap.isOpened():
+            return None, None
+        w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    finally:
+        cap.release()
+    return ((w, h) if w > 0 and h > 0 else None), (n if n > 0 else None)
 
 
 def _davis_annotation_dir(root: Path) -> Path | None:
@@ -183,13 +210,18 @@ def load_ground_truth(root) -> dict[str, GTSequence]:
         for fname in (CORNER_BOX_FILE_NAME, *BOX_FILE_NAMES):
             f = d / fname
             if f.is_file():
-                boxes = read_box_file(f, corners=fname == CORNER_BOX_FILE_NAME)
+                corners = fname == CORNER_BOX_FILE_NAME
+                boxes = read_box_file(f, corners=corners)
+                video = d / "video.mp4"
+                size, count = _video_header(video) if corners and video.is_file() else (None, None)
                 seqs[d.name] = GTSequence(
                     name=d.name,
                     kind="box",
                     frame_names=[f"{k:05d}" for k in range(len(boxes))],
                     source=f,
                     boxes=boxes,
+                    video_size=size,
+                    video_frames=count,
                 )
                 break
     if not seqs:
@@ -224,11 +256,26 @@ def normalise_labels(data, where: str = "labels") -> dict[str, dict]:
             if "label" not in entry:
                 raise InputError(f"{where}: entry for {seq!r} has 'accept': null and no 'label'")
             accept = [entry["label"]]
-        if isinstance(accept, str) or not isinstance(accept, (list, tuple)):
-            raise InputError(f"{where}: 'accept' for {seq!r} must be a list of labels")
+        if isinstance(accept, str) or not isinstance(accept, (list, tuple)) or not accept:
+            raise InputError(f"{where}: 'accept' for {seq!r} must be a non-empty list of labels")
+        label = entry.get("label", accept[0])
+        if not isinstance(label, str) or not all(isinstance(a, str) for a in accept):
+            raise InputError(
+                f"{where}: the label and 'accept' of {seq!r} must be strings, got {label!r}, {accept!r}"
+            )
+        if entry.get("setting") not in (None, "indoor", "outdoor"):
+            raise InputError(
+                f"{where}: 'setting' of {seq!r} must be indoor or outdoor, got {entry['setting']!r}"
+            )
+        unknown = sorted({label, *accept} - set(LABELS))
+        if unknown:
+            warn(
+                f"{where}: {seq!r} names {', '.join(map(repr, unknown))}, which no detection is labelled "
+                f"(labels: {', '.join(LABELS)})"
+            )
         out[str(seq)] = {
             **entry,
-            "label": str(entry.get("label", accept[0] if accept else "")),
+            "label": label,
             "accept": {str(a) for a in accept},
         }
     return out

@@ -206,6 +206,8 @@ class EvalReport(BoxFigures):
     settings: dict[str, Any] = field(default_factory=dict)
     missing: list[str] = field(default_factory=list)
     ignored: list[str] = field(default_factory=list)
+    #: Ground truth and predictions that do not line up (frame counts), one line each.
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def J(self) -> float | None:  # noqa: N802
@@ -292,6 +294,7 @@ class EvalReport(BoxFigures):
             "setting_sequences_wrong": self.setting_sequences[2],
             "missing": list(self.missing),
             "ignored": list(self.ignored),
+            "warnings": list(self.warnings),
             "settings": dict(self.settings),
             "sequences": [s.to_dict() for s in self.sequences],
         }
@@ -336,6 +339,14 @@ def score_sequence(
                         )
             gbox = mask_bbox(g)
         else:
+            if shape is None and gt.video_size is not None:
+                shape = gt.video_size[::-1]
+                for fr in frames.values():
+                    if (fr.width, fr.height) != gt.video_size:
+                        raise InputError(
+                            f"{pred.jsonl}: frame {fr.frame_index} is {fr.width}x{fr.height}, but the video "
+                            f"of {gt.name}'s ground truth is {gt.video_size[0]}x{gt.video_size[1]}"
+                        )
             gbox = gt.boxes[k]
         gboxes = np.zeros((0, 4)) if gbox is None else gbox.reshape(1, 4)
         # predicted mask (for J, and for boxes when there is no results file)
@@ -463,7 +474,21 @@ def evaluate_run(
         "iou_threshold": thr,
         "strict": bool(strict),
     }
-    return EvalReport(sequences=scores, settings=settings, missing=missing, ignored=ignored)
+    warnings = []
+    for seq in todo:
+        gt, pred = gts[seq], preds.get(seq)
+        if gt.video_frames is not None and gt.video_frames != len(gt):
+            warnings.append(
+                f"{gt.source} has {len(gt)} line(s) but its video.mp4 has {gt.video_frames} frames"
+            )
+        beyond = [k for k in (pred.frames() if pred is not None and pred.jsonl else {}) if k >= len(gt)]
+        if beyond:
+            warnings.append(
+                f"{seq}: {len(beyond)} result frame(s) past the ground truth's {len(gt)}, not scored"
+            )
+    return EvalReport(
+        sequences=scores, settings=settings, missing=missing, ignored=ignored, warnings=warnings
+    )
 
 
 def _fmt(v: float | None, width: int = 6) -> str:
@@ -585,6 +610,7 @@ def format_report(report: EvalReport) -> str:
         )
     if report.incomplete:
         lines.append("warning: " + incomplete_warning(report))
+    lines.extend("warning: " + w for w in report.warnings)
     if report.ignored:
         lines.append(
             f"note: {len(report.ignored)} predicted sequences have no ground truth, ignored: "
