@@ -81,6 +81,16 @@ def test_detect_options_reach_the_pipeline(difference_profile, image_folder):
         ({"pair_gap": 0}, "pair-gap"),
         ({"max_side": 8}, "max-side"),
         ({"resize": (64, 48), "max_side": 100}, "not both"),
+        # Wrong types: raised here, not as a TypeError or an OpenCV error from the first frame.
+        ({"step": "2"}, "--step must be a whole number"),
+        ({"start": 1.5}, "--start must be a whole number"),
+        ({"max_side": "640"}, "--max-side must be a whole number"),
+        ({"pair_gap": 1.5}, "--pair-gap must be a whole number"),
+        ({"threads": 2.5}, "--threads must be a whole number"),
+        ({"resize": 100}, "--resize must be"),
+        ({"resize": (100.5, 80)}, "--resize must be"),
+        ({"resize": (10**6, 10**6)}, "at most 16384 px"),
+        ({"overrides": [1, 2]}, "overrides must be a dict"),
     ],
 )
 def test_bad_options_raise_option_error_at_call_time(difference_profile, image_folder, options, message):
@@ -93,6 +103,15 @@ def test_unknown_profile_and_missing_input(difference_profile, tmp_path):
         ms.detect(tmp_path, profile="nope")
     with pytest.raises(InputError, match="not found"):
         ms.detect(tmp_path / "missing.mp4")
+
+
+def test_empty_or_too_short_image_lists_raise_as_folders_do(difference_profile, static_square_frames):
+    with pytest.raises(InputError, match="the sequence of images is empty"):
+        ms.detect([])
+    with pytest.raises(InputError, match="--start 20 but it has 6 frame"):
+        ms.detect(static_square_frames, start=20)
+    with pytest.raises(InputError, match="cannot read frames from True"):
+        ms.detect(True)  # an int to Python, not camera 1
 
 
 def test_detect_on_arrays(difference_profile, static_square_frames):

@@ -73,6 +73,8 @@ def test_conversions_gray_16bit_rgba_float():
     out = to_bgr8(rgba)
     assert out.shape == (4, 5, 3) and out[0, 0, 2] == 200
     assert to_bgr8(np.full((3, 3), 0.5, np.float32))[0, 0, 0] == 127
+    assert to_bgr8(np.full((3, 3), 0.5, np.float16))[0, 0, 0] == 127  # any float precision
+    assert to_bgr8(np.eye(3, dtype=bool))[0, 0, 0] == 255 and to_bgr8(np.eye(3, dtype=bool))[0, 1, 0] == 0
 
 
 def test_folder_of_16bit_gray_and_rgba_pngs_reads(tmp_path):

@@ -11,7 +11,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +21,7 @@ from .engine import Engine, EngineSettings
 from .errors import InputError, OptionError
 from .results import FrameResult, read_jsonl
 from .sources import FrameSource, SourceFrame, open_source, to_bgr8
+from .sources.base import range_error
 
 #: Keyword options of :func:`detect` that set :class:`~motionscope.engine.EngineSettings` fields.
 SETTING_OPTIONS: tuple[str, ...] = tuple(
@@ -47,6 +48,11 @@ class ArraySource(FrameSource):
     def __init__(self, images: Iterable[np.ndarray], start: int = 0, end: int | None = None, step: int = 1):
         super().__init__(start=start, end=end, step=step)
         self._images = images
+        total = self.total_frames()
+        if total == 0:
+            raise InputError("no frames: the sequence of images is empty")
+        if total is not None and start >= total:  # as for a folder or a video
+            raise range_error("the images", start, total)
 
     def total_frames(self) -> int | None:
         return len(self._images) if hasattr(self._images, "__len__") else None  # type: ignore[arg-type]
@@ -80,10 +86,9 @@ def settings_from_options(profile: str = "default", **options: Any) -> EngineSet
         raise OptionError(
             f"unknown option(s) {', '.join(unknown)}; known: start, end, step, {', '.join(SETTING_OPTIONS)}"
         )
-    if "overrides" in options:
-        options["overrides"] = dict(options["overrides"] or {})
-    if options.get("resize") is not None:
-        options["resize"] = tuple(options["resize"])
+    if "overrides" in options:  # a copy (any mapping); EngineSettings.validate names a wrong type
+        overrides = options["overrides"] or {}
+        options["overrides"] = dict(overrides) if isinstance(overrides, Mapping) else overrides
     settings = EngineSettings(profile=profile, **options)
     settings.validate()
     return settings
@@ -112,6 +117,8 @@ def as_source(source: Source, *, start: int = 0, end: int | None = None, step: i
         if (start, end, step) != (0, None, 1):
             raise OptionError("start/end/step apply when opening a source; slice the FrameSource instead")
         return source
+    if isinstance(source, bool):  # an int to Python, but no camera index
+        raise InputError(f"cannot read frames from {source!r}")
     if isinstance(source, (str, int, Path)):
         return open_source(source, start=start, end=end, step=step)
     single_image = isinstance(source, np.ndarray) and (

@@ -39,6 +39,8 @@ from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector
 from .results import CameraMotion, Detection, FrameResult, Scene
 from .sources import FrameSource, SourceFrame
 
+#: The largest processing size ``--resize`` / ``--max-side`` accept (px a side).
+MAX_PROCESSING_SIDE = 16384
 #: Frames larger than this on their longer side are processed scaled down unless the user chose a size.
 AUTO_MAX_SIDE = 1920
 
@@ -111,6 +113,27 @@ class EngineSettings:
             )
 
     def validate(self) -> None:
+        for name in ("pair_gap", "max_side", "threads"):
+            value = getattr(self, name)
+            if not (value is None and name != "pair_gap") and (
+                isinstance(value, bool) or not isinstance(value, int)
+            ):
+                raise OptionError(f"--{name.replace('_', '-')} must be a whole number, got {value!r}")
+        if self.resize is not None:
+            if not (
+                isinstance(self.resize, (tuple, list))
+                and len(self.resize) == 2
+                and all(isinstance(v, int) and not isinstance(v, bool) for v in self.resize)
+            ):
+                raise OptionError(f"--resize must be (width, height) in whole pixels, got {self.resize!r}")
+            self.resize = (self.resize[0], self.resize[1])
+        if not isinstance(self.overrides, dict):
+            raise OptionError(
+                f"overrides must be a dict of setting: value, got {type(self.overrides).__name__}"
+            )
+        largest = max([*(self.resize or ()), self.max_side or 0])
+        if largest > MAX_PROCESSING_SIDE:
+            raise OptionError(f"--resize/--max-side: at most {MAX_PROCESSING_SIDE} px a side, got {largest}")
         if self.pair_gap < 1:
             raise OptionError(f"--pair-gap must be >= 1, got {self.pair_gap}")
         if self.resize is not None and (self.resize[0] < 16 or self.resize[1] < 16):

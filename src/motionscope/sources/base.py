@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..errors import InputError, warn
+from ..errors import InputError, OptionError, warn
 
 #: False once :func:`set_library_logging` asked for quiet libraries (the CLI without ``--verbose``).
 _LIBRARY_MESSAGES = True
@@ -79,16 +79,19 @@ class SourceFrame:
 def to_bgr8(image: np.ndarray) -> np.ndarray:
     """Convert any decoded image (gray, 16-bit, float, BGRA) to 3-channel uint8 BGR.
 
-    16-bit images are scaled by 1/257 (full range to full range); float images are assumed in [0, 1]
-    when their maximum is <= 1, otherwise in [0, 255]. Alpha is dropped (composited over black would
-    darken semi-transparent pixels; motion analysis wants the colour as stored).
+    16-bit images are scaled by 1/257 (full range to full range); float images (any precision) are
+    assumed in [0, 1] when their maximum is <= 1, otherwise in [0, 255]; boolean ones (masks) become 0
+    and 255. Alpha is dropped (composited over black would darken semi-transparent pixels; motion
+    analysis wants the colour as stored).
     """
     if image is None or image.size == 0:
         raise InputError("empty image")
     img = image
-    if img.dtype == np.uint16:
+    if img.dtype == np.bool_:
+        img = img.astype(np.uint8) * 255
+    elif img.dtype == np.uint16:
         img = (img.astype(np.uint32) // 257).astype(np.uint8)
-    elif img.dtype in (np.float32, np.float64):
+    elif np.issubdtype(img.dtype, np.floating):
         finite = np.nan_to_num(img.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
         scale = 255.0 if finite.max(initial=0.0) <= 1.0 else 1.0
         img = np.clip(finite * scale, 0, 255).astype(np.uint8)
@@ -121,6 +124,11 @@ class FrameSource:
     kind = "source"
 
     def __init__(self, start: int = 0, end: int | None = None, step: int = 1):
+        for name, value in (("start", start), ("end", end), ("step", step)):
+            if not (value is None and name == "end") and (
+                isinstance(value, bool) or not isinstance(value, int)
+            ):
+                raise OptionError(f"--{name} must be a whole number, got {value!r}")
         if start < 0:
             raise InputError(f"--start must be >= 0, got {start}")
         if end is not None and end <= start:
