@@ -193,6 +193,12 @@ def test_gt_txt_that_would_shift_or_hide_frames_is_refused(tmp_path, capsys):
     assert evaluate_run(gt, run_folder(tmp_path / "rb" / "c", "c/video.mp4", {2: []}).parent).sequences
 
 
+def test_a_single_clip_folder_as_ground_truth_gets_a_hint(tmp_path):
+    gt = gt_txt(tmp_path / "gt", "c", [BOX] * 3)
+    with pytest.raises(InputError, match=r"is one sequence \(gt.txt\): give the folder holding it"):
+        load_ground_truth(gt / "c")
+
+
 def test_box_ground_truth_is_checked_against_its_video(tmp_path, capsys):
     gt = gt_txt(tmp_path / "gt", "c", [BOX] * 6)
     write_video(str(gt / "c" / "video.mp4"), [np.zeros((40, 60, 3), np.uint8)] * 8)  # 60x40, 8 frames

@@ -225,9 +225,11 @@ def load_ground_truth(root) -> dict[str, GTSequence]:
                 )
                 break
     if not seqs:
+        own = [f for f in (CORNER_BOX_FILE_NAME, *BOX_FILE_NAMES) if (root / f).is_file()]
+        hint = f"; {root} is one sequence ({own[0]}): give the folder holding it" if own else ""
         raise InputError(
             f"no ground truth found in {root}: expected Annotations/480p/<seq>/*.png (DAVIS) "
-            f"or <seq>/groundtruth.txt or <clip>/gt.txt (box files)"
+            f"or <seq>/groundtruth.txt or <clip>/gt.txt (box files){hint}"
         )
     return seqs
 
