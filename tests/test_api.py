@@ -105,6 +105,12 @@ def test_unknown_profile_and_missing_input(difference_profile, tmp_path):
         ms.detect(tmp_path / "missing.mp4")
 
 
+def test_numpy_integers_are_whole_numbers(difference_profile, static_square_frames):
+    results = list(ms.detect(static_square_frames, start=np.int64(1), step=np.int32(2), pair_gap=np.int64(1),
+                             resize=np.array([96, 64]), recognise=False))  # fmt: skip
+    assert [r.frame_index for r in results] == [1, 3, 5]
+
+
 def test_empty_or_too_short_image_lists_raise_as_folders_do(difference_profile, static_square_frames):
     with pytest.raises(InputError, match="the sequence of images is empty"):
         ms.detect([])

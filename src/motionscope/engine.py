@@ -38,6 +38,7 @@ from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
 from .results import CameraMotion, Detection, FrameResult, Scene
 from .sources import FrameSource, SourceFrame
+from .sources.base import is_whole_number
 
 #: The largest processing size ``--resize`` / ``--max-side`` accept (px a side).
 MAX_PROCESSING_SIDE = 16384
@@ -115,18 +116,19 @@ class EngineSettings:
     def validate(self) -> None:
         for name in ("pair_gap", "max_side", "threads"):
             value = getattr(self, name)
-            if not (value is None and name != "pair_gap") and (
-                isinstance(value, bool) or not isinstance(value, int)
-            ):
+            if value is None and name != "pair_gap":
+                continue
+            if not is_whole_number(value):
                 raise OptionError(f"--{name.replace('_', '-')} must be a whole number, got {value!r}")
+            setattr(self, name, int(value))
         if self.resize is not None:
             if not (
-                isinstance(self.resize, (tuple, list))
+                isinstance(self.resize, (tuple, list, np.ndarray))
                 and len(self.resize) == 2
-                and all(isinstance(v, int) and not isinstance(v, bool) for v in self.resize)
+                and all(is_whole_number(v) for v in self.resize)
             ):
                 raise OptionError(f"--resize must be (width, height) in whole pixels, got {self.resize!r}")
-            self.resize = (self.resize[0], self.resize[1])
+            self.resize = (int(self.resize[0]), int(self.resize[1]))
         if not isinstance(self.overrides, dict):
             raise OptionError(
                 f"overrides must be a dict of setting: value, got {type(self.overrides).__name__}"

@@ -8,6 +8,7 @@ videos) and a BGR uint8 image. Grayscale, 16-bit, float and RGBA inputs are conv
 from __future__ import annotations
 
 import contextlib
+import numbers
 import os
 import sys
 from collections.abc import Iterator
@@ -58,6 +59,11 @@ def library_stderr_hidden() -> Iterator[None]:
     finally:
         os.dup2(saved, 2)
         os.close(saved)
+
+
+def is_whole_number(value) -> bool:
+    """An ``int`` or a NumPy integer, not a ``bool``: what frame indices, counts and sizes must be."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
 def range_error(description: str, start: int, count: int) -> InputError:
@@ -125,10 +131,10 @@ class FrameSource:
 
     def __init__(self, start: int = 0, end: int | None = None, step: int = 1):
         for name, value in (("start", start), ("end", end), ("step", step)):
-            if not (value is None and name == "end") and (
-                isinstance(value, bool) or not isinstance(value, int)
-            ):
+            if not (value is None and name == "end") and not is_whole_number(value):
                 raise OptionError(f"--{name} must be a whole number, got {value!r}")
+        start, step = int(start), int(step)
+        end = None if end is None else int(end)
         if start < 0:
             raise InputError(f"--start must be >= 0, got {start}")
         if end is not None and end <= start:
