@@ -292,6 +292,32 @@ def test_out_never_overwrites_the_results_and_writes_through_links_and_pipes(res
     assert got and len(got[0].splitlines()) == 5 and fifo.is_fifo()
 
 
+@pytest.mark.skipif(not Path("/dev/stdout").exists(), reason="needs /dev/stdout")
+def test_out_dev_stdout_writes_to_the_pipe_or_appends_to_the_file_it_is(results_dir, tmp_path, capsys):
+    import os
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    argv = [sys.executable, "-m", "motionscope.cli.main", "export", str(results_dir), "--to", "mot",
+            "--out", "/dev/stdout"]  # fmt: skip
+    piped = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=60)
+    assert piped.returncode == 0 and len(piped.stdout.splitlines()) == 5, piped.stderr
+    log = tmp_path / "log.txt"
+    log.write_text("previous line\n")
+    with open(log, "a") as appended:  # motionscope export ... --out /dev/stdout >> log.txt
+        done = subprocess.run(argv, stdout=appended, stderr=subprocess.PIPE, env=env, timeout=60)
+    assert done.returncode == 0
+    assert log.read_text().splitlines()[0] == "previous line" and len(log.read_text().splitlines()) == 6
+    # The run's summary is an input of the export too; a loop of links is one line.
+    (results_dir / "summary.json").write_text("{}")
+    assert main(["export", str(results_dir), "--to", "coco", "--out", str(results_dir / "summary.json")]) == 3
+    assert (results_dir / "summary.json").read_text() == "{}"
+    loop = tmp_path / "loop"
+    loop.symlink_to(loop)
+    assert main(["export", str(results_dir), "--to", "csv", "--out", str(loop)]) == 3
+    assert "cannot write" in capsys.readouterr().err
+
+
 def test_export_refuses_a_frame_twice_and_says_when_there_is_nothing(results_dir, capsys):
     jsonl = results_dir / "detections.jsonl"
     jsonl.write_bytes(jsonl.read_bytes() * 2)  # two runs appended into one file

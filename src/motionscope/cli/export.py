@@ -75,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
         warn(f"{source} holds no frames: the export is empty")
     out = args.out if args.out is not None else source.parent / EXPORT_FORMATS[args.to]
     file_names = image_file_names(source) if args.to == "coco" else {}
-    written = export_results(results, args.to, out, file_names, reads=(source,))
+    reads = (source, source.parent / "summary.json")
+    written = export_results(results, args.to, out, file_names, reads=reads)
     if written is not None:
         n = sum(len(r.detections) for r in results)
         print(f"{n} detections in {len(results)} frames -> {written}", file=sys.stderr)

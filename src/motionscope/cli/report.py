@@ -47,7 +47,11 @@ def run(args: argparse.Namespace) -> int:
         baseline_eval_json=args.baseline_eval,
         key_frames=args.frames,
     )
-    reads = (args.dir / "detections.jsonl", args.dir / "summary.json")
+    reads = (
+        args.dir / "detections.jsonl",
+        args.dir / "summary.json",
+        *filter(None, (args.eval, args.baseline_eval)),
+    )
     out = write_report(data, args.out or args.dir / "report.html", reads=reads)
     if not have_matplotlib():
         warn("matplotlib is not installed, plots left out (pip install 'motionscope[report]')")

@@ -300,6 +300,16 @@ class EvalReport(BoxFigures):
         }
 
 
+def _check_frame_sizes(frames: dict, shape: tuple[int, int], pred, what: str) -> None:
+    """:class:`InputError` for a result whose frame is not ``shape`` (h, w): results of a scaled copy."""
+    for fr in frames.values():
+        if (fr.height, fr.width) != tuple(shape):
+            raise InputError(
+                f"{pred.jsonl}: frame {fr.frame_index} is {fr.width}x{fr.height}, but {what} is "
+                f"{shape[1]}x{shape[0]}"
+            )
+
+
 def score_sequence(
     gt: GTSequence,
     pred: PredSequence | None,
@@ -331,22 +341,12 @@ def score_sequence(
             g = gt.mask(k, shape)
             if shape is None:
                 shape = g.shape
-                for fr in frames.values():
-                    if (fr.height, fr.width) != shape:
-                        raise InputError(
-                            f"{pred.jsonl}: frame {fr.frame_index} is {fr.width}x{fr.height}, but the ground "
-                            f"truth of {gt.name} is {shape[1]}x{shape[0]}"
-                        )
+                _check_frame_sizes(frames, shape, pred, f"the ground truth of {gt.name}")
             gbox = mask_bbox(g)
         else:
             if shape is None and gt.video_size is not None:
                 shape = gt.video_size[::-1]
-                for fr in frames.values():
-                    if (fr.width, fr.height) != gt.video_size:
-                        raise InputError(
-                            f"{pred.jsonl}: frame {fr.frame_index} is {fr.width}x{fr.height}, but the video "
-                            f"of {gt.name}'s ground truth is {gt.video_size[0]}x{gt.video_size[1]}"
-                        )
+                _check_frame_sizes(frames, shape, pred, f"the video of {gt.name}'s ground truth")
             gbox = gt.boxes[k]
         gboxes = np.zeros((0, 4)) if gbox is None else gbox.reshape(1, 4)
         # predicted mask (for J, and for boxes when there is no results file)

@@ -280,8 +280,11 @@ class MedianSample:
 
 
 def _local_path(spec: str) -> str | None:
-    """The absolute path of an input that is a local file, folder or glob pattern, else None."""
-    if "://" in spec or spec.startswith("camera:"):
+    """The absolute path of an input that is a local file, folder or glob pattern, else None (a
+    stream, a camera, in-memory frames)."""
+    from ..sources import STREAM_SCHEMES, is_pattern
+
+    if spec.lower().startswith(STREAM_SCHEMES) or not (is_pattern(spec) or Path(spec).exists()):
         return None
     return str(Path(spec).absolute())
 

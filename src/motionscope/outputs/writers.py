@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -43,28 +45,41 @@ def _write_error(path: Path, exc: OSError, tmp: Path | None = None) -> OutputErr
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2, allow_nan=False)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise _write_error(path, exc, tmp) from None
+    write_text_file(Path(path), json.dumps(data, indent=2, allow_nan=False) + "\n")
+
+
+#: Paths that name a descriptor of this process (``--out /dev/stdout``): written to the descriptor.
+_DESCRIPTOR_PATH = re.compile(r"/dev/(stdout|stderr)|/(?:dev|proc/self)/fd/(\d+)")
 
 
 def write_text_file(path: Path, text: str, reads: tuple[Path, ...] = ()) -> Path:
     """Write ``text`` to ``path`` whole: via a temporary file renamed over it, so an interrupted write
     never leaves half a file under the final name; through a symbolic link to its target; straight
-    into what is not a regular file (``/dev/stdout``, a pipe, a device), which cannot be renamed over.
+    into what is not a regular file (a pipe, a device), which cannot be renamed over; and into this
+    process's own descriptor for ``/dev/stdout``, ``/dev/stderr`` and ``/dev/fd/N`` (a pipe, or a file
+    opened for appending, stays what it is).
 
     ``reads`` are the files the command reads from: writing over one of them is an
     :class:`~motionscope.errors.OutputError` (``--out`` mistyped as the input), as is any failure.
     """
     path = Path(path)
+    named = _DESCRIPTOR_PATH.fullmatch(str(path))
+    if named:
+        fd = {"stdout": 1, "stderr": 2}[named[1]] if named[1] else int(named[2])
+        data = memoryview(text.encode("utf-8"))
+        try:
+            sys.stdout.flush()
+            while data:
+                data = data[os.write(fd, data) :]
+        except OSError as exc:
+            raise _write_error(path, exc) from None
+        return path
     if path.is_dir():
-        raise OutputError(f"{path} is a folder; give a file name for --out")
-    target = path.resolve() if path.is_symlink() else path
+        raise OutputError(f"cannot write {path}: it is a folder (give a file name)")
+    try:
+        target = path.resolve() if path.is_symlink() else path
+    except (OSError, RuntimeError) as exc:  # a loop of links
+        raise OutputError(f"cannot write {path}: {exc}") from None
     for source in reads:
         if target.exists() and Path(source).exists() and os.path.samefile(target, source):
             raise OutputError(f"--out {path} is the file this command reads; give another file")
