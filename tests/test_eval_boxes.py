@@ -219,6 +219,23 @@ def test_box_ground_truth_is_checked_against_its_video(tmp_path, capsys):
         evaluate_run(gt, runs.parent)
 
 
+def test_boxes_wholly_outside_the_video_frame_are_a_warning(tmp_path, capsys):
+    # 60x40 video: the box of line 3 is right of the frame, that of line 5 above it; line 4 is partly in
+    boxes = [BOX, BOX, (70, 10, 90, 20), (50, 30, 80, 60), (10, -30, 30, -5), BOX]
+    gt = gt_txt(tmp_path / "gt", "c", boxes)
+    write_video(str(gt / "c" / "video.mp4"), [np.zeros((40, 60, 3), np.uint8)] * 6)
+    runs = run_folder(
+        tmp_path / "runs" / "c", str(gt / "c" / "video.mp4"), {k: [(BOX, "person")] for k in range(6)}
+    )
+    report = evaluate_run(gt, runs.parent)
+    assert report.warnings == [
+        f"{gt / 'c' / 'gt.txt'}: 2 box(es) lie wholly outside the 60x40 video frame (line 3, 5); "
+        "no result can match them"
+    ]
+    assert main(["eval", "--gt", str(gt), "--pred", str(runs.parent)]) == 0
+    assert "lie wholly outside the 60x40 video frame" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize(
     "entry, message",
     [

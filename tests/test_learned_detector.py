@@ -439,6 +439,12 @@ def test_set_routes_recogniser_settings_and_rejects_bad_ones():
     assert Pipeline(PipelineSettings(recogniser="heuristics")).recogniser.object_model is None
     with pytest.raises(OptionError, match="--models"):
         Pipeline(PipelineSettings(recogniser="heuristics", models_dir="x"))
+    # with recognition off a recognition setting would be dropped without a word; profile keys still work
+    with pytest.raises(OptionError, match="cue_z: a recognition setting, but recognition is off"):
+        check_settings(PipelineSettings(recognise=False, overrides={"cue_z": "7", "z_high": "4.5"}))
+    with pytest.raises(OptionError, match="recognition is off"):
+        Pipeline(PipelineSettings(recognise=False, overrides={"cue_z": "7"}))
+    assert Pipeline(PipelineSettings(recognise=False, overrides={"z_high": "4.5"})).recogniser is None
 
 
 def _fake_models(root: Path) -> Path:

@@ -238,11 +238,16 @@ def recogniser_settings(settings: EngineSettings):
 def detector_overrides(settings: EngineSettings) -> dict[str, str]:
     """The ``--set`` keys of ``settings`` that belong to the profile's detector.
 
-    A key neither the recogniser nor the profile has is an :class:`OptionError` naming both's keys.
+    A key neither the recogniser nor the profile has is an :class:`OptionError` naming both's keys;
+    so is a recogniser key with recognition off (it would be dropped without a word).
     """
     from .profiles import setting_names
 
     keys = recogniser_keys()
+    unused = sorted(k for k in settings.overrides if k in keys) if not settings.recognise else []
+    if unused:
+        what = "a recognition setting" if len(unused) == 1 else "recognition settings"
+        raise OptionError(f"--set {', '.join(unused)}: {what}, but recognition is off (--no-recognition)")
     chosen = {k: v for k, v in settings.overrides.items() if k not in keys}
     profile_keys = setting_names(settings.profile)
     for key in chosen:

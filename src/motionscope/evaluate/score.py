@@ -300,6 +300,19 @@ class EvalReport(BoxFigures):
         }
 
 
+def _boxes_outside_frame(gt: GTSequence) -> list[int]:
+    """Frames of box ground truth whose box lies wholly outside its video's frame (none without a
+    video size): a box in another clip's pixels or a typo, which every run would miss."""
+    if gt.kind != "box" or gt.video_size is None:
+        return []
+    w, h = gt.video_size
+    return [
+        k
+        for k, b in enumerate(gt.boxes)
+        if b is not None and (b[2] <= 0 or b[3] <= 0 or b[0] >= w or b[1] >= h)
+    ]
+
+
 def _check_frame_sizes(frames: dict, shape: tuple[int, int], pred, what: str) -> None:
     """:class:`InputError` for a result whose frame is not ``shape`` (h, w): results of a scaled copy."""
     for fr in frames.values():
@@ -480,6 +493,14 @@ def evaluate_run(
         if gt.video_frames is not None and gt.video_frames != len(gt):
             warnings.append(
                 f"{gt.source} has {len(gt)} line(s) but its video.mp4 has {gt.video_frames} frames"
+            )
+        outside = _boxes_outside_frame(gt)
+        if outside:
+            shown = ", ".join(str(k + 1) for k in outside[:5]) + (", ..." if len(outside) > 5 else "")
+            w, h = gt.video_size
+            warnings.append(
+                f"{gt.source}: {len(outside)} box(es) lie wholly outside the {w}x{h} video frame "
+                f"(line {shown}); no result can match them"
             )
         beyond = [k for k in (pred.frames() if pred is not None and pred.jsonl else {}) if k >= len(gt)]
         if beyond:
