@@ -59,6 +59,32 @@ def test_figures_scene_maps_and_schema(pan_folder, tmp_path, capsys, profile, pa
     assert json.loads(lines[-1])["scene"]["setting"] in ("indoor", "outdoor")
 
 
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--profile", "thesis", "--figures", "figs", "--set", "figures=false"], "but --set figures=false"),
+        (
+            ["--recogniser", "heuristics", "--set", "use_object_model=true"],
+            "--recogniser heuristics has none",
+        ),
+        (["--scene-maps", "--no-recognition"], "cannot go with --no-recognition"),
+        (["--no-recognition", "--set", "cue_z=7"], "recognition is off"),
+    ],
+)
+def test_options_that_contradict_each_other_are_refused_before_the_run(
+    pan_folder, tmp_path, capsys, monkeypatch, extra, message
+):
+    # each would have run with one of the two silently ignored (no panels, a model under a
+    # "heuristics" summary, an empty scene/ folder, a setting dropped)
+    monkeypatch.chdir(tmp_path)
+    for command in ("detect",) if "--figures" in extra else ("detect", "batch"):  # batch has no --figures
+        args = [command, str(pan_folder), "--out", str(tmp_path / command), *extra, "--quiet"]
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / command).exists() and not (tmp_path / "figs").exists()
+
+
 def test_demo_makes_a_clip_and_finds_its_objects(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path / "demo"), "--frames", "16", "--quiet"]) == 0
     out = capsys.readouterr().out

@@ -111,6 +111,11 @@ def test_figures_render():
     ]
     fig = render_recognition_panels(frame, scene.colour_masks, scene.map, scene.parts, dets, panel_width=200)
     assert fig.dtype == np.uint8 and fig.ndim == 3 and fig.shape[1] == 800
+    # a tall, narrow frame: panels as tall as a landscape frame's are wide, not 50 times taller
+    tall = cv2.resize(frame, (16, 800))
+    scene = recognise_scene(tall)
+    fig = render_recognition_panels(tall, scene.colour_masks, scene.map, scene.parts, [], panel_width=200)
+    assert fig.shape[0] <= 3 * 200 + 60 and fig.shape[1] == 4 * 4
     legend = render_scene_legend(frame, scene.map, scene.setting, scene.setting_confidence)
     assert legend.shape[0] >= frame.shape[0] and legend.shape[1] > frame.shape[1]
 

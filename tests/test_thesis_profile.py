@@ -109,11 +109,23 @@ def test_profile_overrides_and_errors():
         build_detector("thesis", {"rules": "angle_45"})
     with pytest.raises(OptionError):
         build_detector("thesis", {"flow_search": "everywhere"})
+    # refused when the detector is built, before a frame is read or an output folder cleaned
+    with pytest.raises(OptionError, match="keypoint_method must be one of surf, sift, harris"):
+        build_detector("thesis", {"keypoint_method": "orb"})
+    with pytest.raises(OptionError, match="keypoint_threshold"):
+        build_detector("thesis", {"keypoint_threshold": "1e308"})  # past float32: an overflow, not a limit
+    # names in any case, as edge_filter and keypoint_method always were
+    named = build_detector(
+        "thesis", {"flow_method": "NCC", "flow_search": " Full", "radii_from": "KEPT"}
+    ).settings
+    assert (named.flow_method, named.flow_search, named.radii_from) == ("ncc", "full", "kept")
 
 
 def test_figures_render_four_panels(panning_clip, tmp_path):
     out = _run(ThesisDetector(ThesisSettings(figures=True, keypoint_threshold=10.0)), panning_clip, 2)
     figures = out.figures["thesis"]
+    tall = render_thesis_panels(np.zeros((2000, 16, 3), np.uint8), {**figures, "frame_size": [16, 2000]})
+    assert tall.shape[:2] == (2 * 640, 2 * 5)  # each panel 640 tall (its longer side), not 640 wide
     # The frame handed to the renderer may be bigger than the processing size.
     big = cv2.resize(panning_clip.frames[2], (640, 360))
     panel = render_thesis_panels(big, figures, panel_width=400)

@@ -142,6 +142,36 @@ def test_start_past_the_end_reads_the_same_for_a_video_and_a_folder(
     )
 
 
+def test_an_input_too_short_for_a_run_is_refused_before_the_last_results_are_cleared(
+    difference_profile, jpeg_folder, tmp_path, capsys
+):
+    out = tmp_path / "out"
+    assert detect(["detect", jpeg_folder, "--out", out, "--masks", "--end", 4], capsys)[0] == 0
+    kept = (out / "detections.jsonl").read_bytes()
+    one = tmp_path / "one"
+    one.mkdir()
+    cv2.imwrite(str(one / "000.png"), cv2.imread(str(jpeg_folder / "000.jpg")))
+    video = tmp_path / "one.avi"
+    write_video(str(video), make_sequence(1, size=(160, 120), motion="pan", seed=5).frames)
+    text = tmp_path / "notes.txt"  # FFmpeg would draw it as frames of white text
+    text.write_text("a text file\n" * 50)
+    for args, message in (
+        ([one], f"{one} has only one frame in the requested range; motion needs at least two"),
+        ([video], f"{video} has only one frame in the requested range; motion needs at least two"),
+        ([jpeg_folder, "--start", 19], "has only one frame in the requested range"),
+        ([jpeg_folder, "--start", 25], f"of folder {jpeg_folder}: --start 25 but it has 20 frame(s)"),
+        (
+            [jpeg_folder, "--end", 3, "--pair-gap", 3],
+            "has only 3 frame(s) in the requested range; motion with --pair-gap 3",
+        ),
+        ([text], f"cannot open video {text} (a text file, not a video)"),
+    ):
+        code, err = detect(["detect", *args, "--out", out, "--masks"], capsys)
+        assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+        assert (out / "detections.jsonl").read_bytes() == kept
+        assert len(list((out / "masks").glob("*.png"))) == 4
+
+
 # --------------------------------------------------------------------------- item 8: library noise
 
 

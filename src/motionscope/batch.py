@@ -49,7 +49,7 @@ from . import __version__
 from . import engine as _engine
 from .errors import Interrupted, MotionscopeError, OptionError
 from .outputs.writers import ensure_dir, write_json_atomic
-from .pipeline import OutputOptions, PipelineSettings, detect_to_folder
+from .pipeline import OutputOptions, PipelineSettings, check_outputs, detect_to_folder
 
 MANIFEST = "manifest.json"
 ENGINES = ("local", "ray")
@@ -581,6 +581,7 @@ def run_batch(
             raise OptionError(f"batch takes recorded inputs, not live streams: {spec}")
     # A bad profile or --set value fails here, once, not in every worker.
     _engine.check_settings(options.settings)
+    check_outputs(options.settings, options.outputs)
     out_dir = ensure_dir(Path(out_dir))
     old = read_manifest(out_dir) or {}
     previous = {

@@ -38,7 +38,7 @@ from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
 from .results import CameraMotion, Detection, FrameResult, Scene
 from .sources import FrameSource, SourceFrame
-from .sources.base import is_whole_number
+from .sources.base import is_whole_number, range_error
 
 #: The largest processing size ``--resize`` / ``--max-side`` accept (px a side).
 MAX_PROCESSING_SIDE = 16384
@@ -232,6 +232,13 @@ def recogniser_settings(settings: EngineSettings):
     keys = recogniser_keys()
     chosen = apply_overrides(base, {k: v for k, v in settings.overrides.items() if k in keys})
     validate_settings(chosen)
+    if settings.recogniser == "heuristics":
+        learned = [k for k in ("use_object_model", "use_scene_model") if getattr(chosen, k)]
+        if learned:  # the run would use a model while its summary says heuristics
+            raise OptionError(
+                f"--set {', '.join(learned)}: learned models, but --recogniser heuristics has none "
+                "(use --recogniser learned)"
+            )
     return chosen
 
 
@@ -259,10 +266,25 @@ def detector_overrides(settings: EngineSettings) -> dict[str, str]:
     return chosen
 
 
+def build_profile_detector(settings: EngineSettings):
+    """The profile's detector with its ``--set`` keys; with ``figures`` it draws its own panels where
+    it can (an explicit ``--set figures=false`` beside ``--figures`` is an :class:`OptionError`)."""
+    overrides = detector_overrides(settings)
+    drawn = settings.figures and has_setting(settings.profile, "figures")
+    if drawn:
+        overrides.setdefault("figures", True)
+    detector = build_detector(settings.profile, overrides)
+    if drawn and not detector.settings.figures:
+        raise OptionError(
+            f"--figures draws the {settings.profile} profile's panels, but --set figures=false turns them off"
+        )
+    return detector
+
+
 def check_settings(settings: EngineSettings) -> None:
     """Raise :class:`OptionError` for a bad profile, ``--set`` value or recogniser option, loading no model."""
     settings.validate()
-    build_detector(settings.profile, detector_overrides(settings))
+    build_profile_detector(settings)
     if settings.recognise:
         recogniser_settings(settings)
 
@@ -306,10 +328,7 @@ class Engine:
             self.detector = None
             self.recogniser = None
             return
-        overrides = detector_overrides(self.settings)
-        if self.settings.figures and has_setting(self.settings.profile, "figures"):
-            overrides.setdefault("figures", True)  # the profile can draw its own panels
-        self.detector = build_detector(self.settings.profile, overrides)
+        self.detector = build_profile_detector(self.settings)
         self.recogniser = make_recogniser(self.settings)
         self.exposure = ExposureLift(float(self.settings.exposure_floor or 0.0))
         # An explicit --resize is the processing size of the whole frame: no bars cut off then.
@@ -519,6 +538,31 @@ class Engine:
             yield EngineStep(result=result, frame=frame, output=output)
             t_decode = time.perf_counter()
 
+    def _refuse_too_few(self, frames: int, name: str) -> None:
+        """:class:`InputError` for a run of fewer than :attr:`min_frames` frames."""
+        if frames == 0:
+            raise InputError(f"no frames in the requested range of {name}")
+        if frames < self.min_frames:
+            gap = self.settings.pair_gap
+            raise InputError(
+                f"{name} has only one frame in the requested range; motion needs at least two"
+                if gap == 1
+                else f"{name} has only {frames} frame(s) in the requested range; motion "
+                f"with --pair-gap {gap} needs at least {gap + 1}"
+            )
+
+    def check_frame_count(self, source: FrameSource, name: str) -> None:
+        """Refuse, before anything is written, a source whose frame count (an image list's, a video
+        header's) is known to be too small for a run (:meth:`run_into` refuses it afterwards)."""
+        expected = source.expected_count()
+        if expected is None:
+            return
+        total = source.total_frames()
+        if expected == 0 and total is not None and source.start >= total:
+            # worded as the source's own (it names a folder as "folder ...")
+            raise range_error(getattr(source, "description", None) or name, source.start, total)
+        self._refuse_too_few(expected, name)
+
     def run_into(self, source: FrameSource, sinks: Sequence[Sink], info: RunInfo | None = None) -> RunEnd:
         """Run over ``source`` handing every result to each of ``sinks`` in order; close them all.
 
@@ -545,16 +589,7 @@ class Engine:
                 for sink in sinks:
                     sink.write(step.result, step.frame)
                 end.frames += 1
-            if end.frames == 0:
-                raise InputError(f"no frames in the requested range of {info.input}")
-            if end.frames < self.min_frames:
-                gap = self.settings.pair_gap
-                raise InputError(
-                    f"{info.input} has only one frame in the requested range; motion needs at least two"
-                    if gap == 1
-                    else f"{info.input} has only {end.frames} frame(s) in the requested range; motion "
-                    f"with --pair-gap {gap} needs at least {gap + 1}"
-                )
+            self._refuse_too_few(end.frames, info.input)
         except KeyboardInterrupt as exc:
             end.status, end.error = "interrupted", exc
         except Exception as exc:  # noqa: BLE001 - recorded as the run's ending, then re-raised

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from .engine import AUTO_MAX_SIDE, RECOGNISERS, Engine, EngineSettings, EngineStep, check_settings
-from .errors import Interrupted, OutputError
+from .errors import Interrupted, OptionError, OutputError
 from .outputs.export import EXPORT_FORMATS
 from .outputs.sinks import (
     FIGURE_RENDERERS,
@@ -166,6 +166,12 @@ def clear_results(out_dir: Path, figures_dir: Path | None = None) -> list[Path]:
     return removed
 
 
+def check_outputs(settings: EngineSettings, outputs: OutputOptions) -> None:
+    """:class:`OptionError` for outputs the settings cannot give (nothing would be written)."""
+    if outputs.scene_maps and not settings.recognise:
+        raise OptionError("--scene-maps draws the recognised scene parts: it cannot go with --no-recognition")
+
+
 def detect_to_folder(
     source_spec: str,
     out_dir: Path,
@@ -186,10 +192,12 @@ def detect_to_folder(
     An earlier run's files in ``out_dir`` are removed first (:func:`clear_results`), once the
     options and the input have been checked, so a mistyped option never costs the last results.
     """
+    check_outputs(settings, outputs)
     engine = Engine(settings)  # validates options before any file is touched
     source = open_source(source_spec, start=start, end=end, step=step, partial_images=partial_images)
     out_dir = Path(out_dir)
     try:
+        engine.check_frame_count(source, str(source_spec))  # a one-frame input costs nothing either
         ensure_dir(out_dir)
         clear_results(out_dir, outputs.figures_dir)
         sinks, summary = folder_sinks(out_dir, outputs)

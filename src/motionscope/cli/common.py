@@ -6,7 +6,11 @@ import argparse
 
 from ..engine import RECOGNISERS, EngineSettings
 from ..errors import OptionError
+from ..motion.settings import FrameSettings
 from ..profiles import profile_names
+
+#: The default profile's smallest object, frame px (the help says what the code uses).
+DEFAULT_MIN_OBJECT = FrameSettings().min_object
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -48,7 +52,11 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
         "--set", action="append", metavar="KEY=VALUE", help="change one profile setting (repeatable)"
     )
     g.add_argument(
-        "--pair-gap", type=int, default=1, metavar="K", help="compare frame t with frame t-K (default 1)"
+        "--pair-gap",
+        type=int,
+        default=1,
+        metavar="K",
+        help="compare each frame with the K-th processed frame before it (with --step S: K*S frames back; default 1)",
     )
     size = g.add_mutually_exclusive_group()
     size.add_argument("--resize", type=parse_size, metavar="WxH", help="process frames at this size")
@@ -59,7 +67,7 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
         "--min-object",
         type=float,
         metavar="PX",
-        help="default profile: smallest object to find, in frame px (default 12): sets the working "
+        help=f"default profile: smallest object to find, in frame px (default {DEFAULT_MIN_OBJECT:g}): sets the working "
         "scale (smaller = finds smaller objects, slower; see docs/default_profile.md)",
     )
     g.add_argument(

@@ -110,7 +110,7 @@ def render_recognition_panels(
     detections : list of Detection
         Labelled detections.
     panel_width : int
-        Width of each panel.
+        Longer side of each small panel (a portrait frame's panels are this tall and narrower).
 
     Returns
     -------
@@ -119,21 +119,21 @@ def render_recognition_panels(
         and the labels.
     """
     h, w = frame_bgr.shape[:2]
-    ph = max(1, round(h * panel_width / w))
+    panel_scale = panel_width / max(h, w)
+    pw, ph = max(1, round(w * panel_scale)), max(1, round(h * panel_scale))
 
     def fit(img: np.ndarray, interp=cv2.INTER_AREA) -> np.ndarray:
-        return cv2.resize(img, (panel_width, ph), interpolation=interp)
+        return cv2.resize(img, (pw, ph), interpolation=interp)
 
     mask_panels = []
     for name in [c for c in PANEL_COLOURS if c in colour_masks][:4]:
         m = fit(colour_masks[name], cv2.INTER_NEAREST)
         mask_panels.append(_title(cv2.cvtColor(m, cv2.COLOR_GRAY2BGR), f"{name} areas"))
     while len(mask_panels) < 4:
-        mask_panels.append(_title(np.zeros((ph, panel_width, 3), np.uint8), ""))
+        mask_panels.append(_title(np.zeros((ph, pw, 3), np.uint8), ""))
     top = np.hstack(mask_panels)
 
-    big_w = 2 * panel_width
-    big_h = max(1, round(h * big_w / w))
+    big_w, big_h = 2 * pw, 2 * ph  # the two bottom panels span the four top ones
     frame_big = cv2.resize(frame_bgr, (big_w, big_h), interpolation=cv2.INTER_AREA)
     scene_panel = scene_overlay(frame_big, scene_map)
     shares = sorted(parts.items(), key=lambda kv: -kv[1])[:6]

@@ -13,6 +13,10 @@ from .base import FrameSource, SourceFrame, range_error, to_bgr8
 # How many consecutive undecodable frames we step over before deciding the file ends there.
 MAX_CORRUPT_RUN = 25
 
+#: Suffixes of FFmpeg's text ("tty") reader, which opens a text file as a video of its text drawn in
+#: white on black: such a file is not footage.
+TEXT_SUFFIXES = frozenset({".txt", ".ans", ".art", ".asc", ".diz", ".ice", ".nfo", ".vt"})
+
 
 def frame_name(index: int) -> str:
     return f"{index:05d}"
@@ -31,6 +35,8 @@ class VideoFileSource(FrameSource):
     def __init__(self, path: Path, **slicing):
         super().__init__(**slicing)
         self.path = path
+        if Path(path).suffix.lower() in TEXT_SUFFIXES:
+            raise InputError(f"cannot open video {path} (a text file, not a video)")
         self._cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
         if not self._cap.isOpened():
             raise InputError(f"cannot open video {path} (unreadable, corrupt or unsupported format)")

@@ -36,6 +36,9 @@ from .edges import EDGE_METHODS, edge_filter
 from .flow import WINDOW_RADIUS_AT_640, Flow, keypoint_flow, scaled_radius
 from .outliers import ALL_RULES, Elimination, eliminate_outliers
 
+#: The largest threshold the keypoint detectors' float32 responses can be compared with.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 STAGES = ("contrast", "edges", "keypoints", "camera", "flow", "outliers", "clustering")
 
 
@@ -118,8 +121,26 @@ class ThesisSettings:
         return tuple(r.strip() for r in text.split(",") if r.strip())
 
     def validate(self) -> None:
-        """Raise :class:`OptionError` for values out of range or unknown names."""
-        if self.edge_filter.strip().lower() not in EDGE_METHODS:
+        """Raise :class:`OptionError` for values out of range or unknown names.
+
+        Names are read in any case and without surrounding blanks (``--set flow_method=NCC``), and
+        kept that way, so the steps compare them as given here.
+        """
+        for name in (
+            "edge_filter",
+            "keypoint_method",
+            "flow_method",
+            "flow_search",
+            "radii_from",
+            "dominant",
+        ):
+            setattr(self, name, str(getattr(self, name)).strip().lower())
+        if self.keypoint_method not in keypoint_stage.KEYPOINT_METHODS:
+            raise OptionError(
+                f"keypoint_method must be one of {', '.join(keypoint_stage.KEYPOINT_METHODS)}, "
+                f"got {self.keypoint_method!r}"
+            )
+        if self.edge_filter not in EDGE_METHODS:
             raise OptionError(
                 f"edge_filter must be one of {', '.join(EDGE_METHODS)}, got {self.edge_filter!r}"
             )
@@ -136,7 +157,11 @@ class ThesisSettings:
             raise OptionError(f"dominant must be flow_mode or camera_shift, got {self.dominant!r}")
         checks = [
             (self.max_keypoints >= 0, "max_keypoints must be >= 0"),
-            (self.keypoint_threshold >= 0, "keypoint_threshold must be >= 0"),
+            # compared with float32 responses: a larger one is no threshold but an overflow
+            (
+                0 <= self.keypoint_threshold <= FLOAT32_MAX,
+                f"keypoint_threshold must be in [0, {FLOAT32_MAX:.3g}]",
+            ),
             (0 < self.match_ratio <= 1, "match_ratio must be in (0, 1]"),
             (self.camera_ransac_px > 0, "camera_ransac_px must be > 0"),
             (1 <= self.patch_radius <= 64, "patch_radius must be in 1..64"),

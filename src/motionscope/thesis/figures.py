@@ -66,7 +66,8 @@ def render_thesis_panels(frame_bgr: np.ndarray, figures: dict, panel_width: int 
         ``flow_points1/2``, ``kept_points1/2``, ``cluster_labels``, ``boxes``, ``counts``, ``skipped``,
         ``camera_shift``, ``camera_angle``, ``camera_direction``.
     panel_width : int
-        Width of each panel, px (height keeps the aspect ratio).
+        Longer side of each panel, px (the other keeps the aspect ratio: a tall, narrow frame gets a
+        tall panel of this height, not one this wide and many times taller).
 
     Returns
     -------
@@ -77,8 +78,9 @@ def render_thesis_panels(frame_bgr: np.ndarray, figures: dict, panel_width: int 
     if frame.ndim == 2:
         frame = cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
     src_w, src_h = figures.get("frame_size", [frame.shape[1], frame.shape[0]])
-    out_w = int(panel_width)
-    out_h = max(1, int(round(frame.shape[0] * out_w / frame.shape[1])))
+    fit = int(panel_width) / max(frame.shape[:2])
+    out_w = max(1, int(round(frame.shape[1] * fit)))
+    out_h = max(1, int(round(frame.shape[0] * fit)))
     base = cv2.resize(frame, (out_w, out_h), interpolation=cv2.INTER_AREA)
     factor = np.array([out_w / float(src_w), out_h / float(src_h)])
 
