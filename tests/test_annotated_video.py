@@ -90,3 +90,16 @@ def test_annotated_video_plays_in_headless_chromium(difference_profile, odd_vide
         capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert "<title>PLAYS 162</title>" in proc.stdout, proc.stdout[-500:] + proc.stderr[-500:]
+
+
+def test_every_second_frame_plays_at_half_the_rate(difference_profile, tmp_path):
+    clip = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(clip), cv2.VideoWriter_fourcc(*"MJPG"), 24, (160, 120))
+    for frame in make_sequence(12, size=(160, 120), seed=2).frames:
+        writer.write(frame)
+    writer.release()
+    out = tmp_path / "run"
+    assert main(["detect", str(clip), "--out", str(out), "--video", "--step", "2", "--quiet"]) == 0
+    video = cv2.VideoCapture(str(out / "annotated.mp4"))
+    # 6 frames at 12 fps: the clip's half second, not a quarter of a second at 24 fps
+    assert video.get(cv2.CAP_PROP_FPS) == pytest.approx(12.0) and video.get(cv2.CAP_PROP_FRAME_COUNT) == 6

@@ -124,3 +124,15 @@ def test_direction_words(dx, dy, word):
 def test_apply_transform():
     t = np.array([[0.0, -1.0, 10.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     np.testing.assert_allclose(apply_transform(t, [[1, 2]]), [[8, 1]])
+
+
+def test_the_direction_word_names_the_reported_shift_and_angle():
+    # 7 matches move (4, 0), 6 move (3, 3) and 6 (3, 2): the modal angle is 0 (right), while the
+    # median displacement (3, 2) points down-right; all lie within 3 px of it
+    rng = np.random.default_rng(0)
+    moves = np.array([(4, 0)] * 7 + [(3, 3)] * 6 + [(3, 2)] * 6, np.float32)
+    p1 = rng.uniform(20, 300, (len(moves), 2)).round().astype(np.float32)
+    shift = camera_shift_from_matches(p1, p1 + moves, model="translation", ransac_threshold=3.0)
+    assert (shift.shift, shift.angle, shift.direction) == (4.0, 0.0, "right")
+    motion = to_camera_motion(shift)
+    assert motion.direction == direction_word(motion.shift, 0.0)

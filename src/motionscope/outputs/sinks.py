@@ -224,7 +224,10 @@ class VideoSink:
         self._video: VideoWriter | None = None
 
     def open(self, run: RunInfo) -> None:
-        self._video = VideoWriter(self.path, run.source.fps)
+        fps = run.source.fps
+        step = getattr(run.source, "step", 1) or 1
+        # Every step-th frame is written: at the source's rate the video would play step times too fast.
+        self._video = VideoWriter(self.path, None if fps is None else fps / step)
 
     def write(self, result: FrameResult, frame: SourceFrame) -> None:
         self._video.write(frame.image, result)  # type: ignore[union-attr]

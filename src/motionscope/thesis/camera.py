@@ -37,7 +37,8 @@ class CameraShift:
     angle : float
         Mode of the rounded inlier displacement angles, degrees, ``atan2(dy, dx)`` with y down.
     direction : str
-        Word for the direction the image content moves (``left``, ``up-right``, ..., ``none``).
+        Word for the direction the image content moves (``left``, ``up-right``, ..., ``none``): that
+        of ``shift`` at ``angle``.
     transform : ndarray
         ``(3, 3)`` float64 similarity mapping frame-1 pixels to frame-2 pixels (identity when unfitted).
     inliers : int
@@ -125,7 +126,6 @@ def camera_shift_from_matches(
         transform = np.array([[1.0, 0.0, d[0]], [0.0, 1.0, d[1]], [0.0, 0.0, 1.0]])
     if not inlier_mask.any():
         return result
-    disp = (p2 - p1)[inlier_mask].astype(np.float64)
     # Thesis: round the positions, then round the lengths; take the most common one.
     disp_int = np.round(p2[inlier_mask]) - np.round(p1[inlier_mask])
     lengths = np.round(np.hypot(disp_int[:, 0], disp_int[:, 1]))
@@ -134,11 +134,13 @@ def camera_shift_from_matches(
     # A zero displacement has no angle (Matlab gives NaN); use only moving inliers for the angle mode.
     angle = _mode(angles[moving]) if moving.any() else 0.0
     angle = 180.0 if angle == -180.0 else angle
-    median_disp = np.median(disp, axis=0)
+    shift = _mode(lengths)
+    # The word names the reported (modal) shift and angle, so the three never disagree.
+    radians = np.radians(angle)
     return CameraShift(
-        shift=_mode(lengths),
+        shift=shift,
         angle=angle,
-        direction=direction_word(float(median_disp[0]), float(median_disp[1])),
+        direction=direction_word(shift * float(np.cos(radians)), shift * float(np.sin(radians))),
         transform=transform,
         inliers=int(inlier_mask.sum()),
         matched=matched,
