@@ -6,6 +6,7 @@ import json
 
 import cv2
 
+from motionscope.bench.speed import _processing_text
 from motionscope.cli.main import main
 from motionscope.synthetic import make_sequence
 
@@ -37,6 +38,21 @@ def test_bench_selects_sequences_and_rejects_unknown(difference_profile, tmp_pat
     assert "b " in capsys.readouterr().out
     assert main(["bench", "--data", str(root), "--sequences", "zzz"]) != 0
     assert "unknown sequence" in capsys.readouterr().err
+
+
+def test_bench_thesis_refuses_the_profile_benchs_options(tmp_path, capsys):
+    # it would have run the thesis tables with its own settings, the options dropped without a word
+    root = make_dataset(tmp_path / "data")
+    for extra, named in (
+        (["--set", "keypoint_method=sift"], "--set"),
+        (["--max-frames", "4"], "--max-frames"),
+        (["--profile", "thesis", "--resize", "640x360"], "--profile, --resize"),
+    ):
+        assert main(["bench", "thesis", "--data", str(root), *extra]) == 2
+        err = capsys.readouterr().err
+        assert f"{named}: options of the profile bench" in err and len(err.strip().splitlines()) == 1
+    # and the profile bench's header says what a frame over 1920 px gets
+    assert _processing_text({}) == "source, scaled to 1920 px a side where larger"
 
 
 def test_help_texts_show_no_rest_markup(capsys):

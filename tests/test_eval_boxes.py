@@ -190,7 +190,10 @@ def test_gt_txt_that_would_shift_or_hide_frames_is_refused(tmp_path, capsys):
     )  # an editor's BOM
     (gt / "labels.json").write_bytes("\ufeff".encode() + json.dumps({"c": "person"}).encode())
     assert len(load_ground_truth(gt)["c"]) == 4
-    assert evaluate_run(gt, run_folder(tmp_path / "rb" / "c", "c/video.mp4", {2: []}).parent).sequences
+    # the labels are read too: the one matched box, labelled person, counts as right
+    runs = run_folder(tmp_path / "rb" / "c", "c/video.mp4", {2: [(BOX, "person")], 3: [(BOX, "vehicle")]})
+    (scored,) = evaluate_run(gt, runs.parent).sequences
+    assert (scored.tp, scored.label_tp, scored.label_correct) == (2, 2, 1)
 
 
 def test_a_single_clip_folder_as_ground_truth_gets_a_hint(tmp_path):

@@ -308,6 +308,12 @@ def test_out_dev_stdout_writes_to_the_pipe_or_appends_to_the_file_it_is(results_
         done = subprocess.run(argv, stdout=appended, stderr=subprocess.PIPE, env=env, timeout=60)
     assert done.returncode == 0
     assert log.read_text().splitlines()[0] == "previous line" and len(log.read_text().splitlines()) == 6
+    # A reader that went away (| head) ends it quietly, as for --out -
+    for out in ("/dev/stdout", "-"):
+        gone = subprocess.Popen([*argv[:-1], out], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+        gone.stdout.close()
+        assert gone.wait(timeout=60) == 1 and gone.stderr.read() == b""
+        gone.stderr.close()
     # The run's summary is an input of the export too; a loop of links is one line.
     (results_dir / "summary.json").write_text("{}")
     assert main(["export", str(results_dir), "--to", "coco", "--out", str(results_dir / "summary.json")]) == 3

@@ -317,7 +317,10 @@ def test_an_interrupt_under_json_progress_is_a_json_event_and_main_restores_sigt
         events = [json.loads(line) for line in err.splitlines()]  # every line is JSON
         assert events[-2]["event"] == "end" and events[-2]["status"] == "interrupted"
         assert events[-1]["event"] == "interrupted" and events[-1]["exit_code"] == 130
-        assert "the results of 2 frame(s) written so far are kept" in events[-1]["message"]
+        # the message alone, as an error event's (the text line adds "motionscope: ")
+        assert events[-1]["message"].startswith(
+            "interrupted; the results of 2 frame(s) written so far are kept"
+        )
         assert signal.getsignal(signal.SIGTERM) is handler
     finally:
         signal.signal(signal.SIGTERM, previous)

@@ -121,27 +121,25 @@ def test_bad_inputs_give_one_clear_line(difference_profile, image_folder, tmp_pa
 
 
 @pytest.mark.parametrize(
-    "setting",
+    "setting, message",
     [
-        "merge_frac=nan",  # crashed in find_regions
-        "object_work_px=inf",
-        "hug_bins=100000",  # overflowed the colour codes
-        "merge_frac=100000",  # asked for petabytes
-        "guided_radius=100000",  # ran for minutes
-        "cue_z=-1",  # a recogniser setting: ran, every track significant
-        "z_low=-5",
-        "nonsense=1",
-        "models_dir=MISSING/models",  # a recogniser setting: ran on the packaged model, silently
+        ("merge_frac=nan", "--set merge_frac: must be a finite number"),  # crashed in find_regions
+        ("object_work_px=inf", "--set object_work_px: must be a finite number"),
+        ("hug_bins=100000", "--set hug_bins:"),  # overflowed the colour codes
+        ("merge_frac=100000", "--set merge_frac:"),  # asked for petabytes
+        ("guided_radius=100000", "--set guided_radius:"),  # ran for minutes
+        ("cue_z=-1", "--set cue_z: must be >= 0"),  # a recogniser setting: ran, every track significant
+        ("z_low=-5", "--set z_low: must be >= 0"),
+        ("nonsense=1", "unknown setting 'nonsense'"),
+        # a recogniser setting: ran on the packaged model, silently
+        ("models_dir=MISSING/models", "models folder not found: MISSING/models"),
     ],
 )
-def test_a_set_value_out_of_range_is_refused_before_the_run(image_folder, tmp_path, capsys, setting):
+def test_a_set_value_out_of_range_is_refused_before_the_run(image_folder, tmp_path, capsys, setting, message):
     out = tmp_path / "out"
     code, _, err = run_cli(["detect", image_folder, "--out", out, "--quiet", "--set", setting], capsys)
     _one_line_error(code, err)
-    key = setting.split("=")[0]
-    assert code == 2 and (
-        f"setting {key!r}" in err or f"--set {key}:" in err or "models folder not found" in err
-    )
+    assert code == 2 and message in err, err
     assert not out.exists()
 
 

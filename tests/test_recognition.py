@@ -109,13 +109,14 @@ def test_figures_render():
             label_scores={"person": 0.7},
         )
     ]
-    fig = render_recognition_panels(frame, scene.colour_masks, scene.map, scene.parts, dets, panel_width=200)
+    fig = render_recognition_panels(frame, scene.colour_masks, scene.map, scene.parts, dets, panel_size=200)
     assert fig.dtype == np.uint8 and fig.ndim == 3 and fig.shape[1] == 800
     # a tall, narrow frame: panels as tall as a landscape frame's are wide, not 50 times taller
     tall = cv2.resize(frame, (16, 800))
     scene = recognise_scene(tall)
-    fig = render_recognition_panels(tall, scene.colour_masks, scene.map, scene.parts, [], panel_width=200)
-    assert fig.shape[0] <= 3 * 200 + 60 and fig.shape[1] == 4 * 4
+    fig = render_recognition_panels(tall, scene.colour_masks, scene.map, scene.parts, [], panel_size=200)
+    # top row: four 4x200 panels; bottom row: two 8x400 ones, each with its title band
+    assert fig.shape[1] == 4 * 4 and 3 * 200 <= fig.shape[0] <= 3 * 200 + 60
     legend = render_scene_legend(frame, scene.map, scene.setting, scene.setting_confidence)
     assert legend.shape[0] >= frame.shape[0] and legend.shape[1] > frame.shape[1]
 

@@ -128,7 +128,7 @@ def test_figures_render_four_panels(panning_clip, tmp_path):
     assert tall.shape[:2] == (2 * 640, 2 * 5)  # each panel 640 tall (its longer side), not 640 wide
     # The frame handed to the renderer may be bigger than the processing size.
     big = cv2.resize(panning_clip.frames[2], (640, 360))
-    panel = render_thesis_panels(big, figures, panel_width=400)
+    panel = render_thesis_panels(big, figures, panel_size=400)
     assert panel.shape == (2 * 225, 2 * 400, 3)
     # Panel (d) draws the detected box in green at the scaled position.
     x1, y1 = (np.asarray(figures["boxes"][0][:2]) * 400 / SIZE[0]).round().astype(int)

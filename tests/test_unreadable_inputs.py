@@ -172,6 +172,21 @@ def test_an_input_too_short_for_a_run_is_refused_before_the_last_results_are_cle
         assert len(list((out / "masks").glob("*.png"))) == 4
 
 
+def test_a_video_header_that_undercounts_is_checked_by_counting(difference_profile, tmp_path):
+    from motionscope.engine import Engine, EngineSettings
+
+    video = tmp_path / "clip.avi"
+    write_video(str(video), make_sequence(6, size=(160, 120), motion="pan", seed=5).frames)
+    engine = Engine(EngineSettings(recognise=False, pair_gap=2))
+    source = open_source(str(video), start=3)
+    source._count = 1  # as an estimated header may say: the file has 6 frames
+    engine.check_frame_count(source, str(video))  # frames 3 and 5: enough for --pair-gap 2
+    with pytest.raises(InputError, match="--start 6 but it has 6 frame"):
+        engine.check_frame_count(open_source(str(video), start=6), str(video))
+    with pytest.raises(InputError, match="has only 1 frame"):
+        engine.check_frame_count(open_source(str(video), start=4, step=2), str(video))
+
+
 # --------------------------------------------------------------------------- item 8: library noise
 
 

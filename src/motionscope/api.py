@@ -80,6 +80,8 @@ def settings_from_options(profile: str = "default", **options: Any) -> EngineSet
     ------
     OptionError
         For an unknown option or a value out of range.
+    InputError
+        For a models folder (``models_dir``) that is not there.
     """
     unknown = sorted(set(options) - set(SETTING_OPTIONS))
     if unknown:

@@ -48,8 +48,10 @@ import cv2
 from . import __version__
 from . import engine as _engine
 from .errors import Interrupted, MotionscopeError, OptionError
+from .jsonio import read_run_summary
 from .outputs.writers import ensure_dir, write_json_atomic
 from .pipeline import OutputOptions, PipelineSettings, check_outputs, detect_to_folder
+from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES, VIDEO_SUFFIXES, is_pattern
 
 MANIFEST = "manifest.json"
 ENGINES = ("local", "ray")
@@ -121,8 +123,6 @@ def expand_inputs(inputs: Sequence[str]) -> list[str]:
 
     Raises :class:`OptionError` for a pattern that matches images and videos or folders both.
     """
-    from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES, VIDEO_SUFFIXES, is_pattern
-
     out: list[str] = []
     for spec in inputs:
         if spec.lower().startswith(("camera:", *STREAM_SCHEMES)) or not is_pattern(spec):
@@ -153,7 +153,7 @@ def input_stem(spec: str) -> str:
     text = spec.rstrip("/\\")
     if STREAM_PREFIX.match(text):
         text = STREAM_PREFIX.sub("", text)
-    elif not any(ch in text for ch in "*?["):
+    elif not is_pattern(text):  # (an existing clip[1].mp4 is a file, as open_source reads it)
         text = Path(text).stem if Path(text).suffix else Path(text).name
     stem = re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("._") or "input"
     return stem[:80]
@@ -162,7 +162,7 @@ def input_stem(spec: str) -> str:
 def _parent_stem(spec: str) -> str | None:
     """The cleaned-up name of a file input's parent folder (``None`` for patterns, URLs, no parent)."""
     text = spec.rstrip("/\\")
-    if STREAM_PREFIX.match(text) or any(ch in text for ch in "*?["):
+    if STREAM_PREFIX.match(text) or is_pattern(text):
         return None
     parent = re.sub(r"[^A-Za-z0-9._-]+", "_", Path(os.path.abspath(text)).parent.name).strip("._")
     return parent[:80] or None
@@ -212,18 +212,9 @@ def read_manifest(out_dir: Path) -> dict[str, Any] | None:
     return data if isinstance(data, dict) and isinstance(data.get("inputs"), list) else None
 
 
-def read_summary(folder: Path) -> dict[str, Any] | None:
-    """``folder/summary.json`` as a dict, or ``None`` when there is none (or it is unreadable)."""
-    try:
-        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return summary if isinstance(summary, dict) else None
-
-
 def finished_summary(folder: Path) -> dict[str, Any] | None:
     """``folder/summary.json`` when it says the run finished (status ``done``), else ``None``."""
-    summary = read_summary(folder)
+    summary = read_run_summary(folder)
     return summary if summary is not None and summary.get("status") == "done" else None
 
 
@@ -364,7 +355,7 @@ def process_input(spec: str, out_dir: str, folder: str, options: BatchOptions) -
     except Exception as exc:  # noqa: BLE001 - one broken input must not end the batch
         outcome["error"] = f"internal error: {type(exc).__name__}: {exc}"
     if tmp.exists():
-        outcome["frames"] = (read_summary(tmp) or {}).get("frames", outcome["frames"])
+        outcome["frames"] = (read_run_summary(tmp) or {}).get("frames", outcome["frames"])
         _move_into_place(tmp, root / folder)
     outcome["wall_s"] = round(time.perf_counter() - t0, 3)
     return outcome
@@ -377,7 +368,7 @@ def _mark_interrupted(items: Sequence[BatchItem], out_dir: Path, since: float) -
         if item.status != "pending":
             continue
         folder = out_dir / item.folder
-        summary = read_summary(folder)
+        summary = read_run_summary(folder)
         try:
             # (a second of slack for file systems that keep whole seconds)
             fresh = summary is not None and (folder / "summary.json").stat().st_mtime >= since - 1.0
@@ -620,7 +611,8 @@ def run_batch(
             _run_ray(todo, out_dir, options, workers, max_retries, done, process, address)
     except KeyboardInterrupt as exc:
         _mark_interrupted(result.items, out_dir, started)
-        frames = sum(i.frames for i in result.items if i.status in ("done", "interrupted"))
+        # this run's frames: inputs done in an earlier run were not written now
+        frames = sum(i.frames for i in result.items if i.status in ("done", "interrupted") and not i.skipped)
         raise Interrupted(str(out_dir), frames) from exc
     finally:
         result.wall_s = time.perf_counter() - t0

@@ -1,7 +1,8 @@
 """The engine: frames from a source -> the profile's detector -> the recogniser -> one result per frame.
 
 The engine owns everything around the methods: frame conversion and scaling (results are always in
-source pixels), pairing frame t with frame t-k (``pair_gap``), timing and threads. It yields
+source pixels), pairing each frame with the ``pair_gap``-th frame before it among those the source
+yields (with a ``step``, ``pair_gap`` x ``step`` source frames back), timing and threads. It yields
 :class:`~motionscope.results.FrameResult` objects (:meth:`Engine.run`); files are written by sinks
 (:mod:`motionscope.outputs.sinks`) attached with :meth:`Engine.run_into`. The command line
 (``detect``, ``batch``, ``scene``), :func:`motionscope.detect` and the benchmarks all go through it.
@@ -20,6 +21,7 @@ Examples
 
 from __future__ import annotations
 
+import os
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -61,13 +63,15 @@ class EngineSettings:
         Profile settings to change (``--set key=value``); keys that are
         :class:`~motionscope.recognition.recogniser.RecogniserSettings` fields go to the recogniser.
     pair_gap : int
-        Compare frame t with frame t - pair_gap.
+        Compare each frame with the ``pair_gap``-th frame before it among those processed (with a
+        source ``step`` S, ``pair_gap`` x S source frames back).
     resize : (width, height) or None
         Process frames at exactly this size.
     max_side : int or None
         Process frames scaled so their longer side is at most this.
     threads : int or None
-        OpenCV threads (1 = single-threaded, for benchmarks); None leaves OpenCV's default.
+        Threads of OpenCV and of the learned models' runtime, at least 1 (1 = single-threaded, for
+        benchmarks); None leaves the libraries' defaults.
     recognise : bool
         Run the recognition stage (labels and scene) after detection.
     recogniser : str or None
@@ -77,7 +81,7 @@ class EngineSettings:
         ``learned`` otherwise, and ``learned`` when ``models_dir`` is given).
     models_dir : str or None
         Folder with learned models for recognition: its FastestDet replaces the packaged one, its
-        ADE20K scene parser is added.
+        ADE20K scene parser is added (not with ``recognise`` off or the ``heuristics`` recogniser).
     figures : bool
         Ask the detector for figure data (thesis panels).
     exposure_floor : float or None
@@ -149,14 +153,20 @@ class EngineSettings:
             raise OptionError(
                 f"--threads must be >= 1 (leave it out for the libraries' defaults), got {self.threads}"
             )
+        if isinstance(self.exposure_floor, bool) or not isinstance(self.exposure_floor, (int, float)):
+            raise OptionError(f"--exposure-floor must be a gray level in 0..255, got {self.exposure_floor!r}")
         if not 0.0 <= float(self.exposure_floor or 0.0) <= 255.0:
             raise OptionError(f"--exposure-floor must be a gray level in 0..255, got {self.exposure_floor:g}")
         if self.recogniser not in RECOGNISERS:
             raise OptionError(
                 f"--recogniser: choose one of {', '.join(RECOGNISERS)}, got {self.recogniser!r}"
             )
+        if self.models_dir is not None and not isinstance(self.models_dir, (str, os.PathLike)):
+            raise OptionError(f"--models must be a folder's path, got {self.models_dir!r}")
         if self.recogniser == "heuristics" and self.models_dir is not None:
             raise OptionError("--models adds learned models: it cannot go with --recogniser heuristics")
+        if not self.recognise and self.models_dir is not None:
+            raise OptionError("--models gives recognition its models: it cannot go with --no-recognition")
         if self.models_dir is not None:  # (the recognition modules load only when a folder is given)
             from .recognition.learned import check_models_folder
 
@@ -274,7 +284,7 @@ def build_profile_detector(settings: EngineSettings):
     if drawn:
         overrides.setdefault("figures", True)
     detector = build_detector(settings.profile, overrides)
-    if drawn and not detector.settings.figures:
+    if drawn and not getattr(getattr(detector, "settings", None), "figures", True):
         raise OptionError(
             f"--figures draws the {settings.profile} profile's panels, but --set figures=false turns them off"
         )
@@ -282,7 +292,8 @@ def build_profile_detector(settings: EngineSettings):
 
 
 def check_settings(settings: EngineSettings) -> None:
-    """Raise :class:`OptionError` for a bad profile, ``--set`` value or recogniser option, loading no model."""
+    """Raise :class:`OptionError` for a bad profile, ``--set`` value or recogniser option, loading no
+    model (:class:`InputError` for a models folder that is not there)."""
     settings.validate()
     build_profile_detector(settings)
     if settings.recognise:
@@ -552,16 +563,20 @@ class Engine:
             )
 
     def check_frame_count(self, source: FrameSource, name: str) -> None:
-        """Refuse, before anything is written, a source whose frame count (an image list's, a video
-        header's) is known to be too small for a run (:meth:`run_into` refuses it afterwards)."""
+        """Refuse, before anything is written, a source too short for a run (:meth:`run_into` refuses
+        it afterwards). Only where its count says so (an image list's; a video header's, which may be
+        an estimate, checked by counting the frames) and nothing where it does not know."""
         expected = source.expected_count()
-        if expected is None:
+        if expected is None or expected >= self.min_frames:
             return
-        total = source.total_frames()
-        if expected == 0 and total is not None and source.start >= total:
+        # just enough frames to tell: the range's first min_frames
+        total = source.count_frames(source.start + source.step * (self.min_frames - 1) + 1)
+        if total is None or source.count_in_range(total) >= self.min_frames:
+            return
+        if source.start >= total:
             # worded as the source's own (it names a folder as "folder ...")
             raise range_error(getattr(source, "description", None) or name, source.start, total)
-        self._refuse_too_few(expected, name)
+        self._refuse_too_few(source.count_in_range(total), name)
 
     def run_into(self, source: FrameSource, sinks: Sequence[Sink], info: RunInfo | None = None) -> RunEnd:
         """Run over ``source`` handing every result to each of ``sinks`` in order; close them all.

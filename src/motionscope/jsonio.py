@@ -31,3 +31,14 @@ def read_json_file(path: str | Path, what: str) -> Any:
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read {what} {path}: {exc}") from None
     return parse_json_text(text, f"{what} {path}")
+
+
+def read_run_summary(folder: str | Path) -> dict[str, Any] | None:
+    """A results folder's ``summary.json`` as a dict, or None where there is none, or it is unreadable
+    or not an object: the callers (batch's resume, eval's matching, export's file names) then treat
+    the folder as holding no finished run, rather than failing."""
+    try:
+        summary = read_json_file(Path(folder) / "summary.json", "summary")
+    except InputError:
+        return None
+    return summary if isinstance(summary, dict) else None

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import cv2
 
-from ..engine import Engine, EngineSettings
+from ..engine import AUTO_MAX_SIDE, Engine, EngineSettings
 from ..errors import InputError
 from ..sources import VIDEO_SUFFIXES, open_source
 
@@ -141,13 +141,14 @@ def bench_profile(
 
 
 def _processing_text(processing: dict) -> str:
-    """``--resize`` / ``--max-side`` as a user gives them, or the source size."""
+    """``--resize`` / ``--max-side`` as a user gives them, or the source size (frames over
+    :data:`~motionscope.engine.AUTO_MAX_SIDE` scaled down, as ``detect`` does)."""
     if processing.get("resize"):
         w, h = processing["resize"]
         return f"--resize {w}x{h}"
     if processing.get("max_side"):
         return f"--max-side {processing['max_side']}"
-    return "source"
+    return f"source, scaled to {AUTO_MAX_SIDE} px a side where larger"
 
 
 def format_report(report: dict) -> str:

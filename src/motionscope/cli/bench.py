@@ -15,7 +15,7 @@ import cv2
 
 from ..bench.speed import bench_profile, format_report
 from ..errors import OptionError
-from .common import add_pipeline_options, settings_from_args
+from .common import add_pipeline_options, given_pipeline_options, settings_from_args
 
 
 def default_data_root() -> Path:
@@ -69,6 +69,12 @@ def run(args: argparse.Namespace) -> int:
         raise OptionError("--max-frames must be >= 3")
     if args.what == "thesis" and args.sequences:
         raise OptionError("--sequences chooses the profile bench's sequences; 'thesis' uses --pairs")
+    ignored = given_pipeline_options(args) + (["--max-frames"] if args.max_frames is not None else [])
+    if args.what == "thesis" and ignored:
+        # the tables run the thesis's stages with its own settings, on --pairs frame pairs
+        raise OptionError(
+            f"{', '.join(ignored)}: options of the profile bench; 'bench thesis' takes --pairs, --heavy-pairs, --speed"
+        )
     if args.what != "thesis" and args.speed:
         raise OptionError("--speed times the thesis profile: use it with 'bench thesis'")
     if args.what == "thesis":

@@ -41,6 +41,15 @@ def add_frame_range_options(p: argparse.ArgumentParser, title: str = "frame rang
     r.add_argument("--step", type=int, default=1, help="process every k-th frame (default 1)")
 
 
+def add_partial_images_option(p) -> None:
+    """``--partial-images`` (detect, scene)."""
+    p.add_argument(
+        "--partial-images",
+        action="store_true",
+        help="use the part of a cut-short JPEG that still decodes (rest grey) instead of skipping it",
+    )
+
+
 def add_pipeline_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("processing")
     g.add_argument(
@@ -103,6 +112,17 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
         help="folder of learned models: its FastestDet replaces the packaged one, its ADE20K scene "
         "parser (needs ai-edge-litert) is added (e.g. ../shared/models)",
     )
+
+
+def given_pipeline_options(args: argparse.Namespace) -> list[str]:
+    """The :func:`add_pipeline_options` a user gave (those whose value is not the default), as flags."""
+    defaults = argparse.ArgumentParser(add_help=False)
+    add_pipeline_options(defaults)
+    return [
+        action.option_strings[0]
+        for action in defaults._actions
+        if action.dest != "help" and getattr(args, action.dest, action.default) != action.default
+    ]
 
 
 def settings_from_args(args: argparse.Namespace) -> EngineSettings:

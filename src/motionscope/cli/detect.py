@@ -9,7 +9,12 @@ from pathlib import Path
 
 from ..errors import OptionError
 from ..pipeline import OutputOptions, detect_to_folder
-from .common import add_frame_range_options, add_pipeline_options, settings_from_args
+from .common import (
+    add_frame_range_options,
+    add_partial_images_option,
+    add_pipeline_options,
+    settings_from_args,
+)
 
 
 def register(sub) -> None:
@@ -22,11 +27,7 @@ def register(sub) -> None:
     p.add_argument("--camera", type=int, metavar="N", help="read from camera number N instead of INPUT")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     add_frame_range_options(p)
-    p.add_argument(
-        "--partial-images",
-        action="store_true",
-        help="use the part of a cut-short JPEG that still decodes (rest grey) instead of skipping it",
-    )
+    add_partial_images_option(p)
     add_pipeline_options(p)
     o = p.add_argument_group("outputs")
     o.add_argument("--masks", action="store_true", help="write DIR/masks/<frame>.png (255 = moving)")
@@ -37,7 +38,11 @@ def register(sub) -> None:
     o.add_argument("--scene-maps", action="store_true", help="write DIR/scene/<frame>.png scene-part maps")
     q = o.add_mutually_exclusive_group()
     q.add_argument("--quiet", action="store_true", help="no progress output")
-    q.add_argument("--json-progress", action="store_true", help="progress as JSON lines on stderr")
+    q.add_argument(
+        "--json-progress",
+        action="store_true",
+        help="progress, warnings and the closing error or interrupt as JSON lines on stderr",
+    )
     p.set_defaults(func=run)
 
 

@@ -88,7 +88,7 @@ def run_scene(args) -> int:
 def run(args) -> int:
     if args.scene:
         return run_scene(args)
-    from ..evaluate.score import BOX_PRECISION_WARNING, evaluate_run, format_report, incomplete_warning
+    from ..evaluate.score import evaluate_run, format_report, report_warnings
 
     report = evaluate_run(
         args.gt,
@@ -101,18 +101,8 @@ def run(args) -> int:
     )
     if args.json:
         print(json.dumps(report.to_dict(), indent=1))
-        if report.box_ground_truth:
-            warn(BOX_PRECISION_WARNING)
-        if report.incomplete:
-            warn(incomplete_warning(report))
-        for message in report.warnings:
+        for message in report_warnings(report):
             warn(message)
-        if report.missing:
-            verb = "scored as empty" if args.strict else "not scored (use --strict to count them)"
-            warn(
-                f"{len(report.missing)} ground-truth sequences have no predictions, "
-                f"{verb}: {', '.join(report.missing)}"
-            )
     else:
         print(format_report(report))
     return 0

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from ..errors import InputError, MotionscopeError, warn
+from ..jsonio import read_run_summary
 from ..outputs.export import EXPORT_FORMATS, export_results
 from ..results import read_jsonl, results_by_frame
 from ..sources import ImageFilesSource, open_source
@@ -32,8 +32,8 @@ def image_file_names(results_path: Path) -> dict[str, str]:
 
     Empty when there is no summary, the input was not images (a video, a stream) or is gone.
     """
+    summary = read_run_summary(results_path.parent) or {}
     try:
-        summary = json.loads((results_path.parent / "summary.json").read_text(encoding="utf-8"))
         # The absolute path, where the summary has it: "input" is as typed, relative to that run's folder.
         source = open_source(summary.get("input_path") or summary["input"])
     except (OSError, ValueError, KeyError, TypeError, MotionscopeError):

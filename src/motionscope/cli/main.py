@@ -63,10 +63,8 @@ def interrupted_message(exc: KeyboardInterrupt) -> str:
     """The one line for Ctrl-C or SIGTERM: what was kept, only when something was."""
     what = "terminated" if by_sigterm(exc) else "interrupted"
     if isinstance(exc, Interrupted) and exc.kept is not None:
-        return (
-            f"motionscope: {what}; the results of {exc.frames} frame(s) written so far are kept in {exc.kept}"
-        )
-    return f"motionscope: {what}"
+        return f"{what}; the results of {exc.frames} frame(s) written so far are kept in {exc.kept}"
+    return what
 
 
 def _raise_terminated(signum, frame) -> None:
@@ -90,12 +88,16 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def print_error(message: str, exit_code: int, event: str = "error") -> None:
-    """The run's one closing line on stderr: ``motionscope: error: <message>`` (``message`` as it is
-    for another ``event``), or with ``--json-progress`` a JSON event."""
+    """The run's one closing line on stderr: ``motionscope: error: <message>`` (``motionscope:
+    <message>`` for another ``event``), or with ``--json-progress`` a JSON event with the message
+    alone."""
     if json_messages():
         print(json.dumps({"event": event, "message": message, "exit_code": exit_code}), file=sys.stderr)
     else:
-        print(f"motionscope: error: {message}" if event == "error" else message, file=sys.stderr)
+        print(
+            f"motionscope: error: {message}" if event == "error" else f"motionscope: {message}",
+            file=sys.stderr,
+        )
 
 
 def _main(argv: list[str] | None) -> int:

@@ -17,6 +17,7 @@ from ..outputs.sinks import RunInfo, SceneLegendSink, SceneMapSink, SceneRecordS
 from ..outputs.writers import ensure_dir
 from ..pipeline import clear_owned
 from ..sources import ImageFilesSource, open_source
+from .common import add_partial_images_option
 
 
 def register(sub) -> None:
@@ -37,11 +38,7 @@ def register(sub) -> None:
         help="with --models: the model's map without the colour rules' texture check (for comparison)",
     )
     p.add_argument("--width", type=int, default=160, help="working width of the colour rules (default 160)")
-    p.add_argument(
-        "--partial-images",
-        action="store_true",
-        help="use the part of a cut-short JPEG that still decodes (rest grey) instead of skipping it",
-    )
+    add_partial_images_option(p)
     p.set_defaults(func=run)
 
 
@@ -63,11 +60,11 @@ def run(args) -> int:
         raise OptionError("--width must be at least 16")
     if args.model_alone and not args.models:
         raise OptionError("--model-alone measures the scene model alone: it needs --models DIR")
-    images = image_source(Path(args.input), args.partial_images)
     parser = load_scene_parser(args.models, args.model_alone) if args.models else None
     out = Path(args.out)
     # Scene recognition alone: the engine in scene-only mode, with the scene sinks attached.
     engine = Engine(scene_analyser=StillSceneRecogniser(SceneRules(work_width=args.width), parser))
+    images = image_source(Path(args.input), args.partial_images)  # opened last: nothing to close before
     sinks = [SceneMapSink(out / "scene")]
     if args.legend:
         sinks.append(SceneLegendSink(out / "legend"))

@@ -163,7 +163,7 @@ def read_box_file(path: Path, corners: bool = False) -> list[np.ndarray | None]:
 
 def _video_header(path: Path) -> tuple[tuple[int, int] | None, int | None]:
     """``(width, height)`` and frame count a video's header gives, or Nones when it cannot be read."""
-    cap = cv2.VideoCapture(str(path))
+    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)  # as the video source reads it
     try:
         if not cap.isOpened():
             return None, None

@@ -10,7 +10,6 @@ folder of any name are both scored against the right sequence.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path, PurePath
@@ -18,6 +17,7 @@ from pathlib import Path, PurePath
 import numpy as np
 
 from ..errors import InputError
+from ..jsonio import read_run_summary
 from ..results import FrameResult, read_jsonl, results_by_frame
 
 JSONL_NAME = "detections.jsonl"
@@ -104,11 +104,7 @@ def _as_pred(folder: Path, name: str) -> PredSequence | None:
 
 def _recorded_run(folder: Path) -> dict[str, str | None]:
     """The ``input`` and ``status`` of ``folder/summary.json`` (``None`` where it has none)."""
-    try:
-        summary = json.loads((folder / SUMMARY_NAME).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        summary = None
-    summary = summary if isinstance(summary, dict) else {}
+    summary = read_run_summary(folder) or {}
     spec, status = summary.get("input"), summary.get("status")
     return {
         "input": spec if isinstance(spec, str) and spec.strip() else None,

@@ -540,6 +540,25 @@ def incomplete_warning(report: EvalReport) -> str:
     )
 
 
+def report_warnings(report: EvalReport) -> list[str]:
+    """Every warning of a report, in the order the text report prints them (``--json`` prints them
+    on stderr)."""
+    out = [BOX_PRECISION_WARNING] if report.box_ground_truth else []
+    if report.missing:
+        verb = (
+            "scored as empty (--strict)"
+            if report.settings.get("strict")
+            else "not scored (use --strict to count them)"
+        )
+        out.append(
+            f"{len(report.missing)} ground-truth sequences have no predictions, {verb}: "
+            + ", ".join(report.missing)
+        )
+    if report.incomplete:
+        out.append(incomplete_warning(report))
+    return out + list(report.warnings)
+
+
 def format_report(report: EvalReport) -> str:
     """The human-readable table printed by ``motionscope eval``."""
     st = report.settings
@@ -622,16 +641,7 @@ def format_report(report: EvalReport) -> str:
             f"sequences {_fmt(report.mean_sequence_recall, 0).strip()}, {len(zero)} of {with_gt} sequences "
             f"at 0{': ' + ', '.join(zero) if zero else ''}"
         )
-        lines.append("warning: " + BOX_PRECISION_WARNING)
-    if report.missing:
-        verb = "scored as empty (--strict)" if st.get("strict") else "not scored (use --strict to count them)"
-        lines.append(
-            f"warning: {len(report.missing)} ground-truth sequences have no predictions, {verb}: "
-            + ", ".join(report.missing)
-        )
-    if report.incomplete:
-        lines.append("warning: " + incomplete_warning(report))
-    lines.extend("warning: " + w for w in report.warnings)
+    lines.extend("warning: " + w for w in report_warnings(report))
     if report.ignored:
         lines.append(
             f"note: {len(report.ignored)} predicted sequences have no ground truth, ignored: "

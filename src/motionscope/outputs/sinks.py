@@ -39,7 +39,7 @@ class RunInfo:
     input : str
         The input as the user named it (for the summary).
     source : FrameSource
-        The opened source (``fps``, ``expected_count()``, and at the end ``skipped_frames``,
+        The opened source (``fps``, ``step``, ``expected_count()``, and at the end ``skipped_frames``,
         ``warnings``).
     settings : dict
         JSON-able settings of the run (for the summary).
@@ -225,9 +225,8 @@ class VideoSink:
 
     def open(self, run: RunInfo) -> None:
         fps = run.source.fps
-        step = getattr(run.source, "step", 1) or 1
         # Every step-th frame is written: at the source's rate the video would play step times too fast.
-        self._video = VideoWriter(self.path, None if fps is None else fps / step)
+        self._video = VideoWriter(self.path, None if fps is None else fps / run.source.step)
 
     def write(self, result: FrameResult, frame: SourceFrame) -> None:
         self._video.write(frame.image, result)  # type: ignore[union-attr]

@@ -57,8 +57,12 @@ class H264Mp4Encoder:
         self.padded = (w + w % 2, h + h % 2)
         try:
             self._container = av.open(str(path), mode="w", format="mp4", options={"movflags": "+faststart"})
+        except (OSError, av.FFmpegError) as exc:
+            raise OutputError(f"cannot open a video writer for {path}: {_reason(exc)}") from None
+        try:
             self._stream = self._container.add_stream(encoder, rate=Fraction(fps).limit_denominator(1001))
         except (OSError, av.FFmpegError) as exc:
+            self._container.close()
             raise OutputError(f"cannot open a video writer for {path}: {_reason(exc)}") from None
         self._stream.width, self._stream.height = self.padded
         self._stream.pix_fmt = "yuv420p"

@@ -71,6 +71,8 @@ def write_text_file(path: Path, text: str, reads: tuple[Path, ...] = ()) -> Path
             sys.stdout.flush()
             while data:
                 data = data[os.write(fd, data) :]
+        except BrokenPipeError:
+            raise  # the reader went away (| head): quiet, as for --out -
         except OSError as exc:
             raise _write_error(path, exc) from None
         return path

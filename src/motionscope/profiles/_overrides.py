@@ -62,6 +62,8 @@ def apply_overrides(settings: T, overrides: dict[str, str]) -> T:
         current = getattr(settings, key)
         value = _convert(raw, current, key) if isinstance(raw, str) else raw
         number = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (current, value))
+        if number and not math.isfinite(value):  # a float given as a float (the API), not as text
+            raise OptionError(f"--set {key}: must be a finite number, got {raw!r}")
         if number and current >= 0 and value < 0 and key not in SIGNED_SETTINGS:
             raise OptionError(f"--set {key}: must be >= 0, got {raw}")
         changes[key] = value

@@ -93,7 +93,7 @@ def render_recognition_panels(
     scene_map: np.ndarray,
     parts: dict[str, float],
     detections: list[Detection],
-    panel_width: int = 320,
+    panel_size: int = 320,
 ) -> np.ndarray:
     """One image: colour-mask panels, the scene parts with names, and the labelled detections.
 
@@ -109,7 +109,7 @@ def render_recognition_panels(
         Part name -> area share, listed under the scene panel.
     detections : list of Detection
         Labelled detections.
-    panel_width : int
+    panel_size : int
         Longer side of each small panel (a portrait frame's panels are this tall and narrower).
 
     Returns
@@ -119,7 +119,7 @@ def render_recognition_panels(
         and the labels.
     """
     h, w = frame_bgr.shape[:2]
-    panel_scale = panel_width / max(h, w)
+    panel_scale = panel_size / max(h, w)
     pw, ph = max(1, round(w * panel_scale)), max(1, round(h * panel_scale))
 
     def fit(img: np.ndarray, interp=cv2.INTER_AREA) -> np.ndarray:

@@ -921,7 +921,8 @@ def sky_holes_to_tree(part_map: np.ndarray, max_area: float = 0.02) -> np.ndarra
 def check_models_folder(models_dir: str | Path | None) -> None:
     """Raise :class:`~motionscope.errors.InputError` when a models folder is given but is not one."""
     if models_dir is not None and not Path(models_dir).is_dir():
-        raise InputError(f"models folder not found: {models_dir}")
+        what = "is a file, not a folder" if Path(models_dir).exists() else "not found"
+        raise InputError(f"models folder {what}: {models_dir}")
 
 
 def object_model_folder(models_dir: str | Path | None) -> Path | None:

@@ -151,13 +151,21 @@ class FrameSource:
     def expected_count(self) -> int | None:
         """Number of frames this source will yield after slicing, if known."""
         total = self.total_frames()
-        if total is None:
-            return None
-        stop = total if self.end is None else min(total, self.end)
-        return max(0, (stop - self.start + self.step - 1) // self.step)
+        return None if total is None else self.count_in_range(total)
 
     def total_frames(self) -> int | None:
         return None
+
+    def count_frames(self, limit: int) -> int | None:
+        """Frames the source has, counted up to ``limit`` (``limit`` when it has more), or None where
+        that cannot be told before reading it; exact where :meth:`total_frames` is an estimate."""
+        total = self.total_frames()
+        return None if total is None else min(total, limit)
+
+    def count_in_range(self, total: int) -> int:
+        """Frames this source yields after slicing, from ``total`` frames."""
+        stop = total if self.end is None else min(total, self.end)
+        return max(0, (stop - self.start + self.step - 1) // self.step)
 
     def _frames(self) -> Iterator[SourceFrame]:
         raise NotImplementedError

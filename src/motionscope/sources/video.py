@@ -48,6 +48,20 @@ class VideoFileSource(FrameSource):
     def total_frames(self) -> int | None:
         return self._count
 
+    def count_frames(self, limit: int) -> int | None:
+        """Frames the file has, up to ``limit``, by grabbing them (the header's count is FFmpeg's
+        estimate for some containers); a second capture, so the run's own is untouched."""
+        probe = cv2.VideoCapture(str(self.path), cv2.CAP_FFMPEG)
+        try:
+            if not probe.isOpened():
+                return None
+            count = 0
+            while count < limit and probe.grab():
+                count += 1
+            return count
+        finally:
+            probe.release()
+
     def _frames(self) -> Iterator[SourceFrame]:
         cap = self._cap
         index = 0

@@ -216,7 +216,7 @@ class ThesisDetector:
             result = auto_contrast(frame.gray)
             gray, equalised = result.image, bool(result.equalised)
         t1 = time.perf_counter()
-        detect_on = edge_filter(gray, s.edge_filter) if s.edge_filter.strip().lower() != "none" else gray
+        detect_on = edge_filter(gray, s.edge_filter) if s.edge_filter != "none" else gray
         t2 = time.perf_counter()
         keypoints = keypoint_stage.detect_keypoints(
             detect_on,

@@ -54,7 +54,7 @@ def _arrows(img, p1, p2, scale, colour, thickness) -> None:
         cv2.arrowedLine(img, tuple(a), tuple(b), colour, thickness, cv2.LINE_AA, tipLength=0.3)
 
 
-def render_thesis_panels(frame_bgr: np.ndarray, figures: dict, panel_width: int = 640) -> np.ndarray:
+def render_thesis_panels(frame_bgr: np.ndarray, figures: dict, panel_size: int = 640) -> np.ndarray:
     """Draw the four thesis panels as one 2x2 image.
 
     Parameters
@@ -65,7 +65,7 @@ def render_thesis_panels(frame_bgr: np.ndarray, figures: dict, panel_width: int 
         From :func:`motionscope.detectors.thesis.thesis_figure_data`: ``frame_size`` [W, H],
         ``flow_points1/2``, ``kept_points1/2``, ``cluster_labels``, ``boxes``, ``counts``, ``skipped``,
         ``camera_shift``, ``camera_angle``, ``camera_direction``.
-    panel_width : int
+    panel_size : int
         Longer side of each panel, px (the other keeps the aspect ratio: a tall, narrow frame gets a
         tall panel of this height, not one this wide and many times taller).
 
@@ -78,7 +78,7 @@ def render_thesis_panels(frame_bgr: np.ndarray, figures: dict, panel_width: int 
     if frame.ndim == 2:
         frame = cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
     src_w, src_h = figures.get("frame_size", [frame.shape[1], frame.shape[0]])
-    fit = int(panel_width) / max(frame.shape[:2])
+    fit = int(panel_size) / max(frame.shape[:2])
     out_w = max(1, int(round(frame.shape[1] * fit)))
     out_h = max(1, int(round(frame.shape[0] * fit)))
     base = cv2.resize(frame, (out_w, out_h), interpolation=cv2.INTER_AREA)
@@ -129,7 +129,7 @@ def render_thesis_panels(frame_bgr: np.ndarray, figures: dict, panel_width: int 
 
 
 def write_thesis_panels(
-    path: str | Path, frame_bgr: np.ndarray, figures: dict, panel_width: int = 640
+    path: str | Path, frame_bgr: np.ndarray, figures: dict, panel_size: int = 640
 ) -> Path:
     """Render :func:`render_thesis_panels` and write it as an image file (PNG by extension).
 
@@ -139,7 +139,7 @@ def write_thesis_panels(
         When the file cannot be written.
     """
     path = Path(path)
-    image = render_thesis_panels(frame_bgr, figures, panel_width)
+    image = render_thesis_panels(frame_bgr, figures, panel_size)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         ok = cv2.imwrite(str(path), image)
