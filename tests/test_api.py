@@ -91,6 +91,9 @@ def test_detect_options_reach_the_pipeline(difference_profile, image_folder):
         ({"resize": (100.5, 80)}, "--resize must be"),
         ({"resize": (10**6, 10**6)}, "at most 16384 px"),
         ({"overrides": [1, 2]}, "overrides must be a dict"),
+        ({"exposure_floor": "bright"}, "--exposure-floor must be a gray level"),
+        ({"models_dir": 5}, "--models must be a folder's path"),
+        ({"models_dir": ".", "recognise": False}, "cannot go with --no-recognition"),
     ],
 )
 def test_bad_options_raise_option_error_at_call_time(difference_profile, image_folder, options, message):
@@ -179,6 +182,20 @@ def test_read_results_matches_detect(difference_profile, image_folder, tmp_path)
         ms.read_results(tmp_path / "empty")
 
 
+def test_a_non_finite_float_setting_is_refused_as_its_text_is(static_square_frames):
+    for value in (float("nan"), float("inf"), np.float64("nan")):  # floats, as the API gives them
+        with pytest.raises(OptionError, match="--set merge_frac: must be a finite number"):
+            ms.detect(static_square_frames, overrides={"merge_frac": value}, recognise=False)
+
+
+@pytest.mark.parametrize("shape", [(4, 854, 3), (2, 854, 3), (1, 3000, 3)])
+def test_frames_a_few_rows_high_are_processed_not_an_internal_error(shape):
+    # the scene's colour rules shrank them to no rows at all (an OpenCV assertion)
+    frames = [np.random.default_rng(k).integers(0, 256, shape, dtype=np.uint8) for k in range(4)]
+    results = list(ms.detect(frames))
+    assert [(r.width, r.height) for r in results] == [(shape[1], shape[0])] * 4
+
+
 @pytest.mark.parametrize("profile", ["default", "thesis"])
 def test_real_profiles_through_the_api(profile):
     """Smoke test of the real detectors through ms.detect on a small synthetic panning clip."""
@@ -209,3 +226,15 @@ def test_the_readme_snippet_prints_plain_numbers(tmp_path, monkeypatch, capsys):
     printed = capsys.readouterr().out
     assert printed.count("\n") >= 3  # the moving objects were found and printed
     assert "np." not in printed and "float64" not in printed, printed[:300]
+
+
+def test_float_frames_keep_their_sequences_range():
+    # a [0, 255] float sequence with a frame dark enough to pass for [0, 1] (all under 1) keeps it
+    # dark, instead of multiplying it by 255
+    from motionscope.api import ArraySource
+
+    frames = [np.full((16, 16, 3), v, np.float32) for v in (200.0, 150.0, 0.8, 120.0)]
+    images = [f.image for f in ArraySource(frames)]
+    assert [int(i.max()) for i in images] == [200, 150, 0, 120]
+    unit = [np.full((16, 16, 3), v, np.float32) for v in (0.8, 0.5, 0.0)]  # [0, 1] all through
+    assert [int(f.image.max()) for f in ArraySource(unit)] == [204, 127, 0]

@@ -7,6 +7,7 @@ noise, texture and overlay limits the profile was tuned with stop holding.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -53,3 +54,47 @@ def test_the_thesis_profile_keeps_its_own_contrast_step_alone():
     assert EngineSettings(profile="thesis", exposure_floor=120).exposure_floor == 120
     with pytest.raises(OptionError, match="exposure-floor"):
         list(ms.detect([np.zeros((32, 32, 3), np.uint8)] * 2, exposure_floor=-5))
+
+
+def test_the_lift_drops_at_once_where_it_would_clip_a_brightening_frame():
+    from motionscope.contrast import ExposureLift
+    from motionscope.synthetic import make_sequence
+
+    lift = ExposureLift()
+    frames = make_sequence(12, size=(160, 120), motion="pan", seed=3).frames
+    for k in range(6):  # a dark opening: the gain climbs to its most
+        lift.update((frames[k] // 8).max(axis=2))
+    assert lift.gain > 3.0
+    bright = frames[6].max(axis=2)
+    gain = lift.update(bright)  # the fade-in is over: smoothed, the gain would stay near 4
+    assert gain * np.percentile(bright, 99) <= 255.5 and gain < 1.5
+    # a fade-in from black is found two frames after it lights up, not eight
+    seq = make_sequence(16, size=(160, 120), motion="pan", seed=3)
+    gains = np.r_[np.zeros(2), np.linspace(0.1, 1, 4), np.ones(10)]
+    faded = [(f * g).astype(np.uint8) for f, g in zip(seq.frames, gains, strict=True)]
+    found = [len(r.detections) for r in ms.detect(faded, recognise=False)]
+    assert all(found[6:]), found
+
+
+def test_black_frames_have_no_reliable_camera_fit_and_a_run_of_unreliable_fits_is_a_warning(tmp_path, capsys):
+    from motionscope.cli.main import main
+    from motionscope.synthetic import make_sequence
+
+    seq = make_sequence(16, size=(160, 120), motion="pan", seed=3)
+    # black, each a level off the one before, so that none is a repeat of it (repeats are no fits)
+    black = [np.full_like(f, k % 2) for k, f in enumerate(seq.frames)]
+    faded = [f if 4 <= k < 8 else b for k, (f, b) in enumerate(zip(seq.frames, black, strict=True))]
+    results = list(ms.detect(faded, recognise=False))
+    # the black frames' "fit" would be the prediction passed off as a measurement
+    assert [r.camera.reliable for r in results[4:8]] == [True] * 4
+    assert [r.camera.reliable for r in results[8:]] == [False] * 8
+    clip = tmp_path / "mostly_black"  # PNGs: a video's coding would make the black frames repeats
+    clip.mkdir()
+    for k, frame in enumerate(faded):
+        cv2.imwrite(str(clip / f"{k:03d}.png"), frame)
+    out = tmp_path / "run"
+    assert main(["detect", str(clip), "--out", str(out), "--quiet", "--no-recognition"]) == 0
+    err = capsys.readouterr().err
+    assert "the camera fit was unreliable on" in err
+    summary = (out / "summary.json").read_text()
+    assert "the camera fit was unreliable on" in summary

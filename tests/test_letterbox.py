@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import motionscope as ms
-from motionscope.letterbox import ActivePicture, find_bars
+from motionscope.letterbox import SETTLE_FRAMES, ActivePicture, find_bars
 from motionscope.motion.tracking import box_iou
 from motionscope.synthetic import make_sequence
 from tests.conftest import davis_frames
@@ -50,14 +50,45 @@ def test_the_ringing_of_a_coded_edge_counts_as_bar():
 def test_the_whole_frame_is_taken_again_when_content_shows_where_the_bars_were():
     picture = ActivePicture()
     first = _bars(_picture(), 30, 30, 0, 0)
-    assert picture.update(first) == (0, 32, 160, 148) and not picture.widened
-    assert picture.update(first) == (0, 32, 160, 148) and not picture.widened
+    assert picture.update(first) == (0, 32, 160, 148) and not picture.changed
+    assert picture.update(first) == (0, 32, 160, 148) and not picture.changed
     tilted = first.copy()
     tilted[:10] = 180  # a night sky that was black all over, now with the horizon in it
-    assert picture.update(tilted) == (0, 0, 160, 180) and picture.widened
-    assert picture.update(tilted) == (0, 0, 160, 180) and not picture.widened and not picture.cropped
+    assert picture.update(tilted) == (0, 0, 160, 180) and picture.changed
+    assert picture.update(tilted) == (0, 0, 160, 180) and not picture.changed and not picture.cropped
     off = ActivePicture(enabled=False)
     assert off.update(first) == (0, 0, 160, 180) and not off.cropped
+
+
+def test_bars_are_told_on_the_first_frame_with_content_when_a_film_opens_black_or_dim():
+    framed = _bars(_picture(), 30, 30, 0, 0)
+    dim = framed // 8
+    dim[30:45] = 0  # a dark sky: in the dim opening its rows pass for bar
+    picture = ActivePicture()
+    assert picture.update(np.zeros_like(framed)) == (0, 0, 160, 180)  # black: no bars to tell yet
+    assert picture.update(dim)[1] > 32 and picture.changed  # looked at again on the next frame
+    assert picture.update(framed) == (0, 32, 160, 148) and picture.changed  # lit: the engine restarts
+    assert picture.update(framed) == (0, 32, 160, 148) and not picture.changed  # and keeps them
+    # a video dark all through keeps what it found after SETTLE_FRAMES frames
+    night = ActivePicture()
+    for _ in range(SETTLE_FRAMES):
+        night.update(dim)
+    kept = night.rect
+    assert night.update(framed) == kept and not night.changed
+
+
+def test_a_letterboxed_clip_fading_in_from_black_is_cropped_once_it_lights_up():
+    seq = make_sequence(16, size=(160, 120), motion="pan", seed=3)
+    frames = [_bars(f, 30, 30, 0, 0) for f in seq.frames]
+    gains = np.r_[np.zeros(2), np.linspace(0.1, 1, 4), np.ones(10)]
+    faded = [(f * g).astype(np.uint8) for f, g in zip(frames, gains, strict=True)]
+    as_is, fading = _detect(frames), _detect(faded)
+    # once lit, the picture is the letterbox's, as without the fade: the object boxed inside it
+    for a, b in zip(as_is[6:], fading[6:], strict=True):
+        assert b.camera.diagnostics["working_size"] == a.camera.diagnostics["working_size"] == [160, 116]
+        assert len(b.detections) == len(a.detections) == 1
+        assert box_iou(b.detections[0].box, a.detections[0].box) >= 0.7
+        assert 30 <= b.detections[0].box[1] and b.detections[0].box[3] <= 150
 
 
 def _detect(frames, **options):

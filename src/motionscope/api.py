@@ -21,7 +21,7 @@ from .engine import Engine, EngineSettings
 from .errors import InputError, OptionError
 from .results import FrameResult, read_jsonl
 from .sources import FrameSource, SourceFrame, open_source, to_bgr8
-from .sources.base import range_error
+from .sources.base import float_range_scale, range_error
 
 #: Keyword options of :func:`detect` that set :class:`~motionscope.engine.EngineSettings` fields.
 SETTING_OPTIONS: tuple[str, ...] = tuple(
@@ -58,10 +58,17 @@ class ArraySource(FrameSource):
         return len(self._images) if hasattr(self._images, "__len__") else None  # type: ignore[arg-type]
 
     def _frames(self) -> Iterator[SourceFrame]:
+        # Float frames' range is the sequence's: once one has shown values over 1, it is [0, 255] for
+        # all later ones (a dark frame of such a sequence is not in [0, 1], to be multiplied by 255).
+        above_one = False
         for index, image in enumerate(self._images):
             if not isinstance(image, np.ndarray):
                 raise InputError(f"frame {index} is a {type(image).__name__}, not a NumPy image array")
-            yield SourceFrame(index=index, name=f"{index:05d}", image=to_bgr8(image))
+            scale = None
+            if np.issubdtype(image.dtype, np.floating):
+                above_one = above_one or float_range_scale(image) == 1.0
+                scale = 1.0 if above_one else 255.0
+            yield SourceFrame(index=index, name=f"{index:05d}", image=to_bgr8(image, scale))
 
 
 def settings_from_options(profile: str = "default", **options: Any) -> EngineSettings:

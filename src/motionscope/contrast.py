@@ -216,7 +216,8 @@ class ExposureLift:
     ``max_gain``. Frames exposed as usual (level at ``floor`` or above) are returned as they are.
     The gain is smoothed over the frames (geometric mean with weight ``smoothing`` on the new
     frame), so that it does not flicker between frames: the motion steps compare gray levels across
-    frames.
+    frames; but it never lifts a frame's 99th percentile past 255 (it drops at once where the frame
+    brightens that much, as at the end of a fade-in).
 
     Parameters
     ----------
@@ -262,6 +263,10 @@ class ExposureLift:
             wanted = float(
                 np.exp((1.0 - self.smoothing) * np.log(self.gain) + self.smoothing * np.log(wanted))
             )
+            # Down at once where the smoothed gain would clip the frame (more than its brightest 1 %
+            # at 255): a fade-in from black or the lights coming on; clipped frames lose the detail
+            # the flow follows (a fade-in lifted 4x lost the object for 8 frames, 2 without the lift).
+            wanted = min(wanted, max(1.0, 255.0 / max(level, 1)))
         self.gain, self._seen = wanted, True
         return self.gain
 

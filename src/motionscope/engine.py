@@ -39,6 +39,7 @@ from .letterbox import ActivePicture
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
 from .results import CameraMotion, Detection, FrameResult, Scene
+from .shots import is_cut, shot_signature
 from .sources import FrameSource, SourceFrame
 from .sources.base import is_whole_number, range_error
 
@@ -335,6 +336,8 @@ class Engine:
         self.settings = settings or EngineSettings()
         self.settings.validate()
         self.scene_analyser = scene_analyser
+        self.cuts: list[int] = []  # frames where the last run met a cut (motionscope.shots)
+        self.camera_fits = [0, 0]  # the last run's frames with a camera fit, and its unreliable ones
         if scene_analyser is not None:
             self.detector = None
             self.recogniser = None
@@ -401,7 +404,23 @@ class Engine:
         if self.recogniser is not None:
             self.recogniser.reset()
         history: deque[FrameInput] = deque(maxlen=self.settings.pair_gap)
+        self.cuts = []
+        self.camera_fits = [0, 0]  # frames with a camera fit, and how many of those were unreliable
+        last_signature: np.ndarray | None = None
+        # Track ids after a restart start past every earlier one's, so an id names one object.
+        id_offset = max_id = 0
         last_distinct: _DistinctResult | None = None
+
+        def start_afresh() -> None:
+            """Detector and recogniser as at a video's first frame (a cut, a changed picture)."""
+            nonlocal last_distinct, id_offset
+            self.detector.reset()
+            if self.recogniser is not None:
+                self.recogniser.reset()
+            history.clear()
+            last_distinct = None
+            id_offset = max_id
+
         first_size: tuple[int, int] | None = None
         proc_size: tuple[int, int] = (0, 0)
         t_decode = time.perf_counter()
@@ -417,11 +436,8 @@ class Engine:
             t0 = time.perf_counter()
             # The profile sees the active picture only (black bars cut off); results are mapped back.
             px1, py1, px2, py2 = self.picture.update(frame.image)
-            if self.picture.widened:  # content where the bars were: start afresh on the whole frame
-                self.detector.reset()
-                if self.recogniser is not None:
-                    self.recogniser.reset()
-                history.clear()
+            if self.picture.changed:  # bars found only now, or content where they were: start afresh
+                start_afresh()
                 first_size = None
             picture = frame.image
             if self.picture.cropped:
@@ -439,6 +455,11 @@ class Engine:
                 # 854->640); bilinear does not alias to speak of down to half size.
                 interp = cv2.INTER_AREA if proc_size[0] <= w / 2 else cv2.INTER_LINEAR
                 bgr = cv2.resize(picture, proc_size, interpolation=interp)
+            signature = shot_signature(bgr)
+            jumped = (
+                signature is not None and last_signature is not None and is_cut(last_signature, signature)
+            )
+            last_signature = signature if signature is not None else last_signature
             gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
             image = picture  # what the recogniser sees: the decoded picture, lifted where too dark
             self.exposure.update(gray)
@@ -451,11 +472,25 @@ class Engine:
             reference = history[0] if len(history) == history.maxlen else None
             t1 = time.perf_counter()
             output = self.detector.process(current, reference)
+            if (
+                jumped
+                and reference is not None
+                and not (output.camera is not None and output.camera.reliable)
+            ):
+                # A cut (motionscope.shots): another scene, which nothing before it is a reference
+                # or a track of; this frame is its first, as a video's first frame is.
+                start_afresh()
+                reference = None
+                self.cuts.append(frame.index)
+                output = self.detector.process(current, None)
             detect_ms = (time.perf_counter() - t1) * 1000
             history.append(current)
             sx, sy = w / proc_size[0], h / proc_size[1]
             detections = [d.scaled(sx, sy) for d in output.detections]
             camera = _camera_to_source(output.camera, sx, sy)
+            if camera is not None and camera.model != "none" and output.repeats is None:
+                self.camera_fits[0] += 1
+                self.camera_fits[1] += not camera.reliable
             scene_record = output.scene
             scene_map = None
             figures = dict(output.figures)
@@ -524,6 +559,12 @@ class Engine:
                     if "recognition" in timings:
                         timings["recognition"] += cue_mask_ms
                     timings["total"] += cue_mask_ms
+            if repeated is None and id_offset:
+                detections = [
+                    d if d.track_id is None else replace(d, track_id=d.track_id + id_offset)
+                    for d in detections
+                ]
+            max_id = max([max_id] + [d.track_id for d in detections if d.track_id is not None])
             if mask is not None:
                 for d in detections:  # each detection's view of the frame mask inside its box
                     x1, y1, x2, y2 = d.pixel_box(w, h)
@@ -605,11 +646,22 @@ class Engine:
                     sink.write(step.result, step.frame)
                 end.frames += 1
             self._refuse_too_few(end.frames, info.input)
+            fitted, unreliable = self.camera_fits
+            if fitted >= 5 and unreliable > fitted / 2:
+                # Nothing else would say why a run found little or nothing (a clip at 5 fps).
+                message = (
+                    f"the camera fit was unreliable on {unreliable} of {fitted} frames: the motion between "
+                    "frames may be too large for it (a low frame rate, --step, a fast pan) or the picture "
+                    "too flat; the detections there are not to be trusted either"
+                )
+                warn(message)
+                info.warnings.append(message)
         except KeyboardInterrupt as exc:
             end.status, end.error = "interrupted", exc
         except Exception as exc:  # noqa: BLE001 - recorded as the run's ending, then re-raised
             end.status, end.error = "error", exc
         finally:
+            end.cuts = list(self.cuts)
             source.close()
             for sink in opened:
                 try:

@@ -91,11 +91,15 @@ def find_bars(
 
 
 class ActivePicture:
-    """The active picture of a video: bars found on its first frame, checked on every later one.
+    """The active picture of a video: bars found on its first frame with content, checked on every
+    later one.
 
-    Where a frame shows content in what were bars (the camera tilted away from a night sky that was
-    black all over), the whole frame is the picture from then on and :attr:`widened` is set: the
-    engine starts the detector afresh on the whole frame.
+    The bars are looked for again on each frame until one has content to tell them by (some of its
+    picture at least twice :func:`find_bars`'s dark level, or :data:`SETTLE_FRAMES` frames): a film
+    that opens black or fades in shows its bars only when the picture lights up, and a dim opening
+    takes its dark picture rows for bar. Where a frame shows content in what were bars (the camera
+    tilted away from a night sky that was black all over), the whole frame is the picture from then
+    on. Either change sets :attr:`changed`: the engine starts the detector afresh on the new picture.
 
     Parameters
     ----------
@@ -116,14 +120,18 @@ class ActivePicture:
         self.dark = dark
         self.edge = edge
         self.rect: tuple[int, int, int, int] | None = None
-        self.widened = False
+        self.changed = False
+        self._settled = False
+        self._looks = 0
         self._size = (0, 0)
         self._bars = (0, 0, 0, 0)
 
     def reset(self) -> None:
         """Forget the bars (a new video)."""
         self.rect = None
-        self.widened = False
+        self.changed = False
+        self._settled = False
+        self._looks = 0
 
     @property
     def cropped(self) -> bool:
@@ -134,10 +142,11 @@ class ActivePicture:
         """The picture's ``(x1, y1, x2, y2)`` in ``image`` (``(H, W)`` or ``(H, W, C)`` uint8), x2/y2
         exclusive: inside the bars by ``edge`` px more (the coding's ringing next to their edges)."""
         h, w = image.shape[:2]
-        self.widened = False
-        if self.rect is None:
+        self.changed = False
+        if self.rect is None or not self._settled:
             self._size = (w, h)
             self._bars = (0, 0, 0, 0)
+            self._settled = not self.enabled
             if self.enabled:
                 gray = (
                     image
@@ -145,8 +154,12 @@ class ActivePicture:
                     else cv2.max(cv2.max(image[..., 0], image[..., 1]), image[..., 2])
                 )
                 self._bars = find_bars(gray, ringing=self.ringing)
+                self._looks += 1
+                self._settled = self._looks >= SETTLE_FRAMES or _has_content(gray, self._bars)
             cut = [b + self.edge if b else 0 for b in self._bars]
-            self.rect = (cut[0], cut[1], w - cut[2], h - cut[3])
+            rect = (cut[0], cut[1], w - cut[2], h - cut[3])
+            self.changed = self.rect is not None and rect != self.rect
+            self.rect = rect
             return self.rect
         if self.cropped:
             # The outer part of each bar (its inner lines carry the ringing of the picture's edge),
@@ -160,5 +173,21 @@ class ActivePicture:
             ]
             if any(b.size and int(b.max()) > self.dark for b in bars):
                 self.rect = (0, 0, w, h)
-                self.widened = True
+                self.changed = True
         return self.rect
+
+
+#: Frames :class:`ActivePicture` looks for the bars on at most before it keeps what it found (a
+#: video dark all through, at night, has no frame with content to tell them by).
+SETTLE_FRAMES = 25
+
+
+def _has_content(
+    gray: np.ndarray, bars: tuple[int, int, int, int], dark: int = 24, share: float = 0.05
+) -> bool:
+    """Whether the picture between ``bars`` has content enough to tell the bars by: ``share`` of it
+    (every 4th line and pixel) at least twice ``dark``, :func:`find_bars`'s level."""
+    left, top, right, bottom = bars
+    h, w = gray.shape[:2]
+    picture = gray[top : h - bottom : 4, left : w - right : 4]
+    return picture.size > 0 and np.count_nonzero(picture >= 2 * dark) >= share * picture.size

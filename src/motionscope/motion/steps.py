@@ -66,6 +66,10 @@ from .shadows import TrackShadowCuts
 # -- per-sequence state ------------------------------------------------------------------------------
 
 
+#: Gray-level spread (standard deviation, working size) under which a frame is flat: no camera fit.
+FLAT_FRAME_STD = 2.0
+
+
 class FrameStore:
     """Reduced (contrast-corrected) gray frames of the last few frame indices, so each is shrunk once.
 
@@ -481,6 +485,10 @@ class MotionEstimator:
             # time (0.4: 93 %); easy fits stop long before.
             max_iterations=100 if suffix else 500,
         )
+        if fit.reliable and float(cur_small.std()) < FLAT_FRAME_STD:
+            # A black or flat frame (a fade's bottom) has no motion to measure: DIS gives zero flow,
+            # and the fit would pass the prediction off as a measured camera motion.
+            fit.reliable = False
         planes = [fit.transform]
         if s.second_plane:
             second = fit_second_plane(fit, cur_small.shape, threshold=s.camera_threshold)

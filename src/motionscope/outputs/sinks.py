@@ -65,11 +65,14 @@ class RunEnd:
         The error that ended the run (``KeyboardInterrupt`` when interrupted).
     frames : int
         Frames handed to the sinks.
+    cuts : list of int
+        Frames where a new shot began (:mod:`motionscope.shots`): the run started afresh there.
     """
 
     status: str = "done"
     error: BaseException | None = None
     frames: int = 0
+    cuts: list[int] = field(default_factory=list)
 
     @property
     def message(self) -> str | None:
@@ -333,6 +336,7 @@ class SummarySink:
             "settings": run.settings,
             "frames": self._frames,
             "skipped_frames": list(source.skipped_frames),
+            "scene_cuts": list(end.cuts),
             "dropped_frames": getattr(source, "dropped_frames", 0),
             "warnings": list(run.warnings) + list(source.warnings),
             "median_ms_per_frame": None if median is None else round(median, 3),

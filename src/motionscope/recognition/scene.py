@@ -245,7 +245,7 @@ def _resize_to_width(bgr: np.ndarray, width: int) -> np.ndarray:
     h, w = bgr.shape[:2]
     if w <= width:
         return bgr
-    k = w // width
+    k = min(w // width, h)  # a strip fewer rows high than the factor keeps a row
     if k >= 2:
         hk, wk = (h // k) * k, (w // k) * k
         bgr = cv2.resize(bgr[:hk, :wk], (wk // k, hk // k), interpolation=cv2.INTER_AREA)

@@ -82,13 +82,13 @@ class SourceFrame:
     image: np.ndarray
 
 
-def to_bgr8(image: np.ndarray) -> np.ndarray:
+def to_bgr8(image: np.ndarray, float_scale: float | None = None) -> np.ndarray:
     """Convert any decoded image (gray, 16-bit, float, BGRA) to 3-channel uint8 BGR.
 
     16-bit images are scaled by 1/257 (full range to full range); float images (any precision) are
-    assumed in [0, 1] when their maximum is <= 1, otherwise in [0, 255]; boolean ones (masks) become 0
-    and 255. Alpha is dropped (composited over black would darken semi-transparent pixels; motion
-    analysis wants the colour as stored).
+    multiplied by ``float_scale``, or where it is None assumed in [0, 1] when their maximum is <= 1,
+    otherwise in [0, 255]; boolean ones (masks) become 0 and 255. Alpha is dropped (composited over
+    black would darken semi-transparent pixels; motion analysis wants the colour as stored).
     """
     if image is None or image.size == 0:
         raise InputError("empty image")
@@ -99,7 +99,7 @@ def to_bgr8(image: np.ndarray) -> np.ndarray:
         img = (img.astype(np.uint32) // 257).astype(np.uint8)
     elif np.issubdtype(img.dtype, np.floating):
         finite = np.nan_to_num(img.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-        scale = 255.0 if finite.max(initial=0.0) <= 1.0 else 1.0
+        scale = float_scale if float_scale is not None else float_range_scale(finite)
         img = np.clip(finite * scale, 0, 255).astype(np.uint8)
     elif img.dtype != np.uint8:
         img = np.clip(img, 0, 255).astype(np.uint8)
@@ -112,6 +112,12 @@ def to_bgr8(image: np.ndarray) -> np.ndarray:
     if img.ndim == 3 and img.shape[2] == 3:
         return np.ascontiguousarray(img)
     raise InputError(f"unsupported image shape {image.shape}")
+
+
+def float_range_scale(image: np.ndarray) -> float:
+    """255 for a float image whose finite values lie in [0, 1], else 1 (taken to be in [0, 255])."""
+    finite = image[np.isfinite(image)]
+    return 255.0 if float(finite.max(initial=0.0)) <= 1.0 else 1.0
 
 
 class FrameSource:

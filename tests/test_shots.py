@@ -1,0 +1,65 @@
+"""Cuts between shots (motionscope.shots): the run starts afresh at a cut, not at a fade or a pan."""
+
+from __future__ import annotations
+
+import json
+from itertools import pairwise
+
+import cv2
+import numpy as np
+import pytest
+
+import motionscope as ms
+from motionscope.cli.main import main
+from motionscope.shots import is_cut, shot_signature
+from motionscope.synthetic import make_sequence, write_video
+from tests.conftest import require_data
+
+#: A second scene: another texture and object, lit green.
+GREEN = np.array([0.35, 1.0, 0.45])
+
+
+def _two_shots(n: int = 14) -> list[np.ndarray]:
+    first = make_sequence(n, size=(320, 180), motion="pan", seed=1).frames
+    second = make_sequence(n, size=(320, 180), motion="pan", seed=7).frames
+    return list(first) + [np.clip(f * GREEN, 0, 255).astype(np.uint8) for f in second]
+
+
+def test_a_cut_starts_the_run_afresh_and_no_track_crosses_it(tmp_path, capsys):
+    frames = _two_shots()
+    clip = tmp_path / "cut.avi"
+    write_video(str(clip), frames)
+    out = tmp_path / "run"
+    assert main(["detect", str(clip), "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scene_cuts"] == [14]
+    records = [json.loads(line) for line in (out / "detections.jsonl").read_text().splitlines()]
+    before = {d["track_id"] for r in records[:14] for d in r["detections"]}
+    after = {d["track_id"] for r in records[14:] for d in r["detections"]}
+    assert before and after, "each shot's object is found"
+    assert min(after) > max(before)  # an id names one object of one shot
+    # the cut frame is the new shot's first: nothing to compare it with, so nothing found on it
+    assert records[14]["detections"] == [] and not records[14]["camera"]["reliable"]
+
+
+def test_a_fade_a_pan_and_dark_frames_are_no_cut():
+    frames = make_sequence(24, size=(320, 180), motion="pan", seed=1, speed=12.0).frames
+    faded = [
+        (f * k).astype(np.uint8)
+        for f, k in zip(frames, np.r_[np.linspace(1, 0.05, 12), np.linspace(0.05, 1, 12)], strict=True)
+    ]
+    signatures = [shot_signature(f) for f in faded]
+    assert signatures[11] is None  # the darkest frames have no colour to compare
+    lit = [s for s in signatures if s is not None]
+    assert not any(is_cut(a, b) for a, b in pairwise(lit))
+    stream = ms.detect(faded, recognise=False)
+    list(stream)
+    assert stream.engine.cuts == []
+
+
+@pytest.mark.parametrize("seq", ["bmx-bumps", "mallard-fly"])
+def test_the_fastest_real_pans_are_no_cut(seq):
+    # the two DAVIS clips whose consecutive frames differ most in colour (0.29, 0.23 against 0.35)
+    root = require_data("davis2016-train") / "JPEGImages/480p" / seq
+    signatures = [shot_signature(cv2.imread(str(p))) for p in sorted(root.glob("*.jpg"))]
+    assert not any(is_cut(a, b) for a, b in pairwise(signatures))
