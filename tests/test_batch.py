@@ -81,6 +81,18 @@ def test_folder_names_are_stems_made_unique_and_stable():
     assert input_stem("../..") == "input"
 
 
+def test_an_existing_file_with_glob_characters_in_its_name_is_named_as_a_file(tmp_path):
+    # as open_source reads it: a file, so its stem (or its folder's name), not a cleaned-up pattern
+    for parent in ("a", "b"):
+        (tmp_path / parent).mkdir()
+        (tmp_path / parent / "take[1].mp4").write_bytes(b"")
+    a, b = (str(tmp_path / p / "take[1].mp4") for p in ("a", "b"))
+    assert input_stem(a) == "take_1"
+    assert assign_folders([a, b]) == ["a", "b"]
+    # one that does not exist is a pattern, cleaned up whole
+    assert input_stem("clips/take[2].mp4") == "clips_take_2_.mp4"
+
+
 def test_a_quoted_pattern_of_videos_is_one_input_per_video_and_one_of_images_a_sequence(tmp_path, clips):
     frames = tmp_path / "frames"
     frames.mkdir()
