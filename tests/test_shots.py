@@ -11,7 +11,7 @@ import pytest
 
 import motionscope as ms
 from motionscope.cli.main import main
-from motionscope.shots import is_cut, shot_signature
+from motionscope.shots import CUT_DISTANCE, shot_signature, signature_distance
 from motionscope.synthetic import make_sequence, write_video
 from tests.conftest import require_data
 
@@ -51,7 +51,7 @@ def test_a_fade_a_pan_and_dark_frames_are_no_cut():
     signatures = [shot_signature(f) for f in faded]
     assert signatures[11] is None  # the darkest frames have no colour to compare
     lit = [s for s in signatures if s is not None]
-    assert not any(is_cut(a, b) for a, b in pairwise(lit))
+    assert max(signature_distance(a, b) for a, b in pairwise(lit)) < CUT_DISTANCE
     stream = ms.detect(faded, recognise=False)
     list(stream)
     assert stream.engine.cuts == []
@@ -62,4 +62,4 @@ def test_the_fastest_real_pans_are_no_cut(seq):
     # the two DAVIS clips whose consecutive frames differ most in colour (0.29, 0.23 against 0.35)
     root = require_data("davis2016-train") / "JPEGImages/480p" / seq
     signatures = [shot_signature(cv2.imread(str(p))) for p in sorted(root.glob("*.jpg"))]
-    assert not any(is_cut(a, b) for a, b in pairwise(signatures))
+    assert max(signature_distance(a, b) for a, b in pairwise(signatures)) < CUT_DISTANCE

@@ -39,7 +39,7 @@ from .letterbox import ActivePicture
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
 from .results import CameraMotion, Detection, FrameResult, Scene
-from .shots import is_cut, shot_signature
+from .shots import has_content, is_cut
 from .sources import FrameSource, SourceFrame
 from .sources.base import is_whole_number, range_error
 
@@ -406,7 +406,7 @@ class Engine:
         history: deque[FrameInput] = deque(maxlen=self.settings.pair_gap)
         self.cuts = []
         self.camera_fits = [0, 0]  # frames with a camera fit, and how many of those were unreliable
-        last_signature: np.ndarray | None = None
+        last_lit: np.ndarray | None = None  # the last frame with content to tell a cut by
         # Track ids after a restart start past every earlier one's, so an id names one object.
         id_offset = max_id = 0
         last_distinct: _DistinctResult | None = None
@@ -455,12 +455,8 @@ class Engine:
                 # 854->640); bilinear does not alias to speak of down to half size.
                 interp = cv2.INTER_AREA if proc_size[0] <= w / 2 else cv2.INTER_LINEAR
                 bgr = cv2.resize(picture, proc_size, interpolation=interp)
-            signature = shot_signature(bgr)
-            jumped = (
-                signature is not None and last_signature is not None and is_cut(last_signature, signature)
-            )
-            last_signature = signature if signature is not None else last_signature
-            gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
+            as_decoded = bgr  # its colours tell a cut (before the exposure lift)
+            gray = decoded_gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
             image = picture  # what the recogniser sees: the decoded picture, lifted where too dark
             self.exposure.update(gray)
             if self.exposure.applies():
@@ -473,9 +469,10 @@ class Engine:
             t1 = time.perf_counter()
             output = self.detector.process(current, reference)
             if (
-                jumped
-                and reference is not None
+                reference is not None
+                and last_lit is not None
                 and not (output.camera is not None and output.camera.reliable)
+                and is_cut(last_lit, as_decoded)  # looked at only where the camera model fails
             ):
                 # A cut (motionscope.shots): another scene, which nothing before it is a reference
                 # or a track of; this frame is its first, as a video's first frame is.
@@ -483,6 +480,8 @@ class Engine:
                 reference = None
                 self.cuts.append(frame.index)
                 output = self.detector.process(current, None)
+            if has_content(decoded_gray):
+                last_lit = as_decoded
             detect_ms = (time.perf_counter() - t1) * 1000
             history.append(current)
             sx, sy = w / proc_size[0], h / proc_size[1]

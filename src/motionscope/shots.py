@@ -18,7 +18,8 @@ last frame of one clip and the first of another, all 2 070 ordered pairs: at lea
 percentile 0.42, median 0.73, and all but 3 over the threshold, 0.35. The camera fit's verdict
 keeps a fast pan over 0.35 on footage unlike these from being a cut. A flash of one frame is two
 cuts, which costs its shot a frame or two of warm-up; cuts between two shots of one place with the
-same colours are not found.
+same colours are not found. The engine compares the colours only on frames whose camera fit failed
+(0.4 ms there at 854x480; :func:`has_content`, on every frame, 0.02 ms).
 """
 
 from __future__ import annotations
@@ -38,9 +39,17 @@ _DARK_VALUE = 48
 _MIN_CONTENT = 0.2
 
 
+def has_content(gray: np.ndarray) -> bool:
+    """Whether a frame (its uint8 gray image) has content to tell a cut by: at least a fifth of it
+    (every 8th line and pixel) not dark. A cheap test for every frame; :func:`shot_signature` makes
+    its own on the colours, where it is needed."""
+    sample = gray[::8, ::8]
+    return np.count_nonzero(sample >= _DARK_VALUE) >= _MIN_CONTENT * sample.size
+
+
 def shot_signature(bgr: np.ndarray) -> np.ndarray | None:
     """The colour histogram a cut is told by (L1-normalised, float32), of a BGR uint8 frame; None for
-    a frame that is almost all near-black."""
+    a frame that is mostly dark."""
     # Bilinear to twice the thumbnail, then averaged 2x2: OpenCV's area reduction straight to it is
     # slow at large, odd ratios (1.9 ms for 854x480 -> 64x36 here, against 0.09 ms).
     double = cv2.resize(bgr, (2 * _THUMBNAIL[0], 2 * _THUMBNAIL[1]), interpolation=cv2.INTER_LINEAR)
@@ -57,6 +66,12 @@ def shot_signature(bgr: np.ndarray) -> np.ndarray | None:
     return cv2.normalize(hist, None, 1.0, 0.0, cv2.NORM_L1)
 
 
-def is_cut(previous: np.ndarray, current: np.ndarray, level: float = CUT_DISTANCE) -> bool:
-    """Whether two frames' :func:`shot_signature` differ as much as a cut's."""
-    return cv2.compareHist(previous, current, cv2.HISTCMP_BHATTACHARYYA) > level
+def signature_distance(previous: np.ndarray, current: np.ndarray) -> float:
+    """Bhattacharyya distance of two :func:`shot_signature` histograms (0 alike, 1 disjoint)."""
+    return cv2.compareHist(previous, current, cv2.HISTCMP_BHATTACHARYYA)
+
+
+def is_cut(previous_bgr: np.ndarray, current_bgr: np.ndarray, level: float = CUT_DISTANCE) -> bool:
+    """Whether two frames' colours differ as much as a cut's (False where either is mostly dark)."""
+    a, b = shot_signature(previous_bgr), shot_signature(current_bgr)
+    return a is not None and b is not None and signature_distance(a, b) > level
