@@ -485,7 +485,7 @@ class MotionEstimator:
             # time (0.4: 93 %); easy fits stop long before.
             max_iterations=100 if suffix else 500,
         )
-        if fit.reliable and float(cur_small.std()) < FLAT_FRAME_STD:
+        if fit.reliable and float(cv2.meanStdDev(cur_small)[1][0, 0]) < FLAT_FRAME_STD:  # (np.std: 0.1 ms)
             # A black or flat frame (a fade's bottom) has no motion to measure: DIS gives zero flow,
             # and the fit would pass the prediction off as a measured camera motion.
             fit.reliable = False
