@@ -226,6 +226,13 @@ def test_ctrl_c_stops_the_workers_and_a_rerun_finishes(tmp_path, clips, stand_in
     result = run_batch(good, out, workers=2)
     assert [i.status for i in result.items] == ["done"] * 3
     assert sum(i.skipped for i in result.items) >= 1
+    # Interrupted again with one more input: the frames it says it wrote are this run's, not those of
+    # the inputs an earlier run finished (skipped now)
+    fourth = tmp_path / "fourth.avi"
+    write_video(str(fourth), make_sequence(10, size=(96, 64), motion="pan", seed=9).frames)
+    with pytest.raises(KeyboardInterrupt) as stopped:
+        run_batch([*good, str(fourth)], out, workers=1, on_done=interrupt)
+    assert stopped.value.frames == 10  # the fourth input's; the three done before are not this run's
 
 
 def crash_first_attempt(spec: str, out_dir: str, folder: str, options: BatchOptions) -> dict:
