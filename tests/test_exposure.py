@@ -86,7 +86,8 @@ def test_black_frames_have_no_reliable_camera_fit_and_a_run_of_unreliable_fits_i
     faded = [f if 4 <= k < 8 else b for k, (f, b) in enumerate(zip(seq.frames, black, strict=True))]
     results = list(ms.detect(faded, recognise=False))
     # the black frames' "fit" would be the prediction passed off as a measurement
-    assert [r.camera.reliable for r in results[4:8]] == [True] * 4
+    # the first frame after them is measured against a black one: no fit either
+    assert [r.camera.reliable for r in results[4:8]] == [False, True, True, True]
     assert [r.camera.reliable for r in results[8:]] == [False] * 8
     clip = tmp_path / "mostly_black"  # PNGs: a video's coding would make the black frames repeats
     clip.mkdir()

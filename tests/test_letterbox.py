@@ -66,7 +66,9 @@ def test_bars_are_told_on_the_first_frame_with_content_when_a_film_opens_black_o
     dim[30:45] = 0  # a dark sky: in the dim opening its rows pass for bar
     picture = ActivePicture()
     assert picture.update(np.zeros_like(framed)) == (0, 0, 160, 180)  # black: no bars to tell yet
-    assert picture.update(dim)[1] > 32 and picture.changed  # looked at again on the next frame
+    # dim: its dark sky would pass for bar, and a dim picture's bars differ by a line from frame to
+    # frame: looked at again, but only a frame with content changes the picture (one restart)
+    assert picture.update(dim) == (0, 0, 160, 180) and not picture.changed
     assert picture.update(framed) == (0, 32, 160, 148) and picture.changed  # lit: the engine restarts
     assert picture.update(framed) == (0, 32, 160, 148) and not picture.changed  # and keeps them
     # a video dark all through keeps what it found after SETTLE_FRAMES frames

@@ -63,3 +63,27 @@ def test_the_fastest_real_pans_are_no_cut(seq):
     root = require_data("davis2016-train") / "JPEGImages/480p" / seq
     signatures = [shot_signature(cv2.imread(str(p))) for p in sorted(root.glob("*.jpg"))]
     assert max(signature_distance(a, b) for a, b in pairwise(signatures)) < CUT_DISTANCE
+
+
+@pytest.mark.parametrize("black, pair_gap", [(0, 2), (1, 1), (3, 1), (3, 2)])
+def test_a_cut_is_found_through_black_frames_and_with_a_longer_pair_gap(black, pair_gap):
+    # a black reference gives zero flow, which passes for a good camera fit; with --pair-gap 2 the
+    # frame after a restart has no reference at all: the colours are compared there all the same
+    first, second = _two_shots()[:14], _two_shots()[14:]
+    frames = first + [np.zeros_like(first[0])] * black + second
+    stream = ms.detect(frames, recognise=False, pair_gap=pair_gap)
+    results = list(stream)
+    assert stream.engine.cuts == [14 + black]
+    before = {d.track_id for r in results[:14] for d in r.detections}
+    after = {d.track_id for r in results[14 + black :] for d in r.detections}
+    assert before and after and min(after) > max(before)
+    assert all(d.track_id < 1_000_000 for d in results[-1].detections)  # motion ids stay below the cue's
+
+
+def test_an_engine_used_again_reports_its_own_runs_cuts():
+    from motionscope.engine import Engine, EngineSettings
+
+    engine = Engine(EngineSettings(recognise=False))
+    assert list(ms.detect_with(engine, _two_shots())) and engine.cuts == [14]
+    one_shot = make_sequence(8, size=(320, 180), motion="pan", seed=1).frames
+    assert list(ms.detect_with(engine, one_shot)) and engine.cuts == []

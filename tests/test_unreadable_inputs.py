@@ -180,7 +180,7 @@ def test_a_video_header_that_undercounts_is_checked_by_counting(difference_profi
     engine = Engine(EngineSettings(recognise=False, pair_gap=2))
     source = open_source(str(video), start=3)
     source._count = 1  # as an estimated header may say: the file has 6 frames
-    engine.check_frame_count(source, str(video))  # frames 3 and 5: enough for --pair-gap 2
+    engine.check_frame_count(source, str(video))  # frames 3, 4 and 5: enough for --pair-gap 2
     with pytest.raises(InputError, match="--start 6 but it has 6 frame"):
         engine.check_frame_count(open_source(str(video), start=6), str(video))
     with pytest.raises(InputError, match="has only 1 frame"):

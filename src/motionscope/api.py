@@ -60,7 +60,11 @@ class ArraySource(FrameSource):
     def _frames(self) -> Iterator[SourceFrame]:
         # Float frames' range is the sequence's: once one has shown values over 1, it is [0, 255] for
         # all later ones (a dark frame of such a sequence is not in [0, 1], to be multiplied by 255).
-        above_one = False
+        # an array of frames tells its range at once (a fade-in from black would open in [0, 1])
+        whole = self._images if isinstance(self._images, np.ndarray) else None
+        above_one = (
+            whole is not None and np.issubdtype(whole.dtype, np.floating) and float_range_scale(whole) == 1.0
+        )
         for index, image in enumerate(self._images):
             if not isinstance(image, np.ndarray):
                 raise InputError(f"frame {index} is a {type(image).__name__}, not a NumPy image array")

@@ -244,12 +244,12 @@ class ExposureLift:
         self.floor = float(floor)
         self.smoothing = float(smoothing)
         self.max_gain = float(max_gain)
-        self.gain = 1.0
+        self.gain = self._smoothed = 1.0
         self._seen = False
 
     def reset(self) -> None:
         """Forget the gain (a new sequence)."""
-        self.gain = 1.0
+        self.gain = self._smoothed = 1.0
         self._seen = False
 
     def update(self, gray: np.ndarray) -> float:
@@ -261,13 +261,14 @@ class ExposureLift:
         wanted = min(self.max_gain, max(1.0, self.floor / max(level, 1)))
         if self._seen:
             wanted = float(
-                np.exp((1.0 - self.smoothing) * np.log(self.gain) + self.smoothing * np.log(wanted))
+                np.exp((1.0 - self.smoothing) * np.log(self._smoothed) + self.smoothing * np.log(wanted))
             )
-            # Down at once where the smoothed gain would clip the frame (more than its brightest 1 %
-            # at 255): a fade-in from black or the lights coming on; clipped frames lose the detail
-            # the flow follows (a fade-in lifted 4x lost the object for 8 frames, 2 without the lift).
-            wanted = min(wanted, max(1.0, 255.0 / max(level, 1)))
-        self.gain, self._seen = wanted, True
+        self._smoothed, self._seen = wanted, True
+        # Down at once where the smoothed gain would clip the frame (more than its brightest 1 % at
+        # 255): a fade-in from black or the lights coming on; clipped frames lose the detail the flow
+        # follows (a fade-in lifted 4x lost the object for 8 frames, 2 without the lift). The cap is
+        # on the gain applied, not the smoothed one: one bright frame does not end the lift.
+        self.gain = min(wanted, max(1.0, 255.0 / max(level, 1)))
         return self.gain
 
     def applies(self) -> bool:

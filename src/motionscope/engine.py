@@ -21,6 +21,7 @@ Examples
 
 from __future__ import annotations
 
+import numbers
 import os
 import time
 from collections import deque
@@ -154,7 +155,7 @@ class EngineSettings:
             raise OptionError(
                 f"--threads must be >= 1 (leave it out for the libraries' defaults), got {self.threads}"
             )
-        if isinstance(self.exposure_floor, bool) or not isinstance(self.exposure_floor, (int, float)):
+        if isinstance(self.exposure_floor, bool) or not isinstance(self.exposure_floor, numbers.Real):
             raise OptionError(f"--exposure-floor must be a gray level in 0..255, got {self.exposure_floor!r}")
         if not 0.0 <= float(self.exposure_floor or 0.0) <= 255.0:
             raise OptionError(f"--exposure-floor must be a gray level in 0..255, got {self.exposure_floor:g}")
@@ -407,19 +408,22 @@ class Engine:
         self.cuts = []
         self.camera_fits = [0, 0]  # frames with a camera fit, and how many of those were unreliable
         last_lit: np.ndarray | None = None  # the last frame with content to tell a cut by
-        # Track ids after a restart start past every earlier one's, so an id names one object.
-        id_offset = max_id = 0
+        dark_gap = False  # frames without content since last_lit
+        # Track ids after a restart start past every earlier one's, so an id names one object: the
+        # motion tracker's and the cue's (from CUE_FIRST_ID) each past their own.
+        offsets, largest = (0, 0), [0, CUE_FIRST_ID - 1]
         last_distinct: _DistinctResult | None = None
 
         def start_afresh() -> None:
-            """Detector and recogniser as at a video's first frame (a cut, a changed picture)."""
-            nonlocal last_distinct, id_offset
+            """Detector, recogniser and exposure as at a video's first frame (a cut, a changed picture)."""
+            nonlocal last_distinct, offsets
             self.detector.reset()
+            self.exposure.reset()
             if self.recogniser is not None:
                 self.recogniser.reset()
             history.clear()
             last_distinct = None
-            id_offset = max_id
+            offsets = (largest[0], largest[1] - CUE_FIRST_ID + 1)
 
         first_size: tuple[int, int] | None = None
         proc_size: tuple[int, int] = (0, 0)
@@ -456,7 +460,7 @@ class Engine:
                 interp = cv2.INTER_AREA if proc_size[0] <= w / 2 else cv2.INTER_LINEAR
                 bgr = cv2.resize(picture, proc_size, interpolation=interp)
             as_decoded = bgr  # its colours tell a cut (before the exposure lift)
-            gray = decoded_gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
+            gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
             image = picture  # what the recogniser sees: the decoded picture, lifted where too dark
             self.exposure.update(gray)
             if self.exposure.applies():
@@ -468,11 +472,14 @@ class Engine:
             reference = history[0] if len(history) == history.maxlen else None
             t1 = time.perf_counter()
             output = self.detector.process(current, reference)
+            lit = has_content(as_decoded)
             if (
-                reference is not None
+                lit
                 and last_lit is not None
-                and not (output.camera is not None and output.camera.reliable)
-                and is_cut(last_lit, as_decoded)  # looked at only where the camera model fails
+                # looked at only where the camera model fails, or where the picture comes back
+                # after dark frames (a flat reference's zero flow passes for a good fit)
+                and (dark_gap or not (output.camera is not None and output.camera.reliable))
+                and is_cut(last_lit, as_decoded)
             ):
                 # A cut (motionscope.shots): another scene, which nothing before it is a reference
                 # or a track of; this frame is its first, as a video's first frame is.
@@ -480,8 +487,10 @@ class Engine:
                 reference = None
                 self.cuts.append(frame.index)
                 output = self.detector.process(current, None)
-            if has_content(decoded_gray):
-                last_lit = as_decoded
+            if lit:
+                last_lit, dark_gap = as_decoded, False
+            else:
+                dark_gap = last_lit is not None
             detect_ms = (time.perf_counter() - t1) * 1000
             history.append(current)
             sx, sy = w / proc_size[0], h / proc_size[1]
@@ -558,12 +567,15 @@ class Engine:
                     if "recognition" in timings:
                         timings["recognition"] += cue_mask_ms
                     timings["total"] += cue_mask_ms
-            if repeated is None and id_offset:
+            if repeated is None and offsets != (0, 0):
                 detections = [
-                    d if d.track_id is None else replace(d, track_id=d.track_id + id_offset)
+                    d if d.track_id is None else replace(d, track_id=_offset_id(d.track_id, offsets))
                     for d in detections
                 ]
-            max_id = max([max_id] + [d.track_id for d in detections if d.track_id is not None])
+            for d in detections:
+                if d.track_id is not None:
+                    cue = d.track_id >= CUE_FIRST_ID + offsets[1]
+                    largest[cue] = max(largest[cue], d.track_id)
             if mask is not None:
                 for d in detections:  # each detection's view of the frame mask inside its box
                     x1, y1, x2, y2 = d.pixel_box(w, h)
@@ -634,6 +646,7 @@ class Engine:
         info = info or RunInfo(input=str(getattr(source, "spec", source.kind)), source=source)
         if self.recogniser is not None:
             info.warnings.extend(self.recogniser.warnings)
+        self.cuts, self.camera_fits = [], [0, 0]  # this run's, also where a sink fails to open
         opened: list[Sink] = []
         end = RunEnd()
         try:
@@ -671,6 +684,17 @@ class Engine:
         if end.error is not None:
             raise end.error
         return end
+
+
+#: The first track id of the recogniser's second cue (its LearnedTracks' ``first_id``): the motion
+#: tracker's ids are below it.
+CUE_FIRST_ID = 1_000_000
+
+
+def _offset_id(track_id: int, offsets: tuple[int, int]) -> int:
+    """A track id of the shot after a restart, past every id of the shots before: the motion
+    tracker's by ``offsets[0]``, the cue's (from :data:`CUE_FIRST_ID`) by ``offsets[1]``."""
+    return track_id + (offsets[1] if track_id >= CUE_FIRST_ID else offsets[0])
 
 
 def _picture_to_frame(result: FrameResult, offset: tuple[int, int], size: tuple[int, int]) -> FrameResult:

@@ -145,7 +145,7 @@ class ActivePicture:
         self.changed = False
         if self.rect is None or not self._settled:
             self._size = (w, h)
-            self._bars = (0, 0, 0, 0)
+            bars, told = (0, 0, 0, 0), False
             self._settled = not self.enabled
             if self.enabled:
                 gray = (
@@ -153,13 +153,18 @@ class ActivePicture:
                     if image.ndim == 2
                     else cv2.max(cv2.max(image[..., 0], image[..., 1]), image[..., 2])
                 )
-                self._bars = find_bars(gray, ringing=self.ringing)
+                bars = find_bars(gray, ringing=self.ringing)
                 self._looks += 1
-                self._settled = self._looks >= SETTLE_FRAMES or _has_content(gray, self._bars)
-            cut = [b + self.edge if b else 0 for b in self._bars]
+                told = _has_content(gray, bars)
+                self._settled = told or self._looks >= SETTLE_FRAMES
+            cut = [b + self.edge if b else 0 for b in bars]
             rect = (cut[0], cut[1], w - cut[2], h - cut[3])
-            self.changed = self.rect is not None and rect != self.rect
-            self.rect = rect
+            if self.rect is None:
+                self.rect, self._bars = rect, bars  # the first frame's, until one with content says otherwise
+            elif told and rect != self.rect:
+                # only a frame with content changes it (at most once): a dim opening's bars, found
+                # again on every frame, differ by a line here and there
+                self.rect, self._bars, self.changed = rect, bars, True
             return self.rect
         if self.cropped:
             # The outer part of each bar (its inner lines carry the ringing of the picture's edge),

@@ -39,12 +39,15 @@ _DARK_VALUE = 48
 _MIN_CONTENT = 0.2
 
 
-def has_content(gray: np.ndarray) -> bool:
-    """Whether a frame (its uint8 gray image) has content to tell a cut by: at least a fifth of it
-    (every 8th line and pixel) not dark. A cheap test for every frame; :func:`shot_signature` makes
-    its own on the colours, where it is needed."""
-    sample = gray[::8, ::8]
-    return np.count_nonzero(sample >= _DARK_VALUE) >= _MIN_CONTENT * sample.size
+def has_content(bgr: np.ndarray) -> bool:
+    """Whether a BGR uint8 frame has content to tell a cut by: at least a fifth of it (every 8th
+    line and pixel) not dark in its brightest channel (the HSV value :func:`shot_signature` tests;
+    a saturated blue is dark in gray)."""
+    h, w = bgr.shape[:2]
+    sample = cv2.resize(bgr, (max(1, w // 8), max(1, h // 8)), interpolation=cv2.INTER_NEAREST)
+    blue, green, red = cv2.split(sample)  # (NumPy's max over channels: 4x slower)
+    value = cv2.max(cv2.max(blue, green), red)
+    return np.count_nonzero(value >= _DARK_VALUE) >= _MIN_CONTENT * value.size
 
 
 def shot_signature(bgr: np.ndarray) -> np.ndarray | None:

@@ -70,6 +70,11 @@ from .shadows import TrackShadowCuts
 FLAT_FRAME_STD = 2.0
 
 
+def _flat(gray: np.ndarray) -> bool:
+    """Whether a working-size gray frame is flat (:data:`FLAT_FRAME_STD`; np.std costs 20x more)."""
+    return float(cv2.meanStdDev(gray)[1][0, 0]) < FLAT_FRAME_STD
+
+
 class FrameStore:
     """Reduced (contrast-corrected) gray frames of the last few frame indices, so each is shrunk once.
 
@@ -485,9 +490,9 @@ class MotionEstimator:
             # time (0.4: 93 %); easy fits stop long before.
             max_iterations=100 if suffix else 500,
         )
-        if fit.reliable and float(cv2.meanStdDev(cur_small)[1][0, 0]) < FLAT_FRAME_STD:  # (np.std: 0.1 ms)
-            # A black or flat frame (a fade's bottom) has no motion to measure: DIS gives zero flow,
-            # and the fit would pass the prediction off as a measured camera motion.
+        if fit.reliable and (_flat(cur_small) or _flat(ref_small)):
+            # A black or flat frame (a fade's bottom) has no motion to measure, nor one measured
+            # against it: DIS gives zero flow, and the fit would pass the prediction off as measured.
             fit.reliable = False
         planes = [fit.transform]
         if s.second_plane:
