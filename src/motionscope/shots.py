@@ -19,7 +19,9 @@ percentile 0.42, median 0.73, and all but 3 over the threshold, 0.35. The camera
 keeps a fast pan over 0.35 on footage unlike these from being a cut. A flash of one frame is two
 cuts, which costs its shot a frame or two of warm-up; cuts between two shots of one place with the
 same colours are not found. The engine compares the colours only on frames whose camera fit failed
-(0.4 ms there at 854x480; :func:`has_content`, on every frame, 0.02 ms).
+and on the first frame with content after dark ones (a fit against a black frame is no fit: a cut
+through black frames is found there), 0.4 ms a time at 854x480; :func:`has_content`, on every
+frame, 0.05 ms.
 """
 
 from __future__ import annotations
