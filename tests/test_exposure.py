@@ -99,3 +99,18 @@ def test_black_frames_have_no_reliable_camera_fit_and_a_run_of_unreliable_fits_i
     assert "the camera fit was unreliable on" in err
     summary = (out / "summary.json").read_text()
     assert "the camera fit was unreliable on" in summary
+
+
+def test_a_saturated_colour_lit_frame_is_not_lifted_into_clipping():
+    # blue-lit: dark in gray (the 99th percentile near 70), bright in its blue channel; the gain
+    # multiplies every channel, so a gain read on gray (2.2) clipped most of the blue
+    from motionscope.contrast import ExposureLift
+    from motionscope.synthetic import make_sequence
+
+    frame = make_sequence(2, size=(160, 120), motion="pan", seed=3).frames[0]
+    blue = np.clip(frame * np.array([1.0, 0.25, 0.1]), 0, 255).astype(np.uint8)
+    lift = ExposureLift()
+    gain = lift.update(blue)
+    assert gain * np.percentile(blue.max(axis=2), 99) <= 255.5
+    assert np.mean(lift.apply(blue)[..., 0] == 255) < 0.02
+    assert ExposureLift().update(cv2.cvtColor(blue, cv2.COLOR_BGR2GRAY)) > 2.0  # gray alone reads it dark

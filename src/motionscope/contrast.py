@@ -211,8 +211,9 @@ def percentile_level(gray: np.ndarray, q: float) -> int:
 class ExposureLift:
     """Brighten underexposed video by one gain that follows the exposure slowly.
 
-    A frame whose brightest pixels (the 99th percentile of its gray levels: a few lamps or
-    highlights do not count) lie below ``floor`` is multiplied by ``floor / level``, at most
+    A frame whose brightest pixels (the 99th percentile of its brightest channel, or of its gray
+    levels for a gray frame: a few lamps or highlights do not count) lie below ``floor`` is
+    multiplied by ``floor / level``, at most
     ``max_gain``. Frames exposed as usual (level at ``floor`` or above) are returned as they are.
     The gain is smoothed over the frames (geometric mean with weight ``smoothing`` on the new
     frame), so that it does not flicker between frames: the motion steps compare gray levels across
@@ -252,12 +253,18 @@ class ExposureLift:
         self.gain = self._smoothed = 1.0
         self._seen = False
 
-    def update(self, gray: np.ndarray) -> float:
-        """Take one frame's ``(H, W)`` uint8 gray image into the gain; return the gain to apply now."""
+    def update(self, image: np.ndarray) -> float:
+        """Take one frame (``(H, W)`` gray or ``(H, W, 3)`` BGR, uint8) into the gain; return the gain
+        to apply now. Of a colour frame its brightest channel counts: the gain multiplies every
+        channel, and a saturated red or blue lit scene clipped in that channel by a gain read on gray."""
         if self.floor <= 0.0:
             return 1.0
         # Every 4th pixel of every 4th row: the percentile of a frame does not need all of them.
-        level = percentile_level(np.ascontiguousarray(gray[::4, ::4]), 99.0)
+        sample = np.ascontiguousarray(image[::4, ::4])
+        if sample.ndim == 3:
+            blue, green, red = cv2.split(sample)
+            sample = cv2.max(cv2.max(blue, green), red)
+        level = percentile_level(sample, 99.0)
         wanted = min(self.max_gain, max(1.0, self.floor / max(level, 1)))
         if self._seen:
             wanted = float(

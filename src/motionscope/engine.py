@@ -462,7 +462,7 @@ class Engine:
             as_decoded = bgr  # its colours tell a cut (before the exposure lift)
             gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
             image = picture  # what the recogniser sees: the decoded picture, lifted where too dark
-            self.exposure.update(gray)
+            self.exposure.update(bgr)
             if self.exposure.applies():
                 lifted = self.exposure.apply(bgr)
                 image = lifted if bgr is picture else self.exposure.apply(picture)
