@@ -188,6 +188,14 @@ def auto_contrast(
     return ContrastResult(histeq(image, n_levels), ratio, True)
 
 
+def brightest_channel(image: np.ndarray) -> np.ndarray:
+    """A uint8 image's largest channel per pixel (HSV's value); a gray image as it is."""
+    if image.ndim == 2:
+        return image
+    blue, green, red = cv2.split(image)  # (NumPy's max over channels: 4x slower)
+    return cv2.max(cv2.max(blue, green), red)
+
+
 def percentile_level(gray: np.ndarray, q: float) -> int:
     """The smallest gray level at or below which ``q`` percent of the pixels of ``gray`` lie.
 
@@ -260,11 +268,7 @@ class ExposureLift:
         if self.floor <= 0.0:
             return 1.0
         # Every 4th pixel of every 4th row: the percentile of a frame does not need all of them.
-        sample = np.ascontiguousarray(image[::4, ::4])
-        if sample.ndim == 3:
-            blue, green, red = cv2.split(sample)
-            sample = cv2.max(cv2.max(blue, green), red)
-        level = percentile_level(sample, 99.0)
+        level = percentile_level(brightest_channel(np.ascontiguousarray(image[::4, ::4])), 99.0)
         wanted = min(self.max_gain, max(1.0, self.floor / max(level, 1)))
         if self._seen:
             wanted = float(

@@ -40,7 +40,7 @@ from .letterbox import ActivePicture
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
 from .results import CameraMotion, Detection, FrameResult, Scene
-from .shots import has_content, is_cut
+from .shots import CutDetector
 from .sources import FrameSource, SourceFrame
 from .sources.base import is_whole_number, range_error
 
@@ -407,8 +407,7 @@ class Engine:
         history: deque[FrameInput] = deque(maxlen=self.settings.pair_gap)
         self.cuts = []
         self.camera_fits = [0, 0]  # frames with a camera fit, and how many of those were unreliable
-        last_lit: np.ndarray | None = None  # the last frame with content to tell a cut by
-        dark_gap = False  # frames without content since last_lit
+        shots = CutDetector()
         # Track ids after a restart start past every earlier one's, so an id names one object: the
         # motion tracker's and the cue's (from CUE_FIRST_ID) each past their own.
         offsets, largest = (0, 0), [0, CUE_FIRST_ID - 1]
@@ -472,25 +471,13 @@ class Engine:
             reference = history[0] if len(history) == history.maxlen else None
             t1 = time.perf_counter()
             output = self.detector.process(current, reference)
-            lit = has_content(as_decoded)
-            if (
-                lit
-                and last_lit is not None
-                # looked at only where the camera model fails, or where the picture comes back
-                # after dark frames (a flat reference's zero flow passes for a good fit)
-                and (dark_gap or not (output.camera is not None and output.camera.reliable))
-                and is_cut(last_lit, as_decoded)
-            ):
+            if shots.check(as_decoded, output.camera is not None and output.camera.reliable):
                 # A cut (motionscope.shots): another scene, which nothing before it is a reference
                 # or a track of; this frame is its first, as a video's first frame is.
                 start_afresh()
                 reference = None
                 self.cuts.append(frame.index)
                 output = self.detector.process(current, None)
-            if lit:
-                last_lit, dark_gap = as_decoded, False
-            else:
-                dark_gap = last_lit is not None
             detect_ms = (time.perf_counter() - t1) * 1000
             history.append(current)
             sx, sy = w / proc_size[0], h / proc_size[1]

@@ -13,6 +13,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .contrast import brightest_channel
+
 __all__ = ["ActivePicture", "find_bars"]
 
 
@@ -148,11 +150,7 @@ class ActivePicture:
             bars, told = (0, 0, 0, 0), False
             self._settled = not self.enabled
             if self.enabled:
-                gray = (
-                    image
-                    if image.ndim == 2
-                    else cv2.max(cv2.max(image[..., 0], image[..., 1]), image[..., 2])
-                )
+                gray = brightest_channel(image)
                 bars = find_bars(gray, ringing=self.ringing)
                 self._looks += 1
                 told = _has_content(gray, bars)

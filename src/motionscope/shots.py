@@ -29,6 +29,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .contrast import brightest_channel
+
 #: Bhattacharyya distance between two frames' colour histograms from which it is a cut.
 CUT_DISTANCE = 0.35
 
@@ -47,8 +49,7 @@ def has_content(bgr: np.ndarray) -> bool:
     a saturated blue is dark in gray)."""
     h, w = bgr.shape[:2]
     sample = cv2.resize(bgr, (max(1, w // 8), max(1, h // 8)), interpolation=cv2.INTER_NEAREST)
-    blue, green, red = cv2.split(sample)  # (NumPy's max over channels: 4x slower)
-    value = cv2.max(cv2.max(blue, green), red)
+    value = brightest_channel(sample)
     return np.count_nonzero(value >= _DARK_VALUE) >= _MIN_CONTENT * value.size
 
 
@@ -76,7 +77,37 @@ def signature_distance(previous: np.ndarray, current: np.ndarray) -> float:
     return cv2.compareHist(previous, current, cv2.HISTCMP_BHATTACHARYYA)
 
 
-def is_cut(previous_bgr: np.ndarray, current_bgr: np.ndarray, level: float = CUT_DISTANCE) -> bool:
-    """Whether two frames' colours differ as much as a cut's (False where either is mostly dark)."""
-    a, b = shot_signature(previous_bgr), shot_signature(current_bgr)
-    return a is not None and b is not None and signature_distance(a, b) > level
+class CutDetector:
+    """Cuts over a run's frames: the last frame with content (its signature made once, when first
+    needed) and whether dark frames came since; one per run.
+
+    The colours are compared only where they can tell something the camera model cannot: on a frame
+    whose camera fit failed, and on the first frame with content after dark ones (a fit against a
+    black frame is no fit: zero flow passes for a good one).
+    """
+
+    def __init__(self, level: float = CUT_DISTANCE) -> None:
+        self.level = level
+        self._last: np.ndarray | None = None
+        self._last_signature: np.ndarray | None = None
+        self._dark_gap = False
+
+    def check(self, bgr: np.ndarray, fit_reliable: bool) -> bool:
+        """Take the next frame (BGR uint8, as decoded) and whether its camera fit is reliable; return
+        whether it is the first of a new shot."""
+        lit = has_content(bgr)
+        cut, signature = False, None
+        if lit and self._last is not None and (self._dark_gap or not fit_reliable):
+            if self._last_signature is None:
+                self._last_signature = shot_signature(self._last)
+            signature = shot_signature(bgr)
+            cut = (
+                self._last_signature is not None
+                and signature is not None
+                and signature_distance(self._last_signature, signature) > self.level
+            )
+        if lit:
+            self._last, self._last_signature, self._dark_gap = bgr, signature, False
+        else:
+            self._dark_gap = self._last is not None
+        return cut

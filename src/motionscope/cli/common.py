@@ -116,12 +116,13 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
 
 def given_pipeline_options(args: argparse.Namespace) -> list[str]:
     """The :func:`add_pipeline_options` a user gave (those whose value is not the default), as flags."""
-    defaults = argparse.ArgumentParser(add_help=False)
-    add_pipeline_options(defaults)
+    parser = argparse.ArgumentParser(add_help=False)
+    add_pipeline_options(parser)
+    defaults = vars(parser.parse_args([]))
     return [
-        action.option_strings[0]
-        for action in defaults._actions
-        if action.dest != "help" and getattr(args, action.dest, action.default) != action.default
+        "--" + dest.replace("_", "-")
+        for dest, default in defaults.items()
+        if getattr(args, dest, default) != default
     ]
 
 

@@ -23,10 +23,7 @@ def _convert(raw: str, current: Any, key: str) -> Any:
         if isinstance(current, int):
             return int(raw)
         if isinstance(current, float):
-            value = float(raw)
-            if not math.isfinite(value):
-                raise OptionError(f"--set {key}: must be a finite number, got {raw!r}")
-            return value
+            return float(raw)  # (finite: checked in apply_overrides, for floats given as floats too)
         if current is None or isinstance(current, str):
             return raw
     except ValueError:
