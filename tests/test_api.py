@@ -94,6 +94,10 @@ def test_detect_options_reach_the_pipeline(difference_profile, image_folder):
         ({"exposure_floor": "bright"}, "--exposure-floor must be a gray level"),
         ({"models_dir": 5}, "--models must be a folder's path"),
         ({"models_dir": ".", "recognise": False}, "cannot go with --no-recognition"),
+        # A string for a switch would count as true: "no" ran recognition.
+        ({"recognise": "no"}, "recognise must be True or False"),
+        ({"figures": "false"}, "figures must be True or False"),
+        ({"crop_bars": "no"}, "crop_bars must be True or False"),
     ],
 )
 def test_bad_options_raise_option_error_at_call_time(difference_profile, image_folder, options, message):
@@ -121,6 +125,81 @@ def test_empty_or_too_short_image_lists_raise_as_folders_do(difference_profile, 
         ms.detect(static_square_frames, start=20)
     with pytest.raises(InputError, match="cannot read frames from True"):
         ms.detect(True)  # an int to Python, not camera 1
+    # too short for motion: refused as the command line refuses it, not one empty result
+    with pytest.raises(InputError, match="only one frame"):
+        ms.detect(static_square_frames[:1])
+    with pytest.raises(InputError, match="needs at least 11"):
+        ms.detect(static_square_frames, pair_gap=10)
+    short = iter(static_square_frames[:1])  # a generator tells its length only at its end
+    stream = ms.detect(short)
+    assert next(stream).frame_index == 0
+    with pytest.raises(InputError, match="only one frame"):
+        next(stream)
+    with pytest.raises(InputError, match="no frames in the requested range"):
+        list(ms.detect(iter(static_square_frames), start=20))
+
+
+def test_bad_inputs_are_one_line_errors_not_crashes(difference_profile, static_square_frames):
+    with pytest.raises(InputError, match="camera index must be 0 or more"):
+        ms.detect(-1)  # OpenCV's V4L2 back end segfaulted on it
+    with pytest.raises(InputError, match="camera index must be 0 or more"):
+        ms.detect("camera:-1")
+    with pytest.raises(InputError, match="no input given"):
+        ms.detect("")  # it read the current folder
+    with pytest.raises(OptionError, match="Engine takes EngineSettings, got a dict"):
+        ms.Engine({"profile": "thesis"})
+    with pytest.raises(InputError, match="an Engine runs an opened FrameSource, got a str"):
+        list(ms.Engine().run("clip.mp4"))
+
+
+def test_one_engine_runs_one_source_at_a_time(difference_profile, static_square_frames):
+    from motionscope.errors import MotionscopeError
+
+    engine = ms.Engine(ms.EngineSettings(recognise=False))
+    first = api.detect_with(engine, static_square_frames)
+    next(first)
+    second = api.detect_with(engine, static_square_frames)
+    alone = [r.to_dict()["detections"] for r in api.detect_with(ms.Engine(), static_square_frames)]
+    # the second run is its own (the detector reset for it) ...
+    assert [r.to_dict()["detections"] for r in second] == alone
+    # ... and the first, whose state it replaced, says so instead of going on with mixed state
+    with pytest.raises(MotionscopeError, match="one engine runs one source at a time"):
+        next(first)
+    abandoned = api.detect_with(engine, static_square_frames)
+    next(abandoned)  # left unfinished, as by break: the next run simply replaces it
+    assert [r.to_dict()["detections"] for r in api.detect_with(engine, static_square_frames)] == alone
+
+
+def test_threads_is_the_runs_own_setting(difference_profile, static_square_frames):
+    import cv2
+
+    before = cv2.getNumThreads()
+    wanted = 1 if before != 1 else 2
+    list(ms.detect(static_square_frames, threads=wanted))
+    assert cv2.getNumThreads() == before
+
+
+def test_detection_masks_are_read_only_views(difference_profile, static_square_frames):
+    results = list(ms.detect(static_square_frames, recognise=False))
+    masked = [d for r in results for d in r.detections if d.mask is not None]
+    assert masked
+    with pytest.raises(ValueError, match="read-only"):
+        masked[0].mask[:] = 0
+
+
+def test_an_opened_video_read_twice_is_read_from_its_start(tmp_path, static_square_frames):
+    import cv2
+
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (96, 64))
+    for frame in static_square_frames:
+        writer.write(frame)
+    writer.release()
+    source = ms.open_source(path)
+    first = [r.frame_index for r in ms.detect(source, recognise=False)]
+    assert first == [0, 1, 2, 3, 4, 5]
+    # it said the video was corrupt
+    assert [r.frame_index for r in ms.detect(source, recognise=False)] == first
 
 
 def test_detect_on_arrays(difference_profile, static_square_frames):
@@ -180,6 +259,30 @@ def test_read_results_matches_detect(difference_profile, image_folder, tmp_path)
     assert [{k: v for k, v in r.to_dict().items() if k != "timings_ms"} for r in from_file] == strip
     with pytest.raises(InputError, match="results not found"):
         ms.read_results(tmp_path / "empty")
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        # Values given as themselves are checked against the setting's type, NumPy numbers included.
+        ({"merge_frac": np.float32("nan")}, "must be a finite number"),
+        ({"mask_threshold": np.float32("inf")}, "must be a finite number"),
+        ({"min_object": None}, "min_object: must be a number, got None"),
+        ({"long_gap": 2.5}, "long_gap: must be a whole number"),
+        ({"cue_groups": 1}, "cue_groups: must be true or false"),
+        ({"flow_preset": 3}, "flow_preset: must be text"),
+    ],
+)
+def test_settings_given_as_values_are_checked_against_their_type(static_square_frames, overrides, message):
+    with pytest.raises(OptionError, match=message):
+        ms.detect(static_square_frames, overrides=overrides)
+
+
+def test_settings_given_as_numpy_values_are_taken(static_square_frames):
+    stream = ms.detect(static_square_frames, overrides={"long_gap": np.int64(2), "min_object": np.float32(8)})
+    motion = stream.engine.detector.settings
+    assert motion.motion.long_gap == 2 and type(motion.motion.long_gap) is int
+    assert motion.frame.min_object == 8.0
 
 
 def test_a_non_finite_float_setting_is_refused_as_its_text_is(static_square_frames):

@@ -162,8 +162,15 @@ class ResultStream(Iterator[FrameResult]):
         self.engine = engine
         self.pipeline = engine
         self.source = source
+        self._name = _source_name(source)
+        try:  # too short for motion where the source knows its length (a list, a folder, a video)
+            engine.check_frame_count(source, self._name)
+        except BaseException:
+            source.close()
+            raise
         self._steps = engine.steps(source)
         self._closed = False
+        self._results = 0
 
     def __iter__(self) -> ResultStream:
         return self
@@ -172,10 +179,17 @@ class ResultStream(Iterator[FrameResult]):
         if self._closed:
             raise StopIteration
         try:
-            return next(self._steps).result
-        except BaseException:  # StopIteration, a bad frame or Ctrl-C: release the source either way
+            result = next(self._steps).result
+        except StopIteration:
+            self.close()
+            # ... and where it learns its length only by reading it (a generator), at the end
+            self.engine.refuse_too_few(self._results, self._name)
+            raise
+        except BaseException:  # a bad frame or Ctrl-C: release the source either way
             self.close()
             raise
+        self._results += 1
+        return result
 
     def close(self) -> None:
         """Stop reading and release the source (idempotent)."""
@@ -189,6 +203,15 @@ class ResultStream(Iterator[FrameResult]):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _source_name(source: FrameSource) -> str:
+    """How messages name ``source``: its file, folder or stream, else "the images"."""
+    for attribute in ("path", "description", "target"):
+        value = getattr(source, attribute, None)
+        if value is not None:
+            return str(value)
+    return "the image sequence"
 
 
 def detect(
@@ -238,7 +261,7 @@ def detect(
     Examples
     --------
     >>> import motionscope as ms
-    >>> with ms.detect("clip.mp4", max_side=640, overrides={"min_area": "40"}) as results:  # doctest: +SKIP
+    >>> with ms.detect("clip.mp4", max_side=640, overrides={"min_area_frac": "0.002"}) as results:  # doctest: +SKIP
     ...     moving = [r for r in results if r.detections]
     """
     engine = Engine(settings_from_options(profile, **options))

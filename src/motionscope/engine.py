@@ -120,6 +120,11 @@ class EngineSettings:
             )
 
     def validate(self) -> None:
+        for name in ("recognise", "figures", "crop_bars"):
+            value = getattr(self, name)
+            if not isinstance(value, (bool, np.bool_)):  # a string such as "no" would count as true
+                raise OptionError(f"{name} must be True or False, got {value!r}")
+            setattr(self, name, bool(value))
         for name in ("pair_gap", "max_side", "threads"):
             value = getattr(self, name)
             if value is None and name != "pair_gap":
@@ -334,8 +339,14 @@ class Engine:
     def __init__(
         self, settings: EngineSettings | None = None, *, scene_analyser: SceneAnalyser | None = None
     ):
+        if settings is not None and not isinstance(settings, EngineSettings):
+            raise OptionError(
+                f"Engine takes EngineSettings, got a {type(settings).__name__} "
+                "(motionscope.settings_from_options builds them from keyword options)"
+            )
         self.settings = settings or EngineSettings()
         self.settings.validate()
+        self._run_token: object | None = None  # the source being run (one at a time)
         self.scene_analyser = scene_analyser
         self.cuts: list[int] = []  # frames where the last run met a cut (motionscope.shots)
         self.camera_fits = [0, 0]  # the last run's frames with a camera fit, and its unreliable ones
@@ -371,13 +382,29 @@ class Engine:
             yield step.result
 
     def steps(self, source: FrameSource) -> Iterator[EngineStep]:
-        """Yield one :class:`EngineStep` (result, decoded frame, detector output) per source frame."""
+        """Yield one :class:`EngineStep` (result, decoded frame, detector output) per source frame.
+
+        One engine runs one source at a time: once another run of it has started, this one raises a
+        :class:`~motionscope.errors.MotionscopeError` at its next frame instead of mixing the two
+        sources' state (a run left unfinished, as by ``break``, is simply dropped).
+        """
+        if not isinstance(source, FrameSource):
+            raise InputError(
+                f"an Engine runs an opened FrameSource, got a {type(source).__name__} "
+                "(motionscope.open_source(path) opens one; motionscope.detect_with(engine, path) does both)"
+            )
+        token = self._run_token = object()
+        threads = cv2.getNumThreads()
         if self.settings.threads is not None:
             cv2.setNumThreads(self.settings.threads)
-        if self.scene_analyser is not None:
-            yield from self._scene_steps(source)
-        else:
-            yield from self._detect_steps(source)
+        try:
+            if self.scene_analyser is not None:
+                yield from self._scene_steps(source)
+            else:
+                yield from self._detect_steps(source, token)
+        finally:
+            if self.settings.threads is not None:  # the process's own setting back
+                cv2.setNumThreads(threads)
 
     def _scene_steps(self, source: FrameSource) -> Iterator[EngineStep]:
         t_decode = time.perf_counter()
@@ -398,7 +425,7 @@ class Engine:
             yield EngineStep(result=result, frame=frame)
             t_decode = time.perf_counter()
 
-    def _detect_steps(self, source: FrameSource) -> Iterator[EngineStep]:
+    def _detect_steps(self, source: FrameSource, token: object) -> Iterator[EngineStep]:
         self.detector.reset()
         self.exposure.reset()
         self.picture.reset()
@@ -429,6 +456,11 @@ class Engine:
         t_decode = time.perf_counter()
         for frame in source:
             decode_ms = (time.perf_counter() - t_decode) * 1000
+            if self._run_token is not token:
+                raise MotionscopeError(
+                    "this engine has started on another source since: one engine runs one source at a "
+                    "time (make one Engine per stream that runs at the same time)"
+                )
             frame_h, frame_w = frame.image.shape[:2]
             if first_size is not None and (frame_w, frame_h) != first_size:
                 raise InputError(
@@ -564,9 +596,8 @@ class Engine:
                     cue = d.track_id >= CUE_FIRST_ID + offsets[1]
                     largest[cue] = max(largest[cue], d.track_id)
             if mask is not None:
-                for d in detections:  # each detection's view of the frame mask inside its box
-                    x1, y1, x2, y2 = d.pixel_box(w, h)
-                    d.mask = mask[y1:y2, x1:x2]
+                for d in detections:
+                    d.mask = _mask_view(mask, d)
             result = FrameResult(
                 frame_index=frame.index,
                 frame_name=frame.name,
@@ -588,8 +619,8 @@ class Engine:
             yield EngineStep(result=result, frame=frame, output=output)
             t_decode = time.perf_counter()
 
-    def _refuse_too_few(self, frames: int, name: str) -> None:
-        """:class:`InputError` for a run of fewer than :attr:`min_frames` frames."""
+    def refuse_too_few(self, frames: int, name: str) -> None:
+        """:class:`InputError` for a run of ``frames`` frames, fewer than :attr:`min_frames`."""
         if frames == 0:
             raise InputError(f"no frames in the requested range of {name}")
         if frames < self.min_frames:
@@ -615,7 +646,7 @@ class Engine:
         if source.start >= total:
             # worded as the source's own (it names a folder as "folder ...")
             raise range_error(getattr(source, "description", None) or name, source.start, total)
-        self._refuse_too_few(source.count_in_range(total), name)
+        self.refuse_too_few(source.count_in_range(total), name)
 
     def run_into(self, source: FrameSource, sinks: Sequence[Sink], info: RunInfo | None = None) -> RunEnd:
         """Run over ``source`` handing every result to each of ``sinks`` in order; close them all.
@@ -644,7 +675,7 @@ class Engine:
                 for sink in sinks:
                     sink.write(step.result, step.frame)
                 end.frames += 1
-            self._refuse_too_few(end.frames, info.input)
+            self.refuse_too_few(end.frames, info.input)
             fitted, unreliable = self.camera_fits
             if fitted >= 5 and unreliable > fitted / 2:
                 # Nothing else would say why a run found little or nothing (a clip at 5 fps).
@@ -684,6 +715,16 @@ def _offset_id(track_id: int, offsets: tuple[int, int]) -> int:
     return track_id + (offsets[1] if track_id >= CUE_FIRST_ID else offsets[0])
 
 
+def _mask_view(mask: np.ndarray, detection: Detection) -> np.ndarray:
+    """A detection's read-only view of the frame ``mask`` inside its box (overlapping boxes share
+    pixels: writing through one would change the others' and the frame's)."""
+    h, w = mask.shape[:2]
+    x1, y1, x2, y2 = detection.pixel_box(w, h)
+    view = mask[y1:y2, x1:x2]
+    view.flags.writeable = False
+    return view
+
+
 def _picture_to_frame(result: FrameResult, offset: tuple[int, int], size: tuple[int, int]) -> FrameResult:
     """A result on the active picture, at ``offset`` (x, y) in a frame of ``size`` (w, h), on the frame."""
     dx, dy = offset
@@ -700,8 +741,7 @@ def _picture_to_frame(result: FrameResult, offset: tuple[int, int], size: tuple[
         x1, y1, x2, y2 = d.box
         moved = replace(d, box=(x1 + dx, y1 + dy, x2 + dx, y2 + dy), mask=None)
         if mask is not None:
-            bx1, by1, bx2, by2 = moved.pixel_box(w, h)
-            moved.mask = mask[by1:by2, bx1:bx2]
+            moved.mask = _mask_view(mask, moved)
         detections.append(moved)
     return replace(result, width=w, height=h, camera=camera, detections=detections, mask=mask)
 

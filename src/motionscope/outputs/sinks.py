@@ -114,6 +114,7 @@ class JsonlSink:
         self._writer: JsonlWriter | None = None
 
     def open(self, run: RunInfo) -> None:
+        ensure_dir(self.path.parent)  # as the folder sinks make theirs
         self._writer = JsonlWriter(self.path)
 
     def write(self, result: FrameResult, frame: SourceFrame) -> None:

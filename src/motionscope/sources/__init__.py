@@ -66,11 +66,14 @@ def open_source(
     if isinstance(spec, int):
         return LiveSource(spec, **slicing)
     text = str(spec)
+    if not text.strip():
+        raise InputError("no input given (an empty path)")
     if text.startswith("camera:"):
         try:
-            return LiveSource(int(text.split(":", 1)[1]), **slicing)
+            index = int(text.split(":", 1)[1])
         except ValueError:
             raise InputError(f"bad camera spec {text!r}; use camera:N") from None
+        return LiveSource(index, **slicing)
     if text.lower().startswith(STREAM_SCHEMES):
         return LiveSource(text, **slicing)
     if is_pattern(text):

@@ -112,6 +112,8 @@ class LiveSource(FrameSource):
         **slicing,
     ):
         super().__init__(**slicing)
+        if isinstance(target, int) and target < 0:  # (OpenCV's V4L2 back end crashes on one)
+            raise InputError(f"camera index must be 0 or more, got {target}")
         self.target = target
         self.reconnect = DEFAULT_RECONNECT if reconnect is None else reconnect
         self.backoff_s = DEFAULT_BACKOFF_S if backoff_s is None else backoff_s

@@ -44,6 +44,7 @@ class VideoFileSource(FrameSource):
         self.fps = float(fps) if fps and fps > 0 else None
         count = int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         self._count = count if count > 0 else None
+        self._read_from = False  # whether a pass over the frames has begun (a second one reopens)
 
     def total_frames(self) -> int | None:
         return self._count
@@ -63,6 +64,12 @@ class VideoFileSource(FrameSource):
             probe.release()
 
     def _frames(self) -> Iterator[SourceFrame]:
+        if self._read_from:  # read again from the first frame, as a folder is
+            self._cap.release()
+            self._cap = cv2.VideoCapture(str(self.path), cv2.CAP_FFMPEG)
+            if not self._cap.isOpened():
+                raise InputError(f"cannot open video {self.path} again (moved or deleted?)")
+        self._read_from = True
         cap = self._cap
         index = 0
         corrupt_run = 0
