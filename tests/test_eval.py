@@ -365,6 +365,29 @@ def test_results_of_part_of_a_sequence_or_an_unfinished_run_are_flagged(tmp_path
     assert evaluate_run(gt, pred).incomplete == []
 
 
+def test_results_are_matched_to_the_ground_truth_by_frame_name(tmp_path, capsys):
+    # A run over part of a folder (a glob of its files 00004-00007) numbers its records from 0 but
+    # names them after the files: record 0 is frame 4. It was scored against frame 0.
+    boxes = [(2 + 4 * k, 10, 22 + 4 * k, 20) for k in range(8)]  # the object moves 4 px a frame
+    gt = davis_gt(tmp_path / "gt", "a", boxes)
+    folder = tmp_path / "pred" / "a"
+    folder.mkdir(parents=True)
+    lines = [
+        json.dumps({"frame_index": i, "frame_name": f"{k:05d}", "width": W, "height": H,
+                    "detections": [{"box": list(boxes[k]), "label": "person", "score": 0.9}]})
+        for i, k in enumerate(range(4, 8))
+    ]  # fmt: skip
+    (folder / "detections.jsonl").write_text("\n".join(lines) + "\n")
+    (score,) = evaluate_run(gt, tmp_path / "pred").sequences
+    assert (score.tp, score.fp, score.fn) == (4, 0, 2)  # frames 4-7 found, 2-3 not in the run
+    assert score.frames_without_result == 2
+    assert score.j_sum / score.j_frames == pytest.approx(4 / 6)
+    # a video's records (named by their index) and names that are no ground-truth frame's go by index
+    pred_jsonl(tmp_path / "pred", "a", {k: [(boxes[k], "person")] for k in range(8)})
+    (score,) = evaluate_run(gt, tmp_path / "pred").sequences
+    assert (score.tp, score.frames_without_result) == (6, 0)
+
+
 def test_cli_json_output_keys(tmp_path, capsys):
     gt = davis_gt(tmp_path / "gt", "a", [GT_BOX] * 3)
     pred = pred_masks(tmp_path / "pred", "a", [GT_BOX] * 3)

@@ -212,10 +212,11 @@ def test_box_ground_truth_is_checked_against_its_video(tmp_path, capsys):
     report = evaluate_run(gt, runs.parent)
     assert report.warnings == [
         f"{gt / 'c' / 'gt.txt'} has 6 line(s) but its video.mp4 has 8 frames",
-        "c: 2 result frame(s) past the ground truth's 6, not scored",
+        "c: 2 result frame(s) match none of the ground truth's 6 (past its end, or named otherwise), "
+        "not scored",
     ]
     assert main(["eval", "--gt", str(gt), "--pred", str(runs.parent)]) == 0
-    assert "warning: c: 2 result frame(s) past" in capsys.readouterr().out
+    assert "warning: c: 2 result frame(s) match none" in capsys.readouterr().out
     # Results of another size (a scaled copy of the clip) are an error, as for mask ground truth.
     (runs / "detections.jsonl").write_text(frame_line(2, [(BOX, "person")], h=20, w=30) + "\n")
     with pytest.raises(InputError, match="is 30x20, but the video of c's ground truth is 60x40"):

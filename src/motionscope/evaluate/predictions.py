@@ -76,14 +76,36 @@ class PredSequence:
             self._frames = results_by_frame(read_jsonl(self.jsonl), self.jsonl) if self.jsonl else {}
         return self._frames
 
-    def boxes(self, index: int) -> tuple[np.ndarray, list[str]]:
-        fr = self.frames().get(index)
-        if fr is None or not fr.detections:
-            return np.zeros((0, 4), dtype=np.float64), []
-        return (
-            np.array([d.box for d in fr.detections], dtype=np.float64).reshape(-1, 4),
-            [d.label for d in fr.detections],
-        )
+    def aligned(self, frame_names: list[str]) -> dict[int, FrameResult]:
+        """Results by ground-truth frame (its position in ``frame_names``).
+
+        By the frame's name where the records' names are the ground truth's (a run over part of a
+        folder or a glob of its files numbers its records from 0, but names them after the files; a
+        number matches however it is padded); by ``frame_index`` where no record's name is one of
+        them (frames named otherwise).
+        """
+        frames = self.frames()
+        by_name = {PurePath(r.frame_name).stem: r for r in frames.values()}  # (a name with its suffix)
+        by_name.update({r.frame_name: r for r in frames.values()})
+        by_number = {int(n): r for n, r in by_name.items() if n.isdigit()}
+
+        def named(name: str) -> FrameResult | None:
+            found = by_name.get(name)
+            return found if found is not None or not name.isdigit() else by_number.get(int(name))
+
+        out = {k: r for k, name in enumerate(frame_names) if (r := named(name)) is not None}
+        return out if out else {k: r for k, r in frames.items() if k < len(frame_names)}
+
+
+
+def result_boxes(result: FrameResult | None) -> tuple[np.ndarray, list[str]]:
+    """``(N, 4)`` boxes and their labels of a frame's result (none for no result)."""
+    if result is None or not result.detections:
+        return np.zeros((0, 4), dtype=np.float64), []
+    return (
+        np.array([d.box for d in result.detections], dtype=np.float64).reshape(-1, 4),
+        [d.label for d in result.detections],
+    )
 
 
 def _as_pred(folder: Path, name: str) -> PredSequence | None:

@@ -78,7 +78,7 @@ import numpy as np
 from ..errors import InputError, OptionError
 from .groundtruth import GTSequence, load_ground_truth, load_labels, normalise_labels, read_mask
 from .metrics import boxes_from_mask, fill_boxes, mask_bbox, mask_iou, match_boxes
-from .predictions import PredSequence, load_predictions, match_sequences
+from .predictions import PredSequence, load_predictions, match_sequences, result_boxes
 
 IOU_THRESHOLD = 0.5
 BOX_PRECISION_WARNING = (
@@ -343,7 +343,7 @@ def score_sequence(
     sc.missing = pred is None
     sc.run_status = pred.status if pred is not None else None
     shape: tuple[int, int] | None = None
-    frames = pred.frames() if pred is not None else {}
+    frames = pred.aligned(gt.frame_names) if pred is not None else {}
     use_masks = pred is not None and pred.masks_dir is not None
     use_jsonl = pred is not None and pred.jsonl is not None
     count_labels = accept is not None and use_jsonl
@@ -371,7 +371,7 @@ def score_sequence(
         # predicted boxes
         labels: list[str] = []
         if use_jsonl:
-            pboxes, labels = pred.boxes(k)
+            pboxes, labels = result_boxes(frames.get(k))
             sc.frames_without_result += int(k not in frames)
         elif pmask is not None:
             pboxes = boxes_from_mask(pmask, close_px, min_area)
@@ -502,11 +502,13 @@ def evaluate_run(
                 f"{gt.source}: {len(outside)} box(es) lie wholly outside the {w}x{h} video frame "
                 f"(line {shown}); no result can match them"
             )
-        beyond = [k for k in (pred.frames() if pred is not None and pred.jsonl else {}) if k >= len(gt)]
-        if beyond:
-            warnings.append(
-                f"{seq}: {len(beyond)} result frame(s) past the ground truth's {len(gt)}, not scored"
-            )
+        if pred is not None and pred.jsonl:
+            unmatched = len(pred.frames()) - len(pred.aligned(gt.frame_names))
+            if unmatched:
+                warnings.append(
+                    f"{seq}: {unmatched} result frame(s) match none of the ground truth's {len(gt)} "
+                    "(past its end, or named otherwise), not scored"
+                )
     return EvalReport(
         sequences=scores, settings=settings, missing=missing, ignored=ignored, warnings=warnings
     )
