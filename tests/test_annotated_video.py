@@ -103,3 +103,14 @@ def test_every_second_frame_plays_at_half_the_rate(difference_profile, tmp_path)
     video = cv2.VideoCapture(str(out / "annotated.mp4"))
     # 6 frames at 12 fps: the clip's half second, not a quarter of a second at 24 fps
     assert video.get(cv2.CAP_PROP_FPS) == pytest.approx(12.0) and video.get(cv2.CAP_PROP_FRAME_COUNT) == 6
+
+
+def test_every_third_image_of_a_folder_plays_at_a_third_of_the_assumed_rate(
+    difference_profile, image_folder, tmp_path
+):
+    out = tmp_path / "run"
+    assert main(["detect", str(image_folder), "--out", str(out), "--video", "--step", "3", "--quiet"]) == 0
+    video = cv2.VideoCapture(str(out / "annotated.mp4"))
+    # a folder has no rate of its own: 25 fps is assumed, and every third frame plays at 25 / 3
+    assert video.get(cv2.CAP_PROP_FPS) == pytest.approx(25 / 3, abs=0.01)
+    assert video.get(cv2.CAP_PROP_FRAME_COUNT) == 2

@@ -298,6 +298,7 @@ def test_out_dev_stdout_writes_to_the_pipe_or_appends_to_the_file_it_is(results_
     import subprocess
 
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    (results_dir / "summary.json").write_text(json.dumps({"status": "done"}))  # a finished run's
     argv = [sys.executable, "-m", "motionscope.cli.main", "export", str(results_dir), "--to", "mot",
             "--out", "/dev/stdout"]  # fmt: skip
     piped = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=60)
@@ -322,6 +323,21 @@ def test_out_dev_stdout_writes_to_the_pipe_or_appends_to_the_file_it_is(results_
     loop.symlink_to(loop)
     assert main(["export", str(results_dir), "--to", "csv", "--out", str(loop)]) == 3
     assert "cannot write" in capsys.readouterr().err
+
+
+def test_export_of_a_run_that_did_not_finish_says_so(results_dir, capsys):
+    (results_dir / "summary.json").write_text(json.dumps({"status": "interrupted"}))
+    assert main(["export", str(results_dir), "--to", "mot"]) == 0
+    assert "ended interrupted: its results stop where it did" in capsys.readouterr().err
+    (results_dir / "summary.json").unlink()  # killed before it could write one
+    assert main(["export", str(results_dir), "--to", "mot"]) == 0
+    assert "no summary.json: its run may not have finished" in capsys.readouterr().err
+    # a results file given on its own (a copy) has nothing beside it to say either way
+    assert main(["export", str(results_dir / "detections.jsonl"), "--to", "csv"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    (results_dir / "summary.json").write_text(json.dumps({"status": "done"}))
+    assert main(["export", str(results_dir), "--to", "mot"]) == 0
+    assert "warning" not in capsys.readouterr().err
 
 
 def test_export_refuses_a_frame_twice_and_says_when_there_is_nothing(results_dir, capsys):

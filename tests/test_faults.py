@@ -227,6 +227,32 @@ def test_ctrl_c_mid_frame_keeps_every_record_with_its_mask(
     assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
 
 
+def test_a_ctrl_c_signal_between_a_frames_files_lets_the_frame_finish(
+    tmp_path, image_folder, difference_profile, monkeypatch, capsys
+):
+    # The signal, as a user's Ctrl-C sends it, right after frame 3's mask is on disk: its record
+    # was then missing (a mask without a record, and in the annotated video a lost packet).
+    import motionscope.outputs.sinks as sinks
+
+    real_write, count = sinks.write_png_atomic, []
+
+    def write_then_signal(path, image):
+        real_write(path, image)
+        count.append(1)
+        if len(count) == 4:
+            signal.raise_signal(signal.SIGINT)
+
+    monkeypatch.setattr(sinks, "write_png_atomic", write_then_signal)
+    out = tmp_path / "out"
+    code, err = run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)
+    assert code == 130
+    assert "the results of 4 frame(s) written so far" in err
+    records = whole_records(out / "detections.jsonl")
+    masks = sorted(p.stem for p in (out / "masks").glob("*.png"))
+    assert [r.frame_name for r in records] == masks == ["img_0", "img_1", "img_2", "img_3"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # its handler back
+
+
 def test_ctrl_c_before_anything_is_written_does_not_claim_results(
     tmp_path, image_folder, difference_profile, monkeypatch, capsys
 ):

@@ -112,6 +112,21 @@ def test_accuracy_section_has_per_sequence_rows_and_the_baseline(results_dir, ev
     assert '<section id="accuracy">' not in render_html(load_report_data(out), plots=False)
 
 
+def test_accuracy_section_says_which_sequences_had_incomplete_results(results_dir, eval_json, tmp_path):
+    out, _ = results_dir
+    report = json.loads(eval_json.read_text())
+    report["sequences"][0].update(frames_without_result=12, run_status="done")  # a run over part of it
+    report["sequences"][1].update(frames_without_result=0, run_status="interrupted")
+    partial = tmp_path / "partial.json"
+    partial.write_text(json.dumps(report))
+    accuracy = render_html(load_report_data(out, eval_json=partial), plots=False)
+    accuracy = accuracy[accuracy.index('<section id="accuracy">') :]
+    assert "20 (12 without a result)" in accuracy
+    assert "Incomplete results" in accuracy and "car-turn, boat (run interrupted)" in accuracy
+    complete = render_html(load_report_data(out, eval_json=eval_json), plots=False)
+    assert "Incomplete results" not in complete and "without a result" not in complete
+
+
 def test_scene_section_reports_setting_and_mean_part_shares(results_dir):
     out, _ = results_dir
     settings, parts = summarise_scene(read_jsonl(out / "detections.jsonl"))

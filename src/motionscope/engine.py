@@ -35,7 +35,7 @@ import numpy as np
 
 from .contrast import ExposureLift
 from .detector import DetectorOutput, FrameInput
-from .errors import InputError, MotionscopeError, OptionError, warn
+from .errors import InputError, MotionscopeError, OptionError, interrupts_deferred, warn
 from .letterbox import ActivePicture
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
@@ -672,9 +672,10 @@ class Engine:
                 sink.open(info)
                 opened.append(sink)
             for step in self.steps(source):
-                for sink in sinks:
-                    sink.write(step.result, step.frame)
-                end.frames += 1
+                with interrupts_deferred():  # a frame's files all, or none of them
+                    for sink in sinks:
+                        sink.write(step.result, step.frame)
+                    end.frames += 1
             self.refuse_too_few(end.frames, info.input)
             fitted, unreliable = self.camera_fits
             if fitted >= 5 and unreliable > fitted / 2:

@@ -5,7 +5,11 @@ Warnings go through :func:`warn`: one ``motionscope: warning: ...`` line on stde
 """
 
 import json
+import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 _json_messages = False
 
@@ -74,3 +78,32 @@ class Terminated(KeyboardInterrupt):
     Raised by the command line's signal handler, so every path that keeps results on Ctrl-C keeps
     them on SIGTERM too; the process then exits with 143 (128 + 15) instead of 130.
     """
+
+
+@contextmanager
+def interrupts_deferred() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM back until the block is done, then deliver them as they would have been.
+
+    Writing one frame's files (its mask, its frames of the annotated video, then its record) is then
+    all or nothing: an interrupt in the middle had left a mask without a record, and one inside the
+    video encoder's muxing lost a packet of an earlier frame. Only in the main thread (where Python
+    delivers signals), and a signal that is ignored stays ignored.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    saved = {}
+    for number in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(number)
+        if handler in (signal.SIG_IGN, None):
+            continue
+        saved[number] = handler
+        signal.signal(number, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        for number, handler in saved.items():
+            signal.signal(number, handler)
+        if caught:
+            signal.raise_signal(caught[0])  # its own handler now: KeyboardInterrupt, Terminated, exit

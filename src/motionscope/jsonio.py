@@ -42,3 +42,16 @@ def read_run_summary(folder: str | Path) -> dict[str, Any] | None:
     except InputError:
         return None
     return summary if isinstance(summary, dict) else None
+
+
+def unfinished_run_note(folder: str | Path) -> str | None:
+    """What a results folder's ``summary.json`` says of a run that did not finish (interrupted, an
+    error, or no summary at all: killed), for the tools that read its results; None for a run that
+    did."""
+    summary = read_run_summary(folder)
+    if summary is None:
+        return f"{folder} has no summary.json: its run may not have finished (killed?)"
+    status = summary.get("status")
+    if status in (None, "done"):
+        return None
+    return f"the run in {folder} ended {status}: its results stop where it did"

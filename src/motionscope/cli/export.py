@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError, MotionscopeError, warn
-from ..jsonio import read_run_summary
+from ..jsonio import read_run_summary, unfinished_run_note
 from ..outputs.export import EXPORT_FORMATS, export_results
 from ..results import read_jsonl, results_by_frame
 from ..sources import ImageFilesSource, open_source
@@ -71,6 +71,10 @@ def run(args: argparse.Namespace) -> int:
     source = results_file(args.dir)
     results = read_jsonl(source)
     results_by_frame(results, source)  # one frame twice: two COCO images with one id, two MOT rows
+    # (a results file given alone, a copy, may have no summary beside it: nothing to say then)
+    unfinished = unfinished_run_note(source.parent)
+    if unfinished is not None and (args.dir.is_dir() or (source.parent / "summary.json").exists()):
+        warn(unfinished)
     if not results:
         warn(f"{source} holds no frames: the export is empty")
     out = args.out if args.out is not None else source.parent / EXPORT_FORMATS[args.to]

@@ -97,7 +97,6 @@ class PredSequence:
         return out if out else {k: r for k, r in frames.items() if k < len(frame_names)}
 
 
-
 def result_boxes(result: FrameResult | None) -> tuple[np.ndarray, list[str]]:
     """``(N, 4)`` boxes and their labels of a frame's result (none for no result)."""
     if result is None or not result.detections:

@@ -543,13 +543,17 @@ def _section_accuracy(data: ReportData, plots: bool) -> str:
         return ""
     header = ["sequence"] + [title for _, title in METRICS] + ["frames scored"]
     base_by_name = {s["name"]: s for s in (data.baseline_eval or {}).get("sequences", [])}
-    rows, classes = [], []
+    rows, classes, incomplete = [], [], []
     for seq in ev["sequences"]:
-        rows.append(
-            [_td(seq["name"])]
-            + [_td(seq.get(k), True) for k, _ in METRICS]
-            + [_td(seq.get("frames_scored"), True)]
-        )
+        missing, status = seq.get("frames_without_result") or 0, seq.get("run_status")
+        scored = seq.get("frames_scored")
+        if missing:  # scored as frames where nothing was found, as eval warns
+            scored = f"{scored} ({missing} without a result)"
+        if missing or status not in (None, "done"):
+            incomplete.append(
+                f"{seq['name']} (run {status})" if status not in (None, "done") else seq["name"]
+            )
+        rows.append([_td(seq["name"])] + [_td(seq.get(k), True) for k, _ in METRICS] + [_td(scored, True)])
         classes.append("")
         if seq["name"] in base_by_name:
             b = base_by_name[seq["name"]]
@@ -581,6 +585,11 @@ def _section_accuracy(data: ReportData, plots: bool) -> str:
         f"{_esc(BASELINE['data'])}; compare the overall rows only when this evaluation used the same data."
         "</p>"
     )
+    if incomplete:
+        note += (
+            '<p class="note">Incomplete results (frames without a result are scored as frames '
+            f"where nothing was found): {_esc(', '.join(incomplete))}.</p>"
+        )
     return f'<section id="accuracy"><h2>Accuracy</h2>{chart}{_table(header, rows, classes)}{note}</section>'
 
 

@@ -27,7 +27,7 @@ from .. import __version__
 from ..results import FrameResult, fill_boxes
 from ..sources import FrameSource, SourceFrame
 from .progress import Progress
-from .writers import JsonlWriter, VideoWriter, ensure_dir, write_json_atomic, write_png_atomic
+from .writers import DEFAULT_FPS, JsonlWriter, VideoWriter, ensure_dir, write_json_atomic, write_png_atomic
 
 
 @dataclass
@@ -228,9 +228,9 @@ class VideoSink:
         self._video: VideoWriter | None = None
 
     def open(self, run: RunInfo) -> None:
-        fps = run.source.fps
-        # Every step-th frame is written: at the source's rate the video would play step times too fast.
-        self._video = VideoWriter(self.path, None if fps is None else fps / run.source.step)
+        # Every step-th frame is written: at the source's rate the video would play step times too
+        # fast (a folder of images has no rate: the one assumed for it).
+        self._video = VideoWriter(self.path, (run.source.fps or DEFAULT_FPS) / run.source.step)
 
     def write(self, result: FrameResult, frame: SourceFrame) -> None:
         self._video.write(frame.image, result)  # type: ignore[union-attr]

@@ -162,13 +162,17 @@ class JsonlWriter:
                 raise OutputError(f"cannot write {self.path}: {exc.strerror or exc}") from None
 
 
+#: Frame rate assumed for a source that has none (a folder of images).
+DEFAULT_FPS = 25.0
+
+
 class VideoWriter:
     """Annotated MP4 (H.264 when PyAV is installed, see :mod:`.video_encode`): boxes, labels, motion
     arrows. Opened lazily at the first frame's size."""
 
     def __init__(self, path: Path, fps: float | None):
         self.path = path
-        self.fps = fps or 25.0
+        self.fps = fps or DEFAULT_FPS
         self._writer = None
 
     def write(self, image: np.ndarray, result: FrameResult) -> None:
