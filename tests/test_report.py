@@ -219,3 +219,15 @@ def test_report_renders_in_headless_chromium(results_dir, eval_json, tmp_path):
     assert 'data-images-broken="0"' in dom
     console = [line for line in proc.stderr.splitlines() if ":CONSOLE" in line]
     assert console == []
+
+
+def test_key_frames_from_another_input_of_the_same_size_are_flagged(results_dir, tmp_path, capsys):
+    from motionscope.synthetic import make_sequence, write_video
+
+    out, video = results_dir
+    other = tmp_path / "other.avi"
+    write_video(str(other), make_sequence(12, size=(160, 120), motion="pan", seed=9).frames)
+    load_report_data(out, source=str(other))
+    assert f"--source {other} is not the input this run was made on ({video})" in capsys.readouterr().err
+    load_report_data(out, source=str(video))
+    assert "warning" not in capsys.readouterr().err

@@ -144,6 +144,14 @@ def _frames_from_source(spec: str, wanted: list[FrameResult]) -> list[tuple[str,
     return out
 
 
+def _same_input(given: str, recorded: str) -> bool:
+    """Whether ``given`` names the input ``summary.json`` records (paths compared resolved)."""
+    try:
+        return Path(given).resolve() == Path(recorded).resolve()
+    except (OSError, RuntimeError):
+        return given == recorded
+
+
 def _frames_from_masks(mask_dir: Path, wanted: list[FrameResult]) -> list[tuple[str, np.ndarray]]:
     out: list[tuple[str, np.ndarray]] = []
     for result in wanted:
@@ -204,6 +212,10 @@ def load_report_data(
     data = ReportData(results_dir=results_dir, summary=summary, results=results)
     wanted = choose_key_frames(results, key_frames)
     if wanted and source:
+        recorded = summary.get("input_path")
+        if isinstance(recorded, str) and not _same_input(source, recorded):
+            warn(f"--source {source} is not the input this run was made on ({recorded}): the key frames show "
+                 "its frames under the run's boxes")  # fmt: skip
         data.key_frames, data.frames_origin = _frames_from_source(source, wanted), f"re-read from {source}"
     elif wanted and (results_dir / "masks").is_dir():
         data.key_frames = _frames_from_masks(results_dir / "masks", wanted)
