@@ -84,6 +84,9 @@ def test_detect_options_reach_the_pipeline(difference_profile, image_folder):
         # Wrong types: raised here, not as a TypeError or an OpenCV error from the first frame.
         ({"step": "2"}, "--step must be a whole number"),
         ({"start": 1.5}, "--start must be a whole number"),
+        ({"start": -1}, "--start must be >= 0"),  # out of range: an option's error, as the docs say
+        ({"step": 0}, "--step must be >= 1"),
+        ({"end": 0}, "must be greater than --start"),
         ({"max_side": "640"}, "--max-side must be a whole number"),
         ({"pair_gap": 1.5}, "--pair-gap must be a whole number"),
         ({"threads": 2.5}, "--threads must be a whole number"),
@@ -341,3 +344,52 @@ def test_float_frames_keep_their_sequences_range():
     assert [int(i.max()) for i in images] == [200, 150, 0, 120]
     unit = [np.full((16, 16, 3), v, np.float32) for v in (0.8, 0.5, 0.0)]  # [0, 1] all through
     assert [int(f.image.max()) for f in ArraySource(unit)] == [204, 127, 0]
+
+
+def test_the_version_is_the_installed_packages():
+    from importlib.metadata import version
+
+    # the deprecation notes speak of the 0.2 layout: the package is that release
+    assert ms.__version__ == version("motionscope") and ms.__version__.startswith("0.2")
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "message"),
+    [
+        (lambda: ms.fit_camera_homography(np.zeros((20, 20, 2), np.float32), method="bogus"), OptionError,
+         "unknown camera fit method 'bogus'"),
+        (lambda: ms.fit_camera_homography(np.zeros((20, 20), np.float32)), InputError, r"\(H, W, 2\) field"),
+        (lambda: ms.residual_flow(np.zeros((20, 20, 2), np.float32), np.eye(2)), InputError, "3x3 homography"),
+        (lambda: ms.recognise_scene(np.zeros((48, 85, 3), np.uint8), setting_hint="underwater"), OptionError,
+         "setting_hint must be indoor, outdoor or None"),
+        (lambda: ms.recognise_scene(np.zeros((480, 854, 3), np.float32)), InputError,
+         r"got \(480, 854, 3\) float32"),  # the image as given, not the working copy
+        (lambda: ms.BoxTracker(velocity_smoothing=1.5), OptionError, r"in \[0, 1\)"),
+        (lambda: ms.cluster_points(np.zeros((5, 3)), 10, 10), InputError, r"\(N, 2\)"),
+    ],
+)  # fmt: skip
+def test_stage_functions_raise_the_librarys_own_errors(call, error, message):
+    # they raised KeyError, an OpenCV assertion, or (cluster_points) paired coordinates up wrongly
+    with pytest.raises(error, match=message):
+        call()
+
+
+def test_scene_recognition_takes_gray_and_bgra_images():
+    bgr = np.random.default_rng(0).integers(0, 256, (48, 85, 3), dtype=np.uint8)
+    gray = bgr[..., 1].copy()
+    import cv2
+
+    as_bgr = ms.recognise_scene(cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR))
+    assert ms.recognise_scene(gray).parts == as_bgr.parts
+    assert ms.recognise_scene(gray[..., None]).parts == as_bgr.parts
+    bgra = cv2.cvtColor(bgr, cv2.COLOR_BGR2BGRA)
+    assert ms.recognise_scene(bgra).parts == ms.recognise_scene(bgr).parts
+
+
+def test_a_results_file_sink_makes_its_folder(difference_profile, static_square_frames, tmp_path):
+    from motionscope.outputs.sinks import JsonlSink
+
+    path = tmp_path / "new" / "detections.jsonl"  # its folder made by no other sink first
+    engine = ms.Engine(ms.EngineSettings(recognise=False))
+    engine.run_into(api.as_source(static_square_frames), [JsonlSink(path)])
+    assert len(ms.read_results(path)) == len(static_square_frames)

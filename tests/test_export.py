@@ -12,7 +12,7 @@ import pytest
 
 from motionscope.cli.main import main
 from motionscope.convert import CLASS_NAMES, from_dataframe, from_supervision, to_dataframe, to_supervision
-from motionscope.errors import OptionError
+from motionscope.errors import InputError, OptionError
 from motionscope.outputs.export import CSV_COLUMNS, export_results, export_text, mot_rows
 from motionscope.results import CameraMotion, Detection, FrameResult, read_jsonl
 
@@ -143,8 +143,30 @@ def test_dataframe_round_trip_is_lossless():
 
 def test_dataframe_rejects_a_foreign_table():
     pd = pytest.importorskip("pandas", reason="pandas not installed (pip install pandas)")
-    with pytest.raises(KeyError, match="missing columns"):
+    with pytest.raises(InputError, match="missing columns"):
         from_dataframe(pd.DataFrame({"a": [1]}))
+
+
+def test_conversions_take_one_result_and_say_what_they_want(results_dir, tmp_path):
+    import io
+
+    pd = pytest.importorskip("pandas", reason="pandas not installed (pip install pandas)")
+    results = sample_results()
+    # one frame's result is a list of one (it was a TypeError: not iterable)
+    assert len(to_dataframe(results[1])) == len(to_dataframe([results[1]]))
+    assert export_results(results[1], "mot", tmp_path / "one.txt").read_text() == export_text(
+        [results[1]], "mot"
+    )
+    with pytest.raises(InputError, match="expected FrameResult objects, got int among them"):
+        to_dataframe([1, 2])
+    with pytest.raises(InputError, match="expected FrameResult objects, got str"):
+        export_text("results.jsonl", "csv")
+    with pytest.raises(InputError, match="to_supervision converts one frame"):
+        to_supervision(results)
+    # a table read back from CSV has lost its dict and matrix columns: said, not a float() error
+    table = pd.read_csv(io.StringIO(to_dataframe(results).to_csv(index=False)))
+    with pytest.raises(InputError, match="do not survive a CSV file"):
+        from_dataframe(table)
 
 
 def test_missing_optional_package_says_what_to_install(monkeypatch):

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from motionscope.errors import InputError
+from motionscope.errors import InputError, OptionError
 from motionscope.sources import ImageFilesSource, LiveSource, VideoFileSource, open_source, to_bgr8
 from motionscope.synthetic import make_sequence, write_video
 
@@ -121,9 +121,9 @@ def test_unreadable_image_in_folder(tmp_path):
 
 
 def test_bad_slicing_options(image_folder):
-    with pytest.raises(InputError, match="--step"):
+    with pytest.raises(OptionError, match="--step"):
         open_source(image_folder, step=0)
-    with pytest.raises(InputError, match="--end"):
+    with pytest.raises(OptionError, match="--end"):
         open_source(image_folder, start=4, end=2)
 
 

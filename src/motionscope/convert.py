@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .results import CameraMotion, Detection, FrameResult
+from .errors import InputError
+from .results import CameraMotion, Detection, FrameResult, as_result_list
 
 if TYPE_CHECKING:  # imported for annotations only: both are optional dependencies
     import pandas
@@ -129,6 +130,13 @@ def to_supervision(
     else:
         detections = list(frame_result)
         metadata = {}
+        if any(isinstance(d, FrameResult) for d in detections):
+            raise InputError(
+                "to_supervision converts one frame: give it a FrameResult "
+                "([to_supervision(r) for r in results] for several)"
+            )
+        if any(not isinstance(d, Detection) for d in detections):
+            raise InputError("to_supervision takes a FrameResult or a sequence of Detection")
     n = len(detections)
     # float64 everywhere: supervision keeps the dtype it is given, so the round trip stays exact.
     xyxy = np.array([d.box for d in detections], dtype=np.float64).reshape(n, 4)
@@ -276,7 +284,7 @@ def records(results: Iterable[FrameResult]) -> list[dict[str, Any]]:
     every frame (and its camera motion) survives the flattening.
     """
     rows: list[dict[str, Any]] = []
-    for result in results:
+    for result in as_result_list(results, "to_dataframe"):
         frame = _frame_record(result)
         if not result.detections:
             rows.append({**frame, **_EMPTY_DETECTION})
@@ -351,9 +359,21 @@ def from_dataframe(df: pandas.DataFrame) -> list[FrameResult]:
     """
     missing = [c for c in (*FRAME_COLUMNS, *DETECTION_COLUMNS) if c not in df.columns]
     if missing:
-        raise KeyError(f"not a motionscope results table: missing columns {', '.join(missing)}")
+        raise InputError(f"not a motionscope results table: missing columns {', '.join(missing)}")
+    try:
+        return _results_from_rows(df.to_dict("records"))
+    except (TypeError, ValueError) as exc:
+        raise InputError(
+            f"not a motionscope results table as to_dataframe makes it ({exc}); its dict and matrix "
+            "columns do not survive a CSV file (pickle or parquet keep them; 'motionscope export --to "
+            "csv' writes a flat CSV)"
+        ) from None
+
+
+def _results_from_rows(rows: list[dict[str, Any]]) -> list[FrameResult]:
+    """:func:`from_dataframe` on its table's rows."""
     frames: dict[int, FrameResult] = {}
-    for row in df.to_dict("records"):
+    for row in rows:
         index = int(row["frame_index"])
         result = frames.get(index)
         if result is None:

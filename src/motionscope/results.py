@@ -452,6 +452,20 @@ def is_torn_line(line: str) -> bool:
     return False
 
 
+def as_result_list(results: Iterable[FrameResult] | FrameResult, what: str = "results") -> list[FrameResult]:
+    """``results`` as a list of :class:`FrameResult` (one result alone as a list of one); an
+    :class:`InputError` naming ``what`` for anything else."""
+    if isinstance(results, FrameResult):
+        return [results]
+    if isinstance(results, (str, bytes)) or not isinstance(results, Iterable):
+        raise InputError(f"{what}: expected FrameResult objects, got {type(results).__name__}")
+    out = list(results)
+    wrong = next((r for r in out if not isinstance(r, FrameResult)), None)
+    if wrong is not None:
+        raise InputError(f"{what}: expected FrameResult objects, got {type(wrong).__name__} among them")
+    return out
+
+
 def results_by_frame(results: Iterable[FrameResult], where: str | Path) -> dict[int, FrameResult]:
     """``results`` by ``frame_index``; :class:`InputError` naming ``where`` when a frame appears twice
     (two files concatenated, two runs appended into one)."""

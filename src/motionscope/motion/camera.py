@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from ..errors import InputError, OptionError
 from ..geometry import direction_word
 from .flow import pixel_grid
 
@@ -147,6 +148,12 @@ def _is_sane(transform: np.ndarray, shape: tuple[int, int]) -> bool:
     return 0.5 < area / float(w * h) < 2.0
 
 
+def _check_flow(flow: np.ndarray) -> None:
+    """:class:`InputError` unless ``flow`` is an ``(H, W, 2)`` field."""
+    if flow.ndim != 3 or flow.shape[2] != 2:
+        raise InputError(f"flow must be an (H, W, 2) field, got an array of shape {flow.shape}")
+
+
 def _project(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Map ``(N, 2)`` points through a 3x3 homography (float64)."""
     homog = points @ transform[:2, :2].T + transform[:2, 2]
@@ -192,6 +199,11 @@ def fit_camera_homography(
     -------
     CameraFit
     """
+    _check_flow(flow)
+    if method not in HOMOGRAPHY_METHODS:
+        raise OptionError(
+            f"unknown camera fit method {method!r}; choose one of {', '.join(HOMOGRAPHY_METHODS)}"
+        )
     h, w = flow.shape[:2]
     rows, cols = grid_samples((h, w), step, border=max(2, step // 2))
     if weights is not None:
@@ -322,9 +334,13 @@ def residual_flow(flow: np.ndarray, transform: np.ndarray) -> np.ndarray:
         ``(H, W, 2)`` float32: where the pixel really came from minus where the camera says it came from.
         For background it is noise; for an independently moving object it is minus its own motion.
     """
+    _check_flow(flow)
+    transform = np.asarray(transform, np.float64)
+    if transform.shape != (3, 3):
+        raise InputError(f"transform must be a 3x3 homography, got an array of shape {transform.shape}")
     h, w = flow.shape[:2]
     grid = pixel_grid(h, w)
-    inverse = np.linalg.inv(np.asarray(transform, np.float64))
+    inverse = np.linalg.inv(transform)
     # One C pass for the camera's source coordinates (numpy broadcasting cost ~1.6x more).
     source = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), inverse).reshape(h, w, 2)
     residual = cv2.add(grid, flow)

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..boxes import intersections_and_areas, pairwise_containment, pairwise_iou
+from ..errors import OptionError
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -108,6 +109,11 @@ class BoxTracker:
         velocity_smoothing: float = 0.6,
         score_smoothing: float = 0.5,
     ) -> None:
+        if not 0.0 <= velocity_smoothing < 1.0 or not 0.0 <= score_smoothing < 1.0:
+            raise OptionError(
+                f"velocity_smoothing and score_smoothing must be in [0, 1), got {velocity_smoothing} "
+                f"and {score_smoothing}"
+            )
         self.min_iou = min_iou
         self.max_centre_distance = max_centre_distance
         self.max_misses = max_misses

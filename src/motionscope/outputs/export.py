@@ -40,7 +40,7 @@ from typing import Any
 
 from ..convert import CLASS_NAMES
 from ..errors import OptionError, OutputError
-from ..results import Detection, FrameResult
+from ..results import Detection, FrameResult, as_result_list
 from .writers import write_text_file
 
 #: Export formats and the file name each is written to inside the results folder by default.
@@ -259,6 +259,7 @@ def export_text(results: Iterable[FrameResult], fmt: str, file_names: Mapping[st
     :func:`coco_document` (COCO only)."""
     if fmt not in _RENDERERS:
         raise OptionError(f"unknown export format {fmt!r}; choose one of: {', '.join(EXPORT_FORMATS)}")
+    results = as_result_list(results, f"export to {fmt}")
     if fmt == "coco":
         return coco_text(results, file_names)
     return _RENDERERS[fmt](results)

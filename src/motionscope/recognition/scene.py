@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from ..errors import InputError, OptionError
 from .colour import ColourThresholds, colour_masks, load_colour_thresholds, to_hsv
 
 SCENE_CLASSES: dict[int, str] = {
@@ -541,6 +542,17 @@ def part_shares(scene_map: np.ndarray) -> dict[str, float]:
 SCENE_RULE_COLOURS = ("green", "blue", "white", "gray", "sky_blue", "foliage", "dark", "brown")
 
 
+def _as_bgr(image: np.ndarray) -> np.ndarray:
+    """A uint8 gray (``(H, W)`` or ``(H, W, 1)``) or BGRA image as BGR; BGR as it is; an error that
+    names the image as given for anything else."""
+    channels = image.shape[2] if image.ndim == 3 else (1 if image.ndim == 2 else 0)
+    if image.dtype != np.uint8 or channels not in (1, 3, 4):
+        raise InputError(f"expected a uint8 BGR, gray or BGRA image, got {image.shape} {image.dtype}")
+    if channels == 1:
+        return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    return cv2.cvtColor(image, cv2.COLOR_BGRA2BGR) if channels == 4 else image
+
+
 def recognise_scene(
     bgr: np.ndarray,
     thresholds: ColourThresholds | None = None,
@@ -570,9 +582,11 @@ def recognise_scene(
     -------
     SceneResult
     """
+    if setting_hint not in (None, "indoor", "outdoor"):
+        raise OptionError(f"setting_hint must be indoor, outdoor or None, got {setting_hint!r}")
     thresholds = thresholds or _default_thresholds()
     rules = rules or SceneRules()
-    small = _resize_to_width(bgr, rules.work_width)
+    small = _resize_to_width(_as_bgr(bgr), rules.work_width)
     h, w = small.shape[:2]
     names = None if all_colours else [c for c in SCENE_RULE_COLOURS if c in thresholds.colours]
     masks = colour_masks(small, thresholds, names)

@@ -142,11 +142,11 @@ class FrameSource:
         start, step = int(start), int(step)
         end = None if end is None else int(end)
         if start < 0:
-            raise InputError(f"--start must be >= 0, got {start}")
+            raise OptionError(f"--start must be >= 0, got {start}")
         if end is not None and end <= start:
-            raise InputError(f"--end ({end}) must be greater than --start ({start})")
+            raise OptionError(f"--end ({end}) must be greater than --start ({start})")
         if step < 1:
-            raise InputError(f"--step must be >= 1, got {step}")
+            raise OptionError(f"--step must be >= 1, got {step}")
         self.start, self.end, self.step = start, end, step
         self.warnings: list[str] = []
         self.skipped_frames: list[int] = []

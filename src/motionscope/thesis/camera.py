@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from ..errors import InputError, OptionError
 from ..geometry import direction_word
 from ..results import CameraMotion
 
@@ -104,9 +105,9 @@ def camera_shift_from_matches(
     p1 = np.asarray(points1, np.float32).reshape(-1, 2)
     p2 = np.asarray(points2, np.float32).reshape(-1, 2)
     if p1.shape != p2.shape:
-        raise ValueError(f"points1 {p1.shape} and points2 {p2.shape} differ in shape")
+        raise InputError(f"points1 {p1.shape} and points2 {p2.shape} differ in shape")
     if model not in ("similarity", "translation"):
-        raise ValueError(f"unknown camera model {model!r}")
+        raise OptionError(f"unknown camera model {model!r}; choose similarity or translation")
     matched = len(p1)
     result = CameraShift(matched=matched, points1=p1, points2=p2, inlier_mask=np.zeros(matched, bool))
     if matched < 3:

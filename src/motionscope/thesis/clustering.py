@@ -23,6 +23,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
+from ..errors import InputError
+
 #: ``intraSearchRadius = centroid_disp_limit - RADIUS_OFFSET_AT_640 * width / 640``.
 RADIUS_OFFSET_AT_640 = 30.0
 #: Smallest intra search radius, px at 640 px width.
@@ -56,6 +58,15 @@ class Clusters:
         return len(self.boxes)
 
 
+def _as_points(points: np.ndarray) -> np.ndarray:
+    """``(N, 2)`` float64 x, y (empty input as ``(0, 2)``); any other shape is an error, as a reshape
+    would pair coordinates up wrongly."""
+    pts = np.asarray(points, np.float64)
+    if pts.size and (pts.ndim != 2 or pts.shape[1] != 2):
+        raise InputError(f"points must be (N, 2) x, y, got an array of shape {pts.shape}")
+    return pts.reshape(-1, 2)
+
+
 def adaptive_radii(points: np.ndarray, frame_width: int) -> tuple[float, float]:
     """Thesis search radii for a set of points.
 
@@ -75,7 +86,7 @@ def adaptive_radii(points: np.ndarray, frame_width: int) -> tuple[float, float]:
     """
     scale = frame_width / 640.0
     floor = MIN_RADIUS_AT_640 * scale
-    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    pts = _as_points(points)
     if len(pts) < 2:
         return floor, floor
     if len(pts) > MAX_POINTS_FOR_MEAN:
@@ -129,7 +140,7 @@ def cluster_points(
     Clusters
         Clusters ordered by decreasing size.
     """
-    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    pts = _as_points(points)
     n = len(pts)
     empty = Clusters(np.full(n, -1, np.int64), np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0, np.int64))
     if n == 0:
