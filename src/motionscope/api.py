@@ -273,7 +273,22 @@ def detect_with(
 ) -> ResultStream:
     """Like :func:`detect` but with an :class:`~motionscope.engine.Engine` built once and reused.
 
-    The engine's detector is reset at the start of each source, so sources do not share state.
+    The engine's detector is reset at the start of each source, so sources run one after another do
+    not share state. One engine runs one source at a time: a stream of it that is still being read
+    when another starts raises :class:`~motionscope.errors.MotionscopeError` at its next frame.
+
+    Parameters
+    ----------
+    engine : Engine
+        Built once (loading the learned models once) for many sources.
+    source : str, int, Path, FrameSource or iterable of ndarray
+        As for :func:`detect`.
+    start, end, step : int
+        As for :func:`detect`.
+
+    Returns
+    -------
+    ResultStream
     """
     return ResultStream(engine, as_source(source, start=start, end=end, step=step))
 

@@ -88,7 +88,21 @@ class Pipeline(Engine):
 
 @dataclass
 class OutputOptions:
-    """Which files ``detect`` writes besides ``detections.jsonl`` and ``summary.json``."""
+    """Which files ``detect`` writes besides ``detections.jsonl`` and ``summary.json``.
+
+    Attributes
+    ----------
+    masks : bool
+        ``masks/<frame>.png``: each frame's motion mask.
+    video : bool
+        ``annotated.mp4``: the frames with their boxes and labels.
+    figures_dir : Path or None
+        Folder for per-frame figures (the thesis's panels, recognition figures); None: none.
+    scene_maps : bool
+        ``scene/<frame>.png``: each frame's scene-part map.
+    progress : str
+        ``bar`` (a progress bar on stderr), ``json`` (JSON events) or ``quiet``.
+    """
 
     masks: bool = False
     video: bool = False
@@ -191,6 +205,34 @@ def detect_to_folder(
 
     An earlier run's files in ``out_dir`` are removed first (:func:`clear_results`), once the
     options and the input have been checked, so a mistyped option never costs the last results.
+
+    Parameters
+    ----------
+    source_spec : str
+        Anything :func:`~motionscope.sources.open_source` opens (video, folder, glob, camera, URL).
+    out_dir : Path
+        The results folder (made when missing).
+    settings : EngineSettings
+        Profile and options.
+    outputs : OutputOptions
+        Which files to write besides ``detections.jsonl`` and ``summary.json``.
+    start, end, step : int
+        Frame slicing.
+    partial_images : bool
+        Use the decodable part of a cut-short JPEG instead of skipping it.
+
+    Returns
+    -------
+    dict
+        The run's summary.
+
+    Raises
+    ------
+    InputError, OptionError, OutputError
+        Bad input, options, or an unwritable folder (before anything is removed where they can be
+        told up front).
+    Interrupted
+        On Ctrl-C or SIGTERM, after the files of every finished frame are written.
     """
     check_outputs(settings, outputs)
     engine = Engine(settings)  # validates options before any file is touched

@@ -371,6 +371,27 @@ class FrameResult:
     (figure-panel data, filled when figures were asked for) are for sinks and API users and are not
     serialised. The frame mask can hold moving pixels outside every box, so it is kept whole here
     rather than composed from the detections' masks.
+
+    Attributes
+    ----------
+    frame_index : int
+        The frame's position in its source (a video's frame number; a folder's image number, from 0).
+    frame_name : str
+        The frame's name: an image's file stem, a video frame's zero-padded number.
+    width, height : int
+        The frame's size in pixels; boxes are in its pixels.
+    camera : CameraMotion
+        How the camera moved from the reference frame to this one.
+    detections : list of Detection
+        The moving objects found, each with its box, label, track and why.
+    scene : Scene
+        Setting (indoor/outdoor) and scene-part shares.
+    timings_ms : dict of str to float
+        Time of each stage, ms (``total`` is the pipeline's, decoding excluded).
+    mask : ndarray or None
+        ``(height, width)`` uint8 motion mask (not serialised).
+    figures : dict
+        Figure-panel data, when asked for (not serialised).
     """
 
     frame_index: int
@@ -484,6 +505,23 @@ def read_jsonl(path, on_torn_line: Callable[[str], None] | None = warn) -> list[
     a full disk while it was written: it is left out and reported through ``on_torn_line`` (default:
     one warning line on stderr; ``None`` makes it an error like any other bad line). Every complete
     record before it is returned.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``detections.jsonl`` file.
+    on_torn_line : callable or None
+        Called with a message for a torn last line; None makes it an error.
+
+    Returns
+    -------
+    list of FrameResult
+        One per line, in file order (masks are not stored, so ``mask`` is None).
+
+    Raises
+    ------
+    InputError
+        When the file cannot be read or a line is not a result (the message names the line).
     """
     out: list[FrameResult] = []
 

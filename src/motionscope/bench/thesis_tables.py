@@ -19,7 +19,7 @@ frames, the others on 640x360) are printed next to ours.
 
 Method notes for Table 3-3: ``lk`` tracks the centres of the 8 px block grid (a dense field like the
 thesis's); ``block_sad`` searches +-32 px, not the whole frame (intractable, see
-:mod:`motionscope.stages.flow`); ``block_xcorr`` searches the whole frame; the keypoint NCC rows use
+:mod:`motionscope.thesis.flow`); ``block_xcorr`` searches the whole frame; the keypoint NCC rows use
 the SURF keypoints, with the thesis's whole-frame search and with our camera-predicted window. The block
 methods are slow, so they run on the first ``heavy_pairs`` pairs only (the table says how many).
 """

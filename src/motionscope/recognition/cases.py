@@ -187,14 +187,43 @@ def parse_case_base(doc: object, source: str = "case base") -> CaseBase:
 
 
 def load_case_base(path: str | Path | None = None) -> CaseBase:
-    """Load a case base (default: the packaged ``data/case_base.json``); InputError when malformed."""
+    """Load a case base (default: the packaged ``data/case_base.json``).
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A case-base JSON file in the packaged file's layout.
+
+    Returns
+    -------
+    CaseBase
+
+    Raises
+    ------
+    InputError
+        When the file is missing or malformed (the message says where).
+    """
     target = Path(path) if path is not None else DATA_DIR / "case_base.json"
     doc = read_json_file(target, "case base")
     return parse_case_base(doc, str(target) if path is not None else "case_base.json")
 
 
 def evaluate_cases(case_base: CaseBase, features: dict[str, float]) -> CaseDecision:
-    """Fire the cases whose ``min_satisfied`` conditions hold and score every label."""
+    """Fire the cases whose ``min_satisfied`` conditions hold and score every label.
+
+    Parameters
+    ----------
+    case_base : CaseBase
+        From :func:`load_case_base`.
+    features : dict of str to float
+        The object's shape, size, motion and context features (:func:`detection_features`); a case
+        that needs a feature that is missing (None) does not fire.
+
+    Returns
+    -------
+    CaseDecision
+        The label with the highest score, every label's score and the cases that fired.
+    """
     scores = dict(case_base.prior)
     fired = []
     for case in case_base.cases:

@@ -188,7 +188,27 @@ def colour_mask(hsv: np.ndarray, th: ColourThreshold, min_area: int = 6) -> np.n
 def colour_masks(
     bgr: np.ndarray, thresholds: ColourThresholds, names: list[str] | tuple[str, ...] | None = None
 ) -> dict[str, np.ndarray]:
-    """Masks of the named colours (default: all in ``thresholds``) for a BGR uint8 image."""
+    """Masks of the named colours (default: all in ``thresholds``) for a BGR uint8 image.
+
+    Parameters
+    ----------
+    bgr : ndarray
+        ``(H, W, 3)`` uint8 BGR image.
+    thresholds : ColourThresholds
+        The HSV ranges of each colour (thesis Table 3-4, :func:`load_colour_thresholds`).
+    names : sequence of str, optional
+        The colours to measure (default: every colour of ``thresholds``).
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``(H, W)`` bool mask per colour, specks under the thresholds' ``min_area_px`` removed (6 px).
+
+    Raises
+    ------
+    InputError
+        For an image of another shape or type, or a colour ``thresholds`` does not have.
+    """
     hsv = to_hsv(bgr)
     names = list(thresholds.colours) if names is None else list(names)
     unknown = [n for n in names if n not in thresholds.colours]

@@ -715,7 +715,7 @@ class SceneFusion:
     smooth, while a crown against the sky is full of leaf edges, so model sky that is textured, where
     the model itself gives tree some probability, is tree (:func:`textured_sky_to_tree`).
 
-    ``sky_tree_texture`` is in :func:`~motionscope.stages.scene.texture_map` units at the colour
+    ``sky_tree_texture`` is in :func:`~motionscope.recognition.scene.texture_map` units at the colour
     rules' working width (160 px); ``sky_tree_min_probability`` is the model's summed softmax
     probability of the ADE classes that map to tree. Both were chosen on the even-numbered
     scene-parts images (docs/recognition.md).
@@ -805,7 +805,7 @@ class AdeSceneParser:
 
         The ambiguous classes (wall, floor, ...) are mapped by the model's own setting (class areas).
         The setting reported is indoor when either the class areas or the colour rules
-        (:func:`~motionscope.stages.scene.recognise_scene`, a few ms) say indoor: on the scene-parts
+        (:func:`~motionscope.recognition.scene.recognise_scene`, a few ms) say indoor: on the scene-parts
         images the model misses bookshelves (seen as "building" and "box") and the colour rules miss
         faces in front of coloured walls, while both rarely call an outdoor image indoor.
         """
@@ -851,7 +851,7 @@ def textured_sky_to_tree(
     part_map : ndarray
         ``(H, W)`` uint8 scene-part ids from the model.
     texture : ndarray
-        The colour rules' texture measure (:func:`~motionscope.stages.scene.texture_map`) at any size;
+        The colour rules' texture measure (:func:`~motionscope.recognition.scene.texture_map`) at any size;
         it is scaled to ``(H, W)`` linearly.
     tree_probability : ndarray
         ``(H, W)`` model probability of tree (:func:`part_probability`).

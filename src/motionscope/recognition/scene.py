@@ -132,7 +132,7 @@ class SceneResult:
         The class map at working resolution (cheaper for per-box context look-ups).
     texture : ndarray or None
         The texture measure (:func:`texture_map`) at working resolution, for the combination with a
-        scene model (:func:`~motionscope.stages.learned.textured_sky_to_tree`).
+        scene model (:func:`~motionscope.recognition.learned.textured_sky_to_tree`).
     outdoor_evidence : float or None
         The frame's :func:`outdoor_evidence` (None when a scene model decided), for accumulating the
         setting over a video (:class:`SequenceSetting`).

@@ -57,10 +57,19 @@ def open_source(
         For image folders and globs: use the decodable part of a JPEG that is cut short instead of
         skipping it (see :mod:`motionscope.sources.images`).
 
+    Returns
+    -------
+    FrameSource
+        A :class:`~motionscope.sources.video.VideoFileSource`, an image-files source, or a
+        :class:`~motionscope.sources.live.LiveSource`; iterate it for its frames, close it (or use it
+        as a context manager) to release the file or stream.
+
     Raises
     ------
     InputError
         When the input does not exist, cannot be opened, or holds no frames.
+    OptionError
+        For slicing out of range (``start`` < 0, ``step`` < 1, ``end`` <= ``start``).
     """
     slicing = {"start": start, "end": end, "step": step}
     if isinstance(spec, int):

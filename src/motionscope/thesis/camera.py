@@ -165,12 +165,12 @@ def estimate_camera_shift(
 
     Parameters
     ----------
-    kp1, kp2 : motionscope.stages.keypoints.Keypoints
+    kp1, kp2 : motionscope.thesis.keypoints.Keypoints
         Keypoints of frame 1 and frame 2 (only ``.xy`` is used), aligned with their descriptors.
     desc1, desc2 : ndarray
         Descriptors, one row per keypoint.
     ratio : float
-        Lowe ratio for :func:`motionscope.stages.keypoints.match_descriptors`.
+        Lowe ratio for :func:`motionscope.thesis.keypoints.match_descriptors`.
     model : str
         See :func:`camera_shift_from_matches`.
     ransac_threshold : float

@@ -2,7 +2,7 @@
 
 Per frame pair (reference = frame 1, current = frame 2), all at processing size:
 
-1. contrast (3.1): :func:`motionscope.stages.contrast.auto_contrast` on both frames;
+1. contrast (3.1): :func:`motionscope.contrast.auto_contrast` on both frames;
 2. edges (3.2, off by default): keypoints are detected on an edge map when ``edge_filter`` is set;
 3. keypoints (3.3): SURF (by default) keypoints and descriptors in both frames; those of the current
    frame are kept for the next pair when it uses it as reference;
@@ -53,7 +53,7 @@ class ThesisSettings:
     edge_filter : str
         Detect keypoints on this edge map: none, sobel, prewitt, canny, zerocross (3.2).
     keypoint_method : str
-        Keypoint detector for :func:`motionscope.stages.keypoints.detect_keypoints` (surf, sift, harris...).
+        Keypoint detector for :func:`motionscope.thesis.keypoints.detect_keypoints` (surf, sift, harris...).
     max_keypoints : int
         Keep at most this many strongest keypoints per frame (0 = no limit).
     keypoint_threshold : float

@@ -4,7 +4,7 @@ Feature detection techniques and K-means clustering algorithm").
 The thesis compares Harris corners, SURF and SIFT and clusters their points with k-means; SURF was chosen.
 This module puts the three detectors behind one API used by the later stages:
 
-* ``surf``: our numpy Fast-Hessian + SURF-64 (:mod:`motionscope.stages.surf`), 64-D descriptors.
+* ``surf``: our numpy Fast-Hessian + SURF-64 (:mod:`motionscope.thesis.surf`), 64-D descriptors.
 * ``sift``: OpenCV's ``SIFT_create``, 128-D descriptors.
 * ``harris``: OpenCV's ``goodFeaturesToTrack`` with the Harris measure (``k = 0.04``, Matlab's
   ``detectHarrisFeatures`` ``MinQuality`` of 0.01 as the default ``threshold``). Harris corners have no scale
