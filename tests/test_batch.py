@@ -162,7 +162,7 @@ def test_batch_writes_one_folder_per_input_and_a_manifest(tmp_path, clips, stand
     assert by_folder["broken"]["status"] == "error" and "cannot open video" in by_folder["broken"]["error"]
     assert manifest["counts"] == {"done": 3, "error": 1}
     assert manifest["workers"] == 2 and manifest["engine"] == "local"
-    assert not list(out.glob(".*"))  # no temporary folders left
+    assert [p.name for p in out.glob(".*")] == [".batch.lock"]  # no temporary folders left (the lock stays)
     err = capsys.readouterr().err
     assert "3 done, 0 already done, 1 failed" in err
 
@@ -181,6 +181,79 @@ def test_a_second_run_skips_done_inputs_and_redoes_unfinished_ones(tmp_path, cli
     assert (out / "a" / "detections.jsonl").stat().st_mtime_ns == kept
     assert json.loads(summary_path.read_text())["status"] == "done"
     assert read_manifest(out)["throughput"]["videos_per_min"] > 0
+
+
+def test_another_input_of_the_same_name_gets_its_own_folder(tmp_path, clips, stand_in_workers, monkeypatch):
+    # day1/cam1.avi, then in a later batch day2/cam1.avi: the second was "already done", with the
+    # first one's results
+    out = tmp_path / "out"
+    first, second = tmp_path / "day1" / "cam1.avi", tmp_path / "day2" / "cam1.avi"
+    for path, clip in ((first, clips[0]), (second, clips[2])):
+        path.parent.mkdir()
+        path.write_bytes(clip.read_bytes())
+    run_batch([str(first)], out)
+    result = run_batch([str(second)], out)
+    assert [(i.folder, i.status, i.skipped) for i in result.items] == [("cam1-2", "done", False)]
+    recorded = {
+        f: json.loads((out / f / "summary.json").read_text())["input_path"] for f in ("cam1", "cam1-2")
+    }
+    assert recorded == {"cam1": str(first), "cam1-2": str(second)}
+    # run from another folder with relative paths, in the other order: each input finds its own
+    monkeypatch.chdir(tmp_path)
+    result = run_batch(["day2/cam1.avi", "day1/cam1.avi"], out)
+    assert [(i.folder, i.skipped) for i in result.items] == [("cam1-2", True), ("cam1", True)]
+
+
+def test_a_rerun_asking_for_more_files_redoes_the_inputs_without_them(tmp_path, clips, stand_in_workers):
+    from motionscope.pipeline import OutputOptions
+
+    out = tmp_path / "out"
+    (item,) = run_batch([str(clips[0])], out).items
+    assert item.status == "done" and not (out / item.folder / "masks").exists()
+    # done, but without masks: skipped as done, it left the masks out without a word
+    masks = BatchOptions(outputs=OutputOptions(masks=True, progress="quiet"))
+    result = run_batch([str(clips[0])], out, masks)
+    assert [(i.folder, i.status, i.skipped) for i in result.items] == [(item.folder, "done", False)]
+    assert len(list((out / item.folder / "masks").glob("*.png"))) == 10
+
+
+def test_a_second_batch_into_the_same_folder_is_refused_while_the_first_runs(tmp_path, clips):
+    import fcntl
+
+    from motionscope.errors import OutputError
+
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / ".batch.lock", "a+") as held:  # as the first batch holds it
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(OutputError, match="another batch is writing into"):
+            run_batch([str(clips[0])], out)
+    assert not (out / "manifest.json").exists()
+
+
+def test_a_stopped_redo_does_not_replace_the_longer_results_kept_before(tmp_path):
+    from motionscope.batch import keep_partial
+
+    final, partial = tmp_path / "bear", tmp_path / ".bear.partial-1-abc"
+    for folder, frames in ((final, 68), (partial, 9)):
+        folder.mkdir()
+        (folder / "detections.jsonl").write_text("{}\n" * frames)
+    (final / "summary.json").write_text(json.dumps({"status": "interrupted", "frames": 68}))
+    keep_partial(partial, final)
+    assert not partial.exists() and json.loads((final / "summary.json").read_text())["frames"] == 68
+    partial.mkdir()
+    (partial / "detections.jsonl").write_text("{}\n" * 70)  # one that came further replaces it
+    keep_partial(partial, final)
+    assert json.loads((final / "summary.json").read_text())["frames"] == 70
+
+
+def test_a_worker_ends_when_its_batch_is_gone():
+    import subprocess
+    import sys
+
+    code = "from motionscope.batch import _exit_with_parent; _exit_with_parent(-5, 0.01); print('still here')"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1 and "still here" not in done.stdout and done.stderr == ""
 
 
 def test_a_rerun_with_other_settings_is_refused_not_mixed_in(tmp_path, clips, stand_in_workers, capsys):
@@ -277,6 +350,12 @@ def test_bad_batch_options(tmp_path, clips):
         run_batch(["rtsp://127.0.0.1/x"], tmp_path)
     with pytest.raises(OptionError, match="--address"):
         run_batch([str(clips[0])], tmp_path, address="auto")
+    # a bad frame range once, before any worker (it was one error per input, exit 1)
+    with pytest.raises(OptionError, match="--step must be >= 1"):
+        run_batch([str(clips[0])], tmp_path / "range", BatchOptions(step=0))
+    with pytest.raises(OptionError, match="must be greater than --start"):
+        run_batch([str(clips[0])], tmp_path / "range", BatchOptions(start=10, end=5))
+    assert not (tmp_path / "range").exists()
     assert main(["batch", str(clips[0]), "--out", str(tmp_path), "--profile", "nope"]) == 2
 
 

@@ -424,7 +424,7 @@ def test_kill_9_mid_batch_then_resume_keeps_done_inputs_and_finishes(tmp_path):
     assert [i["skipped"] for i in manifest["inputs"]][0] is True
     assert (out / "clip0" / "detections.jsonl").read_bytes() == done0
     assert (out / "clip0" / "detections.jsonl").stat().st_mtime_ns == stamp0
-    assert not list(out.glob(".*"))
+    assert [p.name for p in out.glob(".*")] == [".batch.lock"]
     # The interrupted input was redone whole: the same records as a clean run, nothing mixed in.
     clean = list(ms.detect(clips[1], recognise=False))
     assert without_timings(whole_records(out / "clip1" / "detections.jsonl")) == without_timings(clean)

@@ -33,11 +33,13 @@ import os
 import re
 import shutil
 import signal
+import threading
 import time
 import uuid
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -47,13 +49,16 @@ import cv2
 
 from . import __version__
 from . import engine as _engine
-from .errors import Interrupted, MotionscopeError, OptionError
+from .errors import Interrupted, MotionscopeError, OptionError, OutputError
 from .jsonio import read_run_summary
 from .outputs.writers import ensure_dir, write_json_atomic
 from .pipeline import OutputOptions, PipelineSettings, check_outputs, detect_to_folder
 from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES, VIDEO_SUFFIXES, is_pattern
+from .sources.base import check_slicing
 
 MANIFEST = "manifest.json"
+#: Held (an exclusive lock) by the batch writing into a folder, so a second one refuses to start.
+LOCK = ".batch.lock"
 ENGINES = ("local", "ray")
 STREAM_PREFIX = re.compile(r"^[a-z][a-z0-9+.-]*://", re.IGNORECASE)
 
@@ -154,7 +159,8 @@ def input_stem(spec: str) -> str:
     if STREAM_PREFIX.match(text):
         text = STREAM_PREFIX.sub("", text)
     elif not is_pattern(text):  # (an existing clip[1].mp4 is a file, as open_source reads it)
-        text = Path(text).stem if Path(text).suffix else Path(text).name
+        # a folder keeps its whole name (cam.01 is not a file "cam" of type ".01")
+        text = Path(text).stem if Path(text).suffix and not Path(text).is_dir() else Path(text).name
     stem = re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("._") or "input"
     return stem[:80]
 
@@ -168,18 +174,21 @@ def _parent_stem(spec: str) -> str | None:
     return parent[:80] or None
 
 
-def assign_folders(inputs: Sequence[str], previous: dict[str, str] | None = None) -> list[str]:
+def assign_folders(
+    inputs: Sequence[str], previous: dict[str, str] | None = None, taken: Iterable[str] = ()
+) -> list[str]:
     """One folder name per input: its stem, or its parent folder's name when stems are equal.
 
     The parent folders' names are used for a group of equal stems when they tell every input of the
     group apart (``a/video.mp4``, ``b/video.mp4`` -> ``a``, ``b``; ``clip.mp4``, ``clip.avi`` -> ``clip``,
     ``clip-2``).
     Names still equal are made unique with ``-2``, ``-3``... in input order. ``previous`` (input key
-    -> folder, from an earlier manifest) keeps earlier assignments.
+    -> folder, from an earlier run) keeps earlier assignments; ``taken`` folders (holding another
+    input's results) are given to no other input.
     """
     previous = dict(previous or {})
     keys = [input_key(s) for s in inputs]
-    used = {previous[k] for k in keys if k in previous}
+    used = set(taken) | {previous[k] for k in keys if k in previous}
     parents_by_stem: dict[str, list[str | None]] = {}
     for spec in inputs:
         parents_by_stem.setdefault(input_stem(spec), []).append(_parent_stem(spec))
@@ -201,6 +210,54 @@ def assign_folders(inputs: Sequence[str], previous: dict[str, str] | None = None
         previous[key] = name
         folders.append(name)
     return folders
+
+
+def folders_in_use(out_dir: Path) -> dict[str, str | None]:
+    """The results folders in ``out_dir``: folder name -> the input key its ``summary.json`` records
+    (None where it records none). What a folder holds is read from it, not from the manifest: the
+    manifest lists only its last run's inputs, and their paths as typed (relative to where it ran)."""
+    out: dict[str, str | None] = {}
+    for folder in sorted(out_dir.iterdir()):
+        if not folder.is_dir() or folder.name.startswith("."):
+            continue
+        recorded = (read_run_summary(folder) or {}).get("input_path")
+        out[folder.name] = input_key(recorded) if isinstance(recorded, str) and recorded else None
+    return out
+
+
+@contextmanager
+def batch_lock(out_dir: Path) -> Iterator[None]:
+    """Hold ``out_dir``'s lock for one batch: a second batch writing there at the same time would
+    take the first one's unfinished folders for a killed run's and move them under it."""
+    try:
+        import fcntl
+    except ImportError:  # (no POSIX locks: Windows) nothing to hold
+        yield
+        return
+    try:
+        handle = open(out_dir / LOCK, "a+")  # noqa: SIM115 - held for the whole batch
+    except OSError as exc:
+        raise OutputError(f"cannot write {out_dir / LOCK}: {exc.strerror or exc}") from None
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise OutputError(
+                f"another batch is writing into {out_dir}: wait for it to end, or give another --out"
+            ) from None
+        yield
+    finally:
+        handle.close()  # (closing releases the lock)
+
+
+def missing_outputs(folder: Path, outputs: OutputOptions) -> list[str]:
+    """The files asked for that a done input's folder lacks (it was made without them)."""
+    wanted = {
+        "masks/": outputs.masks and not (folder / "masks").is_dir(),
+        "annotated.mp4": outputs.video and not (folder / "annotated.mp4").is_file(),
+        "scene/": outputs.scene_maps and not (folder / "scene").is_dir(),
+    }
+    return [name for name, missing in wanted.items() if missing]
 
 
 def read_manifest(out_dir: Path) -> dict[str, Any] | None:
@@ -299,13 +356,17 @@ def keep_partial(partial: Path, final: Path) -> None:
         shutil.rmtree(partial, ignore_errors=True)
         return
     try:
+        records = partial / "detections.jsonl"
+        frames = records.read_bytes().count(b"\n") if records.exists() else 0
         if not (partial / "summary.json").exists():  # the worker was stopped before it could say so
-            records = partial / "detections.jsonl"
-            frames = records.read_bytes().count(b"\n") if records.exists() else 0
             write_json_atomic(
                 partial / "summary.json",
                 {"version": __version__, "status": "interrupted", "error": None, "frames": frames},
             )
+        if frames < int((read_run_summary(final) or {}).get("frames") or 0):
+            # a redo stopped before it came as far as the results kept from an earlier stop
+            shutil.rmtree(partial, ignore_errors=True)
+            return
         _move_into_place(partial, final)
     except (OSError, MotionscopeError):
         shutil.rmtree(partial, ignore_errors=True)
@@ -384,6 +445,15 @@ def _worker_init() -> None:
     # Ctrl-C is the main process's business: it stops the workers itself (see _stop_workers), so a
     # worker never half-handles an interrupt and then picks up the next queued input.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
+
+
+def _exit_with_parent(parent: int, every_s: float = 1.0) -> None:
+    """End this worker once the batch that started it is gone (killed with SIGKILL, it cannot stop
+    its workers, which went on with its queue); what it had written is kept by the next batch."""
+    while os.getppid() == parent:
+        time.sleep(every_s)
+    os._exit(1)
 
 
 def _stop_workers(pool: ProcessPoolExecutor, out_dir: Path) -> None:
@@ -570,51 +640,62 @@ def run_batch(
     for spec in inputs:
         if STREAM_PREFIX.match(spec) or spec.startswith("camera:"):
             raise OptionError(f"batch takes recorded inputs, not live streams: {spec}")
-    # A bad profile or --set value fails here, once, not in every worker.
+    # A bad profile, --set value or frame range fails here, once, not in every worker.
     _engine.check_settings(options.settings)
+    check_slicing(options.start, options.end, options.step)
     check_outputs(options.settings, options.outputs)
     out_dir = ensure_dir(Path(out_dir))
-    old = read_manifest(out_dir) or {}
-    previous = {
-        input_key(e["input"]): e["folder"] for e in old.get("inputs", []) if "input" in e and "folder" in e
-    }
-    seen: set[str] = set()
-    unique = [s for s in inputs if not (input_key(s) in seen or seen.add(input_key(s)))]
-    items = [
-        BatchItem(input=s, folder=f) for s, f in zip(unique, assign_folders(unique, previous), strict=True)
-    ]
-    keep_partials(out_dir)  # left by a run that was killed: kept in place until redone
-    todo = []
-    wanted = run_settings(options)
-    for item in items:
-        summary = finished_summary(out_dir / item.folder)
-        if summary is not None:
-            check_same_settings(out_dir / item.folder, summary, wanted)
-            item.status, item.skipped, item.frames = "done", True, int(summary.get("frames") or 0)
-            item.fps, item.wall_s = summary.get("fps"), summary.get("wall_s")
-        else:
-            todo.append(item)
-    t0, started = time.perf_counter(), time.time()
-    result = BatchResult(items=items, wall_s=0.0, engine=engine, workers=workers)
+    with batch_lock(out_dir):
+        keep_partials(out_dir)  # left by a run that was killed: kept in place until redone
+        old = read_manifest(out_dir) or {}
+        in_use = folders_in_use(out_dir)
+        previous = {
+            input_key(e["input"]): e["folder"]
+            for e in old.get("inputs", [])
+            if "input" in e and "folder" in e and in_use.get(e["folder"]) in (None, input_key(e["input"]))
+        }
+        # a folder's own summary says whose results it holds, wherever the earlier batch ran from
+        previous.update({key: folder for folder, key in in_use.items() if key is not None})
+        seen: set[str] = set()
+        unique = [s for s in inputs if not (input_key(s) in seen or seen.add(input_key(s)))]
+        folders = assign_folders(unique, previous, taken=in_use)
+        items = [BatchItem(input=s, folder=f) for s, f in zip(unique, folders, strict=True)]
+        todo = []
+        wanted = run_settings(options)
+        for item in items:
+            summary = finished_summary(out_dir / item.folder)
+            if summary is not None:
+                check_same_settings(out_dir / item.folder, summary, wanted)
+            if summary is not None and missing_outputs(out_dir / item.folder, options.outputs):
+                summary = None  # done without files asked for now (masks, video): done again, with them
+            if summary is not None:
+                item.status, item.skipped, item.frames = "done", True, int(summary.get("frames") or 0)
+                item.fps, item.wall_s = summary.get("fps"), summary.get("wall_s")
+            else:
+                todo.append(item)
+        t0, started = time.perf_counter(), time.time()
+        result = BatchResult(items=items, wall_s=0.0, engine=engine, workers=workers)
 
-    def done(item: BatchItem) -> None:
-        result.wall_s = time.perf_counter() - t0
-        write_manifest(out_dir, result, options)
-        if on_done is not None:
-            on_done(item)
+        def done(item: BatchItem) -> None:
+            result.wall_s = time.perf_counter() - t0
+            write_manifest(out_dir, result, options)
+            if on_done is not None:
+                on_done(item)
 
-    write_manifest(out_dir, result, options)
-    try:
-        if todo and engine == "local":
-            _run_local(todo, out_dir, options, workers, max_retries, done, process, mp_context)
-        elif todo:
-            _run_ray(todo, out_dir, options, workers, max_retries, done, process, address)
-    except KeyboardInterrupt as exc:
-        _mark_interrupted(result.items, out_dir, started)
-        # this run's frames: inputs done in an earlier run were not written now
-        frames = sum(i.frames for i in result.items if i.status in ("done", "interrupted") and not i.skipped)
-        raise Interrupted(str(out_dir), frames) from exc
-    finally:
-        result.wall_s = time.perf_counter() - t0
         write_manifest(out_dir, result, options)
-    return result
+        try:
+            if todo and engine == "local":
+                _run_local(todo, out_dir, options, workers, max_retries, done, process, mp_context)
+            elif todo:
+                _run_ray(todo, out_dir, options, workers, max_retries, done, process, address)
+        except KeyboardInterrupt as exc:
+            _mark_interrupted(result.items, out_dir, started)
+            # this run's frames: inputs done in an earlier run were not written now
+            frames = sum(
+                i.frames for i in result.items if i.status in ("done", "interrupted") and not i.skipped
+            )
+            raise Interrupted(str(out_dir), frames) from exc
+        finally:
+            result.wall_s = time.perf_counter() - t0
+            write_manifest(out_dir, result, options)
+        return result

@@ -13,6 +13,7 @@ import os
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -120,6 +121,22 @@ def float_range_scale(image: np.ndarray) -> float:
     return 255.0 if float(finite.max(initial=0.0)) <= 1.0 else 1.0
 
 
+def check_slicing(start: Any, end: Any, step: Any) -> tuple[int, int | None, int]:
+    """``start``, ``end``, ``step`` as whole numbers, checked: :class:`OptionError` out of range."""
+    for name, value in (("start", start), ("end", end), ("step", step)):
+        if not (value is None and name == "end") and not is_whole_number(value):
+            raise OptionError(f"--{name} must be a whole number, got {value!r}")
+    start, step = int(start), int(step)
+    end = None if end is None else int(end)
+    if start < 0:
+        raise OptionError(f"--start must be >= 0, got {start}")
+    if end is not None and end <= start:
+        raise OptionError(f"--end ({end}) must be greater than --start ({start})")
+    if step < 1:
+        raise OptionError(f"--step must be >= 1, got {step}")
+    return start, end, step
+
+
 class FrameSource:
     """Base class. Subclasses implement :meth:`_frames`; slicing (start/end/step) is applied here.
 
@@ -136,18 +153,7 @@ class FrameSource:
     kind = "source"
 
     def __init__(self, start: int = 0, end: int | None = None, step: int = 1):
-        for name, value in (("start", start), ("end", end), ("step", step)):
-            if not (value is None and name == "end") and not is_whole_number(value):
-                raise OptionError(f"--{name} must be a whole number, got {value!r}")
-        start, step = int(start), int(step)
-        end = None if end is None else int(end)
-        if start < 0:
-            raise OptionError(f"--start must be >= 0, got {start}")
-        if end is not None and end <= start:
-            raise OptionError(f"--end ({end}) must be greater than --start ({start})")
-        if step < 1:
-            raise OptionError(f"--step must be >= 1, got {step}")
-        self.start, self.end, self.step = start, end, step
+        self.start, self.end, self.step = check_slicing(start, end, step)
         self.warnings: list[str] = []
         self.skipped_frames: list[int] = []
 
