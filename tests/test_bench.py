@@ -28,8 +28,24 @@ def test_bench_reports_ratio_to_dis_and_stage_medians(difference_profile, tmp_pa
     assert report["frames_timed"] == 2 * (6 - 2)
     assert report["dis_median_ms"] > 0 and report["median_ms"] > 0
     assert abs(report["ratio_to_dis"] - report["median_ms"] / report["dis_median_ms"]) < 0.01
-    assert abs(report["ratio_to_fastmcd"] - report["ratio_to_dis"] / 1.9) < 0.01
+    # fastMCD's factor was measured at 854x480: no comparison for these 160x96 frames
+    assert report["ratio_to_fastmcd"] is None
     assert "difference" in report["stages_median_ms"]
+    # the report says how it was made
+    assert report["settings"]["profile"] == "default" and report["data"] == str(root)
+    assert report["threads"] == 1 and report["warmup_frames"] == 2 and report["version"]
+    assert [s["frames_timed"] for s in report["sequences"]] == [4, 4]
+    assert [s["size"] for s in report["sequences"]] == [[160, 96], [160, 96]]
+
+
+def test_bench_text_report_shows_timed_frames_and_no_fastmcd_off_its_size(
+    difference_profile, tmp_path, capsys
+):
+    root = make_dataset(tmp_path / "data")
+    assert main(["bench", "--data", str(root), "--sequences", "a,", "--no-recognition"]) == 0  # a stray comma
+    out = capsys.readouterr().out
+    assert "fastMCD" not in out and "amortised" not in out  # (it said "amortised " with nothing after it)
+    assert out.splitlines()[2].split() == ["sequence", "frames", "timed", "ms/frame", "DIS", "ms", "ratio"]
 
 
 def test_bench_selects_sequences_and_rejects_unknown(difference_profile, tmp_path, capsys):

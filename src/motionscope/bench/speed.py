@@ -17,6 +17,7 @@ from pathlib import Path
 
 import cv2
 
+from .. import __version__
 from ..engine import AUTO_MAX_SIDE, Engine, EngineSettings
 from ..errors import InputError
 from ..sources import VIDEO_SUFFIXES, open_source
@@ -26,12 +27,14 @@ AMORTISED = ("learned", "cue", "recognition")
 
 #: fastMCD's time per 854x480 frame as a multiple of DIS ULTRAFAST (shared/baselines/fastmcd/README.md).
 FASTMCD_DIS_RATIO = 1.9
+FASTMCD_SIZE = (854, 480)
 
 
 @dataclass
 class SequenceTiming:
     name: str
     frames: int
+    size: tuple[int, int] | None = None  # the frames' (w, h)
     ms: list[float] = field(default_factory=list)
     dis_ms: list[float] = field(default_factory=list)
     stages: dict[str, list[float]] = field(default_factory=dict)
@@ -41,6 +44,8 @@ class SequenceTiming:
         return {
             "sequence": self.name,
             "frames": self.frames,
+            "frames_timed": len(self.ms),
+            "size": list(self.size) if self.size else None,
             "median_ms": round(med, 3),
             "dis_median_ms": round(ref, 3),
             "ratio_to_dis": round(med / ref, 3),
@@ -93,6 +98,7 @@ def bench_profile(
         prev_gray = None
         for i, step in enumerate(engine.steps(open_source(path, end=max_frames))):
             gray = cv2.cvtColor(step.frame.image, cv2.COLOR_BGR2GRAY)
+            seq.size = (gray.shape[1], gray.shape[0])
             if prev_gray is not None:
                 t0 = time.perf_counter()
                 dis.calc(prev_gray, gray, None)
@@ -120,14 +126,22 @@ def bench_profile(
     # mean over all frames, set against DIS's mean on the same frames.
     amortised = {k: round(statistics.fmean(v) / mean_dis, 3) for k, v in stages.items() if k in AMORTISED}
     per_seq_ratios = [s.summary()["ratio_to_dis"] for s in timings]
+    # fastMCD's factor was measured on 854x480 frames: said only where every frame is that size
+    at_fastmcd_size = all(s.size == FASTMCD_SIZE for s in timings)
     return {
+        "version": __version__,
         "profile": settings.profile,
+        "settings": settings.to_dict(),
+        "data": str(root),
+        "max_frames": max_frames,
+        "warmup_frames": warmup,
+        "threads": 1,
         "processing": {"resize": settings.resize, "max_side": settings.max_side},
         "frames_timed": len(all_ms),
         "median_ms": round(statistics.median(all_ms), 3),
         "dis_median_ms": round(statistics.median(all_dis), 3),
         "ratio_to_dis": round(ratio, 3),
-        "ratio_to_fastmcd": round(ratio / FASTMCD_DIS_RATIO, 3),
+        "ratio_to_fastmcd": round(ratio / FASTMCD_DIS_RATIO, 3) if at_fastmcd_size else None,
         "per_sequence_ratio_range": [min(per_seq_ratios), max(per_seq_ratios)],
         "stages_median_ms": {k: round(statistics.median(v), 3) for k, v in stages.items()},
         "stages_mean_ms": {k: round(statistics.fmean(v), 3) for k, v in stages.items()},
@@ -155,22 +169,27 @@ def format_report(report: dict) -> str:
     lines = [
         f"profile {report['profile']}  (processing size: {_processing_text(report['processing'])})",
         "",
-        f"{'sequence':<20}{'frames':>7}{'ms/frame':>10}{'DIS ms':>9}{'ratio':>8}",
+        f"{'sequence':<20}{'frames':>7}{'timed':>7}{'ms/frame':>10}{'DIS ms':>9}{'ratio':>8}",
     ]
     for s in report["sequences"]:
         lines.append(
-            f"{s['sequence']:<20}{s['frames']:>7}{s['median_ms']:>10.2f}{s['dis_median_ms']:>9.2f}{s['ratio_to_dis']:>8.2f}"
+            f"{s['sequence']:<20}{s['frames']:>7}{s['frames_timed']:>7}{s['median_ms']:>10.2f}"
+            f"{s['dis_median_ms']:>9.2f}{s['ratio_to_dis']:>8.2f}"
+        )
+    fastmcd = report.get("ratio_to_fastmcd")
+    means = f"means: {report['mean_ratio_to_dis']:.2f}x DIS per frame (DIS {report['dis_mean_ms']:.2f} ms)"
+    if report["amortised_ratio_to_dis"]:
+        means += "; amortised " + ", ".join(
+            f"{k} {report['stages_mean_ms'][k]:.2f} ms = {v:.3f}x DIS"
+            for k, v in report["amortised_ratio_to_dis"].items()
         )
     lines += [
         "",
         f"median {report['median_ms']:.2f} ms/frame vs DIS ULTRAFAST {report['dis_median_ms']:.2f} ms: "
-        f"{report['ratio_to_dis']:.2f}x DIS = {report['ratio_to_fastmcd']:.2f}x fastMCD (which is ~{FASTMCD_DIS_RATIO}x DIS)",
+        f"{report['ratio_to_dis']:.2f}x DIS"
+        + (f" = {fastmcd:.2f}x fastMCD (which is ~{FASTMCD_DIS_RATIO}x DIS at 854x480)" if fastmcd else ""),
         "stages (median ms): " + ", ".join(f"{k} {v:.2f}" for k, v in report["stages_median_ms"].items()),
-        f"means: {report['mean_ratio_to_dis']:.2f}x DIS per frame (DIS {report['dis_mean_ms']:.2f} ms); amortised "
-        + ", ".join(
-            f"{k} {report['stages_mean_ms'][k]:.2f} ms = {v:.3f}x DIS"
-            for k, v in report["amortised_ratio_to_dis"].items()
-        ),
+        means,
         report["note"],
     ]
     return "\n".join(lines)
