@@ -396,3 +396,12 @@ def test_ray_engine_runs_the_same_function_and_retries_a_dead_worker(tmp_path, c
     for name in ("a", "b"):
         assert json.loads((tmp_path / "out" / name / "summary.json").read_text())["status"] == "done"
     assert read_manifest(tmp_path / "out")["engine"] == "ray"
+
+
+def test_quiet_still_says_when_an_input_failed(tmp_path, clips, stand_in_workers, capsys):
+    out = tmp_path / "out"
+    assert main(["batch", str(clips[0]), str(clips[3]), "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "1 done, 0 already done, 1 failed" in err and "[1]" not in err  # no line per input
+    assert main(["batch", str(clips[0]), "--out", str(out), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""

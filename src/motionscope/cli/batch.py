@@ -41,7 +41,11 @@ def register(sub) -> None:
     o.add_argument("--masks", action="store_true", help="write <stem>/masks/<frame>.png")
     o.add_argument("--video", action="store_true", help="write <stem>/annotated.mp4")
     o.add_argument("--scene-maps", action="store_true", help="write <stem>/scene/<frame>.png")
-    o.add_argument("--quiet", action="store_true", help="no line per finished input")
+    o.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no line per finished input, and no closing line unless an input failed",
+    )
     p.set_defaults(func=run)
 
 
@@ -81,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     )
     skipped = sum(1 for i in result.items if i.skipped)
     rate = result.throughput()
-    if not args.quiet:
+    if not args.quiet or result.failed:  # (a failure is never silent: exit 1 alone says nothing)
         line = f"{len(result.processed)} done, {skipped} already done, {len(result.failed)} failed"
         if rate["videos_per_min"]:
             line += f" ({rate['videos_per_min']:.1f} videos/min, {rate['frames_per_s']:.1f} frames/s)"
