@@ -535,3 +535,18 @@ def test_a_stream_that_drops_or_stalls_keeps_every_frame_received(
     indices = [r.frame_index for r in records]
     assert indices == sorted(set(indices)) and indices[-1] <= sent
     assert any("stream ended" in w for w in summary["warnings"])
+
+
+def test_interrupts_are_held_back_for_a_block_and_dropped_in_an_interrupted_runs_clean_up():
+    from motionscope.errors import interrupts_deferred
+
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with interrupts_deferred():
+            signal.raise_signal(signal.SIGINT)
+            done.append("the rest of the block")  # it ran to its end first
+    assert done == ["the rest of the block"]
+    with interrupts_deferred(drop=True):  # a second Ctrl-C while a stopped run writes its summary
+        signal.raise_signal(signal.SIGINT)
+        done.append("clean-up")
+    assert done[-1] == "clean-up" and signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -7,6 +7,7 @@ it got and how far behind the server it is.
 from __future__ import annotations
 
 import http.server
+import json
 import threading
 import time
 from pathlib import Path
@@ -60,8 +61,10 @@ class MjpegServer:
         first_index: int = 0,
         max_connections: int = 1,
         hold_s: float = 0.0,
+        resize_from: int | None = None,
     ):
         self.fps, self.max_frames, self.first_index = fps, max_frames, first_index
+        self.resize_from = resize_from  # frames from this index on are served at twice the size
         self.hold_s = hold_s
         self.max_connections = max_connections
         self.latest_sent = -1
@@ -85,7 +88,10 @@ class MjpegServer:
                     if server.stopping.is_set():
                         return
                     index = server.first_index + k
-                    data = cv2.imencode(".jpg", stamp(index))[1].tobytes()
+                    image = stamp(index)
+                    if server.resize_from is not None and index >= server.resize_from:
+                        image = cv2.resize(image, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST)
+                    data = cv2.imencode(".jpg", image)[1].tobytes()
                     part = b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: %d\r\n\r\n" % len(data)
                     try:
                         self.wfile.write(part + data + b"\r\n")
@@ -235,3 +241,56 @@ def test_detect_cli_reads_a_stream(tmp_path: Path, difference_profile):
     assert code == 0
     lines = (tmp_path / "detections.jsonl").read_text().splitlines()
     assert len(lines) >= 10
+
+
+def test_a_server_sending_one_frame_a_connection_is_given_up_on():
+    # a snapshot URL: each reconnection brought one frame, which restarted the count: for ever
+    with MjpegServer(fps=50, max_frames=1, max_seconds=20, max_connections=1000) as server:
+        source = LiveSource(server.url, reconnect=3, backoff_s=0.05)
+        t0 = time.perf_counter()
+        frames = list(source)
+        assert time.perf_counter() - t0 < 10
+    assert len(frames) <= 4 and server.connections <= 4
+    assert any("3 reconnection(s) failed" in w for w in source.warnings)
+
+
+def test_a_stream_that_changes_its_frame_size_starts_afresh(tmp_path: Path, difference_profile):
+    from motionscope.cli.main import main
+
+    with MjpegServer(fps=50, max_frames=30, max_seconds=8, resize_from=12) as server:
+        code = main(["detect", server.url, "--out", str(tmp_path), "--quiet", "--video", "--end", "25"])
+    assert code == 0  # it ended in an error at frame 12, as a video of mixed sizes does
+    lines = (tmp_path / "detections.jsonl").read_text().splitlines()
+    sizes = {(json.loads(line)["width"], json.loads(line)["height"]) for line in lines}
+    assert len(lines) >= 20 and len(sizes) == 2
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert any("starts afresh at the new size" in w for w in summary["warnings"])
+    video = cv2.VideoCapture(str(tmp_path / "annotated.mp4"))
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == len(lines)  # every frame, at the first size
+
+
+def test_a_stream_run_too_short_for_motion_keeps_the_last_results(tmp_path: Path, difference_profile):
+    from motionscope.cli.main import main
+
+    (tmp_path / "detections.jsonl").write_text("{}\n" * 20)  # an earlier run's
+    with MjpegServer(fps=50, max_frames=30, max_seconds=8) as server:
+        code = main(["detect", server.url, "--out", str(tmp_path), "--quiet", "--end", "1"])
+    assert code == 2  # refused before anything was cleared: the range alone tells
+    assert (tmp_path / "detections.jsonl").read_text() == "{}\n" * 20
+
+
+def test_a_script_that_ends_without_closing_its_stream_exits_cleanly():
+    import subprocess
+    import sys
+
+    with MjpegServer(fps=25, max_frames=400, max_seconds=20) as server:
+        code = (
+            "import sys, motionscope as ms\n"
+            f"stream = ms.detect({server.url!r}, recognise=False)\n"
+            "for k, r in enumerate(stream):\n"
+            "    if k == 3: break\n"
+            "sys.exit(0)\n"
+        )
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    # the reader thread, still inside an FFmpeg read at exit, aborted the interpreter (exit 134)
+    assert done.returncode == 0, done.stderr[-400:]

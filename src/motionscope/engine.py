@@ -462,6 +462,15 @@ class Engine:
                     "time (make one Engine per stream that runs at the same time)"
                 )
             frame_h, frame_w = frame.image.shape[:2]
+            if first_size is not None and (frame_w, frame_h) != first_size and source.kind == "live":
+                # a camera reconfigured, or a stream back at another size: a new picture, as at a cut
+                source.warn(  # (the stream's warnings go into summary.json)
+                    f"frame {frame.name} is {frame_w}x{frame_h}, the stream's frames were "
+                    f"{first_size[0]}x{first_size[1]}: the run starts afresh at the new size"
+                )
+                start_afresh()
+                self.picture.reset()
+                first_size = None
             if first_size is not None and (frame_w, frame_h) != first_size:
                 raise InputError(
                     f"frame {frame.name} is {frame_w}x{frame_h} but earlier frames are "
@@ -636,6 +645,10 @@ class Engine:
         """Refuse, before anything is written, a source too short for a run (:meth:`run_into` refuses
         it afterwards). Only where its count says so (an image list's; a video header's, which may be
         an estimate, checked by counting the frames) and nothing where it does not know."""
+        if source.end is not None:  # the range alone can tell (a stream's too, whose length is unknown)
+            in_range = len(range(source.start, source.end, source.step))
+            if in_range < self.min_frames:
+                self.refuse_too_few(in_range, name)
         expected = source.expected_count()
         if expected is None or expected >= self.min_frames:
             return
@@ -692,14 +705,17 @@ class Engine:
         except Exception as exc:  # noqa: BLE001 - recorded as the run's ending, then re-raised
             end.status, end.error = "error", exc
         finally:
-            end.cuts = list(self.cuts)
-            source.close()
-            for sink in opened:
-                try:
-                    sink.close(end)
-                except MotionscopeError as exc:  # keep closing the others (the summary last); report it
-                    if end.error is None:
-                        end.status, end.error = "error", exc
+            # the files are finished whatever comes now; a second Ctrl-C of a run ending by one is
+            # the same request (it had stopped the summary half-written)
+            with interrupts_deferred(drop=end.status == "interrupted"):
+                end.cuts = list(self.cuts)
+                source.close()
+                for sink in opened:
+                    try:
+                        sink.close(end)
+                    except MotionscopeError as exc:  # keep closing the others (the summary last)
+                        if end.error is None:
+                            end.status, end.error = "error", exc
         if end.error is not None:
             raise end.error
         return end

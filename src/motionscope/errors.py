@@ -81,13 +81,15 @@ class Terminated(KeyboardInterrupt):
 
 
 @contextmanager
-def interrupts_deferred() -> Iterator[None]:
+def interrupts_deferred(drop: bool = False) -> Iterator[None]:
     """Hold Ctrl-C and SIGTERM back until the block is done, then deliver them as they would have been.
 
     Writing one frame's files (its mask, its frames of the annotated video, then its record) is then
     all or nothing: an interrupt in the middle had left a mask without a record, and one inside the
-    video encoder's muxing lost a packet of an earlier frame. Only in the main thread (where Python
-    delivers signals), and a signal that is ignored stays ignored.
+    video encoder's muxing lost a packet of an earlier frame. With ``drop`` the held signals are
+    dropped instead (the clean-up of a run that is already ending by an interrupt: a second Ctrl-C
+    had cut the summary's writing short). Only in the main thread (where Python delivers signals),
+    and a signal that is ignored stays ignored.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -105,5 +107,5 @@ def interrupts_deferred() -> Iterator[None]:
     finally:
         for number, handler in saved.items():
             signal.signal(number, handler)
-        if caught:
+        if caught and not drop:
             signal.raise_signal(caught[0])  # its own handler now: KeyboardInterrupt, Terminated, exit

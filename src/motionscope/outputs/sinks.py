@@ -339,6 +339,7 @@ class SummarySink:
             "skipped_frames": list(source.skipped_frames),
             "scene_cuts": list(end.cuts),
             "dropped_frames": getattr(source, "dropped_frames", 0),
+            "reconnects": getattr(source, "reconnects", 0),
             "warnings": list(run.warnings) + list(source.warnings),
             "median_ms_per_frame": None if median is None else round(median, 3),
             "stages_median_ms": {k: round(v.median(), 3) for k, v in self._stages.items()},

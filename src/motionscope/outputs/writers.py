@@ -177,9 +177,12 @@ class VideoWriter:
 
     def write(self, image: np.ndarray, result: FrameResult) -> None:
         frame = annotate_frame(image, result)
+        h, w = frame.shape[:2]
         if self._writer is None:
-            h, w = frame.shape[:2]
             self._writer = open_mp4_encoder(self.path, self.fps, (w, h))
+            self._size = (w, h)
+        elif (w, h) != self._size:  # a live stream that changed its size: the video keeps its own
+            frame = cv2.resize(frame, self._size, interpolation=cv2.INTER_AREA)
         self._writer.write(frame)
 
     def close(self) -> None:

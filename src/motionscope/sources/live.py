@@ -19,7 +19,10 @@ consecutive failed attempts the source ends, keeping everything read so far. :me
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import threading
+import weakref
 from collections import deque
 from collections.abc import Iterator
 
@@ -34,10 +37,25 @@ from .video import frame_name
 #: a silent server cannot block the reader thread (and so shutdown) for long.
 OPEN_TIMEOUT_MS = 5000
 READ_TIMEOUT_MS = 5000
+#: Frames a connection must deliver before the reconnection tries count from 0 again.
+MIN_FRAMES_PER_CONNECTION = 2
 #: Defaults for reconnecting after the stream breaks (attempts, first wait in seconds, longest wait).
 DEFAULT_RECONNECT = 5
 DEFAULT_BACKOFF_S = 0.5
 DEFAULT_MAX_BACKOFF_S = 8.0
+
+
+#: Live sources whose reader thread was started (weakly: a closed, forgotten source drops out).
+_READERS: weakref.WeakSet[LiveSource] = weakref.WeakSet()
+
+
+@atexit.register
+def _stop_all_readers() -> None:
+    """At interpreter exit, stop every reader and wait for it: a daemon thread still inside an
+    FFmpeg read when the interpreter tears down aborted the process ("exception not rethrown"),
+    as when a script ends with a stream it never closed."""
+    for source in list(_READERS):
+        source._stop_reader()
 
 
 def _open_capture(target: int | str) -> cv2.VideoCapture | None:
@@ -131,6 +149,7 @@ class LiveSource(FrameSource):
         self._ended = False
         self._cond = threading.Condition()
         self._stop = threading.Event()
+        self._reader_done = threading.Event()  # set by the reader as its very last step
         self._thread: threading.Thread | None = None
         self._reported_drops = False
 
@@ -193,7 +212,8 @@ class LiveSource(FrameSource):
 
     def _read_loop(self) -> None:
         index = 0
-        attempts = 0  # reconnection tries since the last frame that was read
+        attempts = 0  # reconnection tries since a connection last kept delivering frames
+        delivered = 0  # frames of the current connection
         try:
             while not self._stop.is_set():
                 if self.end is not None and index >= self.end:
@@ -212,20 +232,33 @@ class LiveSource(FrameSource):
                     tried = self._reopen(attempts)
                     if tried is None:
                         if index and not self._stop.is_set():
-                            self.warn(f"{self.target}: stream ended after {index} frames")
+                            failed = f": {self.reconnect} reconnection(s) failed" if self.reconnect else ""
+                            self.warn(f"{self.target}: stream ended after {index} frames{failed}")
                         return
-                    attempts = tried
+                    attempts, delivered = tried, 0
                     continue
-                attempts = 0
+                delivered += 1
+                if delivered >= MIN_FRAMES_PER_CONNECTION:
+                    # Only a connection that keeps delivering ends the count: a server that sends
+                    # one frame a connection (a snapshot URL) would be reconnected to for ever.
+                    if attempts:
+                        self.warn(f"{self.target}: reconnected, frames arriving again from frame {index}")
+                    attempts = 0
                 if index >= self.start and (index - self.start) % self.step == 0:
                     self._publish(SourceFrame(index=index, name=frame_name(index), image=to_bgr8(image)))
                 index += 1
         except Exception as exc:  # noqa: BLE001 - a reader crash must end the source, not hang it
             self.warn(f"{self.target}: reading failed: {exc}")
         finally:
+            # The reader releases the capture it reads from: released from another thread while a
+            # read was under way (a second Ctrl-C cut the join short) FFmpeg crashed.
+            if self._cap is not None:
+                self._cap.release()
+                self._cap = None
             with self._cond:
                 self._ended = True
                 self._cond.notify_all()
+            self._reader_done.set()
 
     # -- consumer side -------------------------------------------------------------------------------
 
@@ -244,6 +277,7 @@ class LiveSource(FrameSource):
             raise InputError(f"{self.target}: a live source can be iterated only once")
         self._thread = threading.Thread(target=self._read_loop, name="motionscope-live-reader", daemon=True)
         self._thread.start()
+        _READERS.add(self)
         try:
             while (frame := self._take()) is not None:
                 yield frame
@@ -255,16 +289,22 @@ class LiveSource(FrameSource):
         with self._cond:
             self._cond.notify_all()
         if self._thread is not None and self._thread is not threading.current_thread():
-            # A read blocks for at most READ_TIMEOUT_MS; the thread is a daemon if it overstays.
-            self._thread.join(timeout=READ_TIMEOUT_MS / 1000 + 1)
+            # A read blocks for at most READ_TIMEOUT_MS. A second Ctrl-C while waiting cuts the wait
+            # short, not the clean-up (the reader ends and releases the capture by itself, and the
+            # interpreter waits for it at exit: _stop_all_readers). Waited for on an Event, not by
+            # Thread.join: a join cut short by a signal leaves the thread looking ended on Python
+            # 3.11, so the exit's wait returned at once and the reader, still inside FFmpeg, aborted
+            # the interpreter's teardown.
+            with contextlib.suppress(KeyboardInterrupt):
+                if self._reader_done.wait(timeout=READ_TIMEOUT_MS / 1000 + 1):
+                    self._thread.join(timeout=1.0)
 
     def close(self) -> None:
-        """Stop the reader thread, release the capture and report dropped frames (once)."""
+        """Stop the reader thread (it releases the capture) and report dropped frames (once)."""
         self._stop_reader()
-        if self._thread is None or not self._thread.is_alive():
-            if self._cap is not None:
-                self._cap.release()
-                self._cap = None
+        if self._thread is None and self._cap is not None:  # never read: nobody else will release it
+            self._cap.release()
+            self._cap = None
         if self.dropped_frames and not self._reported_drops:
             self._reported_drops = True
             self.warn(
