@@ -393,3 +393,19 @@ def test_a_results_file_sink_makes_its_folder(difference_profile, static_square_
     engine = ms.Engine(ms.EngineSettings(recognise=False))
     engine.run_into(api.as_source(static_square_frames), [JsonlSink(path)])
     assert len(ms.read_results(path)) == len(static_square_frames)
+
+
+def test_a_stream_asked_for_a_result_while_it_makes_one_says_so(difference_profile, static_square_frames):
+    # what a second thread meets when it reads a stream another thread is reading (made
+    # deterministic: the stream's own source asks it for a result while it is making one)
+    from motionscope.errors import MotionscopeError
+
+    def frames():
+        for k, frame in enumerate(static_square_frames):
+            if k == 3:
+                next(stream)
+            yield frame
+
+    stream = ms.detect(frames(), recognise=False)
+    with pytest.raises(MotionscopeError, match="a result stream is read by one thread at a time"):
+        list(stream)  # it was Python's ValueError: generator already executing

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .engine import Engine, EngineSettings
-from .errors import InputError, OptionError
+from .errors import InputError, MotionscopeError, OptionError
 from .results import FrameResult, read_jsonl
 from .sources import FrameSource, SourceFrame, open_source, to_bgr8
 from .sources.base import float_range_scale, range_error
@@ -185,6 +185,12 @@ class ResultStream(Iterator[FrameResult]):
             # ... and where it learns its length only by reading it (a generator), at the end
             self.engine.refuse_too_few(self._results, self._name)
             raise
+        except ValueError as exc:
+            if "already executing" not in str(exc):
+                self.close()
+                raise
+            # (the stream itself goes on in the thread that is reading it)
+            raise MotionscopeError("a result stream is read by one thread at a time") from None
         except BaseException:  # a bad frame or Ctrl-C: release the source either way
             self.close()
             raise
