@@ -49,7 +49,7 @@ import cv2
 
 from . import __version__
 from . import engine as _engine
-from .errors import Interrupted, MotionscopeError, OptionError, OutputError
+from .errors import Interrupted, MotionscopeError, OptionError, OutputError, interrupts_deferred
 from .jsonio import read_run_summary
 from .outputs.writers import ensure_dir, write_json_atomic
 from .pipeline import OutputOptions, PipelineSettings, check_outputs, detect_to_folder
@@ -524,7 +524,10 @@ def _run_local(
                         continue
                     done_cb(item)
         except KeyboardInterrupt:
-            _stop_workers(pool, out_dir)
+            # a second Ctrl-C while the workers are stopped and their folders kept is the same
+            # request: it had left the folders hidden and the count at 0
+            with interrupts_deferred(drop=True):
+                _stop_workers(pool, out_dir)
             raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -689,7 +692,8 @@ def run_batch(
             elif todo:
                 _run_ray(todo, out_dir, options, workers, max_retries, done, process, address)
         except KeyboardInterrupt as exc:
-            _mark_interrupted(result.items, out_dir, started)
+            with interrupts_deferred(drop=True):  # (as in _run_local)
+                _mark_interrupted(result.items, out_dir, started)
             # this run's frames: inputs done in an earlier run were not written now
             frames = sum(
                 i.frames for i in result.items if i.status in ("done", "interrupted") and not i.skipped
@@ -697,5 +701,6 @@ def run_batch(
             raise Interrupted(str(out_dir), frames) from exc
         finally:
             result.wall_s = time.perf_counter() - t0
-            write_manifest(out_dir, result, options)
+            with interrupts_deferred(drop=True):  # the manifest is written whole, whatever comes
+                write_manifest(out_dir, result, options)
         return result
