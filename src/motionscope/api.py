@@ -212,7 +212,7 @@ class ResultStream(Iterator[FrameResult]):
 
 
 def _source_name(source: FrameSource) -> str:
-    """How messages name ``source``: its file, folder or stream, else "the images"."""
+    """How messages name ``source``: its file, folder or stream, else "the image sequence"."""
     for attribute in ("path", "description", "target"):
         value = getattr(source, attribute, None)
         if value is not None:
