@@ -36,6 +36,8 @@ def test_bench_reports_ratio_to_dis_and_stage_medians(difference_profile, tmp_pa
     assert report["threads"] == 1 and report["warmup_frames"] == 2 and report["version"]
     assert [s["frames_timed"] for s in report["sequences"]] == [4, 4]
     assert [s["size"] for s in report["sequences"]] == [[160, 96], [160, 96]]
+    # the stages are listed flat but nest: the report says how they add up
+    assert report["stage_nesting"].startswith("total = prepare + detect + recognition")
 
 
 def test_bench_text_report_shows_timed_frames_and_no_fastmcd_off_its_size(

@@ -25,6 +25,13 @@ from ..sources import VIDEO_SUFFIXES, open_source
 #: Stages that run on some frames only, reported by their mean (amortised) cost as well.
 AMORTISED = ("learned", "cue", "recognition")
 
+#: How the stage times add up (they are listed flat): summing every listed one double-counts.
+STAGE_NESTING = (
+    "total = prepare + detect + recognition; detect holds resize, flow, camera, evidence, "
+    "segmentation, tracking, shadows and upsample (and their _long parts); recognition holds learned "
+    "and cue; decode is outside the total"
+)
+
 #: fastMCD's time per 854x480 frame as a multiple of DIS ULTRAFAST (shared/baselines/fastmcd/README.md).
 FASTMCD_DIS_RATIO = 1.9
 FASTMCD_SIZE = (854, 480)
@@ -151,6 +158,7 @@ def bench_profile(
         "sequences": [s.summary() for s in timings],
         "note": "single-threaded (cv2.setNumThreads(1)); pipeline time excludes decoding; DIS ULTRAFAST on the "
         "same gray frames at source size; first frames (warm-up) not timed",
+        "stage_nesting": STAGE_NESTING,
     }
 
 
@@ -189,6 +197,7 @@ def format_report(report: dict) -> str:
         f"{report['ratio_to_dis']:.2f}x DIS"
         + (f" = {fastmcd:.2f}x fastMCD (which is ~{FASTMCD_DIS_RATIO}x DIS at 854x480)" if fastmcd else ""),
         "stages (median ms): " + ", ".join(f"{k} {v:.2f}" for k, v in report["stages_median_ms"].items()),
+        f"  ({STAGE_NESTING})",
         means,
         report["note"],
     ]
