@@ -116,3 +116,14 @@ def test_malformed_lines_raise_input_error_naming_the_line(tmp_path, line):
     path.write_text(sample().to_json() + "\n" + line + "\n")
     with pytest.raises(InputError, match=r"detections.jsonl:2"):
         read_jsonl(path)
+
+
+def test_results_json_cannot_hold_says_so_in_the_librarys_error():
+    from motionscope.errors import InputError
+    from motionscope.results import Detection, FrameResult, Scene
+
+    built = FrameResult(0, "f0", 10, 10, detections=[Detection((float("nan"), 0.0, 5.0, 5.0))])
+    with pytest.raises(InputError, match="frame f0: .* NaN or infinite"):
+        built.to_json()  # json's "Out of range float values are not JSON compliant"
+    with pytest.raises(InputError, match="a scene must be a mapping"):
+        Scene.from_dict([1, 2])  # a TypeError from dict()

@@ -312,6 +312,8 @@ class Scene(Mapping):
         a field that later versions type more strictly); unknown fields go to ``extra``."""
         if isinstance(d, Scene):
             return d
+        if d is not None and not isinstance(d, Mapping):
+            raise InputError(f"a scene must be a mapping (a JSON object), got {type(d).__name__}")
         d = dict(d or {})
         parts = d.get("parts")
         return cls(
@@ -424,7 +426,14 @@ class FrameResult:
         }
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), separators=(",", ":"), allow_nan=False)
+        """The result as one line of JSON (what ``detections.jsonl`` holds)."""
+        try:
+            return json.dumps(self.to_dict(), separators=(",", ":"), allow_nan=False)
+        except ValueError:  # (JSON has no NaN or infinity: a result built by hand can hold them)
+            raise InputError(
+                f"frame {self.frame_name}: a box, score or other number is NaN or infinite, which JSON "
+                "cannot hold"
+            ) from None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> FrameResult:
