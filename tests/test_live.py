@@ -294,3 +294,15 @@ def test_a_script_that_ends_without_closing_its_stream_exits_cleanly():
         done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     # the reader thread, still inside an FFmpeg read at exit, aborted the interpreter (exit 134)
     assert done.returncode == 0, done.stderr[-400:]
+
+
+def test_a_streams_annotated_video_plays_at_the_rate_its_frames_came(tmp_path: Path, difference_profile):
+    from motionscope.cli.main import main
+
+    # MJPEG over HTTP tells no frame rate (FFmpeg says 25): a 10 fps stream's video played 2.5x fast
+    with MjpegServer(fps=10, max_frames=40, max_seconds=10) as server:
+        code = main(["detect", server.url, "--out", str(tmp_path), "--quiet", "--video", "--end", "20"])
+    assert code == 0
+    video = cv2.VideoCapture(str(tmp_path / "annotated.mp4"))
+    assert video.get(cv2.CAP_PROP_FPS) == pytest.approx(10.0, rel=0.25)
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 20

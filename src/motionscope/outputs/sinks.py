@@ -229,8 +229,10 @@ class VideoSink:
 
     def open(self, run: RunInfo) -> None:
         # Every step-th frame is written: at the source's rate the video would play step times too
-        # fast (a folder of images has no rate: the one assumed for it).
-        self._video = VideoWriter(self.path, (run.source.fps or DEFAULT_FPS) / run.source.step)
+        # fast (a folder of images has no rate: the one assumed for it). A live stream's video plays
+        # at the rate its frames are processed: what was dropped to keep up is not in it.
+        live = run.source.kind == "live"
+        self._video = VideoWriter(self.path, (run.source.fps or DEFAULT_FPS) / run.source.step, measure=live)
 
     def write(self, result: FrameResult, frame: SourceFrame) -> None:
         self._video.write(frame.image, result)  # type: ignore[union-attr]

@@ -13,6 +13,7 @@ import json
 import os
 import re
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -168,15 +169,36 @@ DEFAULT_FPS = 25.0
 
 class VideoWriter:
     """Annotated MP4 (H.264 when PyAV is installed, see :mod:`.video_encode`): boxes, labels, motion
-    arrows. Opened lazily at the first frame's size."""
+    arrows. Opened lazily at the first frame's size.
 
-    def __init__(self, path: Path, fps: float | None):
+    ``fps`` None (``measure=True``) plays the video at the rate its frames are written: the first
+    :attr:`MEASURE_FRAMES` are held until their rate is known (a live stream, whose frame rate
+    FFmpeg may not know: MJPEG over HTTP says 25, and frames dropped to keep up are not in the
+    video, so the processed rate is what plays back in real time).
+    """
+
+    #: Frames written before a measured rate is taken.
+    MEASURE_FRAMES = 10
+
+    def __init__(self, path: Path, fps: float | None, measure: bool = False):
         self.path = path
+        self.measure = measure
         self.fps = fps or DEFAULT_FPS
         self._writer = None
+        self._held: list[np.ndarray] = []
+        self._times: list[float] = []
 
     def write(self, image: np.ndarray, result: FrameResult) -> None:
         frame = annotate_frame(image, result)
+        if self.measure and self._writer is None:
+            self._held.append(frame)
+            self._times.append(time.perf_counter())
+            if len(self._held) >= self.MEASURE_FRAMES:
+                self._open_measured()
+            return
+        self._put(frame)
+
+    def _put(self, frame: np.ndarray) -> None:
         h, w = frame.shape[:2]
         if self._writer is None:
             self._writer = open_mp4_encoder(self.path, self.fps, (w, h))
@@ -185,6 +207,18 @@ class VideoWriter:
             frame = cv2.resize(frame, self._size, interpolation=cv2.INTER_AREA)
         self._writer.write(frame)
 
+    def _open_measured(self) -> None:
+        """Take the rate of the held frames (the given one when too few to tell) and write them."""
+        span = self._times[-1] - self._times[0] if len(self._times) > 1 else 0.0
+        if span > 0:
+            self.fps = min(120.0, max(1.0, (len(self._times) - 1) / span))
+        held, self._held, self._times = self._held, [], []
+        self.measure = False
+        for frame in held:
+            self._put(frame)
+
     def close(self) -> None:
+        if self._held:  # a run shorter than the measurement
+            self._open_measured()
         if self._writer is not None:
             self._writer.close()
