@@ -317,6 +317,18 @@ def crash_first_attempt(spec: str, out_dir: str, folder: str, options: BatchOpti
     return with_stand_in(spec, out_dir, folder, options)
 
 
+def crash_midway_first_attempt(spec: str, out_dir: str, folder: str, options: BatchOptions) -> dict:
+    """As :func:`crash_first_attempt`, but the worker dies with some frames in its partial folder."""
+    marker = Path(out_dir).parent / f"attempted-{folder}"
+    if not marker.exists():
+        marker.write_text("1")
+        partial = Path(out_dir) / f".{folder}.partial-{os.getpid()}-dead"
+        partial.mkdir(parents=True)
+        (partial / "detections.jsonl").write_text("{}\n" * 3)
+        os._exit(1)
+    return with_stand_in(spec, out_dir, folder, options)
+
+
 def crash_always(spec: str, out_dir: str, folder: str, options: BatchOptions) -> dict:
     os._exit(1)
 
@@ -325,6 +337,13 @@ def test_a_dead_worker_is_retried_in_a_fresh_pool(tmp_path, clips, stand_in_work
     result = run_batch([str(clips[2])], tmp_path / "out", process=crash_first_attempt)
     (item,) = result.items
     assert (item.status, item.attempts, item.frames) == ("done", 2, 10)
+
+
+def test_a_dead_workers_partial_folder_is_cleared_once_its_input_is_done(tmp_path, clips, stand_in_workers):
+    out = tmp_path / "out"
+    (item,) = run_batch([str(clips[2])], out, process=crash_midway_first_attempt).items
+    assert (item.status, item.attempts) == ("done", 2)
+    assert [p.name for p in out.glob(".*")] == [".batch.lock"]  # it stayed until the next run
 
 
 def test_a_worker_that_keeps_dying_is_an_error_after_max_retries(tmp_path, clips, stand_in_workers):

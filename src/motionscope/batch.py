@@ -691,6 +691,7 @@ def run_batch(
                 _run_local(todo, out_dir, options, workers, max_retries, done, process, mp_context)
             elif todo:
                 _run_ray(todo, out_dir, options, workers, max_retries, done, process, address)
+            keep_partials(out_dir)  # what a worker that died left (its input was retried) goes now
         except KeyboardInterrupt as exc:
             with interrupts_deferred(drop=True):  # (as in _run_local)
                 _mark_interrupted(result.items, out_dir, started)
