@@ -375,6 +375,10 @@ def test_bad_batch_options(tmp_path, clips):
     with pytest.raises(OptionError, match="must be greater than --start"):
         run_batch([str(clips[0])], tmp_path / "range", BatchOptions(start=10, end=5))
     assert not (tmp_path / "range").exists()
+    if importlib.util.find_spec("ray") is None:  # refused before a manifest of pending inputs is written
+        with pytest.raises(OptionError, match="needs Ray"):
+            run_batch([str(clips[0])], tmp_path / "ray", engine="ray")
+        assert not (tmp_path / "ray").exists()
     assert main(["batch", str(clips[0]), "--out", str(tmp_path), "--profile", "nope"]) == 2
 
 

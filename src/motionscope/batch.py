@@ -27,6 +27,7 @@ later run with more inputs keeps every folder where it was.
 from __future__ import annotations
 
 import glob as globlib
+import importlib.util
 import json
 import multiprocessing
 import os
@@ -640,6 +641,8 @@ def run_batch(
         raise OptionError("no inputs given")
     if address and engine != "ray":
         raise OptionError("--address is for --engine ray")
+    if engine == "ray" and importlib.util.find_spec("ray") is None:  # before a manifest is written
+        raise OptionError("--engine ray needs Ray: pip install 'motionscope[ray]'")
     for spec in inputs:
         if STREAM_PREFIX.match(spec) or spec.startswith("camera:"):
             raise OptionError(f"batch takes recorded inputs, not live streams: {spec}")
