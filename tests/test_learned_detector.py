@@ -590,3 +590,17 @@ def test_the_objects_of_whole_frame_runs_turn_a_video_the_colours_call_indoor_ou
     assert settings[0.0] == ["indoor"] * 6
     with pytest.raises(OptionError):
         Recogniser(RecogniserSettings(object_setting_weight=-1.0))
+
+
+def test_a_models_folder_without_models_says_so_and_contradictions_are_refused(tmp_path, capsys):
+    import motionscope as ms
+    from motionscope.errors import OptionError
+
+    frames = [np.zeros((48, 64, 3), np.uint8)] * 3
+    (tmp_path / "notes.txt").write_text("no models here")
+    ms.detect(frames, models_dir=str(tmp_path))  # it ran on the packaged model without a word
+    assert "holds neither FastestDet" in capsys.readouterr().err
+    with pytest.raises(OptionError, match="give --models or --set models_dir, not both"):
+        ms.detect(frames, models_dir=str(tmp_path), overrides={"models_dir": str(tmp_path)})
+    with pytest.raises(OptionError, match="cannot go with --recogniser heuristics"):
+        ms.detect(frames, recogniser="heuristics", overrides={"models_dir": str(tmp_path)})

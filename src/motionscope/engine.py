@@ -170,6 +170,12 @@ class EngineSettings:
             )
         if self.models_dir is not None and not isinstance(self.models_dir, (str, os.PathLike)):
             raise OptionError(f"--models must be a folder's path, got {self.models_dir!r}")
+        if self.models_dir is not None and "models_dir" in self.overrides:
+            raise OptionError("give --models or --set models_dir, not both (--set models_dir won, unsaid)")
+        if self.recogniser == "heuristics" and "models_dir" in self.overrides:
+            raise OptionError(
+                "--set models_dir adds learned models: it cannot go with --recogniser heuristics"
+            )
         if self.recogniser == "heuristics" and self.models_dir is not None:
             raise OptionError("--models adds learned models: it cannot go with --recogniser heuristics")
         if not self.recognise and self.models_dir is not None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from ..errors import warn
+from ..errors import OptionError, warn
 
 
 def register(sub):
@@ -69,15 +69,38 @@ def run_scene(args) -> int:
 
     from ..evaluate.scene_parts import evaluate_scene_parts
 
+    given = [
+        flag
+        for flag, value, default in (
+            ("--labels", args.labels, None),
+            ("--close", args.close, 0),
+            ("--min-area", args.min_area, 0.0),
+            ("--warmup", args.warmup, 2),
+            ("--strict", args.strict, False),
+        )
+        if value != default
+    ]
+    if given:  # (they were accepted and did nothing)
+        raise OptionError(f"{', '.join(given)}: options of the box and mask scoring, not of --scene")
     pred = Path(args.pred)
     report = evaluate_scene_parts(args.gt, pred / "scene" if (pred / "scene").is_dir() else pred)
     if args.json:
         print(json.dumps(report, indent=1))
         return 0
-    print(f"motionscope eval --scene: {report['images']} images, gt {args.gt}, pred {args.pred}")
+    missing = len(report["missing"])
+    scored = (
+        f"{report['images']} of {report['images'] + missing} images"
+        if missing
+        else f"{report['images']} images"
+    )
+    print(f"motionscope eval --scene: {scored}, gt {args.gt}, pred {args.pred}")
+    if missing:
+        print(f"  ({missing} image(s) have no predicted map and are not scored; --json lists them)")
     for part, iou in report["iou"].items():
         print(f"  {part:<10} IoU {'-' if iou is None else f'{iou:.3f}'}")
-    print(f"  mean IoU {report['mean_iou']:.3f}")
+    mean = report["mean_iou"]
+    parts = report["mean_iou_parts"]
+    print(f"  mean IoU of {len(parts)} parts ({', '.join(parts)}) {'-' if mean is None else f'{mean:.3f}'}")
     setting = report.get("setting") or {}
     if setting.get("balanced_accuracy") is not None:
         recalls = ", ".join(f"{k} recall {v:.3f}" for k, v in setting["recall"].items())

@@ -116,18 +116,27 @@ def evaluate_scene_parts(
         pred = cv2.imread(str(pred_path), cv2.IMREAD_UNCHANGED)
         if pred is None:
             raise InputError(f"{pred_path}: cannot decode the predicted map")
+        if pred.ndim != 2:
+            raise InputError(f"{pred_path}: a map has one channel of class ids, this one {pred.shape[2]}")
         if pred.shape != gt.shape:
-            raise InputError(
-                f"{pred_dir / (name + '.png')}: size {pred.shape} differs from labels {gt.shape}"
-            )
+            raise InputError(f"{pred_path}: size {pred.shape} differs from labels {gt.shape}")
+        if int(pred.max()) > 15:
+            raise InputError(f"{pred_path}: class id {int(pred.max())}, but the ids go up to 15")
         valid = gt > 0
-        pair = gt[valid].astype(np.int64) * 16 + np.minimum(pred[valid], 15).astype(np.int64)
+        pair = gt[valid].astype(np.int64) * 16 + pred[valid].astype(np.int64)
         confusion += np.bincount(pair, minlength=256).reshape(16, 16)
         scored += 1
+    if not scored:
+        raise InputError(
+            f"no predicted map in {pred_dir} matches an image of {root} (maps are named like the "
+            "images: 'motionscope scene' on its images/ writes them)"
+        )
     iou = confusion_iou(confusion)
     chosen = [iou[p] for p in MEAN_IOU_PARTS if iou.get(p) is not None]
     truth = {n: str(v.get("setting", "unknown")) for n, v in index["images"].items()}
-    predicted_settings = _read_settings(pred_dir)
+    # the setting over the images whose maps were scored, as the parts are
+    absent = set(missing)
+    predicted_settings = {n: s for n, s in _read_settings(pred_dir).items() if n not in absent}
     setting = balanced_setting_accuracy(truth, predicted_settings)
     trusted = {n: s for n, s in truth.items() if n not in SUSPECT_INDOOR_LABELS}
     setting_trusted = balanced_setting_accuracy(trusted, predicted_settings)

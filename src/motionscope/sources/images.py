@@ -94,12 +94,40 @@ def read_image_checked(path: Path, partial_images: bool = False) -> tuple[np.nda
             raise UnreadableImage(path, "JPEG cut short; --partial-images uses the part that decodes")
         # libjpeg decodes what is there once the end marker is present; it says so on stderr itself.
         with library_stderr_hidden():
-            image = cv2.imdecode(np.concatenate([data, np.uint8([0xFF, 0xD9])]), cv2.IMREAD_UNCHANGED)
+            image = cv2.imdecode(np.concatenate([data, np.uint8([0xFF, 0xD9])]), DECODE_FLAGS)
     else:
-        image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+        image = cv2.imdecode(data, DECODE_FLAGS)
     if image is None:
         raise UnreadableImage(path, "corrupt or not an image")
     return to_bgr8(image), partial
+
+
+#: Any depth (16-bit kept) and colour, turned upright by the EXIF orientation (a phone's portrait
+#: photo was read sideways with IMREAD_UNCHANGED, which ignores it); alpha is dropped by to_bgr8 anyway.
+DECODE_FLAGS = cv2.IMREAD_ANYDEPTH | cv2.IMREAD_ANYCOLOR
+
+
+def check_some_decodable(source: ImageFilesSource) -> None:
+    """:class:`InputError` unless an image of ``source``'s range decodes before more than
+    :data:`MAX_UNREADABLE_FRACTION` of them have failed: what its run would stop at, told before a
+    command clears its last results (decodes one image where the first is good)."""
+    stop = len(source.files) if source.end is None else min(source.end, len(source.files))
+    wanted = range(source.start, stop, source.step)
+    limit = int(MAX_UNREADABLE_FRACTION * len(wanted))
+    failed: list[str] = []
+    for index in wanted:
+        try:
+            read_image_checked(source.files[index], source.partial_images)
+            return
+        except UnreadableImage as exc:
+            failed.append(f"{exc.path.name} ({exc.reason})")
+        if len(failed) > limit:
+            break
+    if failed:
+        shown = ", ".join(failed[:5]) + (", ..." if len(failed) > 5 else "")
+        raise InputError(
+            f"{source.description}: none of its first {len(failed)} image(s) can be read: {shown}"
+        )
 
 
 class ImageFilesSource(FrameSource):
@@ -116,6 +144,14 @@ class ImageFilesSource(FrameSource):
         super().__init__(**slicing)
         if not files:
             raise InputError(f"no images found in {description}")
+        seen: dict[str, Path] = {}
+        for path in files:  # frames are named by their stems: one name, one mask and one map
+            other = seen.setdefault(path.stem, path)
+            if other is not path:
+                raise InputError(
+                    f"{description}: {other.name} and {path.name} have the same name, so their results "
+                    "would be written to one file; rename one"
+                )
         self.files = files
         self.description = description
         self.partial_images = partial_images
