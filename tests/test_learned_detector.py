@@ -604,3 +604,16 @@ def test_a_models_folder_without_models_says_so_and_contradictions_are_refused(t
         ms.detect(frames, models_dir=str(tmp_path), overrides={"models_dir": str(tmp_path)})
     with pytest.raises(OptionError, match="cannot go with --recogniser heuristics"):
         ms.detect(frames, recogniser="heuristics", overrides={"models_dir": str(tmp_path)})
+
+
+def test_a_class_list_that_does_not_fit_the_model_is_refused(tmp_path):
+    pytest.importorskip("onnxruntime", reason="onnxruntime not installed")
+    from motionscope.errors import InputError
+    from motionscope.recognition.learned import FastestDet, packaged_fastestdet
+
+    packaged = packaged_fastestdet()
+    (tmp_path / "FastestDet.onnx").write_bytes(packaged.joinpath("FastestDet.onnx").read_bytes())
+    names = packaged.joinpath("coco.names").read_text().splitlines()
+    (tmp_path / "coco.names").write_text("\n".join(names[:5]) + "\n")  # the bus (class 5) lost its name
+    with pytest.raises(InputError, match="5 class names, but the model scores 80 classes"):
+        FastestDet(tmp_path)

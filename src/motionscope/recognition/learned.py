@@ -313,6 +313,12 @@ class FastestDetector:
             except Exception as exc:  # onnxruntime raises its own exception types
                 raise InputError(f"cannot load {onnx}: {str(exc).strip().splitlines()[-1]}") from None
             self._input = self.session.get_inputs()[0].name
+            channels = self.session.get_outputs()[0].shape[1]
+            if isinstance(channels, int) and channels - 5 != len(self.names):
+                # (a short list mislabelled every class past its end without a word)
+                raise InputError(
+                    f"{names}: {len(self.names)} class names, but the model scores {channels - 5} classes"
+                )
         else:
             try:
                 self.net = cv2.dnn.readNetFromONNX(np.frombuffer(model, np.uint8))
