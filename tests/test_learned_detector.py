@@ -609,11 +609,11 @@ def test_a_models_folder_without_models_says_so_and_contradictions_are_refused(t
 def test_a_class_list_that_does_not_fit_the_model_is_refused(tmp_path):
     pytest.importorskip("onnxruntime", reason="onnxruntime not installed")
     from motionscope.errors import InputError
-    from motionscope.recognition.learned import FastestDet, packaged_fastestdet
+    from motionscope.recognition.learned import FastestDetector, packaged_fastestdet
 
     packaged = packaged_fastestdet()
     (tmp_path / "FastestDet.onnx").write_bytes(packaged.joinpath("FastestDet.onnx").read_bytes())
     names = packaged.joinpath("coco.names").read_text().splitlines()
     (tmp_path / "coco.names").write_text("\n".join(names[:5]) + "\n")  # the bus (class 5) lost its name
     with pytest.raises(InputError, match="5 class names, but the model scores 80 classes"):
-        FastestDet(tmp_path)
+        FastestDetector(tmp_path)
