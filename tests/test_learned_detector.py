@@ -617,3 +617,14 @@ def test_a_class_list_that_does_not_fit_the_model_is_refused(tmp_path):
     (tmp_path / "coco.names").write_text("\n".join(names[:5]) + "\n")  # the bus (class 5) lost its name
     with pytest.raises(InputError, match="5 class names, but the model scores 80 classes"):
         FastestDetector(tmp_path)
+
+
+def test_recogniser_settings_name_themselves_and_need_what_they_act_on():
+    import motionscope as ms
+    from motionscope.errors import OptionError
+
+    frames = [np.zeros((48, 64, 3), np.uint8)] * 3
+    with pytest.raises(OptionError, match="--set scene_width: must be >= 16, got 8"):  # it named threads
+        ms.detect(frames, overrides={"scene_width": 8})
+    with pytest.raises(OptionError, match="scene_model_alone .* needs --models DIR"):  # it did nothing
+        ms.detect(frames, overrides={"scene_model_alone": True})

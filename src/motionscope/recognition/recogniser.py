@@ -952,5 +952,10 @@ def validate_settings(settings: RecogniserSettings) -> None:
         raise OptionError(
             f"--set cue_appearance_level: a correlation in [0, 1] (0 = off), got {settings.cue_appearance_level}"
         )
-    if settings.threads < 0 or settings.scene_width < 16:
-        raise OptionError("--set threads must be >= 0 and scene_width >= 16")
+    if settings.threads < 0:
+        raise OptionError(f"--set threads: must be >= 0, got {settings.threads}")
+    if settings.scene_width < 16:
+        raise OptionError(f"--set scene_width: must be >= 16, got {settings.scene_width}")
+    if settings.scene_model_alone and settings.models_dir is None:
+        # (it was accepted and did nothing: there is no scene model without a models folder)
+        raise OptionError("--set scene_model_alone measures the ADE20K model alone: it needs --models DIR")
