@@ -126,3 +126,13 @@ def test_a_phone_photo_is_read_upright_by_its_exif_orientation(tmp_path):
     image, _ = read_image_checked(path, False)
     assert image.shape[:2] == (60, 100)  # it was read sideways, 100 x 60
     assert image[:20].mean() > 200 and image[30:].mean() < 50
+
+
+def test_scene_and_eval_scene_name_a_wrong_file_for_what_it_is(tmp_path, capsys):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("not an image")
+    assert main(["scene", str(notes), "--out", str(tmp_path / "out")]) == 2
+    assert "not an image or a folder of images" in capsys.readouterr().err  # it spoke of a video
+    root, _ = _two_image_parts(tmp_path)
+    assert main(["eval", "--scene", "--gt", str(root), "--pred", str(notes)]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err  # it said "does not exist"

@@ -16,7 +16,7 @@ from ..errors import InputError, OptionError
 from ..outputs.sinks import RunInfo, SceneLegendSink, SceneMapSink, SceneRecordSink
 from ..outputs.writers import ensure_dir
 from ..pipeline import clear_owned
-from ..sources import ImageFilesSource, open_source
+from ..sources import IMAGE_SUFFIXES, ImageFilesSource, open_source
 from ..sources.images import check_some_decodable
 from .common import add_partial_images_option
 
@@ -45,6 +45,8 @@ def register(sub) -> None:
 
 def image_source(path: Path, partial_images: bool = False) -> ImageFilesSource:
     """The images of a folder (natural name order) or one image; InputError for anything else."""
+    if path.is_file() and path.suffix.lower() not in IMAGE_SUFFIXES:  # (not "cannot open video")
+        raise InputError(f"{path}: not an image or a folder of images")
     source = open_source(path, partial_images=partial_images)
     if not isinstance(source, ImageFilesSource):
         source.close()

@@ -101,7 +101,8 @@ def evaluate_scene_parts(
         raise InputError("evaluate_scene_parts needs a prediction folder")
     pred_dir = Path(pred_dir)
     if not pred_dir.is_dir():
-        raise InputError(f"prediction folder {pred_dir} does not exist")
+        what = "is a file, not a folder" if pred_dir.exists() else "does not exist"
+        raise InputError(f"prediction folder {pred_dir} {what}")
     index = load_index(root)
     confusion = np.zeros((16, 16), np.int64)
     scored, missing = 0, []
