@@ -35,7 +35,7 @@ import numpy as np
 
 from .contrast import ExposureLift
 from .detector import DetectorOutput, FrameInput
-from .errors import InputError, MotionscopeError, OptionError, interrupts_deferred, warn
+from .errors import InputError, InterruptGuard, MotionscopeError, OptionError, warn
 from .letterbox import ActivePicture
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
@@ -686,42 +686,44 @@ class Engine:
         self.cuts, self.camera_fits = [], [0, 0]  # this run's, also where a sink fails to open
         opened: list[Sink] = []
         end = RunEnd()
-        try:
-            for sink in sinks:
-                sink.open(info)
-                opened.append(sink)
-            for step in self.steps(source):
-                with interrupts_deferred():  # a frame's files all, or none of them
-                    for sink in sinks:
-                        sink.write(step.result, step.frame)
-                    end.frames += 1
-            self.refuse_too_few(end.frames, info.input)
-            fitted, unreliable = self.camera_fits
-            if fitted >= 5 and unreliable > fitted / 2:
-                # Nothing else would say why a run found little or nothing (a clip at 5 fps).
-                message = (
-                    f"the camera fit was unreliable on {unreliable} of {fitted} frames: the motion between "
-                    "frames may be too large for it (a low frame rate, --step, a fast pan) or the picture "
-                    "too flat; the detections there are not to be trusted either"
-                )
-                warn(message)
-                info.warnings.append(message)
-        except KeyboardInterrupt as exc:
-            end.status, end.error = "interrupted", exc
-        except Exception as exc:  # noqa: BLE001 - recorded as the run's ending, then re-raised
-            end.status, end.error = "error", exc
-        finally:
-            # the files are finished whatever comes now; a second Ctrl-C of a run ending by one is
-            # the same request (it had stopped the summary half-written)
-            with interrupts_deferred(drop=end.status == "interrupted"):
-                end.cuts = list(self.cuts)
-                source.close()
-                for sink in opened:
-                    try:
-                        sink.close(end)
-                    except MotionscopeError as exc:  # keep closing the others (the summary last)
-                        if end.error is None:
-                            end.status, end.error = "error", exc
+        with InterruptGuard() as guard:  # installed once: holding it for a frame is a flag
+            try:
+                for sink in sinks:
+                    sink.open(info)
+                    opened.append(sink)
+                for step in self.steps(source):
+                    with guard.hold():  # a frame's files all, or none of them
+                        for sink in sinks:
+                            sink.write(step.result, step.frame)
+                        end.frames += 1
+                self.refuse_too_few(end.frames, info.input)
+                fitted, unreliable = self.camera_fits
+                if fitted >= 5 and unreliable > fitted / 2:
+                    # Nothing else would say why a run found little or nothing (a clip at 5 fps).
+                    message = (
+                        f"the camera fit was unreliable on {unreliable} of {fitted} frames: the motion between "
+                        "frames may be too large for it (a low frame rate, --step, a fast pan) or the picture "
+                        "too flat; the detections there are not to be trusted either"
+                    )
+                    warn(message)
+                    info.warnings.append(message)
+            except KeyboardInterrupt as exc:
+                end.status, end.error = "interrupted", exc
+            except Exception as exc:  # noqa: BLE001 - recorded as the run's ending, then re-raised
+                end.status, end.error = "error", exc
+            finally:
+                # the files are finished whatever comes now; a second Ctrl-C of a run ending by one is
+                # the same request (it had stopped the summary half-written)
+                with guard.hold(drop=end.status == "interrupted"):
+                    end.cuts = list(self.cuts)
+                    source.close()
+                    for sink in opened:
+                        try:
+                            sink.close(end)
+                        except MotionscopeError as exc:  # keep closing the others (the summary last)
+                            if end.error is None:
+                                end.status, end.error = "error", exc
+
         if end.error is not None:
             raise end.error
         return end

@@ -4,12 +4,15 @@ Warnings go through :func:`warn`: one ``motionscope: warning: ...`` line on stde
 ``--json-progress`` (:func:`set_json_messages`), one JSON object per line like the progress events.
 """
 
+from __future__ import annotations
+
 import json
 import signal
 import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 _json_messages = False
 
@@ -80,32 +83,68 @@ class Terminated(KeyboardInterrupt):
     """
 
 
-@contextmanager
-def interrupts_deferred(drop: bool = False) -> Iterator[None]:
-    """Hold Ctrl-C and SIGTERM back until the block is done, then deliver them as they would have been.
+class InterruptGuard:
+    """Ctrl-C and SIGTERM, held back inside :meth:`hold` blocks and delivered as they would have been
+    after each: installed once for a run (:meth:`~motionscope.engine.Engine.run_into`), so that
+    holding them for a frame costs a flag, not four handler swaps (25 us a frame).
 
     Writing one frame's files (its mask, its frames of the annotated video, then its record) is then
     all or nothing: an interrupt in the middle had left a mask without a record, and one inside the
-    video encoder's muxing lost a packet of an earlier frame. With ``drop`` the held signals are
-    dropped instead (the clean-up of a run that is already ending by an interrupt: a second Ctrl-C
-    had cut the summary's writing short). Only in the main thread (where Python delivers signals),
-    and a signal that is ignored stays ignored.
+    video encoder's muxing lost a packet of an earlier frame. Only in the main thread (where Python
+    delivers signals); a signal that is ignored stays ignored; outside a hold a signal goes straight
+    to its own handler.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    saved = {}
-    for number in (signal.SIGINT, signal.SIGTERM):
-        handler = signal.getsignal(number)
-        if handler in (signal.SIG_IGN, None):
-            continue
-        saved[number] = handler
-        signal.signal(number, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        for number, handler in saved.items():
+
+    def __init__(self) -> None:
+        self._saved: dict[int, Any] = {}
+        self._holding = False
+        self._caught: list[int] = []
+
+    def __enter__(self) -> InterruptGuard:
+        if threading.current_thread() is threading.main_thread():
+            for number in (signal.SIGINT, signal.SIGTERM):
+                handler = signal.getsignal(number)
+                if handler not in (signal.SIG_IGN, None):
+                    self._saved[number] = handler
+                    signal.signal(number, self._on_signal)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for number, handler in self._saved.items():
             signal.signal(number, handler)
-        if caught and not drop:
-            signal.raise_signal(caught[0])  # its own handler now: KeyboardInterrupt, Terminated, exit
+        self._saved = {}
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        if self._holding:
+            self._caught.append(signum)
+        else:
+            self._deliver(signum, frame)
+
+    def _deliver(self, signum: int, frame: Any) -> None:
+        handler = self._saved.get(signum, signal.SIG_DFL)
+        if callable(handler):  # KeyboardInterrupt, Terminated: raised here, in the main thread
+            handler(signum, frame)
+        else:  # the default action (end the process) is the handler's own
+            signal.signal(signum, handler)
+            signal.raise_signal(signum)
+
+    @contextmanager
+    def hold(self, drop: bool = False) -> Iterator[None]:
+        """Hold the signals for the block; deliver the first one after it, or with ``drop`` forget
+        them (the clean-up of a run already ending by an interrupt: a second Ctrl-C had cut the
+        summary's writing short)."""
+        self._holding, self._caught = True, []
+        try:
+            yield
+        finally:
+            self._holding = False
+            caught, self._caught = self._caught, []
+            if caught and not drop:
+                self._deliver(caught[0], None)
+
+
+@contextmanager
+def interrupts_deferred(drop: bool = False) -> Iterator[None]:
+    """:meth:`InterruptGuard.hold` for one block (a guard of its own, installed for it)."""
+    with InterruptGuard() as guard, guard.hold(drop):
+        yield
