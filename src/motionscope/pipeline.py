@@ -37,7 +37,6 @@ from .outputs.sinks import (
 )
 from .outputs.writers import ensure_dir
 from .sources import FrameSource, ImageFilesSource, open_source
-from .sources.images import check_some_decodable
 
 __all__ = [
     "AUTO_MAX_SIDE",
@@ -242,7 +241,7 @@ def detect_to_folder(
     try:
         engine.check_frame_count(source, str(source_spec))  # a one-frame input costs nothing either
         if isinstance(source, ImageFilesSource):
-            check_some_decodable(source)  # nor a folder of nothing but broken images
+            source.check_some_decodable()  # nor a folder of nothing but broken images
         ensure_dir(out_dir)
         clear_results(out_dir, outputs.figures_dir)
         sinks, summary = folder_sinks(out_dir, outputs)

@@ -17,7 +17,6 @@ from ..outputs.sinks import RunInfo, SceneLegendSink, SceneMapSink, SceneRecordS
 from ..outputs.writers import ensure_dir
 from ..pipeline import clear_owned
 from ..sources import IMAGE_SUFFIXES, ImageFilesSource, open_source
-from ..sources.images import check_some_decodable
 from .common import add_partial_images_option
 
 
@@ -73,7 +72,7 @@ def run(args) -> int:
         sinks.append(SceneLegendSink(out / "legend"))
     sinks.append(SceneRecordSink(out / "scene.jsonl"))  # a record after its image's files
     try:
-        check_some_decodable(images)  # before the last run's files go (a corrupt image alone cleared them)
+        images.check_some_decodable()  # before the last run's files go (a corrupt image alone cleared them)
         ensure_dir(out)
         clear_owned(out, ("scene.jsonl",), ("scene", "legend"))  # one run's files only
     except BaseException:

@@ -107,29 +107,6 @@ def read_image_checked(path: Path, partial_images: bool = False) -> tuple[np.nda
 DECODE_FLAGS = cv2.IMREAD_ANYDEPTH | cv2.IMREAD_ANYCOLOR
 
 
-def check_some_decodable(source: ImageFilesSource) -> None:
-    """:class:`InputError` unless an image of ``source``'s range decodes before more than
-    :data:`MAX_UNREADABLE_FRACTION` of them have failed: what its run would stop at, told before a
-    command clears its last results (decodes one image where the first is good)."""
-    stop = len(source.files) if source.end is None else min(source.end, len(source.files))
-    wanted = range(source.start, stop, source.step)
-    limit = int(MAX_UNREADABLE_FRACTION * len(wanted))
-    failed: list[str] = []
-    for index in wanted:
-        try:
-            read_image_checked(source.files[index], source.partial_images)
-            return
-        except UnreadableImage as exc:
-            failed.append(f"{exc.path.name} ({exc.reason})")
-        if len(failed) > limit:
-            break
-    if failed:
-        shown = ", ".join(failed[:5]) + (", ..." if len(failed) > 5 else "")
-        raise InputError(
-            f"{source.description}: none of its first {len(failed)} image(s) can be read: {shown}"
-        )
-
-
 class ImageFilesSource(FrameSource):
     """Frames from a list of image files; frame names are the file stems.
 
@@ -161,12 +138,36 @@ class ImageFilesSource(FrameSource):
     def total_frames(self) -> int:
         return len(self.files)
 
+    def _wanted(self) -> tuple[range, int]:
+        """The indices of the files in the range, and how many of them may be unreadable."""
+        stop = len(self.files) if self.end is None else min(self.end, len(self.files))
+        wanted = range(self.start, stop, self.step)
+        return wanted, int(MAX_UNREADABLE_FRACTION * len(wanted))
+
+    def check_some_decodable(self) -> None:
+        """:class:`InputError` unless an image of the range decodes before more than the unreadable
+        share allowed have failed: what a run would stop at, told before a command clears its last
+        results (decodes one image where the first is good)."""
+        wanted, limit = self._wanted()
+        failed: list[str] = []
+        for index in wanted:
+            try:
+                read_image_checked(self.files[index], self.partial_images)
+                return
+            except UnreadableImage as exc:
+                failed.append(f"{exc.path.name} ({exc.reason})")
+            if len(failed) > limit:
+                break
+        if failed:
+            shown = ", ".join(failed[:5]) + (", ..." if len(failed) > 5 else "")
+            raise InputError(
+                f"{self.description}: none of its first {len(failed)} image(s) can be read: {shown}"
+            )
+
     def _frames(self) -> Iterator[SourceFrame]:
         if self.start >= len(self.files):
             raise range_error(self.description, self.start, len(self.files))
-        stop = len(self.files) if self.end is None else min(self.end, len(self.files))
-        wanted = range(self.start, stop, self.step)
-        limit = int(MAX_UNREADABLE_FRACTION * len(wanted))
+        wanted, limit = self._wanted()
         for index in wanted:
             path = self.files[index]
             try:
