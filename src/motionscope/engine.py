@@ -354,8 +354,7 @@ class Engine:
         self.settings.validate()
         self._run_token: object | None = None  # the source being run (one at a time)
         self.scene_analyser = scene_analyser
-        self.cuts: list[int] = []  # frames where the last run met a cut (motionscope.shots)
-        self.camera_fits = [0, 0]  # the last run's frames with a camera fit, and its unreliable ones
+        self._forget_last_run()
         if scene_analyser is not None:
             self.detector = None
             self.recogniser = None
@@ -365,6 +364,13 @@ class Engine:
         self.exposure = ExposureLift(float(self.settings.exposure_floor or 0.0))
         # An explicit --resize is the processing size of the whole frame: no bars cut off then.
         self.picture = ActivePicture(enabled=self.settings.crop_bars and self.settings.resize is None)
+
+    def _forget_last_run(self) -> None:
+        """What a run tells of itself, from its start: ``cuts`` (frames where it met a cut,
+        :mod:`motionscope.shots`) and ``camera_fits`` (its frames with a camera fit, and how many of
+        those were unreliable)."""
+        self.cuts: list[int] = []
+        self.camera_fits = [0, 0]
 
     @property
     def min_frames(self) -> int:
@@ -438,8 +444,7 @@ class Engine:
         if self.recogniser is not None:
             self.recogniser.reset()
         history: deque[FrameInput] = deque(maxlen=self.settings.pair_gap)
-        self.cuts = []
-        self.camera_fits = [0, 0]  # frames with a camera fit, and how many of those were unreliable
+        self._forget_last_run()
         shots = CutDetector()
         # Track ids after a restart start past every earlier one's, so an id names one object: the
         # motion tracker's and the cue's (from CUE_FIRST_ID) each past their own.
@@ -652,9 +657,7 @@ class Engine:
         it afterwards). Only where its count says so (an image list's; a video header's, which may be
         an estimate, checked by counting the frames) and nothing where it does not know."""
         if source.end is not None:  # the range alone can tell (a stream's too, whose length is unknown)
-            in_range = len(range(source.start, source.end, source.step))
-            if in_range < self.min_frames:
-                self.refuse_too_few(in_range, name)
+            self.refuse_too_few(source.count_in_range(source.end), name)
         expected = source.expected_count()
         if expected is None or expected >= self.min_frames:
             return
@@ -683,7 +686,7 @@ class Engine:
         info = info or RunInfo(input=str(getattr(source, "spec", source.kind)), source=source)
         if self.recogniser is not None:
             info.warnings.extend(self.recogniser.warnings)
-        self.cuts, self.camera_fits = [], [0, 0]  # this run's, also where a sink fails to open
+        self._forget_last_run()  # (also where a sink fails to open, before the steps start)
         opened: list[Sink] = []
         end = RunEnd()
         with InterruptGuard() as guard:  # installed once: holding it for a frame is a flag
