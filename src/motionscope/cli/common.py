@@ -116,8 +116,14 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
 
 def given_pipeline_options(args: argparse.Namespace) -> list[str]:
     """The :func:`add_pipeline_options` a user gave (those whose value is not the default), as flags."""
+    return given_options(args, add_pipeline_options)
+
+
+def given_options(args: argparse.Namespace, add_options) -> list[str]:
+    """The options ``add_options(parser)`` adds that a user gave (a value other than the parser's
+    default), as flags: the defaults are the parser's own, not written out again."""
     parser = argparse.ArgumentParser(add_help=False)
-    add_pipeline_options(parser)
+    add_options(parser)
     defaults = vars(parser.parse_args([]))
     return [
         "--" + dest.replace("_", "-")

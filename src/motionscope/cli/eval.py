@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 from ..errors import OptionError, warn
+from .common import given_options
 
 
 def register(sub):
@@ -27,6 +28,19 @@ def register(sub):
         metavar="DIR",
         help="results folder: one sub-folder per sequence (batch), or one detect output folder",
     )
+    add_box_scoring_options(p)
+    p.add_argument(
+        "--scene",
+        action="store_true",
+        help="score scene-part maps instead: ROOT = a scene-parts folder (images/, labels/, index.json), "
+        "DIR = the output of 'motionscope scene' (scene/<name>.png, scene.jsonl)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.set_defaults(func=run)
+
+
+def add_box_scoring_options(p) -> None:
+    """The options of the box and mask scoring (not of ``--scene``)."""
     p.add_argument("--labels", metavar="FILE", help="labels.json (default: ROOT/labels.json if present)")
     p.add_argument(
         "--close",
@@ -54,14 +68,6 @@ def register(sub):
         action="store_true",
         help="count ground-truth sequences without predictions (J 0, all boxes missed)",
     )
-    p.add_argument(
-        "--scene",
-        action="store_true",
-        help="score scene-part maps instead: ROOT = a scene-parts folder (images/, labels/, index.json), "
-        "DIR = the output of 'motionscope scene' (scene/<name>.png, scene.jsonl)",
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
-    p.set_defaults(func=run)
 
 
 def run_scene(args) -> int:
@@ -69,17 +75,7 @@ def run_scene(args) -> int:
 
     from ..evaluate.scene_parts import evaluate_scene_parts
 
-    given = [
-        flag
-        for flag, value, default in (
-            ("--labels", args.labels, None),
-            ("--close", args.close, 0),
-            ("--min-area", args.min_area, 0.0),
-            ("--warmup", args.warmup, 2),
-            ("--strict", args.strict, False),
-        )
-        if value != default
-    ]
+    given = given_options(args, add_box_scoring_options)
     if given:  # (they were accepted and did nothing)
         raise OptionError(f"{', '.join(given)}: options of the box and mask scoring, not of --scene")
     pred = Path(args.pred)
