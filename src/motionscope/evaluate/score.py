@@ -143,6 +143,8 @@ class SequenceScore(BoxFigures):
     frames_without_result: int = 0
     #: How the run ended (``summary.json`` ``status``; None without a summary).
     run_status: str | None = None
+    #: Records that match no ground-truth frame (past its end, or named otherwise): not scored.
+    unmatched_results: int = 0
 
     @property
     def incomplete(self) -> bool:
@@ -346,6 +348,8 @@ def score_sequence(
     frames = pred.aligned(gt.frame_names) if pred is not None else {}
     use_masks = pred is not None and pred.masks_dir is not None
     use_jsonl = pred is not None and pred.jsonl is not None
+    if use_jsonl:
+        sc.unmatched_results = len(pred.frames()) - len(frames)
     count_labels = accept is not None and use_jsonl
     for k in range(max(0, warmup), len(gt)):
         name = gt.frame_names[k]
@@ -488,8 +492,8 @@ def evaluate_run(
         "strict": bool(strict),
     }
     warnings = []
-    for seq in todo:
-        gt, pred = gts[seq], preds.get(seq)
+    for seq, scored in zip(todo, scores, strict=True):
+        gt = gts[seq]
         if gt.video_frames is not None and gt.video_frames != len(gt):
             warnings.append(
                 f"{gt.source} has {len(gt)} line(s) but its video.mp4 has {gt.video_frames} frames"
@@ -502,13 +506,11 @@ def evaluate_run(
                 f"{gt.source}: {len(outside)} box(es) lie wholly outside the {w}x{h} video frame "
                 f"(line {shown}); no result can match them"
             )
-        if pred is not None and pred.jsonl:
-            unmatched = len(pred.frames()) - len(pred.aligned(gt.frame_names))
-            if unmatched:
-                warnings.append(
-                    f"{seq}: {unmatched} result frame(s) match none of the ground truth's {len(gt)} "
-                    "(past its end, or named otherwise), not scored"
-                )
+        if scored.unmatched_results:
+            warnings.append(
+                f"{seq}: {scored.unmatched_results} result frame(s) match none of the ground truth's "
+                f"{len(gt)} (past its end, or named otherwise), not scored"
+            )
     return EvalReport(
         sequences=scores, settings=settings, missing=missing, ignored=ignored, warnings=warnings
     )
