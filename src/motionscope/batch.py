@@ -251,14 +251,13 @@ def batch_lock(out_dir: Path) -> Iterator[None]:
         handle.close()  # (closing releases the lock)
 
 
-def missing_outputs(folder: Path, outputs: OutputOptions) -> list[str]:
-    """The files asked for that a done input's folder lacks (it was made without them)."""
-    wanted = {
-        "masks/": outputs.masks and not (folder / "masks").is_dir(),
-        "annotated.mp4": outputs.video and not (folder / "annotated.mp4").is_file(),
-        "scene/": outputs.scene_maps and not (folder / "scene").is_dir(),
-    }
-    return [name for name, missing in wanted.items() if missing]
+def lacks_outputs(folder: Path, outputs: OutputOptions) -> bool:
+    """Whether a done input's folder lacks a file asked for now (it was made without it)."""
+    return (
+        (outputs.masks and not (folder / "masks").is_dir())
+        or (outputs.video and not (folder / "annotated.mp4").is_file())
+        or (outputs.scene_maps and not (folder / "scene").is_dir())
+    )
 
 
 def read_manifest(out_dir: Path) -> dict[str, Any] | None:
@@ -672,7 +671,7 @@ def run_batch(
             summary = finished_summary(out_dir / item.folder)
             if summary is not None:
                 check_same_settings(out_dir / item.folder, summary, wanted)
-            if summary is not None and missing_outputs(out_dir / item.folder, options.outputs):
+            if summary is not None and lacks_outputs(out_dir / item.folder, options.outputs):
                 summary = None  # done without files asked for now (masks, video): done again, with them
             if summary is not None:
                 item.status, item.skipped, item.frames = "done", True, int(summary.get("frames") or 0)

@@ -185,6 +185,7 @@ class VideoWriter:
         self.measure = measure
         self.fps = fps or DEFAULT_FPS
         self._writer = None
+        self._size: tuple[int, int] | None = None  # the video's (w, h), set by its first frame
         self._held: list[np.ndarray] = []
         self._times: list[float] = []
 
