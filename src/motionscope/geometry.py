@@ -38,3 +38,10 @@ def homography_displacement(transform, point: tuple[float, float]) -> tuple[floa
     if abs(pw) < 1e-12:
         return 0.0, 0.0
     return float(px / pw - x), float(py / pw - y)
+
+
+def fit_longer_side(height: int, width: int, longer: float) -> tuple[int, int]:
+    """``(w, h)`` of a ``height`` x ``width`` image scaled so that its longer side is ``longer``
+    (at least 1 px each way): a figure panel's size, for landscape and portrait frames alike."""
+    scale = float(longer) / max(height, width)
+    return max(1, round(width * scale)), max(1, round(height * scale))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..geometry import fit_longer_side
 from ..results import Detection
 from .scene import CLASS_COLOURS_BGR, SCENE_CLASSES
 
@@ -119,8 +120,7 @@ def render_recognition_panels(
         and the labels.
     """
     h, w = frame_bgr.shape[:2]
-    panel_scale = panel_size / max(h, w)
-    pw, ph = max(1, round(w * panel_scale)), max(1, round(h * panel_scale))
+    pw, ph = fit_longer_side(h, w, panel_size)
 
     def fit(img: np.ndarray, interp=cv2.INTER_AREA) -> np.ndarray:
         return cv2.resize(img, (pw, ph), interpolation=interp)

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from ..errors import OutputError
+from ..geometry import fit_longer_side
 
 _YELLOW = (0, 255, 255)
 _GREEN = (0, 220, 0)
@@ -78,9 +79,7 @@ def render_thesis_panels(frame_bgr: np.ndarray, figures: dict, panel_size: int =
     if frame.ndim == 2:
         frame = cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
     src_w, src_h = figures.get("frame_size", [frame.shape[1], frame.shape[0]])
-    fit = int(panel_size) / max(frame.shape[:2])
-    out_w = max(1, int(round(frame.shape[1] * fit)))
-    out_h = max(1, int(round(frame.shape[0] * fit)))
+    out_w, out_h = fit_longer_side(frame.shape[0], frame.shape[1], int(panel_size))
     base = cv2.resize(frame, (out_w, out_h), interpolation=cv2.INTER_AREA)
     factor = np.array([out_w / float(src_w), out_h / float(src_h)])
 
