@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from motionscope.cli.main import main
-from motionscope.errors import InputError
+from motionscope.errors import InputError, OptionError
 from motionscope.evaluate import (
     box_iou,
     boxes_from_mask,
@@ -386,6 +386,40 @@ def test_results_are_matched_to_the_ground_truth_by_frame_name(tmp_path, capsys)
     pred_jsonl(tmp_path / "pred", "a", {k: [(boxes[k], "person")] for k in range(8)})
     (score,) = evaluate_run(gt, tmp_path / "pred").sequences
     assert (score.tp, score.frames_without_result) == (6, 0)
+
+
+def test_sparse_ground_truth_is_matched_and_warmed_up_by_frame_number(tmp_path):
+    # Ground truth annotated every 5th frame (00000, 00005, ..., 00025); a masks-only run that
+    # stopped after frame 19. Frames 20 and 25 have no mask: no prediction, not the masks at their
+    # positions in the list (00004, 00005). The warm-up of 2 frames is frame 0 alone.
+    for k in range(0, 30, 5):
+        write_png(tmp_path / "gt" / "Annotations" / "480p" / "a" / f"{k:05d}.png", rect_mask(GT_BOX))
+    pred_masks(tmp_path / "pred", "a", [GT_BOX] * 20)
+    (score,) = evaluate_run(tmp_path / "gt", tmp_path / "pred").sequences
+    assert score.frames_scored == 5
+    assert (score.tp, score.fp, score.fn) == (3, 0, 2)
+    assert score.J == pytest.approx(3 / 5)
+    assert score.frames_without_result == 2 and score.incomplete
+
+
+def test_a_warmup_that_leaves_nothing_to_score_is_refused(tmp_path, capsys):
+    gt = davis_gt(tmp_path / "gt", "a", [GT_BOX] * 4)
+    pred = pred_masks(tmp_path / "pred", "a", [GT_BOX] * 4)
+    assert evaluate_run(gt, pred, warmup=3).sequences[0].frames_scored == 1
+    with pytest.raises(OptionError, match="--warmup 4 leaves no frame to score"):
+        evaluate_run(gt, pred, warmup=4)
+    _one_line_error(capsys, "--gt", gt, "--pred", pred, "--warmup", "75", contains="leaves no frame")
+
+
+def test_a_record_without_its_detections_is_refused(tmp_path, capsys):
+    # A record that lost its "detections" key is not "nothing found" in that frame.
+    gt = davis_gt(tmp_path / "gt", "a", [GT_BOX] * 4)
+    pred = pred_jsonl(tmp_path / "pred", "a", {k: [(GT_BOX, "person")] for k in range(4)})
+    path = pred / "a" / "detections.jsonl"
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    del records[2]["detections"]
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    _one_line_error(capsys, "--gt", gt, "--pred", pred, contains="missing or bad field 'detections'")
 
 
 def test_cli_json_output_keys(tmp_path, capsys):

@@ -446,7 +446,7 @@ class FrameResult:
                 width=int(d["width"]),
                 height=int(d["height"]),
                 camera=CameraMotion.from_dict(dict(d.get("camera") or {})),
-                detections=[Detection.from_dict(x) for x in d.get("detections") or []],
+                detections=[Detection.from_dict(x) for x in d["detections"] or []],
                 scene=Scene.from_dict(d.get("scene") or {}),
                 timings_ms={str(k): _finite(v, "timing") for k, v in dict(d.get("timings_ms") or {}).items()},
             )

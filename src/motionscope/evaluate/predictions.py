@@ -60,15 +60,21 @@ class PredSequence:
             if p.stem.isdigit():
                 self._by_int.setdefault(int(p.stem), p)
 
-    def mask_path(self, frame_name: str, index: int) -> Path | None:
-        """The mask file for a frame: ``masks/<frame_name>.png``, else one whose numeric name is the index."""
+    def mask_path(self, frame_name: str, index: int, by_index: bool = True) -> Path | None:
+        """The mask file for a frame: ``masks/<frame_name>.png`` (a number however it is padded), else,
+        with ``by_index``, one whose numeric name is the frame's position ``index``."""
         self.index_masks()
         p = self._by_name.get(frame_name)
         if p is None and frame_name.isdigit():
             p = self._by_int.get(int(frame_name))
-        if p is None:
+        if p is None and by_index:
             p = self._by_int.get(index)
         return p
+
+    def masks_named_after(self, frame_names: list[str]) -> bool:
+        """Whether any mask is named after one of ``frame_names``: then a frame without its own
+        mask has none (the run did not reach it), rather than the mask at its position."""
+        return any(self.mask_path(name, 0, by_index=False) is not None for name in frame_names)
 
     def frames(self) -> dict[int, FrameResult]:
         """Results by ``frame_index`` (empty when there is no results file)."""

@@ -3,13 +3,18 @@
 Definitions (these are the figures quoted in the README and in ``docs/evaluation.md``):
 
 Scored frames
-    Frames ``0 .. warmup-1`` of every sequence (default ``warmup = 2``: frames 0 and 1, while the
-    detector has no reference frame yet) are not scored, for any figure. Every other frame of the
-    ground truth is scored; predictions for frames the ground truth does not have are ignored. Frame
-    ``k`` is the ``k``-th annotation file (DAVIS) or line ``k + 1`` of the box file; a result line is
-    frame ``frame_index``; a predicted mask is ``masks/<frame name>.png`` (e.g. ``00005.png``; a file
-    whose numeric name equals the frame number also counts). Boxes are ``[x1, y1, x2, y2]`` pixels with
-    exclusive ends, so a mask's bounding box is ``[min x, min y, max x + 1, max y + 1]``.
+    The first ``warmup`` frames of every sequence (default 2: frames 0 and 1, while the
+    detector has no reference frame yet) are not scored, for any figure. Where the ground truth's
+    frames are named by number (DAVIS's ``00000.png``; line ``k + 1`` of a box file is frame ``k``),
+    these are the first ``warmup`` numbers from the first annotated frame, so ground truth annotated every
+    5th frame loses one frame to the default warm-up; frames named otherwise are taken in order.
+    Every other frame of the ground truth is scored; predictions for frames the ground truth does
+    not have are ignored. A result line belongs to the ground-truth frame of its ``frame_name`` (a
+    number however it is padded), or, where no record's name is one of the ground truth's, to the
+    frame at its ``frame_index``. A predicted mask is ``masks/<frame name>.png`` (e.g.
+    ``00005.png``), or, where no mask is named after a ground-truth frame, the mask whose numeric
+    name is the frame's position; a frame without its mask has no prediction (the run did not reach
+    it, and eval says so). Boxes are ``[x1, y1, x2, y2]`` pixels with exclusive ends, so a mask's bounding box is ``[min x, min y, max x + 1, max y + 1]``.
 
 J (mask IoU)
     For each scored frame whose ground-truth mask is nonempty, IoU = |G n P| / |G u P| between the
@@ -325,6 +330,21 @@ def _check_frame_sizes(frames: dict, shape: tuple[int, int], pred, what: str) ->
             )
 
 
+def warmed_up(frame_names: list[str], warmup: int) -> list[int]:
+    """Positions of the ground-truth frames scored after a detector warm-up of ``warmup`` frames.
+
+    Frames named by number (DAVIS's ``00000.png``, the box files' lines) are the video's frames
+    numbered from the first annotated one: the warm-up is the first ``warmup`` of those numbers,
+    so ground truth annotated every 5th frame loses one frame to a warm-up of 2, not two. Other
+    names are taken in order.
+    """
+    start = max(0, warmup)
+    if frame_names and all(name.isdigit() for name in frame_names):
+        first = min(int(name) for name in frame_names)
+        return [k for k, name in enumerate(frame_names) if int(name) - first >= start]
+    return list(range(start, len(frame_names)))
+
+
 def score_sequence(
     gt: GTSequence,
     pred: PredSequence | None,
@@ -350,8 +370,9 @@ def score_sequence(
     use_jsonl = pred is not None and pred.jsonl is not None
     if use_jsonl:
         sc.unmatched_results = len(pred.frames()) - len(frames)
+    masks_by_index = use_masks and not pred.masks_named_after(gt.frame_names)
     count_labels = accept is not None and use_jsonl
-    for k in range(max(0, warmup), len(gt)):
+    for k in warmed_up(gt.frame_names, warmup):
         name = gt.frame_names[k]
         g = None
         if gt.kind == "mask":
@@ -369,9 +390,11 @@ def score_sequence(
         # predicted mask (for J, and for boxes when there is no results file)
         pmask = None
         if use_masks:
-            p = pred.mask_path(name, k)
+            p = pred.mask_path(name, k, by_index=masks_by_index)
             if p is not None:
                 pmask = read_mask(p, shape)
+            elif not use_jsonl:
+                sc.frames_without_result += 1  # a run writes a mask for every frame it reaches
         # predicted boxes
         labels: list[str] = []
         if use_jsonl:
@@ -481,6 +504,12 @@ def evaluate_run(
             scores = list(ex.map(one, todo))
     else:
         scores = [one(s) for s in todo]
+    if warmup > 0 and not any(sc.frames_scored for sc in scores) and any(sc.frames for sc in scores):
+        longest = max(sc.frames for sc in scores)
+        raise OptionError(
+            f"--warmup {warmup} leaves no frame to score (the longest sequence has {longest} "
+            "annotated frames)"
+        )
     settings = {
         "gt_root": str(gt_root),
         "pred_dir": str(pred_dir),
