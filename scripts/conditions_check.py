@@ -4,8 +4,8 @@ Each condition rewrites a set into a temporary folder, frames and ground truth a
 ``motionscope batch ... --masks --workers N`` and ``motionscope eval`` on it. The set is DAVIS
 (``JPEGImages/480p/<seq>/*.jpg`` or ``Videos/<seq>.mp4``, with ``Annotations/480p/<seq>/*.png`` and
 ``labels.json``), or clips with a box per frame (``<clip>/video.mp4`` and ``<clip>/gt.txt``, as
-moving-camera-boxes; re-encoded with OpenCV's mp4v, so "normal" is the figure to compare with; only
-the conditions that leave the geometry alone). The conditions:
+moving-camera-boxes; re-encoded with OpenCV's mp4v, so "normal" is the figure to compare with; the
+boxes are moved with the picture where a condition moves it). The conditions:
 
 - ``normal``: the frames as they are (re-encoded as JPEG quality 92 like the others);
 - ``dim``: every value times 0.35 (an underexposure by 1.5 stops: dusk, indoors);
@@ -298,13 +298,30 @@ def write_tripod(data: Path, out: Path, segment: int = 25, min_share: float = 0.
     (out / "labels.json").write_text(json.dumps(out_labels, indent=1))
 
 
+def _moved_box_line(line: str, mask_fn, shape: tuple[int, int]) -> str:
+    """A ``gt.txt`` line (``x1,y1,x2,y2``) moved as the condition moves its frame: the box drawn as a
+    mask of the frame's ``shape``, moved by ``mask_fn``, boxed again (NaN where it left the frame)."""
+    box = [float(v) for v in line.replace(",", " ").split()]
+    if len(box) != 4 or not np.all(np.isfinite(box)):
+        return line
+    h, w = shape
+    x1, y1 = max(0, int(np.floor(box[0]))), max(0, int(np.floor(box[1])))
+    x2, y2 = min(w, int(np.ceil(box[2]))), min(h, int(np.ceil(box[3])))
+    mask = np.zeros((h, w), np.uint8)
+    mask[y1:y2, x1:x2] = 255
+    ys, xs = np.nonzero(mask_fn(mask))
+    if len(xs) == 0:
+        return "nan,nan,nan,nan"
+    return f"{xs.min()},{ys.min()},{xs.max() + 1},{ys.max() + 1}"
+
+
 def write_condition(data: Path, out: Path, name: str) -> None:
     """``data`` rewritten under condition ``name`` into ``out``.
 
     DAVIS data (JPEG frames under ``JPEGImages/480p`` or mp4 under ``Videos``, masks under
     ``Annotations/480p``) is written in the JPEG layout with renumbered frames; box data
     (``<clip>/video.mp4`` and ``<clip>/gt.txt``) as mp4 (OpenCV's mp4v) with its ``gt.txt`` lines,
-    for the conditions that leave the geometry alone.
+    each box moved as its frame is where the condition moves the picture (:func:`_moved_box_line`).
     """
     if name in SEGMENT_CONDITIONS:
         if not ((data / "JPEGImages/480p").is_dir() or (data / "Videos").is_dir()):
@@ -334,10 +351,6 @@ def write_condition(data: Path, out: Path, name: str) -> None:
                 j += 1
         shutil.copy(data / "labels.json", out / "labels.json")
         return
-    if mask_fn is not _identity:
-        raise SystemExit(
-            f"condition {name!r} moves the picture: only DAVIS data (masks) can be rewritten with it"
-        )
     for clip in sorted(d for d in data.iterdir() if (d / "video.mp4").is_file()):
         (out / clip.name).mkdir(parents=True)
         fps = cv2.VideoCapture(str(clip / "video.mp4")).get(cv2.CAP_PROP_FPS) or 25.0
@@ -347,6 +360,7 @@ def write_condition(data: Path, out: Path, name: str) -> None:
         for k, image in enumerate(frame.image for frame in open_source(clip / "video.mp4")):
             if not keep(k):
                 continue
+            shape = image.shape[:2]
             image = frame_fn(image)
             if writer is None:
                 size = (image.shape[1], image.shape[0])
@@ -355,7 +369,7 @@ def write_condition(data: Path, out: Path, name: str) -> None:
                 )
             writer.write(image)
             if k < len(lines):
-                kept.append(lines[k])
+                kept.append(lines[k] if mask_fn is _identity else _moved_box_line(lines[k], mask_fn, shape))
         if writer is not None:
             writer.release()
         (out / clip.name / "gt.txt").write_text("\n".join(kept) + "\n")

@@ -99,3 +99,41 @@ def test_tripod_takes_the_camera_motion_out(conditions, tmp_path):
             assert (
                 frames[k][cv2.erode(masks[k], np.ones((3, 3), np.uint8)) > 0].min() > 230
             )  # the mask on the square
+
+
+def _clip_like(root: Path, n: int) -> None:
+    """A box clip (``video.mp4`` and ``gt.txt``, as moving-camera-boxes): a white 50-px square moving
+    right 5 px a frame on dark noise, its box per frame, the last frame's box NaN (not visible)."""
+    rng = np.random.default_rng(0)
+    (root / "clip").mkdir(parents=True)
+    writer = cv2.VideoWriter(str(root / "clip/video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 25, (320, 240))
+    lines = []
+    for k in range(n):
+        frame = rng.integers(20, 60, (240, 320, 3)).astype(np.uint8)
+        x = 100 + 5 * k
+        frame[100:150, x : x + 50] = 255
+        writer.write(frame)
+        lines.append("nan,nan,nan,nan" if k == n - 1 else f"{x},100,{x + 50},150")
+    writer.release()
+    (root / "clip/gt.txt").write_text("\n".join(lines) + "\n")
+    (root / "labels.json").write_text(json.dumps({"clip": {"label": "other"}}))
+
+
+@pytest.mark.parametrize("name", ["flip", "sideways", "letterbox", "pillarbox", "360p", "shake"])
+def test_a_condition_that_moves_the_picture_moves_each_box_of_a_box_clip(conditions, tmp_path, name):
+    _clip_like(tmp_path / "in", 8)
+    conditions.write_condition(tmp_path / "in", tmp_path / "out", name)
+    lines = (tmp_path / "out/clip/gt.txt").read_text().split()
+    capture = cv2.VideoCapture(str(tmp_path / "out/clip/video.mp4"))
+    for k, line in enumerate(lines):
+        ok, frame = capture.read()
+        assert ok, f"frame {k} missing"
+        if k == len(lines) - 1:
+            assert line == "nan,nan,nan,nan"
+            continue
+        x1, y1, x2, y2 = (float(v) for v in line.split(","))
+        bright = _bright_box(frame)  # inclusive ends
+        assert np.abs(np.subtract(bright, (x1, y1, x2 - 1, y2 - 1))).max() <= 3, (
+            f"frame {k}: {line} vs {bright}"
+        )
+    assert (tmp_path / "out/labels.json").is_file()
