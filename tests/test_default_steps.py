@@ -215,3 +215,21 @@ def test_settings_changed_on_a_built_detector_take_effect_as_before():
     built = DefaultDetector(DefaultSettings(long_gap=0, min_hits=1))
     _same(_run(built, frames), _run(changed, frames))
     assert _run(DefaultDetector(), frames)[1].detections == []  # min_hits 2: not reported at its first hit
+
+
+@pytest.mark.parametrize("size", [(1278, 718), (1366, 768), (2558, 1438)])
+def test_a_frame_a_few_pixels_short_of_halving_is_averaged_not_sampled(size):
+    # A pixel's own noise (the sensor's, the coding's) is averaged away by shrinking, as an area
+    # resize to the working size averages it. These frames are a few pixels short of halving
+    # exactly onto the working size: a linear resize of what is left (a factor just under 2) read
+    # single source pixels over wide bands and kept 1.45x the noise; the flow on such frames lost
+    # most objects (uav-car14 cropped by 2 px to 1278x718: 72 -> 29 frames found).
+    w, h = size
+    noise = np.random.default_rng(0).integers(0, 256, (h, w)).astype(np.uint8)
+    work = steps.working_size((h, w), DefaultSettings().frame)
+    averaged = cv2.resize(noise, work, interpolation=cv2.INTER_AREA)
+    small = steps.shrink(noise, work)
+    assert small.shape == averaged.shape
+    assert float(small.std()) <= 1.05 * float(averaged.std()), "the working image keeps the pixel noise"
+    colour = steps.shrink(np.dstack([noise] * 3), work)  # the colour fill's frame, the same way
+    assert colour.shape[:2] == small.shape and float(colour.std()) <= 1.05 * float(averaged.std())

@@ -186,19 +186,34 @@ def history_length(motion: MotionSettings) -> int:
 # -- prepare frames ------------------------------------------------------------------------------------
 
 
+#: Above this factor left after the exact halvings, :func:`shrink` halves once more instead of
+#: resizing linearly (see there).
+NEARLY_HALVABLE = 1.95
+
+
 def shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """Downscale to ``size`` (w, h): exact halvings by pixel averaging (OpenCV's fast path), then linear.
 
-    A direct area resize by a non-integer factor costs ~10x more and the remaining factor (< 2) is
-    small enough for linear interpolation not to alias noticeably.
+    A direct area resize by a non-integer factor costs ~5-10x more, and the linear resize of the
+    factor left over (under 2) mixes two source pixels per output pixel with weights that cycle
+    every ``1 / (2 - factor)`` output pixels: every 3 px at 854x480 (factor 1.67), 8 px at 960x540
+    (1.88). A frame a few pixels short of halving exactly (1278x718 to 320x180: factor 2.0 after one
+    halving; 1366x768) has the weights drift over hundreds of pixels, so that wide bands of the
+    working image are single source pixels with all their noise: uav-car14 cropped by 2 px to
+    1278x718 was found in 29 of 73 frames instead of 72. Above ``NEARLY_HALVABLE`` the frame is
+    resized linearly up to twice ``size`` (a few pixels) and halved. (Doing so at every factor was
+    measured too: a wash on DAVIS, worse on moving-camera-boxes clips scaled to 960x540.)
     """
     h, w = image.shape[:2]
     while w >= 2 * size[0] and h >= 2 * size[1]:
         w, h = w // 2, h // 2
         image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
-    if (w, h) != tuple(size):
-        image = cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
-    return image
+    if (w, h) == tuple(size):
+        return image
+    if w > NEARLY_HALVABLE * size[0] and h > NEARLY_HALVABLE * size[1]:
+        image = cv2.resize(image, (2 * size[0], 2 * size[1]), interpolation=cv2.INTER_LINEAR)
+        return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+    return cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
 
 
 def working_size(shape: tuple[int, int], settings: FrameSettings) -> tuple[int, int]:
