@@ -330,6 +330,14 @@ def test_profile_builds_and_rejects_bad_settings():
         build_detector("default", {"evidence_keep": "1.5"})
     with pytest.raises(OptionError, match="shadow_low"):
         build_detector("default", {"shadow_low": "0.95"})  # above shadow_high
+    # Values that crashed a run a few frames in (an internal error) are refused before it starts.
+    for bad, match in (
+        ({"core_rim_weight": "100"}, "core_rim_weight"),  # a fraction of the way back to the box
+        ({"hug_level_high": "0"}, "hug_level_low/hug_level_high"),  # a division by it
+        ({"hug_level_low": "0.9"}, "hug_level_low/hug_level_high"),  # above hug_level_high
+    ):
+        with pytest.raises(OptionError, match=match):
+            build_detector("default", bad)
 
 
 def _data_dir() -> Path | None:

@@ -51,6 +51,15 @@ def test_keypoints_fields_and_descriptors(method):
         assert np.all(kept.scale == 1.0)
 
 
+@pytest.mark.parametrize("method", ["surf", "sift", "harris"])
+@pytest.mark.parametrize("shape", [(1, 1), (2, 2), (2, 50), (20, 1)])
+def test_frames_a_pixel_or_two_across_give_no_keypoints_not_an_error(method, shape):
+    # OpenCV's SIFT threw on such an image even with no points to describe.
+    image = np.full(shape, 128, np.uint8)
+    kept, descriptors = describe_keypoints(image, detect_keypoints(image, method))
+    assert len(kept) == 0 and descriptors.shape == (0, 128 if method == "sift" else 64)
+
+
 def test_max_points_mask_and_threshold():
     image = _texture(seed=1)
     every = detect_keypoints(image, "surf")

@@ -57,7 +57,10 @@ def _validate(settings: Settings) -> None:
     for key in ("colour_bins", "hug_bins"):  # bins per channel: bins**3 colour codes
         if not 2 <= getattr(settings, key) <= 32:
             raise OptionError(f"--set {key}: must be in 2..32, got {getattr(settings, key)}")
+    if not 0.0 < settings.hug_level_low <= settings.hug_level_high <= 1.0:
+        raise OptionError("--set hug_level_low/hug_level_high must satisfy 0 < low <= high <= 1")
     for key in (
+        "core_rim_weight",  # of the way back to the region's box: more would turn the box inside out
         "min_area_frac",
         "merge_frac",
         "split_min_fraction",
