@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The README's accuracy and speed tables in one go: every data set with the default recogniser and with
 # --recogniser heuristics, scored by motionscope eval, then the speed bench. Usage: scripts/measure_all.sh OUT
-# (OUT gets runs/ and one eval-*.txt / eval-*.json per run; FRAMES720 may name a folder of 720p clip frames).
+# (OUT gets runs/ and one eval-*.txt / eval-*.json per run; FRAMES720 may name a folder of 720p clip frames;
+# CONDITIONS=1 also runs the sets re-encoded and mirrored, how much of the figures is the exact files).
 set -u
 S=${MOTIONSCOPE_DATA:-../shared/data}
 F=${1:?usage: scripts/measure_all.sh OUT}
@@ -21,3 +22,7 @@ for rec in learned heuristics; do
 done
 ms bench --data "$S/davis2016-train" > "$F/bench-davis.txt" 2>&1
 if [ -n "${FRAMES720:-}" ]; then ms bench --data "$FRAMES720" > "$F/bench-720p.txt" 2>&1; fi
+if [ -n "${CONDITIONS:-}" ]; then
+  python scripts/conditions_check.py --data "$S/moving-camera-boxes" --conditions normal,flip > "$F/conditions-mcb.txt" 2>&1
+  python scripts/conditions_check.py --data "$S/davis2016-train-more" --conditions normal,flip > "$F/conditions-more.txt" 2>&1
+fi
