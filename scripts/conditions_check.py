@@ -300,13 +300,15 @@ def write_tripod(data: Path, out: Path, segment: int = 25, min_share: float = 0.
 
 def _moved_box_line(line: str, mask_fn, shape: tuple[int, int]) -> str:
     """A ``gt.txt`` line (``x1,y1,x2,y2``) moved as the condition moves its frame: the box drawn as a
-    mask of the frame's ``shape``, moved by ``mask_fn``, boxed again (NaN where it left the frame)."""
-    box = [float(v) for v in line.replace(",", " ").split()]
-    if len(box) != 4 or not np.all(np.isfinite(box)):
+    mask of the frame's ``shape`` (its ends rounded to pixels), moved by ``mask_fn``, boxed again;
+    NaN where none of it is in the frame. Lines that are not a box (NaN, zero or negative size) are
+    left for ``eval`` to judge."""
+    box = [float(v) for v in line.replace(",", " ").replace(";", " ").split()]
+    if len(box) != 4 or not np.all(np.isfinite(box)) or box[2] <= box[0] or box[3] <= box[1]:
         return line
     h, w = shape
-    x1, y1 = max(0, int(np.floor(box[0]))), max(0, int(np.floor(box[1])))
-    x2, y2 = min(w, int(np.ceil(box[2]))), min(h, int(np.ceil(box[3])))
+    x1, y1 = (min(max(0, round(v)), limit) for v, limit in ((box[0], w), (box[1], h)))
+    x2, y2 = (min(max(0, round(v)), limit) for v, limit in ((box[2], w), (box[3], h)))
     mask = np.zeros((h, w), np.uint8)
     mask[y1:y2, x1:x2] = 255
     ys, xs = np.nonzero(mask_fn(mask))

@@ -137,3 +137,11 @@ def test_a_condition_that_moves_the_picture_moves_each_box_of_a_box_clip(conditi
             f"frame {k}: {line} vs {bright}"
         )
     assert (tmp_path / "out/labels.json").is_file()
+
+
+def test_a_moved_box_keeps_its_size_and_a_box_off_the_frame_stays_off_it(conditions):
+    flip = conditions.CONDITIONS["flip"][1]
+    assert conditions._moved_box_line("10.4,20.6,30.4,40.6", flip, (100, 200)) == "170,21,190,41"
+    assert conditions._moved_box_line("-50,-50,-10,-10", flip, (100, 200)) == "nan,nan,nan,nan"
+    assert conditions._moved_box_line("190;90;230;130", flip, (100, 200)) == "0,90,10,100"  # clipped
+    assert conditions._moved_box_line("30,10,20,20", flip, (100, 200)) == "30,10,20,20"  # eval refuses it

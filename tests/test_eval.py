@@ -400,6 +400,13 @@ def test_sparse_ground_truth_is_matched_and_warmed_up_by_frame_number(tmp_path):
     assert (score.tp, score.fp, score.fn) == (3, 0, 2)
     assert score.J == pytest.approx(3 / 5)
     assert score.frames_without_result == 2 and score.incomplete
+    # Ground truth of a few frames late in the video: none of them is in the warm-up.
+    for k in range(0, 30, 5):
+        (tmp_path / "gt" / "Annotations" / "480p" / "a" / f"{k:05d}.png").unlink()
+    for k in (12, 13):
+        write_png(tmp_path / "gt" / "Annotations" / "480p" / "a" / f"{k:05d}.png", rect_mask(GT_BOX))
+    (score,) = evaluate_run(tmp_path / "gt", tmp_path / "pred").sequences
+    assert (score.frames_scored, score.tp) == (2, 2)
 
 
 def test_a_warmup_that_leaves_nothing_to_score_is_refused(tmp_path, capsys):
@@ -420,6 +427,9 @@ def test_a_record_without_its_detections_is_refused(tmp_path, capsys):
     del records[2]["detections"]
     path.write_text("".join(json.dumps(r) + "\n" for r in records))
     _one_line_error(capsys, "--gt", gt, "--pred", pred, contains="missing or bad field 'detections'")
+    records[2]["detections"] = None
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    _one_line_error(capsys, "--gt", gt, "--pred", pred, contains="detections must be a list, got NoneType")
 
 
 def test_cli_json_output_keys(tmp_path, capsys):

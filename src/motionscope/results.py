@@ -36,6 +36,13 @@ def _finite(value: float, name: str) -> float:
     return value
 
 
+def _listed(value: Any, name: str) -> list:
+    """``value`` if it is a list (a record's ``detections``), else an :class:`InputError`."""
+    if not isinstance(value, list):
+        raise InputError(f"{name} must be a list, got {type(value).__name__}")
+    return value
+
+
 @dataclass
 class Detection:
     """One moving object in one frame.
@@ -446,7 +453,7 @@ class FrameResult:
                 width=int(d["width"]),
                 height=int(d["height"]),
                 camera=CameraMotion.from_dict(dict(d.get("camera") or {})),
-                detections=[Detection.from_dict(x) for x in d["detections"] or []],
+                detections=[Detection.from_dict(x) for x in _listed(d["detections"], "detections")],
                 scene=Scene.from_dict(d.get("scene") or {}),
                 timings_ms={str(k): _finite(v, "timing") for k, v in dict(d.get("timings_ms") or {}).items()},
             )

@@ -37,6 +37,7 @@ class PredSequence:
     status: str | None = None  # how the run ended, as summary.json records it (done, error, interrupted)
     _by_name: dict[str, Path] = field(default_factory=dict, repr=False)
     _by_int: dict[int, Path] = field(default_factory=dict, repr=False)
+    _indexed: bool = field(default=False, repr=False)
     _frames: dict[int, FrameResult] | None = field(default=None, repr=False)
 
     @property
@@ -51,13 +52,14 @@ class PredSequence:
         return self.jsonl is not None
 
     def index_masks(self) -> None:
-        if self.masks_dir is None or self._by_name:
+        if self.masks_dir is None or self._indexed:
             return
+        self._indexed = True  # once, even for a folder without masks
         for p in self.masks_dir.iterdir():
             if p.suffix.lower() != ".png" or p.name.startswith("."):  # not "._00000.png" forks
                 continue
             self._by_name[p.stem] = p
-            if p.stem.isdigit():
+            if p.stem.isdecimal():
                 self._by_int.setdefault(int(p.stem), p)
 
     def mask_path(self, frame_name: str, index: int, by_index: bool = True) -> Path | None:
@@ -65,7 +67,7 @@ class PredSequence:
         with ``by_index``, one whose numeric name is the frame's position ``index``."""
         self.index_masks()
         p = self._by_name.get(frame_name)
-        if p is None and frame_name.isdigit():
+        if p is None and frame_name.isdecimal():
             p = self._by_int.get(int(frame_name))
         if p is None and by_index:
             p = self._by_int.get(index)
@@ -93,11 +95,11 @@ class PredSequence:
         frames = self.frames()
         by_name = {PurePath(r.frame_name).stem: r for r in frames.values()}  # (a name with its suffix)
         by_name.update({r.frame_name: r for r in frames.values()})
-        by_number = {int(n): r for n, r in by_name.items() if n.isdigit()}
+        by_number = {int(n): r for n, r in by_name.items() if n.isdecimal()}
 
         def named(name: str) -> FrameResult | None:
             found = by_name.get(name)
-            return found if found is not None or not name.isdigit() else by_number.get(int(name))
+            return found if found is not None or not name.isdecimal() else by_number.get(int(name))
 
         out = {k: r for k, name in enumerate(frame_names) if (r := named(name)) is not None}
         return out if out else {k: r for k, r in frames.items() if k < len(frame_names)}

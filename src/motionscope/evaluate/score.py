@@ -6,8 +6,9 @@ Scored frames
     The first ``warmup`` frames of every sequence (default 2: frames 0 and 1, while the
     detector has no reference frame yet) are not scored, for any figure. Where the ground truth's
     frames are named by number (DAVIS's ``00000.png``; line ``k + 1`` of a box file is frame ``k``),
-    these are the first ``warmup`` numbers from the first annotated frame, so ground truth annotated every
-    5th frame loses one frame to the default warm-up; frames named otherwise are taken in order.
+    these are the frames numbered ``0 .. warmup - 1``, so ground truth annotated every 5th frame loses
+    one frame to the default warm-up and one that starts at frame 40 loses none; a sequence with any
+    other name is taken in order.
     Every other frame of the ground truth is scored; predictions for frames the ground truth does
     not have are ignored. A result line belongs to the ground-truth frame of its ``frame_name`` (a
     number however it is padded), or, where no record's name is one of the ground truth's, to the
@@ -333,15 +334,14 @@ def _check_frame_sizes(frames: dict, shape: tuple[int, int], pred, what: str) ->
 def warmed_up(frame_names: list[str], warmup: int) -> list[int]:
     """Positions of the ground-truth frames scored after a detector warm-up of ``warmup`` frames.
 
-    Frames named by number (DAVIS's ``00000.png``, the box files' lines) are the video's frames
-    numbered from the first annotated one: the warm-up is the first ``warmup`` of those numbers,
-    so ground truth annotated every 5th frame loses one frame to a warm-up of 2, not two. Other
-    names are taken in order.
+    Frames named by number (DAVIS's ``00000.png``, a box file's lines) are the video's frames of
+    those numbers: the warm-up is frames ``0 .. warmup - 1``, so ground truth annotated every 5th
+    frame loses one frame to a warm-up of 2, not two, and one that starts at frame 40 loses none.
+    A sequence with any other name is taken in order.
     """
     start = max(0, warmup)
-    if frame_names and all(name.isdigit() for name in frame_names):
-        first = min(int(name) for name in frame_names)
-        return [k for k, name in enumerate(frame_names) if int(name) - first >= start]
+    if frame_names and all(name.isdecimal() for name in frame_names):
+        return [k for k, name in enumerate(frame_names) if int(name) >= start]
     return list(range(start, len(frame_names)))
 
 

@@ -251,8 +251,8 @@ def _describe_surf(gray: np.ndarray, keypoints: Keypoints, scale: np.ndarray) ->
 
 
 def _describe_sift(gray: np.ndarray, keypoints: Keypoints) -> tuple[Keypoints, np.ndarray]:
-    if len(keypoints) == 0 or min(gray.shape[:2]) < 3:
-        # OpenCV's SIFT throws on an image 2 px or less on a side, even with no points to describe.
+    if len(keypoints) == 0:
+        # OpenCV's SIFT throws on an empty point list for an image 2 px or less on a side.
         return keypoints.subset(np.zeros(0, np.intp)), np.zeros((0, 128), np.float32)
     cv_points = [
         cv2.KeyPoint(float(x), float(y), float(2.0 * s), float(np.rad2deg(a)) % 360.0, float(r), 0, i)
