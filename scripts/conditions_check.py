@@ -41,7 +41,10 @@ boxes are moved with the picture where a condition moves it). The conditions:
 - ``360p``: scaled to 640x360.
 
     python scripts/conditions_check.py [--data ../shared/data/davis2016-train] [--conditions dim,dark]
-        [--workers 2] [--keep DIR] [-- extra batch options, e.g. --exposure-floor 0]
+        [--workers 2] [--keep DIR] [--lossless] [-- extra batch options, e.g. --exposure-floor 0]
+
+``--lossless`` writes PNG frames instead of JPEG 92 / mp4v, so that only the condition differs from
+the data (``normal`` then gives the data's own figures).
 
 Prints one line per condition: frames, J, TP / FP / FN, recall, precision, box F1, class. The
 ``half-rate`` line counts every frame of its shorter clips, so its first frames without output (the
@@ -317,13 +320,23 @@ def _moved_box_line(line: str, mask_fn, shape: tuple[int, int]) -> str:
     return f"{xs.min()},{ys.min()},{xs.max() + 1},{ys.max() + 1}"
 
 
-def write_condition(data: Path, out: Path, name: str) -> None:
+def _write_frame(stem: Path, image: np.ndarray, lossless: bool) -> None:
+    """``stem``.png (lossless) or ``stem``.jpg at quality 92."""
+    if lossless:
+        cv2.imwrite(str(stem.with_suffix(".png")), image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    else:
+        cv2.imwrite(str(stem.with_suffix(".jpg")), image, [cv2.IMWRITE_JPEG_QUALITY, 92])
+
+
+def write_condition(data: Path, out: Path, name: str, lossless: bool = False) -> None:
     """``data`` rewritten under condition ``name`` into ``out``.
 
     DAVIS data (JPEG frames under ``JPEGImages/480p`` or mp4 under ``Videos``, masks under
     ``Annotations/480p``) is written in the JPEG layout with renumbered frames; box data
     (``<clip>/video.mp4`` and ``<clip>/gt.txt``) as mp4 (OpenCV's mp4v) with its ``gt.txt`` lines,
     each box moved as its frame is where the condition moves the picture (:func:`_moved_box_line`).
+    With ``lossless`` the frames are PNG files instead (a box clip's beside its ``gt.txt``), so that
+    only the condition differs from the data: ``normal`` then gives the data's own figures.
     """
     if name in SEGMENT_CONDITIONS:
         if not ((data / "JPEGImages/480p").is_dir() or (data / "Videos").is_dir()):
@@ -342,11 +355,7 @@ def write_condition(data: Path, out: Path, name: str) -> None:
             for k, (image, m) in enumerate(zip(frames, masks, strict=False)):
                 if not keep(k):
                     continue
-                cv2.imwrite(
-                    str(out / "JPEGImages/480p" / seq_name / f"{j:05d}.jpg"),
-                    frame_fn(image),
-                    [cv2.IMWRITE_JPEG_QUALITY, 92],
-                )
+                _write_frame(out / "JPEGImages/480p" / seq_name / f"{j:05d}", frame_fn(image), lossless)
                 cv2.imwrite(
                     str(out / "Annotations/480p" / seq_name / f"{j:05d}.png"), mask_fn(cv2.imread(str(m), 0))
                 )
@@ -364,12 +373,15 @@ def write_condition(data: Path, out: Path, name: str) -> None:
                 continue
             shape = image.shape[:2]
             image = frame_fn(image)
-            if writer is None:
+            if lossless:
+                _write_frame(out / clip.name / f"{len(kept):05d}", image, lossless)
+            elif writer is None:
                 size = (image.shape[1], image.shape[0])
                 writer = cv2.VideoWriter(
                     str(out / clip.name / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), fps, size
                 )
-            writer.write(image)
+            if writer is not None:
+                writer.write(image)
             if k < len(lines):
                 kept.append(lines[k] if mask_fn is _identity else _moved_box_line(lines[k], mask_fn, shape))
         if writer is not None:
@@ -385,7 +397,9 @@ def run_condition(root: Path, run: Path, workers: int, extra: list[str]) -> str:
     if (root / "JPEGImages/480p").is_dir():
         inputs = [str(p) for p in sorted((root / "JPEGImages/480p").iterdir())]
     else:
-        inputs = [str(p) for p in sorted(root.glob("*/video.mp4"))]
+        clips = sorted(d for d in root.iterdir() if (d / "gt.txt").is_file())
+        # each clip's mp4, or (--lossless) the folder of its frames beside its gt.txt
+        inputs = [str(d / "video.mp4") if (d / "video.mp4").is_file() else str(d) for d in clips]
     cli = [sys.executable, "-m", "motionscope.cli.main"]
     subprocess.run(
         [*cli, "batch", *inputs, "--out", str(run), "--masks", "--workers", str(workers), "--quiet", *extra],
@@ -404,6 +418,11 @@ def main() -> None:
     p.add_argument("--conditions", default=",".join(NAMES))
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--keep", help="write the conditions and runs here (kept) instead of a temporary folder")
+    p.add_argument(
+        "--lossless",
+        action="store_true",
+        help="write the frames as PNG (only the condition differs from the data)",
+    )
     args, extra = p.parse_known_args()
     extra = [a for a in extra if a != "--"]
     names = args.conditions.split(",")
@@ -418,7 +437,7 @@ def main() -> None:
         for name in names:
             root, run = base / f"{Path(args.data).name}-{name}", base / f"{Path(args.data).name}-{name}-run"
             if not root.exists():
-                write_condition(Path(args.data), root, name)
+                write_condition(Path(args.data), root, name, lossless=args.lossless)
             shutil.rmtree(run, ignore_errors=True)
             print(
                 f"{name:10s} " + " ".join(run_condition(root, run, args.workers, extra).split()[1:]),

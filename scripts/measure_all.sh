@@ -23,6 +23,6 @@ done
 ms bench --data "$S/davis2016-train" > "$F/bench-davis.txt" 2>&1
 if [ -n "${FRAMES720:-}" ]; then ms bench --data "$FRAMES720" > "$F/bench-720p.txt" 2>&1; fi
 if [ -n "${CONDITIONS:-}" ]; then
-  python scripts/conditions_check.py --data "$S/moving-camera-boxes" --conditions normal,flip > "$F/conditions-mcb.txt" 2>&1
-  python scripts/conditions_check.py --data "$S/davis2016-train-more" --conditions normal,flip > "$F/conditions-more.txt" 2>&1
+  python scripts/conditions_check.py --data "$S/moving-camera-boxes" --conditions normal,flip --lossless > "$F/conditions-mcb.txt" 2>&1
+  python scripts/conditions_check.py --data "$S/davis2016-train-more" --conditions normal,flip --lossless > "$F/conditions-more.txt" 2>&1
 fi

@@ -145,3 +145,17 @@ def test_a_moved_box_keeps_its_size_and_a_box_off_the_frame_stays_off_it(conditi
     assert conditions._moved_box_line("-50,-50,-10,-10", flip, (100, 200)) == "nan,nan,nan,nan"
     assert conditions._moved_box_line("190;90;230;130", flip, (100, 200)) == "0,90,10,100"  # clipped
     assert conditions._moved_box_line("30,10,20,20", flip, (100, 200)) == "30,10,20,20"  # eval refuses it
+
+
+def test_lossless_writes_the_decoded_frames_exactly(conditions, tmp_path):
+    # With --lossless only the condition differs from the data: "normal" is the decoded frames.
+    _clip_like(tmp_path / "in", 5)
+    conditions.write_condition(tmp_path / "in", tmp_path / "out", "normal", lossless=True)
+    written = sorted((tmp_path / "out/clip").glob("*.png"))
+    capture = cv2.VideoCapture(str(tmp_path / "in/clip/video.mp4"))
+    assert len(written) == 5 and not (tmp_path / "out/clip/video.mp4").exists()
+    for path in written:
+        ok, frame = capture.read()
+        assert ok and np.array_equal(cv2.imread(str(path)), frame), path.name
+    lines = (tmp_path / "out/clip/gt.txt").read_text().split()
+    assert lines == (tmp_path / "in/clip/gt.txt").read_text().split()
