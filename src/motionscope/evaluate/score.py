@@ -3,19 +3,19 @@
 Definitions (these are the figures quoted in the README and in ``docs/evaluation.md``):
 
 Scored frames
-    The first ``warmup`` frames of every sequence (default 2: frames 0 and 1, while the
-    detector has no reference frame yet) are not scored, for any figure. Where the ground truth's
-    frames are named by number (DAVIS's ``00000.png``; line ``k + 1`` of a box file is frame ``k``),
-    these are the frames numbered ``0 .. warmup - 1``, so ground truth annotated every 5th frame loses
-    one frame to the default warm-up and one that starts at frame 40 loses none; a sequence with any
-    other name is taken in order.
-    Every other frame of the ground truth is scored; predictions for frames the ground truth does
-    not have are ignored. A result line belongs to the ground-truth frame of its ``frame_name`` (a
-    number however it is padded), or, where no record's name is one of the ground truth's, to the
-    frame at its ``frame_index``. A predicted mask is ``masks/<frame name>.png`` (e.g.
-    ``00005.png``), or, where no mask is named after a ground-truth frame, the mask whose numeric
-    name is the frame's position; a frame without its mask has no prediction (the run did not reach
-    it, and eval says so). Boxes are ``[x1, y1, x2, y2]`` pixels with exclusive ends, so a mask's bounding box is ``[min x, min y, max x + 1, max y + 1]``.
+    The first ``warmup`` frames of every sequence (default 2: frames 0 and 1, while the detector has no
+    reference frame yet) are not scored, for any figure. Where the ground truth's frames are named by
+    number (DAVIS's ``00000.png``; line ``k + 1`` of a box file is frame ``k``), these are the frames
+    numbered ``0 .. warmup - 1``, so ground truth annotated every 5th frame loses one frame to the
+    default warm-up and one that starts at frame 40 loses none; a sequence with any other name is taken
+    in order. Every other frame of the ground truth is scored; predictions for frames the ground truth
+    does not have are ignored. A result line belongs to the ground-truth frame of its ``frame_name`` (a
+    number however it is padded), or, where no record's name is one of the ground truth's, to the frame
+    at its ``frame_index``. A predicted mask is ``masks/<frame name>.png`` (e.g. ``00005.png``), or,
+    where no mask is named after a ground-truth frame, the mask whose numeric name is the frame's
+    position; a frame without its mask has no prediction (the run did not reach it, and eval says so).
+    Boxes are ``[x1, y1, x2, y2]`` pixels with exclusive ends, so a mask's bounding box is
+    ``[min x, min y, max x + 1, max y + 1]``.
 
 J (mask IoU)
     For each scored frame whose ground-truth mask is nonempty, IoU = |G n P| / |G u P| between the
