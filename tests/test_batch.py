@@ -428,3 +428,23 @@ def test_quiet_still_says_when_an_input_failed(tmp_path, clips, stand_in_workers
     assert "1 done, 0 already done, 1 failed" in err and "[1]" not in err  # no line per input
     assert main(["batch", str(clips[0]), "--out", str(out), "--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_a_script_that_batches_at_its_top_level_is_told_to_guard_the_call(tmp_path):
+    # Spawned workers import the script that started the batch: an unguarded run_batch started a
+    # batch again in each, which failed on the batch's lock ("another batch is writing into runs").
+    import subprocess
+    import sys
+
+    write_video(str(tmp_path / "a.avi"), make_sequence(4, size=(64, 48), motion="pan", seed=0).frames)
+    (tmp_path / "unguarded.py").write_text(
+        "from motionscope.batch import run_batch\n"
+        "result = run_batch(['a.avi'], 'runs', workers=1, max_retries=0)\n"
+        "print('statuses', [i.status for i in result.items])\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "unguarded.py"], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert "call it under `if __name__ == '__main__':`" in done.stderr
+    assert "another batch is writing" not in done.stderr
+    assert "statuses ['error']" in done.stdout

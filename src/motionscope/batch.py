@@ -627,6 +627,14 @@ def run_batch(
         Per-input outcome; the same is in ``out_dir/manifest.json``. Ctrl-C writes the manifest with
         unfinished inputs marked ``interrupted`` and re-raises.
     """
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        # A spawned worker imports the script that started the batch (as multiprocessing's own
+        # check for starting processes knows it): a batch started at its top level would start again
+        # in every worker and find the batch's lock taken.
+        raise OptionError(
+            "run_batch was called while a batch worker imported the script that started it: "
+            "call it under `if __name__ == '__main__':`"
+        )
     options = options or BatchOptions()
     process = process or process_input  # looked up now, so tests can replace the module's function
     options.settings.validate()
