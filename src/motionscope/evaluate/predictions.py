@@ -13,12 +13,15 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path, PurePath
+from typing import TypeVar
 
 import numpy as np
 
 from ..errors import InputError
 from ..jsonio import read_run_summary
 from ..results import FrameResult, read_jsonl, results_by_frame
+
+T = TypeVar("T")
 
 JSONL_NAME = "detections.jsonl"
 MASKS_NAME = "masks"
@@ -62,21 +65,13 @@ class PredSequence:
             if p.stem.isdecimal():
                 self._by_int.setdefault(int(p.stem), p)
 
-    def mask_path(self, frame_name: str, index: int, by_index: bool = True) -> Path | None:
-        """The mask file for a frame: ``masks/<frame_name>.png`` (a number however it is padded), else,
-        with ``by_index``, one whose numeric name is the frame's position ``index``."""
+    def aligned_masks(self, frame_names: list[str]) -> dict[int, Path]:
+        """Mask files by ground-truth frame (its position in ``frame_names``), as :meth:`aligned`
+        matches records: ``masks/<frame name>.png`` (a number however it is padded), or, where no
+        mask is named after a ground-truth frame, the mask whose numeric name is the position."""
         self.index_masks()
-        p = self._by_name.get(frame_name)
-        if p is None and frame_name.isdecimal():
-            p = self._by_int.get(int(frame_name))
-        if p is None and by_index:
-            p = self._by_int.get(index)
-        return p
-
-    def masks_named_after(self, frame_names: list[str]) -> bool:
-        """Whether any mask is named after one of ``frame_names``: then a frame without its own
-        mask has none (the run did not reach it), rather than the mask at its position."""
-        return any(self.mask_path(name, 0, by_index=False) is not None for name in frame_names)
+        out = by_frame_name(frame_names, self._by_name)
+        return out if out else {k: p for k, p in self._by_int.items() if k < len(frame_names)}
 
     def frames(self) -> dict[int, FrameResult]:
         """Results by ``frame_index`` (empty when there is no results file)."""
@@ -95,14 +90,22 @@ class PredSequence:
         frames = self.frames()
         by_name = {PurePath(r.frame_name).stem: r for r in frames.values()}  # (a name with its suffix)
         by_name.update({r.frame_name: r for r in frames.values()})
-        by_number = {int(n): r for n, r in by_name.items() if n.isdecimal()}
-
-        def named(name: str) -> FrameResult | None:
-            found = by_name.get(name)
-            return found if found is not None or not name.isdecimal() else by_number.get(int(name))
-
-        out = {k: r for k, name in enumerate(frame_names) if (r := named(name)) is not None}
+        out = by_frame_name(frame_names, by_name)
         return out if out else {k: r for k, r in frames.items() if k < len(frame_names)}
+
+
+def by_frame_name(frame_names: list[str], named: dict[str, T]) -> dict[int, T]:
+    """``{position in frame_names: item}`` for the frames ``named`` has an item of that name, a
+    number matching however it is padded (``5`` is ``00005``); empty when it has none of them."""
+    by_number = {int(n): v for n, v in named.items() if n.isdecimal()}
+    out = {}
+    for k, name in enumerate(frame_names):
+        found = named.get(name)
+        if found is None and name.isdecimal():
+            found = by_number.get(int(name))
+        if found is not None:
+            out[k] = found
+    return out
 
 
 def result_boxes(result: FrameResult | None) -> tuple[np.ndarray, list[str]]:

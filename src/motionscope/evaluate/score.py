@@ -370,10 +370,9 @@ def score_sequence(
     use_jsonl = pred is not None and pred.jsonl is not None
     if use_jsonl:
         sc.unmatched_results = len(pred.frames()) - len(frames)
-    masks_by_index = use_masks and not pred.masks_named_after(gt.frame_names)
+    masks = pred.aligned_masks(gt.frame_names) if use_masks else {}
     count_labels = accept is not None and use_jsonl
     for k in warmed_up(gt.frame_names, warmup):
-        name = gt.frame_names[k]
         g = None
         if gt.kind == "mask":
             g = gt.mask(k, shape)
@@ -390,7 +389,7 @@ def score_sequence(
         # predicted mask (for J, and for boxes when there is no results file)
         pmask = None
         if use_masks:
-            p = pred.mask_path(name, k, by_index=masks_by_index)
+            p = masks.get(k)
             if p is not None:
                 pmask = read_mask(p, shape)
             elif not use_jsonl:
