@@ -64,6 +64,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from motionscope.errors import InputError
+from motionscope.evaluate.groundtruth import parse_corner_box_line
 from motionscope.sources import open_source
 
 
@@ -304,10 +306,13 @@ def write_tripod(data: Path, out: Path, segment: int = 25, min_share: float = 0.
 def _moved_box_line(line: str, mask_fn, shape: tuple[int, int]) -> str:
     """A ``gt.txt`` line (``x1,y1,x2,y2``) moved as the condition moves its frame: the box drawn as a
     mask of the frame's ``shape`` (its ends rounded to pixels), moved by ``mask_fn``, boxed again;
-    NaN where none of it is in the frame. Lines that are not a box (NaN, zero or negative size) are
-    left for ``eval`` to judge."""
-    box = [float(v) for v in line.replace(",", " ").replace(";", " ").split()]
-    if len(box) != 4 or not np.all(np.isfinite(box)) or box[2] <= box[0] or box[3] <= box[1]:
+    NaN where none of it is in the frame. Lines that are not a box (NaN, zero or negative size, not
+    four numbers) are left for ``eval`` to judge."""
+    try:
+        box = parse_corner_box_line(line, "gt.txt")
+    except InputError:
+        return line
+    if box is None:
         return line
     h, w = shape
     x1, y1 = (min(max(0, round(v)), limit) for v, limit in ((box[0], w), (box[1], h)))
@@ -367,21 +372,22 @@ def write_condition(data: Path, out: Path, name: str, lossless: bool = False) ->
         fps = cv2.VideoCapture(str(clip / "video.mp4")).get(cv2.CAP_PROP_FPS) or 25.0
         lines = (clip / "gt.txt").read_text().splitlines()
         _new_sequence(frame_fn)
-        writer, kept = None, []
+        writer, kept, written = None, [], 0
         for k, image in enumerate(frame.image for frame in open_source(clip / "video.mp4")):
             if not keep(k):
                 continue
             shape = image.shape[:2]
             image = frame_fn(image)
             if lossless:
-                _write_frame(out / clip.name / f"{len(kept):05d}", image, lossless)
-            elif writer is None:
-                size = (image.shape[1], image.shape[0])
-                writer = cv2.VideoWriter(
-                    str(out / clip.name / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), fps, size
-                )
-            if writer is not None:
+                _write_frame(out / clip.name / f"{written:05d}", image, lossless)
+            else:
+                if writer is None:
+                    size = (image.shape[1], image.shape[0])
+                    writer = cv2.VideoWriter(
+                        str(out / clip.name / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), fps, size
+                    )
                 writer.write(image)
+            written += 1
             if k < len(lines):
                 kept.append(lines[k] if mask_fn is _identity else _moved_box_line(lines[k], mask_fn, shape))
         if writer is not None:
