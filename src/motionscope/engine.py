@@ -438,11 +438,6 @@ class Engine:
             t_decode = time.perf_counter()
 
     def _detect_steps(self, source: FrameSource, token: object) -> Iterator[EngineStep]:
-        self.detector.reset()
-        self.exposure.reset()
-        self.picture.reset()
-        if self.recogniser is not None:
-            self.recogniser.reset()
         history: deque[FrameInput] = deque(maxlen=self.settings.pair_gap)
         self._forget_last_run()
         shots = CutDetector()
@@ -451,16 +446,21 @@ class Engine:
         offsets, largest = (0, 0), [0, CUE_FIRST_ID - 1]
         last_distinct: _DistinctResult | None = None
 
-        def start_afresh() -> None:
-            """Detector, recogniser and exposure as at a video's first frame (a cut, a changed picture)."""
+        def start_afresh(picture: bool = False) -> None:
+            """Detector, recogniser and exposure as at a video's first frame (a cut, a changed picture);
+            with ``picture`` the black bars are looked for again too (a new run, a new frame size)."""
             nonlocal last_distinct, offsets
             self.detector.reset()
             self.exposure.reset()
+            if picture:
+                self.picture.reset()
             if self.recogniser is not None:
                 self.recogniser.reset()
             history.clear()
             last_distinct = None
             offsets = (largest[0], largest[1] - CUE_FIRST_ID + 1)
+
+        start_afresh(picture=True)
 
         first_size: tuple[int, int] | None = None
         proc_size: tuple[int, int] = (0, 0)
@@ -479,8 +479,7 @@ class Engine:
                     f"frame {frame.name} is {frame_w}x{frame_h}, the stream's frames were "
                     f"{first_size[0]}x{first_size[1]}: the run starts afresh at the new size"
                 )
-                start_afresh()
-                self.picture.reset()
+                start_afresh(picture=True)
                 first_size = None
             if first_size is not None and (frame_w, frame_h) != first_size:
                 raise InputError(
