@@ -679,8 +679,8 @@ def run_batch(
             summary = finished_summary(out_dir / item.folder)
             if summary is not None:
                 check_same_settings(out_dir / item.folder, summary, wanted)
-            if summary is not None and lacks_outputs(out_dir / item.folder, options.outputs):
-                summary = None  # done without files asked for now (masks, video): done again, with them
+                if lacks_outputs(out_dir / item.folder, options.outputs):
+                    summary = None  # done without files asked for now (masks, video): done again, with them
             if summary is not None:
                 item.status, item.skipped, item.frames = "done", True, int(summary.get("frames") or 0)
                 item.fps, item.wall_s = summary.get("fps"), summary.get("wall_s")
