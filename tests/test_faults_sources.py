@@ -74,6 +74,19 @@ def test_corrupt_images_among_good_ones(difference_profile, tmp_path):
             assert without_timings(r) == by_index[r["frame_index"]], r["frame_index"]
 
 
+def test_one_corrupt_image_is_one_warning(difference_profile, tmp_path):
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i, frame in enumerate(make_sequence(6, size=(160, 120), motion="pan", seed=8).frames):
+        cv2.imwrite(str(folder / f"{i:02d}.jpg"), frame)
+    (folder / "03.jpg").write_bytes(b"garbage")
+    summary, got = run(folder, tmp_path / "run")
+    assert summary["skipped_frames"] == [3] and len(got) == 5
+    assert [w for w in summary["warnings"] if "03.jpg" in w] == [
+        f"skipped {folder / '03.jpg'} (corrupt or not an image)"
+    ]
+
+
 def test_a_corrupt_video_frame(difference_profile, tmp_path):
     frames = make_sequence(20, size=(160, 120), motion="pan", seed=9).frames
     clean = tmp_path / "clean.avi"

@@ -87,3 +87,29 @@ def test_an_engine_used_again_reports_its_own_runs_cuts():
     assert list(ms.detect_with(engine, _two_shots())) and engine.cuts == [14]
     one_shot = make_sequence(8, size=(320, 180), motion="pan", seed=1).frames
     assert list(ms.detect_with(engine, one_shot)) and engine.cuts == []
+
+
+def test_frames_too_small_for_a_colour_histogram_are_never_cuts(tmp_path):
+    # A 6x6 picture panning by a pixel a frame: its 36 pixels in 128 colour bins change from frame to
+    # frame as much as two shots do, so every frame was a cut, and the recogniser (which starts afresh
+    # there) never ran: no scene maps and no figures were written, without a word.
+    rng = np.random.default_rng(0)
+    texture = cv2.GaussianBlur(
+        cv2.resize(rng.integers(0, 255, (12, 12, 3), dtype=np.uint8), (48, 48)), (5, 5), 0
+    )
+    frames = [np.ascontiguousarray(texture[i : i + 6, i : i + 6]) for i in range(6)]
+    stream = ms.detect(frames, recognise=False)
+    list(stream)
+    assert stream.engine.cuts == []
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i, frame in enumerate(frames):
+        cv2.imwrite(str(folder / f"{i:02d}.png"), frame)
+    out, figures = tmp_path / "run", tmp_path / "figures"
+    assert (
+        main(["detect", str(folder), "--out", str(out), "--scene-maps", "--figures", str(figures), "--quiet"])
+        == 0
+    )
+    assert json.loads((out / "summary.json").read_text())["scene_cuts"] == []
+    assert len(list((out / "scene").glob("*.png"))) == 5  # every frame with a reference
+    assert len(list(figures.glob("*_recognition.png"))) == 5

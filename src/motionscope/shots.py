@@ -21,7 +21,8 @@ cuts, which costs its shot a frame or two of warm-up; cuts between two shots of 
 same colours are not found. The engine compares the colours only on frames whose camera fit failed
 and on the first frame with content after dark ones (a fit against a black frame is no fit: a cut
 through black frames is found there), 0.4 ms a time at 854x480; :func:`has_content`, on every
-frame, 0.05 ms.
+frame, 0.05 ms. Frames of fewer than :data:`MIN_CUT_PIXELS` pixels (32x32) have too few for a
+colour histogram and are never cuts.
 """
 
 from __future__ import annotations
@@ -41,6 +42,10 @@ _RANGES = [0, 180, 0, 256, 0, 256]
 #: thumbnail that must be brighter for a frame to have a signature.
 _DARK_VALUE = 48
 _MIN_CONTENT = 0.2
+#: Fewest pixels a frame must have for its colours to tell a cut: a histogram of 128 bins from fewer
+#: than about 8 pixels a bin is mostly sampling noise (a 6x6 video moving by a pixel a frame measured
+#: a "cut" on every frame).
+MIN_CUT_PIXELS = 1024
 
 
 def has_content(bgr: np.ndarray) -> bool:
@@ -97,6 +102,8 @@ class CutDetector:
         whether it is the first of a new shot."""
         lit = has_content(bgr)
         cut, signature = False, None
+        if bgr.shape[0] * bgr.shape[1] < MIN_CUT_PIXELS:
+            return False
         if lit and self._last is not None and (self._dark_gap or not fit_reliable):
             if self._last_signature is None:
                 self._last_signature = shot_signature(self._last)

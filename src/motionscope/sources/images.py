@@ -187,7 +187,7 @@ class ImageFilesSource(FrameSource):
             if partial:
                 self.warn(f"{path}: JPEG cut short, used the part that decodes (--partial-images)")
             yield SourceFrame(index=index, name=path.stem, image=image)
-        if self.unreadable:
+        if len(self.unreadable) > 1:  # one is named by its own warning already
             names = ", ".join(name for name, _ in self.unreadable)
             self.warn(f"{self.description}: skipped {len(self.unreadable)} unreadable image(s): {names}")
 
