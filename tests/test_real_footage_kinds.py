@@ -225,6 +225,9 @@ def test_working_scale_follows_the_frame_and_min_object():
     assert working_size((720, 1280), FrameSettings(min_object=24))[0] == 256
     assert working_size((720, 1280), FrameSettings(min_object=0))[0] == 256  # fixed, as before
     assert working_size((100, 160), s)[0] == 160  # never wider than the frame
+    # but for a side of a few pixels, stretched to 8 each way (a 3x3 frame was worked at 3x8)
+    assert working_size((3, 3), s) == (8, 8) and working_size((1, 1), s) == (8, 8)
+    assert working_size((5, 300), s) == (256, 8) and working_size((9, 9), s) == (9, 9)
     # A portrait frame is worked at the scale of the same frame turned landscape: the limits hold
     # for the longer side (a 480x854 phone clip was worked at 256x455, 3x the pixels of 854x480).
     for shape in ((480, 854), (720, 1280), (2160, 3840), (100, 160)):

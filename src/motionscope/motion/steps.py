@@ -216,12 +216,18 @@ def shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
 
 
+#: Fewest working pixels a side (:func:`working_size`).
+MIN_WORKING_SIDE = 8
+
+
 def working_size(shape: tuple[int, int], settings: FrameSettings) -> tuple[int, int]:
     """(w, h) of the working image for a frame of ``shape`` (h, w).
 
     Its longer side: with ``min_object`` set, the size at which an object of ``min_object`` frame px
     spans ``object_work_px`` working px, clipped to [``work_width``, ``max_work_width``]; else
-    ``work_width``. Never larger than the frame; the same scale for a frame and its transpose.
+    ``work_width``. Never larger than the frame, but for a side under :data:`MIN_WORKING_SIDE`
+    (a frame only a few pixels high or wide is stretched to it); the same scale for a frame and its
+    transpose.
     """
     h, w = shape
     long_side = max(h, w)
@@ -231,10 +237,11 @@ def working_size(shape: tuple[int, int], settings: FrameSettings) -> tuple[int, 
         work_long = min(
             max(work_long, settings.work_width), max(settings.max_work_width, settings.work_width)
         )
-    work_long = min(long_side, int(round(work_long)))
+    # Each side at least MIN_WORKING_SIDE: the flow and the steps after it need a few pixels each way.
+    work_long = max(MIN_WORKING_SIDE, min(long_side, int(round(work_long))))
     if w >= h:
-        return work_long, max(8, int(round(h * work_long / w)))
-    return max(8, int(round(w * work_long / h))), work_long
+        return work_long, max(MIN_WORKING_SIDE, int(round(h * work_long / w)))
+    return max(MIN_WORKING_SIDE, int(round(w * work_long / h))), work_long
 
 
 def smallest_object_px(shape: tuple[int, int], size: tuple[int, int], settings: FrameSettings) -> float:
