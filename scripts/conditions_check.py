@@ -351,13 +351,17 @@ def write_condition(data: Path, out: Path, name: str, lossless: bool = False) ->
     frame_fn, mask_fn, keep = CONDITIONS[name]
     if (data / "JPEGImages/480p").is_dir() or (data / "Videos").is_dir():
         for seq, seq_name in _davis_sequences(data):
-            frames = (frame.image for frame in open_source(seq))
             masks = sorted((data / "Annotations/480p" / seq_name).glob("*.png"))
             (out / "JPEGImages/480p" / seq_name).mkdir(parents=True)
             (out / "Annotations/480p" / seq_name).mkdir(parents=True)
             _new_sequence(frame_fn)
             j = 0
-            for k, (image, m) in enumerate(zip(frames, masks, strict=False)):
+            # By the source's frame index, not by count: a frame it skips (corrupt) moves no mask.
+            for frame in open_source(seq):
+                k, image = frame.index, frame.image
+                if k >= len(masks):
+                    break
+                m = masks[k]
                 if not keep(k):
                     continue
                 _write_frame(out / "JPEGImages/480p" / seq_name / f"{j:05d}", frame_fn(image), lossless)
@@ -373,7 +377,8 @@ def write_condition(data: Path, out: Path, name: str, lossless: bool = False) ->
         lines = (clip / "gt.txt").read_text().splitlines()
         _new_sequence(frame_fn)
         writer, kept, written = None, [], 0
-        for k, image in enumerate(frame.image for frame in open_source(clip / "video.mp4")):
+        for frame in open_source(clip / "video.mp4"):
+            k, image = frame.index, frame.image  # gt.txt has a line per frame index
             if not keep(k):
                 continue
             shape = image.shape[:2]

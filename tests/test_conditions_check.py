@@ -159,3 +159,23 @@ def test_lossless_writes_the_decoded_frames_exactly(conditions, tmp_path):
         assert ok and np.array_equal(cv2.imread(str(path)), frame), path.name
     lines = (tmp_path / "out/clip/gt.txt").read_text().split()
     assert lines == (tmp_path / "in/clip/gt.txt").read_text().split()
+
+
+def test_a_box_clip_with_a_corrupt_frame_keeps_each_box_with_its_frame(conditions, tmp_path):
+    # The frames were counted as they came: after a frame the decoder skips, every later frame got
+    # the box line of the frame before it.
+    from motionscope.synthetic import make_sequence, write_video
+    from tests.test_reliability import corrupt_mjpeg_frames
+
+    clip = tmp_path / "data" / "clip"
+    clip.mkdir(parents=True)
+    avi = tmp_path / "clip.avi"  # MJPG, whose frames can be corrupted one by one; read by content
+    write_video(str(avi), make_sequence(12, size=(160, 120), motion="pan", seed=4).frames)
+    corrupt_mjpeg_frames(avi, [4])
+    avi.rename(clip / "video.mp4")
+    lines = [f"{k},{k},{k + 20},{k + 20}" for k in range(12)]
+    (clip / "gt.txt").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    conditions.write_condition(tmp_path / "data", out, "normal", lossless=True)
+    assert (out / "clip/gt.txt").read_text().splitlines() == [line for k, line in enumerate(lines) if k != 4]
+    assert len(list((out / "clip").glob("*.png"))) == 11
