@@ -53,7 +53,8 @@ from . import engine as _engine
 from .errors import Interrupted, MotionscopeError, OptionError, OutputError, interrupts_deferred
 from .jsonio import read_run_summary
 from .outputs.writers import ensure_dir, write_json_atomic
-from .pipeline import OutputOptions, PipelineSettings, check_outputs, detect_to_folder
+from .engine import EngineSettings
+from .pipeline import OutputOptions, check_outputs, detect_to_folder
 from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES, VIDEO_SUFFIXES, is_pattern
 from .sources.base import check_slicing
 
@@ -68,7 +69,7 @@ STREAM_PREFIX = re.compile(r"^[a-z][a-z0-9+.-]*://", re.IGNORECASE)
 class BatchOptions:
     """What to run on every input: the detect settings, outputs and frame range."""
 
-    settings: PipelineSettings = field(default_factory=PipelineSettings)
+    settings: EngineSettings = field(default_factory=EngineSettings)
     outputs: OutputOptions = field(default_factory=lambda: OutputOptions(progress="quiet"))
     start: int = 0
     end: int | None = None

@@ -65,7 +65,7 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
         type=int,
         default=1,
         metavar="K",
-        help="compare each frame with the K-th processed frame before it (with --step S: K*S frames back; default 1)",
+        help="compare each frame with the K-th processed frame before it (default 1; where --step S is given, K*S frames back)",
     )
     size = g.add_mutually_exclusive_group()
     size.add_argument("--resize", type=parse_size, metavar="WxH", help="process frames at this size")
