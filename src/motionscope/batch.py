@@ -50,10 +50,10 @@ import cv2
 
 from . import __version__
 from . import engine as _engine
+from .engine import EngineSettings
 from .errors import Interrupted, MotionscopeError, OptionError, OutputError, interrupts_deferred
 from .jsonio import read_run_summary
 from .outputs.writers import ensure_dir, write_json_atomic
-from .engine import EngineSettings
 from .pipeline import OutputOptions, check_outputs, detect_to_folder
 from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES, VIDEO_SUFFIXES, is_pattern
 from .sources.base import check_slicing
