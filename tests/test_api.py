@@ -90,6 +90,8 @@ def test_detect_options_reach_the_pipeline(difference_profile, image_folder):
         ({"max_side": "640"}, "--max-side must be a whole number"),
         ({"pair_gap": 1.5}, "--pair-gap must be a whole number"),
         ({"threads": 2.5}, "--threads must be a whole number"),
+        # OpenCV starts every thread asked for: 100000 took 16 GB and never finished a 20-frame clip.
+        ({"threads": 100_000}, "--threads must be at most"),
         ({"resize": 100}, "--resize must be"),
         ({"resize": (100.5, 80)}, "--resize must be"),
         ({"resize": (10**6, 10**6)}, "at most 16384 px"),

@@ -53,6 +53,15 @@ AUTO_MAX_SIDE = 1920
 RECOGNISERS = ("learned", "heuristics")
 
 
+#: ``--threads`` above this many per core is refused: threads beyond the cores only wait their turn.
+THREADS_PER_CORE = 4
+
+
+def max_threads() -> int:
+    """The most ``--threads`` accepted on this machine (:data:`THREADS_PER_CORE` per core)."""
+    return THREADS_PER_CORE * (os.cpu_count() or 1)
+
+
 @dataclass
 class EngineSettings:
     """How to run a profile over a source.
@@ -159,6 +168,12 @@ class EngineSettings:
             # 0 would mean "sequential" to OpenCV and "all cores" to onnxruntime: not one thing.
             raise OptionError(
                 f"--threads must be >= 1 (leave it out for the libraries' defaults), got {self.threads}"
+            )
+        if self.threads is not None and self.threads > max_threads():
+            # OpenCV starts every thread asked for: 100000 of them took 16 GB and never finished.
+            raise OptionError(
+                f"--threads must be at most {max_threads()} ({THREADS_PER_CORE} per core of this machine's "
+                f"{os.cpu_count() or 1}), got {self.threads}"
             )
         if isinstance(self.exposure_floor, bool) or not isinstance(self.exposure_floor, numbers.Real):
             raise OptionError(f"--exposure-floor must be a gray level in 0..255, got {self.exposure_floor!r}")

@@ -96,7 +96,7 @@ def add_pipeline_options(p: argparse.ArgumentParser) -> None:
         "--threads",
         type=int,
         metavar="N",
-        help="threads of OpenCV and the learned models (1 = single-threaded; default: the libraries' own)",
+        help="threads of OpenCV and the learned models (1 = single-threaded, at most 4 per core; default: the libraries' own)",
     )
     g.add_argument("--no-recognition", action="store_true", help="skip labelling objects and the scene")
     g.add_argument(
