@@ -11,6 +11,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -457,6 +458,41 @@ def test_a_rerun_into_the_same_folder_leaves_no_file_of_the_earlier_run(
     assert left == ["detections.jsonl", "notes.txt", "summary.json"]
     assert len(whole_records(out / "detections.jsonl")) == 3
     assert json.loads((out / "summary.json").read_text())["frames"] == 3
+
+
+def test_a_rerun_that_cannot_write_its_files_keeps_the_earlier_run(
+    tmp_path, image_folder, difference_profile, capsys, monkeypatch
+):
+    # Each of these removed the earlier detections.jsonl and summary.json first and failed after.
+    import motionscope.pipeline as pipeline
+
+    out = tmp_path / "out"
+    assert run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)[0] == 0
+    earlier = {name: (out / name).read_bytes() for name in ("detections.jsonl", "summary.json")}
+
+    def kept() -> bool:
+        return all((out / name).read_bytes() == data for name, data in earlier.items())
+
+    # annotated.mp4 is a folder (it failed only after 11 frames, the earlier files overwritten)
+    (out / "annotated.mp4").mkdir()
+    code, err = run_cli(["detect", image_folder, "--out", out, "--video", "--quiet"], capsys)
+    assert code == 3 and "annotated.mp4: a folder of that name is in the way" in err and kept()
+    (out / "annotated.mp4").rmdir()
+    # masks/ holds the earlier masks but cannot be emptied (as with no write access to it)
+    real_access = os.access
+    monkeypatch.setattr(
+        pipeline.os, "access", lambda p, mode: Path(p).name != "masks" and real_access(p, mode)
+    )
+    code, err = run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)
+    assert code == 3 and "cannot remove the earlier run's files in" in err and kept()
+    assert len(list((out / "masks").glob("*.png"))) == 6
+    monkeypatch.undo()
+    # masks is a file where --masks writes a folder
+    shutil.rmtree(out / "masks")
+    (out / "masks").write_text("not a folder")
+    code, err = run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)
+    assert code == 3 and "a file of that name is in the way" in err and kept()
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_a_scene_rerun_leaves_no_map_of_the_earlier_run(tmp_path, image_folder, capsys):

@@ -12,6 +12,7 @@ The pre-0.2 names of the engine live on here for one release: :class:`Pipeline` 
 
 from __future__ import annotations
 
+import os
 import shutil
 import warnings
 from collections.abc import Iterator
@@ -180,6 +181,29 @@ def clear_results(out_dir: Path, figures_dir: Path | None = None) -> list[Path]:
     return removed
 
 
+def check_clearable(out_dir: Path, outputs: OutputOptions) -> None:
+    """:class:`OutputError` where an earlier run's files in ``out_dir`` could not all be replaced.
+
+    Checked before :func:`clear_results` removes anything, so that a run that cannot write its files
+    stops with the earlier run's intact: a folder of masks the run cannot empty (no write access), a
+    file where the run needs a folder (``masks``, ``scene``) or a folder where it writes a file
+    (``annotated.mp4``, ``detections.jsonl``, ``summary.json``). (Each of these used to remove the
+    earlier ``detections.jsonl`` and ``summary.json`` first and fail after.)
+    """
+    out_dir = Path(out_dir)
+    needed = {"masks": outputs.masks, "scene": outputs.scene_maps}
+    for name in OWNED_FOLDERS:
+        folder = out_dir / name
+        if folder.exists() and not folder.is_dir() and needed[name]:
+            raise OutputError(f"cannot write {folder}/: a file of that name is in the way")
+        if folder.is_dir() and any(folder.glob("*.png")) and not os.access(folder, os.W_OK | os.X_OK):
+            raise OutputError(f"cannot remove the earlier run's files in {folder}: permission denied")
+    written = ["detections.jsonl", "summary.json"] + (["annotated.mp4"] if outputs.video else [])
+    for name in written:
+        if (out_dir / name).is_dir():
+            raise OutputError(f"cannot write {out_dir / name}: a folder of that name is in the way")
+
+
 def check_outputs(settings: EngineSettings, outputs: OutputOptions) -> None:
     """:class:`OptionError` for outputs the settings cannot give (nothing would be written)."""
     if outputs.scene_maps and not settings.recognise:
@@ -243,6 +267,7 @@ def detect_to_folder(
         if isinstance(source, ImageFilesSource):
             source.check_some_decodable()  # nor a folder of nothing but broken images
         ensure_dir(out_dir)
+        check_clearable(out_dir, outputs)
         clear_results(out_dir, outputs.figures_dir)
         sinks, summary = folder_sinks(out_dir, outputs)
     except BaseException:
