@@ -217,6 +217,34 @@ def test_a_rerun_asking_for_more_files_redoes_the_inputs_without_them(tmp_path, 
     assert len(list((out / item.folder / "masks").glob("*.png"))) == 10
 
 
+@pytest.mark.parametrize(
+    "damage",
+    ["records cut to part of a line", "settings garbled", "frames null", "records missing"],
+)
+def test_a_rerun_redoes_a_done_input_whose_results_are_damaged(tmp_path, clips, stand_in_workers, damage):
+    # Each was counted as done and skipped: "0 done, 1 already done".
+    out = tmp_path / "out"
+    (item,) = run_batch([str(clips[0])], out).items
+    folder = out / item.folder
+    records, summary_path = folder / "detections.jsonl", folder / "summary.json"
+    whole = records.read_bytes()
+    summary = json.loads(summary_path.read_text())
+    if damage == "records cut to part of a line":
+        records.write_bytes(whole[:500])
+    elif damage == "records missing":
+        records.unlink()
+    else:
+        summary["settings" if damage == "settings garbled" else "frames"] = (
+            "x" if damage == "settings garbled" else None
+        )
+        summary_path.write_text(json.dumps(summary))
+    (again,) = run_batch([str(clips[0])], out).items
+    assert again.status == "done" and not again.skipped
+    assert records.read_bytes().count(b"\n") == json.loads(summary_path.read_text())["frames"] == 10
+    # and whole results are still skipped
+    assert run_batch([str(clips[0])], out).items[0].skipped
+
+
 def test_a_second_batch_into_the_same_folder_is_refused_while_the_first_runs(tmp_path, clips):
     import fcntl
 

@@ -271,9 +271,28 @@ def read_manifest(out_dir: Path) -> dict[str, Any] | None:
 
 
 def finished_summary(folder: Path) -> dict[str, Any] | None:
-    """``folder/summary.json`` when it says the run finished (status ``done``), else ``None``."""
+    """``folder/summary.json`` when it says the run finished (status ``done``) and its results are whole,
+    else ``None`` (the input is redone).
+
+    Whole: the summary's ``frames`` is a count, its ``settings`` (where recorded) a mapping, and
+    ``detections.jsonl`` holds that many complete lines. (A record file cut to part of one line, or a
+    summary whose settings were garbled, which skipped the settings check, passed for done.)
+    """
     summary = read_run_summary(folder)
-    return summary if summary is not None and summary.get("status") == "done" else None
+    if summary is None or summary.get("status") != "done":
+        return None
+    frames = summary.get("frames")
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 0:
+        return None
+    if not isinstance(summary.get("settings", {}), dict):
+        return None
+    try:
+        records = (Path(folder) / "detections.jsonl").read_bytes()
+    except OSError:
+        return None
+    if records.count(b"\n") != frames or (records and not records.endswith(b"\n")):
+        return None
+    return summary
 
 
 #: Settings that do not change what a run writes: a done input made with other values is still done.
