@@ -127,6 +127,30 @@ def test_accuracy_section_says_which_sequences_had_incomplete_results(results_di
     assert "Incomplete results" not in complete and "without a result" not in complete
 
 
+@pytest.mark.parametrize(
+    "sequences, message",
+    [
+        ([5, "x"], "sequence 1 is not an object with a 'name'"),  # an internal error (AttributeError)
+        ([{}], "sequence 1 is not an object with a 'name'"),  # KeyError: 'name'
+        ([{"name": "boat", "J": float("nan")}], "sequence 'boat': J is NaN, not a number in 0..1"),
+        ([{"name": "boat", "box_f1": "high"}], 'box_f1 is "high"'),
+    ],
+)
+def test_a_malformed_eval_file_is_refused_in_one_line(results_dir, tmp_path, capsys, sequences, message):
+    from motionscope.cli.main import main
+
+    out, _ = results_dir
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"sequences": sequences}))
+    for option in ("--eval", "--baseline-eval"):
+        assert main(["report", str(out), option, str(bad), "--out", str(tmp_path / "r.html")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert (
+            len(err) == 1 and "is not the output of 'motionscope eval --json'" in err[0] and message in err[0]
+        )
+    assert not (tmp_path / "r.html").exists()
+
+
 def test_scene_section_reports_setting_and_mean_part_shares(results_dir):
     out, _ = results_dir
     settings, parts = summarise_scene(read_jsonl(out / "detections.jsonl"))

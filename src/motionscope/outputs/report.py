@@ -28,6 +28,7 @@ import base64
 import html
 import importlib.util
 import io
+import json
 import statistics
 from collections import Counter
 from dataclasses import dataclass, field, replace
@@ -94,9 +95,27 @@ def _read_json(path: Path, what: str) -> dict[str, Any]:
 
 
 def _read_eval(path: Path) -> dict[str, Any]:
+    """An ``eval --json`` file, checked for what the report reads: a list of sequences, each an object
+    with a ``name``, and its figures (and the overall ones) numbers in [0, 1] or null. (A sequence that
+    was a number, or without a name, was an internal error; NaN drew matplotlib warnings.)"""
     data = _read_json(path, "eval JSON")
+    not_eval = f"{path} is not the output of 'motionscope eval --json'"
     if not isinstance(data.get("sequences"), list):
-        raise InputError(f"{path} is not the output of 'motionscope eval --json' (no 'sequences' list)")
+        raise InputError(f"{not_eval} (no 'sequences' list)")
+
+    def check_figures(entry: dict[str, Any], where: str) -> None:
+        for key, _ in METRICS:
+            value = entry.get(key)
+            if value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+                raise InputError(f"{not_eval} ({where}: {key} is {json.dumps(value)}, not a number in 0..1)")
+
+    for k, seq in enumerate(data["sequences"]):
+        if not isinstance(seq, dict) or not isinstance(seq.get("name"), str):
+            raise InputError(f"{not_eval} (sequence {k + 1} is not an object with a 'name')")
+        check_figures(seq, f"sequence {seq['name']!r}")
+    check_figures(data, "overall")
     return data
 
 
