@@ -228,3 +228,12 @@ def test_the_demo_names_every_file_it_wrote(tmp_path, capsys):
     listed = last.split("(", 1)[1].rstrip(")").split(", ")
     written = sorted(p.name + ("/" if p.is_dir() else "") for p in (tmp_path / "demo" / "results").iterdir())
     assert listed == written and "summary.json" in listed
+
+
+@pytest.mark.parametrize("frames", ["2", "601", "100000000"])
+def test_the_demo_refuses_a_clip_length_out_of_range_before_making_it(tmp_path, capsys, frames):
+    # 10^8 frames were made in memory first: past 2.4 GB in 45 s, nothing written.
+    assert main(["demo", "--out", str(tmp_path / "demo"), "--frames", frames, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--frames must be" in err[0]
+    assert not (tmp_path / "demo").exists()

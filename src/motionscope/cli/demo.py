@@ -31,10 +31,14 @@ def register(sub) -> None:
         help="output folder (default ./motionscope-demo)",
     )
     p.add_argument("--motion", choices=MOTIONS, default="pan", help="camera motion of the clip (default pan)")
-    p.add_argument("--frames", type=int, default=40, help="clip length, at least 3 (default 40)")
+    p.add_argument("--frames", type=int, default=40, help="clip length, 3 to 600 (default 40)")
     p.add_argument("--profile", default="default", help="profile to run (default: default)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+
+
+#: Longest demo clip (24 s at 25 fps, about 230 MB of frames and masks while it is made).
+MAX_DEMO_FRAMES = 600
 
 
 def demo_objects(width: int, height: int) -> list[SyntheticObject]:
@@ -56,6 +60,11 @@ def run(args: argparse.Namespace) -> int:
     if args.frames < 3:
         raise OptionError(
             f"--frames must be >= 3 (a clip the tracker can confirm objects in), got {args.frames}"
+        )
+    if args.frames > MAX_DEMO_FRAMES:
+        # The clip is made in memory before it is written: 10^8 frames grew past 2.4 GB in 45 s.
+        raise OptionError(
+            f"--frames must be at most {MAX_DEMO_FRAMES} (the clip is made in memory first), got {args.frames}"
         )
     out = ensure_dir(args.out)
     width, height = 480, 270
