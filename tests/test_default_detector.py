@@ -335,6 +335,10 @@ def test_profile_builds_and_rejects_bad_settings():
         ({"core_rim_weight": "100"}, "core_rim_weight"),  # a fraction of the way back to the box
         ({"hug_level_high": "0"}, "hug_level_low/hug_level_high"),  # a division by it
         ({"hug_level_low": "0.9"}, "hug_level_low/hug_level_high"),  # above hug_level_high
+        # Levels of evidence in [0, 1]: beyond it nothing (or everything) passes, without a word.
+        ({"mask_threshold": "2"}, "mask_threshold: a level of evidence"),
+        ({"hug_threshold": "0"}, "hug_threshold: a level of evidence"),
+        ({"core_level": "5"}, "core_level: a level of evidence"),
     ):
         with pytest.raises(OptionError, match=match):
             build_detector("default", bad)

@@ -69,6 +69,16 @@ def _validate(settings: Settings) -> None:
     ):
         if getattr(settings, key) > 1.0:
             raise OptionError(f"--set {key}: a fraction, must be in 0..1, got {getattr(settings, key)}")
+    for key in ("mask_threshold", "colour_threshold", "hug_threshold"):  # on evidence in [0, 1]
+        if not 0.0 < getattr(settings, key) < 1.0:
+            raise OptionError(
+                f"--set {key}: a level of evidence, must be in (0, 1), got {getattr(settings, key)}"
+            )
+    for key in ("core_level", "mask_core_level", "component_level"):  # 0 = off
+        if not 0.0 <= getattr(settings, key) <= 1.0:
+            raise OptionError(
+                f"--set {key}: a level of evidence, must be in 0..1, got {getattr(settings, key)}"
+            )
     for key in ("guided_radius", "hug_radius", "snap_radius"):  # working px: a few, at most a frame's part
         if getattr(settings, key) > MAX_RADIUS:
             raise OptionError(f"--set {key}: must be in 0..{MAX_RADIUS}, got {getattr(settings, key)}")
