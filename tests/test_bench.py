@@ -56,6 +56,8 @@ def test_bench_selects_sequences_and_rejects_unknown(difference_profile, tmp_pat
     assert "b " in capsys.readouterr().out
     assert main(["bench", "--data", str(root), "--sequences", "zzz"]) != 0
     assert "unknown sequence" in capsys.readouterr().err
+    assert main(["bench", "--data", str(root), "--sequences", ","]) == 2  # it ran every sequence
+    assert "--sequences: no sequence name in ','" in capsys.readouterr().err
 
 
 def test_bench_thesis_refuses_the_profile_benchs_options(tmp_path, capsys):

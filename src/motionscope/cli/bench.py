@@ -94,7 +94,9 @@ def run(args: argparse.Namespace) -> int:
                 print(format_speed(speed))
         return 0
     settings = settings_from_args(args)
-    seqs = [s.strip() for s in args.sequences.split(",") if s.strip()] if args.sequences else None
+    seqs = [s.strip() for s in args.sequences.split(",") if s.strip()] if args.sequences is not None else None
+    if seqs == []:  # (',' ran every sequence)
+        raise OptionError(f"--sequences: no sequence name in {args.sequences!r}")
     report = bench_profile(root, settings, sequences=seqs, max_frames=args.max_frames)
     print(json.dumps(report, indent=2) if args.json else format_report(report))
     return 0
