@@ -495,6 +495,21 @@ def test_a_rerun_that_cannot_write_its_files_keeps_the_earlier_run(
     assert len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("verb", ["detect", "batch", "scene", "demo", "report"])
+def test_an_empty_out_is_refused_not_the_current_folder(tmp_path, image_folder, capsys, monkeypatch, verb):
+    monkeypatch.chdir(tmp_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    args = {"demo": [], "report": [str(tmp_path)]}.get(verb, [str(image_folder)])
+    code, err = run_cli([verb, *args, "--out", ""], capsys)
+    assert code == 2 and "--out: expected a path, got an empty one" in one_error_line(err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_a_pattern_matching_no_file_says_so(tmp_path, capsys):
+    code, err = run_cli(["detect", str(tmp_path / "clips*.mp4"), "--out", tmp_path / "out"], capsys)
+    assert code == 2 and "no file matches the pattern" in one_error_line(err)  # was "no images found"
+
+
 def test_a_scene_rerun_leaves_no_map_of_the_earlier_run(tmp_path, image_folder, capsys):
     out = tmp_path / "out"
     assert main(["scene", str(image_folder), "--out", str(out), "--legend"]) == 0

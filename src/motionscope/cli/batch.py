@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from ..pipeline import OutputOptions
-from .common import add_frame_range_options, add_pipeline_options, settings_from_args
+from .common import add_frame_range_options, add_pipeline_options, output_path, settings_from_args
 
 
 def register(sub) -> None:
@@ -28,7 +27,7 @@ def register(sub) -> None:
         help="video files, image folders or glob patterns (a quoted pattern of videos or folders is "
         "one input per match; one of image files is one image sequence)",
     )
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="batch output folder")
+    p.add_argument("--out", required=True, type=output_path, metavar="DIR", help="batch output folder")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="parallel workers (default 1)")
     p.add_argument("--engine", choices=["local", "ray"], default="local", help="process pool or Ray tasks")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start Ray here)")

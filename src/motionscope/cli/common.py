@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from ..engine import RECOGNISERS, EngineSettings
 from ..errors import OptionError
@@ -22,6 +23,14 @@ def parse_size(text: str) -> tuple[int, int]:
     if size[0] < 16 or size[1] < 16:
         raise argparse.ArgumentTypeError(f"size must be at least 16x16, got {text!r}")
     return size
+
+
+def output_path(text: str) -> Path:
+    """An ``--out`` path; an empty one is refused (``Path("")`` is the current folder, written into
+    without a word)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty one")
+    return Path(text)
 
 
 def parse_overrides(pairs: list[str] | None) -> dict[str, str]:

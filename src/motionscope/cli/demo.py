@@ -15,6 +15,7 @@ from ..outputs.writers import ensure_dir
 from ..pipeline import OutputOptions, detect_to_folder
 from ..results import read_jsonl
 from ..synthetic import MOTIONS, SyntheticObject, make_sequence, write_video
+from .common import output_path
 
 
 def register(sub) -> None:
@@ -26,7 +27,7 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--out",
-        type=Path,
+        type=output_path,
         default=Path("motionscope-demo"),
         help="output folder (default ./motionscope-demo)",
     )

@@ -13,6 +13,7 @@ from .common import (
     add_frame_range_options,
     add_partial_images_option,
     add_pipeline_options,
+    output_path,
     settings_from_args,
 )
 
@@ -25,7 +26,7 @@ def register(sub) -> None:
     )
     p.add_argument("input", nargs="?", help="video file, image folder, glob pattern, camera:N or stream URL")
     p.add_argument("--camera", type=int, metavar="N", help="read from camera number N instead of INPUT")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument("--out", required=True, type=output_path, metavar="DIR", help="output folder")
     add_frame_range_options(p)
     add_partial_images_option(p)
     add_pipeline_options(p)

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import OptionError, warn
+from .common import output_path
 
 
 def register(sub) -> None:
@@ -30,7 +31,7 @@ def register(sub) -> None:
     )
     p.add_argument("--frames", type=int, default=6, metavar="N", help="key frames to show (default 6)")
     p.add_argument(
-        "--out", type=Path, metavar="FILE", help="where to write the page (default DIR/report.html)"
+        "--out", type=output_path, metavar="FILE", help="where to write the page (default DIR/report.html)"
     )
     p.set_defaults(func=run)
 

@@ -17,7 +17,7 @@ from ..outputs.sinks import RunInfo, SceneLegendSink, SceneMapSink, SceneRecordS
 from ..outputs.writers import ensure_dir
 from ..pipeline import clear_owned
 from ..sources import IMAGE_SUFFIXES, ImageFilesSource, open_source
-from .common import add_partial_images_option
+from .common import add_partial_images_option, output_path
 
 
 def register(sub) -> None:
@@ -27,7 +27,7 @@ def register(sub) -> None:
         description="Scene parts and setting for every image of a folder (or one image).",
     )
     p.add_argument("input", metavar="INPUT", help="folder of images (sorted by name) or one image file")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--out", required=True, type=output_path, metavar="DIR", help="output folder")
     p.add_argument("--legend", action="store_true", help="also write colour previews to DIR/legend/")
     p.add_argument(
         "--models", metavar="DIR", help="models folder: use the ADE20K scene model (needs ai-edge-litert)"

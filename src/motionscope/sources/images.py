@@ -208,7 +208,8 @@ def folder_source(folder: Path, partial_images: bool = False, **slicing) -> Imag
 
 
 def glob_source(pattern: str, partial_images: bool = False, **slicing) -> ImageFilesSource:
-    files = sorted(
-        (Path(p) for p in globlib.glob(pattern) if Path(p).suffix.lower() in IMAGE_SUFFIXES), key=natural_key
-    )
+    matches = globlib.glob(pattern)
+    if not matches:  # ("no images found in pattern '*.mp4'" read as if videos were not taken)
+        raise InputError(f"no file matches the pattern {pattern!r}")
+    files = sorted((Path(p) for p in matches if Path(p).suffix.lower() in IMAGE_SUFFIXES), key=natural_key)
     return ImageFilesSource(files, f"pattern {pattern!r}", partial_images, **slicing)
