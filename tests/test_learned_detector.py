@@ -598,8 +598,8 @@ def test_a_models_folder_without_models_says_so_and_contradictions_are_refused(t
 
     frames = [np.zeros((48, 64, 3), np.uint8)] * 3
     (tmp_path / "notes.txt").write_text("no models here")
-    ms.detect(frames, models_dir=str(tmp_path))  # it ran on the packaged model without a word
-    assert "holds neither FastestDet" in capsys.readouterr().err
+    list(ms.detect(frames, models_dir=str(tmp_path)))  # it ran on the packaged model without a word
+    assert capsys.readouterr().err.count("holds neither FastestDet") == 1  # (once, not four times)
     with pytest.raises(OptionError, match="give --models or --set models_dir, not both"):
         ms.detect(frames, models_dir=str(tmp_path), overrides={"models_dir": str(tmp_path)})
     with pytest.raises(OptionError, match="cannot go with --recogniser heuristics"):

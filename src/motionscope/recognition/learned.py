@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from ..boxes import iou_and_inside
-from ..errors import InputError, warn
+from ..errors import InputError
 from .colour import ColourThresholds
 from .motion_cue import MOVING_LABELS
 from .scene import CLASS_IDS, SceneRules
@@ -929,16 +929,21 @@ def check_models_folder(models_dir: str | Path | None) -> None:
     if models_dir is not None and not Path(models_dir).is_dir():
         what = "is a file, not a folder" if Path(models_dir).exists() else "not found"
         raise InputError(f"models folder {what}: {models_dir}")
+
+
+def models_folder_warning(models_dir: str | Path | None) -> str | None:
+    """What to say of a models folder that holds no model motionscope knows (it ran on without a
+    word, on the packaged FastestDet alone), or None."""
     if (
-        models_dir is not None
-        and object_model_folder(models_dir) is None
-        and scene_model_folder(models_dir) is None
+        models_dir is None
+        or object_model_folder(models_dir) is not None
+        or scene_model_folder(models_dir) is not None
     ):
-        # (it ran on without a word, on the packaged FastestDet alone)
-        warn(
-            f"{models_dir} holds neither FastestDet (FastestDet.onnx, in it or in fastestdet/) nor the "
-            "ADE20K model (in deeplabv3-mnv2-ade20k/): the packaged FastestDet is used"
-        )
+        return None
+    return (
+        f"{models_dir} holds neither FastestDet (FastestDet.onnx, in it or in fastestdet/) nor the "
+        "ADE20K model (in deeplabv3-mnv2-ade20k/): the packaged FastestDet is used"
+    )
 
 
 def object_model_folder(models_dir: str | Path | None) -> Path | None:

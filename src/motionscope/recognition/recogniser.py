@@ -50,6 +50,7 @@ from .learned import (
     detect_in_mosaic,
     load_object_detector,
     load_scene_parser,
+    models_folder_warning,
     object_crop,
     scene_model_folder,
     shift_boxes,
@@ -295,7 +296,8 @@ class Recogniser:
         self.rules = SceneRules(work_width=self.settings.scene_width)
         s = self.settings
         validate_settings(s)
-        self.warnings: list[str] = []
+        # (once per recogniser: said where the settings were checked, it came four times a run)
+        self.warnings: list[str] = list(filter(None, [models_folder_warning(s.models_dir)]))
         self.object_model = (
             load_object_detector(s.models_dir, s.object_runtime, s.threads or None)
             if s.use_object_model
