@@ -255,3 +255,9 @@ def test_key_frames_from_another_input_of_the_same_size_are_flagged(results_dir,
     assert f"--source {other} is not the input this run was made on ({video})" in capsys.readouterr().err
     load_report_data(out, source=str(video))
     assert "warning" not in capsys.readouterr().err
+    # A --source that is not there is its error alone, without the warning that it differs first.
+    from motionscope.errors import InputError
+
+    with pytest.raises(InputError, match="input not found"):
+        load_report_data(out, source=str(tmp_path / "missing.avi"))
+    assert "warning" not in capsys.readouterr().err

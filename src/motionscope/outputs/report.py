@@ -231,11 +231,12 @@ def load_report_data(
     data = ReportData(results_dir=results_dir, summary=summary, results=results)
     wanted = choose_key_frames(results, key_frames)
     if wanted and source:
+        # Read first: a --source that is not there is one error, not a warning that it differs and then one.
+        data.key_frames, data.frames_origin = _frames_from_source(source, wanted), f"re-read from {source}"
         recorded = summary.get("input_path")
         if isinstance(recorded, str) and not _same_input(source, recorded):
             warn(f"--source {source} is not the input this run was made on ({recorded}): the key frames show "
                  "its frames under the run's boxes")  # fmt: skip
-        data.key_frames, data.frames_origin = _frames_from_source(source, wanted), f"re-read from {source}"
     elif wanted and (results_dir / "masks").is_dir():
         data.key_frames = _frames_from_masks(results_dir / "masks", wanted)
         data.frames_origin = "drawn on the masks in masks/ (pass --source INPUT for the real frames)"
