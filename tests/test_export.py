@@ -354,6 +354,10 @@ def test_export_of_a_run_that_did_not_finish_says_so(results_dir, capsys):
     (results_dir / "summary.json").unlink()  # killed before it could write one
     assert main(["export", str(results_dir), "--to", "mot"]) == 0
     assert "no summary.json: its run may not have finished" in capsys.readouterr().err
+    (results_dir / "summary.json").write_text("{garbled")  # there, but not one: not "has no summary.json"
+    assert main(["export", str(results_dir), "--to", "mot"]) == 0
+    assert "summary.json cannot be read as a run's summary" in capsys.readouterr().err
+    (results_dir / "summary.json").unlink()
     # a results file given on its own (a copy) has nothing beside it to say either way
     assert main(["export", str(results_dir / "detections.jsonl"), "--to", "csv"]) == 0
     assert "warning" not in capsys.readouterr().err

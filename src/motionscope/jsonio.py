@@ -49,6 +49,10 @@ def unfinished_run_note(folder: str | Path) -> str | None:
     error, or no summary at all: killed), for the tools that read its results; None for a run that
     did."""
     summary = read_run_summary(folder)
+    if summary is None and (Path(folder) / "summary.json").exists():  # ("has no summary.json" beside one)
+        return (
+            f"{folder}/summary.json cannot be read as a run's summary: whether its run finished is not known"
+        )
     if summary is None:
         return f"{folder} has no summary.json: its run may not have finished (killed?)"
     status = summary.get("status")
