@@ -176,6 +176,7 @@ def test_gt_txt_that_would_shift_or_hide_frames_is_refused(tmp_path, capsys):
         ("1,2,3,4\n\n1,2,3,4\n", "gt.txt:2: empty line"),  # every later box one frame off
         ("1,2,3,4\nnan,2,3,4\n", "some values NaN"),  # half a box is not "hidden"
         ("", "gt.txt: empty"),  # scored nothing and exited 0
+        ("1,2,3,4\n\x00\x00\x07\x00" * 20, "gt.txt: not a text file"),  # a 326-character line of escapes
         ("\n\n", "gt.txt: empty"),
     )
     for n, (text, where) in enumerate(cases):

@@ -150,6 +150,8 @@ def read_box_file(path: Path, corners: bool = False) -> list[np.ndarray | None]:
         raise InputError(f"{path}: not a UTF-8 text file") from None
     except OSError as exc:
         raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if "\x00" in text:  # (decoded as UTF-8 all the same: the error quoted a line of escapes)
+        raise InputError(f"{path}: not a text file (it holds NUL bytes)")
     lines = text.splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
