@@ -176,6 +176,20 @@ def test_json_progress_makes_every_stderr_line_json_warnings_and_the_error_too(
     assert err.startswith("motionscope: warning:") and err.splitlines()[-1].startswith("motionscope: error:")
 
 
+def test_json_progress_makes_a_bad_option_beside_it_a_json_event(image_folder, tmp_path, capsys):
+    # argparse's error came as plain text before --json-progress was read
+    args = ["detect", image_folder, "--out", tmp_path / "out", "--json-progress", "--resize", "abc"]
+    code, _, err = run_cli(args, capsys)
+    assert code == 2
+    assert json.loads(err) == {
+        "event": "error",
+        "message": "argument --resize: expected WxH (e.g. 640x360), got 'abc'",
+        "exit_code": 2,
+    }
+    code, _, err = run_cli(["detect", image_folder, "--out", tmp_path / "out", "--resize", "abc"], capsys)
+    assert err.startswith("motionscope: error: argument --resize")
+
+
 def test_mixed_frame_sizes_error_keeps_earlier_results(difference_profile, image_folder, tmp_path, capsys):
     cv2.imwrite(str(image_folder / "img_9.png"), np.zeros((50, 50, 3), np.uint8))
     out = tmp_path / "mixed"

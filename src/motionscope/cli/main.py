@@ -28,6 +28,8 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports bad options as one line and exit code 2 (its default is usage + 2)."""
 
     def error(self, message: str):  # noqa: D102
+        if json_messages():  # --json-progress was on the command line: the bad option as a JSON event
+            self.exit(2, json.dumps({"event": "error", "message": message, "exit_code": 2}) + "\n")
         self.exit(2, f"motionscope: error: {message}\n")
 
 
@@ -105,6 +107,8 @@ def _main(argv: list[str] | None) -> int:
     args = None
     try:
         parser = build_parser()
+        # Known before parsing, so that a bad option next to it is reported as JSON too.
+        set_json_messages("--json-progress" in (sys.argv[1:] if argv is None else argv))
         try:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version, or a bad option already reported in one line
