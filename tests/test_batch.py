@@ -476,3 +476,24 @@ def test_a_script_that_batches_at_its_top_level_is_told_to_guard_the_call(tmp_pa
     assert "call it under `if __name__ == '__main__':`" in done.stderr
     assert "another batch is writing" not in done.stderr
     assert "statuses ['error']" in done.stdout
+
+
+def test_a_workers_warnings_name_its_input(tmp_path, difference_profile, capsys):
+    # The workers' warnings come interleaved on one stderr: each said "skipped .../03.png" without
+    # saying of which input (the path named the worker's hidden partial folder).
+    import cv2
+
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i, frame in enumerate(make_sequence(6, size=(96, 64), motion="pan", seed=1).frames):
+        cv2.imwrite(str(folder / f"{i:02d}.png"), frame)
+    (folder / "03.png").write_bytes(b"broken")
+    outcome = with_stand_in(str(folder), str(tmp_path / "out"), "cam7", BatchOptions())
+    assert outcome["status"] == "done" and outcome["frames"] == 5
+    assert "motionscope: warning: cam7: skipped" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "out" / "cam7" / "summary.json").read_text())
+    assert summary["warnings"] == [f"skipped {folder / '03.png'} (corrupt or not an image)"]
+    from motionscope.errors import warn
+
+    warn("after it")  # and only while the input runs
+    assert capsys.readouterr().err == "motionscope: warning: after it\n"

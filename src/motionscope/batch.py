@@ -51,7 +51,14 @@ import cv2
 from . import __version__
 from . import engine as _engine
 from .engine import EngineSettings
-from .errors import Interrupted, MotionscopeError, OptionError, OutputError, interrupts_deferred
+from .errors import (
+    Interrupted,
+    MotionscopeError,
+    OptionError,
+    OutputError,
+    interrupts_deferred,
+    warnings_about,
+)
 from .jsonio import read_run_summary
 from .outputs.writers import ensure_dir, write_json_atomic
 from .pipeline import OutputOptions, check_outputs, detect_to_folder
@@ -424,9 +431,10 @@ def process_input(spec: str, out_dir: str, folder: str, options: BatchOptions) -
     outputs = replace(options.outputs, progress="quiet")
     outcome: dict[str, Any] = {"status": "error", "frames": 0, "error": None, "fps": None}
     try:
-        summary = detect_to_folder(
-            spec, tmp, options.settings, outputs, start=options.start, end=options.end, step=options.step
-        )
+        with warnings_about(folder):
+            summary = detect_to_folder(
+                spec, tmp, options.settings, outputs, start=options.start, end=options.end, step=options.step
+            )
         outcome.update(status="done", frames=summary["frames"], fps=summary.get("fps"))
     except KeyboardInterrupt:
         keep_partial(tmp, root / folder)

@@ -28,8 +28,25 @@ def json_messages() -> bool:
     return _json_messages
 
 
+_warning_source: str | None = None
+
+
+@contextmanager
+def warnings_about(source: str):
+    """Within it, each :func:`warn` names ``source`` first (a batch worker's input: the workers'
+    warnings come interleaved on one stderr)."""
+    global _warning_source
+    before, _warning_source = _warning_source, source
+    try:
+        yield
+    finally:
+        _warning_source = before
+
+
 def warn(message: str) -> None:
     """One warning on stderr: ``motionscope: warning: <message>``, or ``{"event": "warning", ...}``."""
+    if _warning_source is not None:
+        message = f"{_warning_source}: {message}"
     if _json_messages:
         print(json.dumps({"event": "warning", "message": message}), file=sys.stderr, flush=True)
     else:
