@@ -101,6 +101,11 @@ def test_frames_too_small_for_a_colour_histogram_are_never_cuts(tmp_path):
     stream = ms.detect(frames, recognise=False)
     list(stream)
     assert stream.engine.cuts == []
+    # The picture's own size counts, not the processing size: 320x180 shots run at 40x23 keep their cut.
+    for options in ({"max_side": 40}, {"resize": (30, 20)}):
+        stream = ms.detect(_two_shots(), recognise=False, **options)
+        list(stream)
+        assert stream.engine.cuts == [14], options
     folder = tmp_path / "frames"
     folder.mkdir()
     for i, frame in enumerate(frames):

@@ -21,8 +21,9 @@ cuts, which costs its shot a frame or two of warm-up; cuts between two shots of 
 same colours are not found. The engine compares the colours only on frames whose camera fit failed
 and on the first frame with content after dark ones (a fit against a black frame is no fit: a cut
 through black frames is found there), 0.4 ms a time at 854x480; :func:`has_content`, on every
-frame, 0.05 ms. Frames of fewer than :data:`MIN_CUT_PIXELS` pixels (32x32) have too few for a
-colour histogram and are never cuts.
+frame, 0.05 ms. A video whose pictures have fewer than :data:`MIN_CUT_PIXELS` pixels (32x32) has
+too few for a colour histogram: the engine looks for no cut in it (the picture as decoded counts,
+not the processing size: ``--max-side 40`` on 320x180 footage still has its cuts found).
 """
 
 from __future__ import annotations
@@ -102,8 +103,6 @@ class CutDetector:
         whether it is the first of a new shot."""
         lit = has_content(bgr)
         cut, signature = False, None
-        if bgr.shape[0] * bgr.shape[1] < MIN_CUT_PIXELS:
-            return False
         if lit and self._last is not None and (self._dark_gap or not fit_reliable):
             if self._last_signature is None:
                 self._last_signature = shot_signature(self._last)
