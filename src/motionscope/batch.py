@@ -9,7 +9,8 @@ Layout of ``OUT``::
 Every input runs through :func:`process_input`, the same function for both engines: ``local`` (a
 :class:`concurrent.futures.ProcessPoolExecutor`, one OpenCV thread per worker) and ``ray`` (Ray tasks,
 retried when a worker dies). An input whose ``OUT/<stem>/summary.json`` says ``"status": "done"`` is
-skipped on the next run; any other (error, interrupted, never finished) is redone from the start. A
+skipped on the next run where its results are whole (:func:`finished_summary`); any other (error,
+interrupted, never finished, damaged) is redone from the start. A
 done input whose summary records other settings than this run's (:func:`check_same_settings`) stops
 the run with an error before anything starts: skipping it would mix two configurations' results in one
 folder, redoing it would throw results away.
@@ -294,12 +295,21 @@ def finished_summary(folder: Path) -> dict[str, Any] | None:
     if not isinstance(summary.get("settings", {}), dict):
         return None
     try:
-        records = (Path(folder) / "detections.jsonl").read_bytes()
+        lines, whole = _count_lines(Path(folder) / "detections.jsonl")
     except OSError:
         return None
-    if records.count(b"\n") != frames or (records and not records.endswith(b"\n")):
-        return None
-    return summary
+    return summary if lines == frames and whole else None
+
+
+def _count_lines(path: Path, chunk: int = 1 << 20) -> tuple[int, bool]:
+    """Newlines in a file and whether it ends with one (or is empty), read a chunk at a time: a
+    resume checks every done input's records, which may be hundreds of MB each."""
+    lines, last = 0, b"\n"
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            lines += block.count(b"\n")
+            last = block[-1:]
+    return lines, last == b"\n"
 
 
 #: Settings that do not change what a run writes: a done input made with other values is still done.
