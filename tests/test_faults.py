@@ -493,6 +493,19 @@ def test_a_rerun_that_cannot_write_its_files_keeps_the_earlier_run(
     code, err = run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)
     assert code == 3 and "a file of that name is in the way" in err and kept()
     assert len(err.strip().splitlines()) == 1
+    # a figures folder of panels it cannot empty, or a file given as one
+    (out / "masks").unlink()
+    figures = tmp_path / "figures"
+    figures.mkdir()
+    (figures / "img_1_recognition.png").write_bytes(b"an earlier panel")
+    monkeypatch.setattr(
+        pipeline.os, "access", lambda p, mode: Path(p).name != "figures" and real_access(p, mode)
+    )
+    code, err = run_cli(["detect", image_folder, "--out", out, "--figures", figures, "--quiet"], capsys)
+    assert code == 3 and f"cannot remove the earlier run's files in {figures}" in err and kept()
+    monkeypatch.undo()
+    code, err = run_cli(["detect", image_folder, "--out", out, "--figures", out / "summary.json"], capsys)
+    assert code == 3 and "it is a file" in err and kept()
 
 
 @pytest.mark.parametrize("verb", ["detect", "batch", "scene", "demo", "report"])

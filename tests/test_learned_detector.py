@@ -590,6 +590,8 @@ def test_the_objects_of_whole_frame_runs_turn_a_video_the_colours_call_indoor_ou
     assert settings[0.0] == ["indoor"] * 6
     with pytest.raises(OptionError):
         Recogniser(RecogniserSettings(object_setting_weight=-1.0))
+    with pytest.raises(OptionError, match="--set threads: must be at most"):  # as --threads is
+        Recogniser(RecogniserSettings(threads=100_000))
 
 
 def test_a_models_folder_without_models_says_so_and_contradictions_are_refused(tmp_path, capsys):

@@ -43,6 +43,7 @@ from .results import CameraMotion, Detection, FrameResult, Scene
 from .shots import MIN_CUT_PIXELS, CutDetector
 from .sources import FrameSource, SourceFrame
 from .sources.base import is_whole_number, range_error
+from .threads import THREADS_PER_CORE, max_threads
 
 #: The largest processing size ``--resize`` / ``--max-side`` accept (px a side).
 MAX_PROCESSING_SIDE = 16384
@@ -51,15 +52,6 @@ AUTO_MAX_SIDE = 1920
 
 #: ``--recogniser`` choices: the learned evidence on top of the heuristics, or the heuristics alone.
 RECOGNISERS = ("learned", "heuristics")
-
-
-#: ``--threads`` above this many per core is refused: threads beyond the cores only wait their turn.
-THREADS_PER_CORE = 4
-
-
-def max_threads() -> int:
-    """The most ``--threads`` accepted on this machine (:data:`THREADS_PER_CORE` per core)."""
-    return THREADS_PER_CORE * (os.cpu_count() or 1)
 
 
 @dataclass
@@ -170,7 +162,6 @@ class EngineSettings:
                 f"--threads must be >= 1 (leave it out for the libraries' defaults), got {self.threads}"
             )
         if self.threads is not None and self.threads > max_threads():
-            # OpenCV starts every thread asked for: 100000 of them took 16 GB and never finished.
             raise OptionError(
                 f"--threads must be at most {max_threads()} ({THREADS_PER_CORE} per core of this machine's "
                 f"{os.cpu_count() or 1}), got {self.threads}"

@@ -202,6 +202,12 @@ def check_clearable(out_dir: Path, outputs: OutputOptions) -> None:
     for name in written:
         if (out_dir / name).is_dir():
             raise OutputError(f"cannot write {out_dir / name}: a folder of that name is in the way")
+    figures = Path(outputs.figures_dir) if outputs.figures_dir is not None else None
+    if figures is not None and figures.exists() and not figures.is_dir():
+        raise OutputError(f"cannot write figures into {figures}: it is a file")
+    if figures is not None and figures.is_dir() and any(figures.glob("*.png")):
+        if not os.access(figures, os.W_OK | os.X_OK):
+            raise OutputError(f"cannot remove the earlier run's files in {figures}: permission denied")
 
 
 def check_outputs(settings: EngineSettings, outputs: OutputOptions) -> None:
