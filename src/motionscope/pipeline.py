@@ -185,10 +185,11 @@ def check_clearable(out_dir: Path, outputs: OutputOptions) -> None:
     """:class:`OutputError` where an earlier run's files in ``out_dir`` could not all be replaced.
 
     Checked before :func:`clear_results` removes anything, so that a run that cannot write its files
-    stops with the earlier run's intact: a folder of masks the run cannot empty (no write access), a
-    file where the run needs a folder (``masks``, ``scene``) or a folder where it writes a file
-    (``annotated.mp4``, ``detections.jsonl``, ``summary.json``). (Each of these used to remove the
-    earlier ``detections.jsonl`` and ``summary.json`` first and fail after.)
+    stops with the earlier run's intact: a folder of masks or figure panels the run cannot empty (no
+    write access), a file where the run needs a folder (``masks``, ``scene``, the figures folder) or
+    a folder where it writes a file (``annotated.mp4``, ``detections.jsonl``, ``summary.json``).
+    (Each of these used to remove the earlier ``detections.jsonl`` and ``summary.json`` first and
+    fail after.)
     """
     out_dir = Path(out_dir)
     needed = {"masks": outputs.masks, "scene": outputs.scene_maps}

@@ -32,7 +32,7 @@ from ..detector import MotionField
 from ..errors import InputError, OptionError
 from ..mask_edges import SNAP_RADIUS, snap_mask_to_edges
 from ..results import Box, CameraMotion, Detection, Scene, fill_boxes
-from ..threads import max_threads
+from ..threads import THREADS_PER_CORE, max_threads
 from .cases import (
     CaseBase,
     TrackAspectHistory,
@@ -959,7 +959,7 @@ def validate_settings(settings: RecogniserSettings) -> None:
         raise OptionError(f"--set threads: must be >= 0, got {settings.threads}")
     if settings.threads > max_threads():
         raise OptionError(
-            f"--set threads: must be at most {max_threads()} (4 per core), got {settings.threads}"
+            f"--set threads: must be at most {max_threads()} ({THREADS_PER_CORE} per core), got {settings.threads}"
         )
     if settings.scene_width < 16:
         raise OptionError(f"--set scene_width: must be >= 16, got {settings.scene_width}")
