@@ -233,11 +233,10 @@ def test_a_rerun_redoes_a_done_input_whose_results_are_damaged(tmp_path, clips, 
         records.write_bytes(whole[:500])
     elif damage == "records missing":
         records.unlink()
+    elif damage == "settings garbled":  # it skipped the settings check too
+        summary_path.write_text(json.dumps({**summary, "settings": "x"}))
     else:
-        summary["settings" if damage == "settings garbled" else "frames"] = (
-            "x" if damage == "settings garbled" else None
-        )
-        summary_path.write_text(json.dumps(summary))
+        summary_path.write_text(json.dumps({**summary, "frames": None}))
     (again,) = run_batch([str(clips[0])], out).items
     assert again.status == "done" and not again.skipped
     assert records.read_bytes().count(b"\n") == json.loads(summary_path.read_text())["frames"] == 10
