@@ -394,7 +394,7 @@ def keep_partial(partial: Path, final: Path) -> None:
         return
     try:
         records = partial / "detections.jsonl"
-        frames = records.read_bytes().count(b"\n") if records.exists() else 0
+        frames = _count_lines(records)[0] if records.exists() else 0
         if not (partial / "summary.json").exists():  # the worker was stopped before it could say so
             write_json_atomic(
                 partial / "summary.json",
