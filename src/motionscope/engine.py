@@ -40,7 +40,7 @@ from .letterbox import ActivePicture
 from .outputs.sinks import RunEnd, RunInfo, Sink
 from .profiles import DEFAULT_EXPOSURE_FLOOR, DEFAULT_RECOGNISER, build_detector, has_setting
 from .results import CameraMotion, Detection, FrameResult, Scene
-from .shots import MIN_CUT_PIXELS, CutDetector
+from .shots import CutDetector
 from .sources import FrameSource, SourceFrame
 from .sources.base import is_whole_number, range_error
 from .threads import THREADS_PER_CORE, max_threads
@@ -528,9 +528,7 @@ class Engine:
             reference = history[0] if len(history) == history.maxlen else None
             t1 = time.perf_counter()
             output = self.detector.process(current, reference)
-            if w * h >= MIN_CUT_PIXELS and shots.check(
-                as_decoded, output.camera is not None and output.camera.reliable
-            ):
+            if shots.check(as_decoded, output.camera is not None and output.camera.reliable, w * h):
                 # A cut (motionscope.shots): another scene, which nothing before it is a reference
                 # or a track of; this frame is its first, as a video's first frame is.
                 start_afresh()

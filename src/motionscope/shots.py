@@ -22,8 +22,8 @@ same colours are not found. The engine compares the colours only on frames whose
 and on the first frame with content after dark ones (a fit against a black frame is no fit: a cut
 through black frames is found there), 0.4 ms a time at 854x480; :func:`has_content`, on every
 frame, 0.05 ms. A video whose pictures have fewer than :data:`MIN_CUT_PIXELS` pixels (32x32) has
-too few for a colour histogram: the engine looks for no cut in it (the picture as decoded counts,
-not the processing size: ``--max-side 40`` on 320x180 footage still has its cuts found).
+too few for a colour histogram: it has no cuts (the picture as decoded counts, not the processing
+size: ``--max-side 40`` on 320x180 footage still has its cuts found).
 """
 
 from __future__ import annotations
@@ -98,9 +98,14 @@ class CutDetector:
         self._last_signature: np.ndarray | None = None
         self._dark_gap = False
 
-    def check(self, bgr: np.ndarray, fit_reliable: bool) -> bool:
+    def check(self, bgr: np.ndarray, fit_reliable: bool, picture_pixels: int | None = None) -> bool:
         """Take the next frame (BGR uint8, as decoded) and whether its camera fit is reliable; return
-        whether it is the first of a new shot."""
+        whether it is the first of a new shot. ``picture_pixels`` is the pixel count of the picture
+        as decoded where ``bgr`` is a reduced copy of it (``--max-side``): under
+        :data:`MIN_CUT_PIXELS` no frame is a cut."""
+        pixels = bgr.shape[0] * bgr.shape[1] if picture_pixels is None else picture_pixels
+        if pixels < MIN_CUT_PIXELS:
+            return False
         lit = has_content(bgr)
         cut, signature = False, None
         if lit and self._last is not None and (self._dark_gap or not fit_reliable):
