@@ -135,33 +135,50 @@ def folder_sinks(out_dir: Path, outputs: OutputOptions) -> tuple[list[Sink], Sum
     return sinks, summary
 
 
+def _owned_files(out_dir: Path, files: tuple[str, ...], folders: tuple[str, ...]) -> list[Path]:
+    """An earlier run's files in ``out_dir`` that :func:`clear_owned` removes: ``files`` and the
+    ``*.png`` of ``folders``, with their ``.tmp`` leftovers, where they are."""
+    out_dir = Path(out_dir)
+    named = [out_dir / n for name in files for n in (name, f"{name}.tmp")]
+    pngs = [
+        png
+        for name in folders
+        if (out_dir / name).is_dir()
+        for png in [*(out_dir / name).glob("*.png"), *(out_dir / name).glob("*.png.tmp")]
+    ]
+    return [p for p in named + pngs if p.is_file() or p.is_symlink()]
+
+
+def _remove_owned(paths: list[Path], emptied: list[Path]) -> list[Path]:
+    """Remove ``paths`` (from :func:`_owned_files`), then each of the ``emptied`` folders with nothing
+    else left in it; returns the paths removed.
+
+    Every folder the files lie in is checked for write access first: a removal that fails part-way
+    (a ``masks/`` it cannot empty) had removed the earlier run's ``detections.jsonl`` and
+    ``summary.json`` already.
+    """
+    for parent in dict.fromkeys(p.parent for p in paths):
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise OutputError(f"cannot remove the earlier run's files in {parent}: permission denied")
+    for path in paths:
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            pass
+        except OSError as exc:
+            raise OutputError(f"cannot remove {path} of an earlier run: {exc.strerror or exc}") from None
+    for folder in emptied:
+        if folder.is_dir() and not any(folder.iterdir()):
+            shutil.rmtree(folder, ignore_errors=True)
+    return paths
+
+
 def clear_owned(out_dir: Path, files: tuple[str, ...], folders: tuple[str, ...]) -> list[Path]:
     """Remove ``files`` and the ``*.png`` of ``folders`` (with their ``.tmp`` leftovers) from ``out_dir``.
 
     A folder is removed too when nothing else is left in it. Returns the paths removed.
     """
-    out_dir = Path(out_dir)
-    removed: list[Path] = []
-
-    def remove(path: Path) -> None:
-        try:
-            if path.is_file() or path.is_symlink():
-                path.unlink()
-                removed.append(path)
-        except OSError as exc:
-            raise OutputError(f"cannot remove {path} of an earlier run: {exc.strerror or exc}") from None
-
-    for name in files:
-        remove(out_dir / name)
-        remove(out_dir / f"{name}.tmp")
-    for name in folders:
-        folder = out_dir / name
-        if folder.is_dir():
-            for png in [*folder.glob("*.png"), *folder.glob("*.png.tmp")]:
-                remove(png)
-            if not any(folder.iterdir()):
-                shutil.rmtree(folder, ignore_errors=True)
-    return removed
+    return _remove_owned(_owned_files(out_dir, files, folders), [Path(out_dir) / name for name in folders])
 
 
 def clear_results(out_dir: Path, figures_dir: Path | None = None) -> list[Path]:
@@ -170,26 +187,26 @@ def clear_results(out_dir: Path, figures_dir: Path | None = None) -> list[Path]:
     A results folder holds one run's files: a new run would otherwise leave, say, the last run's
     ``masks/``, ``annotated.mp4`` or ``report.html`` beside its own ``detections.jsonl``. Files the
     tool does not write are left alone (a folder of masks with other files in it is kept, emptied of
-    its PNGs). Returns the paths removed.
+    its PNGs). Nothing is removed unless all of it can be (the figures folder's panels too). Returns
+    the paths removed.
     """
-    removed = clear_owned(Path(out_dir), OWNED_FILES, OWNED_FOLDERS)
+    paths = _owned_files(Path(out_dir), OWNED_FILES, OWNED_FOLDERS)
     if figures_dir is not None and Path(figures_dir).is_dir():
         panels = tuple(
             p.name for s, _ in FIGURE_RENDERERS.values() for p in Path(figures_dir).glob(f"*_{s}.png")
         )
-        removed += clear_owned(Path(figures_dir), panels, ())
-    return removed
+        paths += _owned_files(Path(figures_dir), panels, ())
+    return _remove_owned(paths, [Path(out_dir) / name for name in OWNED_FOLDERS])
 
 
-def check_clearable(out_dir: Path, outputs: OutputOptions) -> None:
-    """:class:`OutputError` where an earlier run's files in ``out_dir`` could not all be replaced.
+def check_writable(out_dir: Path, outputs: OutputOptions) -> None:
+    """:class:`OutputError` where something is in the way of the files a run writes into ``out_dir``.
 
-    Checked before :func:`clear_results` removes anything, so that a run that cannot write its files
-    stops with the earlier run's intact: a folder of masks or figure panels the run cannot empty (no
-    write access), a file where the run needs a folder (``masks``, ``scene``, the figures folder) or
-    a folder where it writes a file (``annotated.mp4``, ``detections.jsonl``, ``summary.json``).
-    (Each of these used to remove the earlier ``detections.jsonl`` and ``summary.json`` first and
-    fail after.)
+    Checked before :func:`clear_results` removes anything, so that such a run stops with the earlier
+    run's files intact: a file where the run needs a folder (``masks``, ``scene``, the figures folder)
+    or a folder where it writes a file (``annotated.mp4``, ``detections.jsonl``, ``summary.json``).
+    (Each of these used to remove the earlier ``detections.jsonl`` and ``summary.json`` first and fail
+    after.)
     """
     out_dir = Path(out_dir)
     needed = {"masks": outputs.masks, "scene": outputs.scene_maps}
@@ -197,18 +214,13 @@ def check_clearable(out_dir: Path, outputs: OutputOptions) -> None:
         folder = out_dir / name
         if folder.exists() and not folder.is_dir() and needed[name]:
             raise OutputError(f"cannot write {folder}/: a file of that name is in the way")
-        if folder.is_dir() and any(folder.glob("*.png")) and not os.access(folder, os.W_OK | os.X_OK):
-            raise OutputError(f"cannot remove the earlier run's files in {folder}: permission denied")
     written = ["detections.jsonl", "summary.json"] + (["annotated.mp4"] if outputs.video else [])
     for name in written:
         if (out_dir / name).is_dir():
             raise OutputError(f"cannot write {out_dir / name}: a folder of that name is in the way")
-    figures = Path(outputs.figures_dir) if outputs.figures_dir is not None else None
-    if figures is not None and figures.exists() and not figures.is_dir():
+    figures = outputs.figures_dir
+    if figures is not None and Path(figures).exists() and not Path(figures).is_dir():
         raise OutputError(f"cannot write figures into {figures}: it is a file")
-    if figures is not None and figures.is_dir() and any(figures.glob("*.png")):
-        if not os.access(figures, os.W_OK | os.X_OK):
-            raise OutputError(f"cannot remove the earlier run's files in {figures}: permission denied")
 
 
 def check_outputs(settings: EngineSettings, outputs: OutputOptions) -> None:
@@ -274,7 +286,7 @@ def detect_to_folder(
         if isinstance(source, ImageFilesSource):
             source.check_some_decodable()  # nor a folder of nothing but broken images
         ensure_dir(out_dir)
-        check_clearable(out_dir, outputs)
+        check_writable(out_dir, outputs)
         clear_results(out_dir, outputs.figures_dir)
         sinks, summary = folder_sinks(out_dir, outputs)
     except BaseException:
