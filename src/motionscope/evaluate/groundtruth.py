@@ -155,10 +155,9 @@ def read_box_file(path: Path, corners: bool = False) -> list[np.ndarray | None]:
     lines = text.splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
-    if corners and not lines:
-        # Nothing to score against: the eval ran, scored nothing and exited 0.
-        raise InputError(f"{path}: empty (a gt.txt has one line x1,y1,x2,y2 per frame)")
     if corners:
+        if not lines:  # nothing to score against: the eval ran, scored nothing and exited 0
+            raise InputError(f"{path}: empty (a gt.txt has one line x1,y1,x2,y2 per frame)")
         # gt.txt says "hidden" with NaN: an empty line inside it would move every later box a frame.
         for n, line in enumerate(lines, 1):
             if not line.strip():

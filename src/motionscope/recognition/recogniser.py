@@ -298,7 +298,8 @@ class Recogniser:
         s = self.settings
         validate_settings(s)
         # (once per recogniser: said where the settings were checked, it came four times a run)
-        self.warnings: list[str] = list(filter(None, [models_folder_warning(s.models_dir)]))
+        empty_folder = models_folder_warning(s.models_dir)
+        self.warnings: list[str] = [empty_folder] if empty_folder else []
         self.object_model = (
             load_object_detector(s.models_dir, s.object_runtime, s.threads or None)
             if s.use_object_model
