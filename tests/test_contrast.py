@@ -118,6 +118,23 @@ def test_percentile_level_matches_numpy():
         assert percentile_level(gray, q) == int(np.percentile(gray, q, method="inverted_cdf"))
 
 
+def test_exposure_lift_reads_the_brightest_channel_of_every_4th_pixel_of_every_4th_row():
+    rng = np.random.default_rng(6)
+    # Dark noise, with bright pixels everywhere but on the 4-px grid the level is read on: a gain
+    # read on all pixels (or on another grid) would be under 2.
+    frame = rng.integers(0, 81, (123, 157, 3)).astype(np.uint8)
+    on_grid = np.zeros(frame.shape[:2], bool)
+    on_grid[::4, ::4] = True
+    frame[~on_grid, 1] = 250
+    level = percentile_level(np.ascontiguousarray(frame[::4, ::4].max(axis=2)), 99.0)
+    assert level <= 80
+    assert ExposureLift(floor=160.0).update(frame) == pytest.approx(160.0 / level)
+    gray = frame[:, :, 0].copy()
+    assert ExposureLift(floor=160.0).update(gray) == pytest.approx(
+        160.0 / percentile_level(np.ascontiguousarray(gray[::4, ::4]), 99.0)
+    )
+
+
 def test_exposure_lift_leaves_normal_frames_alone_and_lifts_dark_ones_to_the_floor():
     rng = np.random.default_rng(5)
     normal = rng.integers(0, 231, (120, 160, 3)).astype(np.uint8)  # brightest pixels near 230

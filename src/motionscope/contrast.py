@@ -267,8 +267,11 @@ class ExposureLift:
         channel, and a saturated red or blue lit scene clipped in that channel by a gain read on gray."""
         if self.floor <= 0.0:
             return 1.0
-        # Every 4th pixel of every 4th row: the percentile of a frame does not need all of them.
-        level = percentile_level(brightest_channel(np.ascontiguousarray(image[::4, ::4])), 99.0)
+        # Every 4th pixel of every 4th row: the percentile of a frame does not need all of them. The
+        # rows are copied whole and the channels' maximum taken before the columns are picked: NumPy's
+        # strided copy of 3-byte pixels costs 0.3 ms a 854x480 frame, this a third of it.
+        rows = np.ascontiguousarray(image[::4])
+        level = percentile_level(np.ascontiguousarray(brightest_channel(rows)[:, ::4]), 99.0)
         wanted = min(self.max_gain, max(1.0, self.floor / max(level, 1)))
         if self._seen:
             wanted = float(
