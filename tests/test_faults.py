@@ -508,6 +508,73 @@ def test_a_rerun_that_cannot_write_its_files_keeps_the_earlier_run(
     assert code == 3 and "it is a file" in err and kept()
 
 
+def test_a_folder_without_an_earlier_run_keeps_the_users_files(
+    tmp_path, image_folder, difference_profile, capsys
+):
+    # Files named like a run's in a folder no run wrote are the user's: none was removed, a run
+    # that would write over them stops before it does.
+    out = tmp_path / "out"
+    (out / "masks").mkdir(parents=True)
+    (out / "masks" / "my_gt.png").write_bytes(b"mine")
+    (out / "report.html").write_text("mine")
+    (out / "annotated.mp4").write_bytes(b"mine")
+    code, err = run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)
+    assert code == 3 and "holds no earlier motionscope run" in one_error_line(err, "motionscope:")
+    assert not (out / "detections.jsonl").exists()
+    code, err = run_cli(["detect", image_folder, "--out", out, "--quiet"], capsys)
+    assert code == 0, err
+    assert (out / "masks" / "my_gt.png").read_bytes() == b"mine"
+    assert (out / "report.html").read_text() == "mine" and (out / "annotated.mp4").read_bytes() == b"mine"
+
+
+def test_a_run_never_removes_or_writes_over_its_own_input(tmp_path, image_folder, difference_profile, capsys):
+    out = tmp_path / "out"
+    assert run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)[0] == 0
+    earlier = (out / "detections.jsonl").read_bytes()
+    # the run's own masks as input: they were removed under it and the run failed
+    code, err = run_cli(["detect", out / "masks", "--out", out, "--masks", "--quiet"], capsys)
+    assert code == 3 and "lies among the files a run writes" in one_error_line(err, "motionscope:")
+    assert (
+        len(list((out / "masks").glob("*.png"))) == 6 and (out / "detections.jsonl").read_bytes() == earlier
+    )
+    # a video in the results folder under the name of the annotated video
+    clip = make_sequence(n_frames=6, size=(64, 48), seed=3)
+    write_video(out / "annotated.mp4", clip.frames, fps=10)
+    video = (out / "annotated.mp4").read_bytes()
+    code, err = run_cli(["detect", out / "annotated.mp4", "--out", out, "--quiet"], capsys)
+    assert code == 3 and "lies among the files a run writes" in err
+    assert (out / "annotated.mp4").read_bytes() == video
+    # the scene verb's legend images as its input
+    scene_out = tmp_path / "scene"
+    assert main(["scene", str(image_folder), "--out", str(scene_out), "--legend"]) == 0
+    code, err = run_cli(["scene", scene_out / "legend", "--out", scene_out], capsys)
+    assert code == 3 and "lies among the files a run writes" in err
+    assert len(list((scene_out / "legend").glob("*.png"))) == 6
+
+
+def test_a_rerun_whose_input_fails_in_its_first_frames_keeps_the_earlier_run(
+    tmp_path, image_folder, difference_profile, capsys
+):
+    out = tmp_path / "out"
+    assert run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)[0] == 0
+    earlier = (out / "detections.jsonl").read_bytes()
+    clip = make_sequence(n_frames=12, size=(64, 48), seed=3)
+    write_video(tmp_path / "clip.avi", clip.frames, fps=10)
+    data = (tmp_path / "clip.avi").read_bytes()
+    (tmp_path / "cut.avi").write_bytes(data[: len(data) // 2])  # its header still says 12 frames
+    (tmp_path / "still.mp4").write_bytes((image_folder / "img_0.png").read_bytes())  # one frame
+    for argv in (
+        [tmp_path / "cut.avi", "--start", "10"],
+        [tmp_path / "still.mp4"],
+        [image_folder, "--start", "5"],  # one image in the range
+    ):
+        code, err = run_cli(["detect", *argv, "--out", out, "--masks", "--quiet"], capsys)
+        assert code == 2, (argv, err)
+        one_error_line(err)
+        assert (out / "detections.jsonl").read_bytes() == earlier, argv
+        assert len(list((out / "masks").glob("*.png"))) == 6, argv
+
+
 @pytest.mark.parametrize("verb", ["detect", "batch", "scene", "demo", "report"])
 def test_an_empty_out_is_refused_not_the_current_folder(tmp_path, image_folder, capsys, monkeypatch, verb):
     monkeypatch.chdir(tmp_path)

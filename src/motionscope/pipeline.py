@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 import shutil
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,7 +37,7 @@ from .outputs.sinks import (
     VideoSink,
 )
 from .outputs.writers import ensure_dir
-from .sources import FrameSource, ImageFilesSource, open_source
+from .sources import FrameSource, open_source
 
 __all__ = [
     "AUTO_MAX_SIDE",
@@ -48,8 +48,9 @@ __all__ = [
     "ProcessedFrame",
     "RECOGNISERS",
     "check_settings",
-    "clear_owned",
+    "clear_earlier_run",
     "clear_results",
+    "clear_scene_results",
     "detect_to_folder",
     "folder_sinks",
 ]
@@ -136,7 +137,7 @@ def folder_sinks(out_dir: Path, outputs: OutputOptions) -> tuple[list[Sink], Sum
 
 
 def _owned_files(out_dir: Path, files: tuple[str, ...], folders: tuple[str, ...]) -> list[Path]:
-    """An earlier run's files in ``out_dir`` that :func:`clear_owned` removes: ``files`` and the
+    """An earlier run's files in ``out_dir`` that :func:`clear_earlier_run` removes: ``files`` and the
     ``*.png`` of ``folders``, with their ``.tmp`` leftovers, where they are."""
     out_dir = Path(out_dir)
     named = [out_dir / n for name in files for n in (name, f"{name}.tmp")]
@@ -173,30 +174,115 @@ def _remove_owned(paths: list[Path], emptied: list[Path]) -> list[Path]:
     return paths
 
 
-def clear_owned(out_dir: Path, files: tuple[str, ...], folders: tuple[str, ...]) -> list[Path]:
-    """Remove ``files`` and the ``*.png`` of ``folders`` (with their ``.tmp`` leftovers) from ``out_dir``.
+def _input_files(source: FrameSource) -> list[Path]:
+    """The files a source reads (a video's, a folder's or a glob's images); none for a camera or stream."""
+    files = getattr(source, "files", None)
+    if files is not None:
+        return list(files)
+    path = getattr(source, "path", None)
+    return [Path(path)] if path is not None else []
 
-    A folder is removed too when nothing else is left in it. Returns the paths removed.
+
+def clear_earlier_run(
+    out_dir: Path,
+    markers: tuple[str, ...],
+    owned: list[Path],
+    emptied: list[Path],
+    written: Sequence[Path],
+    inputs: Sequence[Path] = (),
+) -> list[Path]:
+    """Remove the ``owned`` files of an earlier run from ``out_dir``; returns the paths removed.
+
+    Only where ``out_dir`` holds an earlier run (one of the ``markers`` files is there): in any
+    other folder files of those names are the user's. There an :class:`OutputError` is raised where
+    the run would write over one of them (it is, or lies in, one of the ``written`` paths), and
+    nothing is removed. Nor is one of the run's ``inputs`` ever removed or written over: an
+    :class:`OutputError` says so before anything is touched.
+
+    Parameters
+    ----------
+    out_dir : Path
+    markers : tuple of str
+        Files only such a run writes (``summary.json``, ``detections.jsonl``).
+    owned : list of Path
+        The earlier run's files (:func:`_owned_files`).
+    emptied : list of Path
+        Folders removed when nothing else is left in them.
+    written : list of Path
+        The files and folders this run writes.
+    inputs : list of Path
+        The files the run reads.
     """
-    return _remove_owned(_owned_files(out_dir, files, folders), [Path(out_dir) / name for name in folders])
+    out_dir = Path(out_dir)
+    earlier = any((out_dir / n).is_file() or (out_dir / f"{n}.tmp").is_file() for n in markers)
+    targets = [Path(os.path.abspath(p)) for p in written]
+
+    def written_over(path: Path) -> bool:
+        path = Path(os.path.abspath(path))
+        return any(path == t or t in path.parents for t in targets)
+
+    removed = owned if earlier else []
+    for source in inputs:
+        real = Path(os.path.realpath(source))
+        if (
+            any(real == Path(os.path.realpath(p)) for p in removed)
+            or written_over(source)
+            or written_over(real)
+        ):
+            raise OutputError(
+                f"the input {source} lies among the files a run writes into {out_dir}: choose another --out"
+            )
+    if not earlier:
+        in_the_way = next((p for p in owned if written_over(p)), None)
+        if in_the_way is not None:
+            raise OutputError(
+                f"{in_the_way} is in the way: {out_dir} holds no earlier motionscope run, so it is "
+                "not removed; move it or choose another --out"
+            )
+        return []
+    return _remove_owned(owned, emptied)
 
 
-def clear_results(out_dir: Path, figures_dir: Path | None = None) -> list[Path]:
-    """Remove an earlier run's files from ``out_dir`` (only the files motionscope writes there).
+def clear_scene_results(out_dir: Path, inputs: Sequence[Path] = (), legend: bool = False) -> list[Path]:
+    """:func:`clear_earlier_run` for ``motionscope scene``: ``scene.jsonl``, ``scene/`` and ``legend/``."""
+    out_dir = Path(out_dir)
+    folders = ("scene", "legend")
+    written = [out_dir / "scene.jsonl", out_dir / "scene"] + ([out_dir / "legend"] if legend else [])
+    return clear_earlier_run(
+        out_dir,
+        ("scene.jsonl",),
+        _owned_files(out_dir, ("scene.jsonl",), folders),
+        [out_dir / name for name in folders],
+        written,
+        inputs,
+    )
+
+
+def clear_results(out_dir: Path, outputs: OutputOptions, inputs: Sequence[Path] = ()) -> list[Path]:
+    """Remove an earlier ``detect`` run's files from ``out_dir`` (only the files motionscope writes there).
 
     A results folder holds one run's files: a new run would otherwise leave, say, the last run's
     ``masks/``, ``annotated.mp4`` or ``report.html`` beside its own ``detections.jsonl``. Files the
     tool does not write are left alone (a folder of masks with other files in it is kept, emptied of
-    its PNGs). Nothing is removed unless all of it can be (the figures folder's panels too). Returns
-    the paths removed.
+    its PNGs), and so is every file of a folder that holds no earlier run, or that the run reads
+    (:func:`clear_earlier_run`). Nothing is removed unless all of it can be (the figures folder's
+    panels too). Returns the paths removed.
     """
-    paths = _owned_files(Path(out_dir), OWNED_FILES, OWNED_FOLDERS)
+    out_dir = Path(out_dir)
+    paths = _owned_files(out_dir, OWNED_FILES, OWNED_FOLDERS)
+    figures_dir = outputs.figures_dir
     if figures_dir is not None and Path(figures_dir).is_dir():
         panels = tuple(
             p.name for s, _ in FIGURE_RENDERERS.values() for p in Path(figures_dir).glob(f"*_{s}.png")
         )
         paths += _owned_files(Path(figures_dir), panels, ())
-    return _remove_owned(paths, [Path(out_dir) / name for name in OWNED_FOLDERS])
+    written = [out_dir / "detections.jsonl", out_dir / "summary.json"]
+    written += [out_dir / "masks"] if outputs.masks else []
+    written += [out_dir / "scene"] if outputs.scene_maps else []
+    written += [out_dir / "annotated.mp4"] if outputs.video else []
+    written += [Path(figures_dir)] if figures_dir is not None else []
+    emptied = [out_dir / name for name in OWNED_FOLDERS]
+    return clear_earlier_run(out_dir, ("detections.jsonl", "summary.json"), paths, emptied, written, inputs)
 
 
 def check_writable(out_dir: Path, outputs: OutputOptions) -> None:
@@ -282,12 +368,12 @@ def detect_to_folder(
     source = open_source(source_spec, start=start, end=end, step=step, partial_images=partial_images)
     out_dir = Path(out_dir)
     try:
-        engine.check_frame_count(source, str(source_spec))  # a one-frame input costs nothing either
-        if isinstance(source, ImageFilesSource):
-            source.check_some_decodable()  # nor a folder of nothing but broken images
+        # The first frames are decoded before the last results go: an input cut short, past its end
+        # with --start, of one frame or of broken images fails while they are still there.
+        engine.refuse_too_few(source.prefetch(engine.min_frames), str(source_spec))
         ensure_dir(out_dir)
         check_writable(out_dir, outputs)
-        clear_results(out_dir, outputs.figures_dir)
+        clear_results(out_dir, outputs, _input_files(source))
         sinks, summary = folder_sinks(out_dir, outputs)
     except BaseException:
         source.close()

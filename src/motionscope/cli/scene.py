@@ -15,7 +15,7 @@ from ..engine import Engine
 from ..errors import InputError, OptionError
 from ..outputs.sinks import RunInfo, SceneLegendSink, SceneMapSink, SceneRecordSink
 from ..outputs.writers import ensure_dir
-from ..pipeline import clear_owned
+from ..pipeline import clear_scene_results
 from ..sources import IMAGE_SUFFIXES, ImageFilesSource, open_source
 from .common import add_partial_images_option, output_path
 
@@ -72,9 +72,9 @@ def run(args) -> int:
         sinks.append(SceneLegendSink(out / "legend"))
     sinks.append(SceneRecordSink(out / "scene.jsonl"))  # a record after its image's files
     try:
-        images.check_some_decodable()  # before the last run's files go (a corrupt image alone cleared them)
+        images.prefetch(1)  # before the last run's files go (a corrupt image alone cleared them)
         ensure_dir(out)
-        clear_owned(out, ("scene.jsonl",), ("scene", "legend"))  # one run's files only
+        clear_scene_results(out, images.files, legend=args.legend)  # one run's files only
     except BaseException:
         images.close()
         raise

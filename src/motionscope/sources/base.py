@@ -8,6 +8,7 @@ videos) and a BGR uint8 image. Grayscale, 16-bit, float and RGBA inputs are conv
 from __future__ import annotations
 
 import contextlib
+import itertools
 import numbers
 import os
 import sys
@@ -156,6 +157,8 @@ class FrameSource:
         self.start, self.end, self.step = check_slicing(start, end, step)
         self.warnings: list[str] = []
         self.skipped_frames: list[int] = []
+        # Frames decoded ahead by :meth:`prefetch`, and the iteration they were taken from.
+        self._prefetched: tuple[list[SourceFrame], Iterator[SourceFrame]] | None = None
 
     #: frames per second when known (videos, streams), else None
     fps: float | None = None
@@ -182,7 +185,28 @@ class FrameSource:
     def _frames(self) -> Iterator[SourceFrame]:
         raise NotImplementedError
 
+    def prefetch(self, count: int) -> int:
+        """Decode the range's first ``count`` frames now; the next pass over the source yields them first.
+
+        A command calls this before it removes an earlier run's results, so that an input which
+        fails in its first frames (cut short, past its end with ``--start``, one frame only) fails
+        while those results are still there. Returns how many frames there were: fewer than
+        ``count`` where the range ends sooner.
+        """
+        frames, rest = self._prefetched if self._prefetched is not None else ([], self._iterate())
+        frames.extend(itertools.islice(rest, max(0, count - len(frames))))
+        self._prefetched = (frames, rest)
+        return len(frames)
+
     def __iter__(self) -> Iterator[SourceFrame]:
+        if self._prefetched is None:
+            return self._iterate()
+        (frames, rest), self._prefetched = self._prefetched, None
+        return itertools.chain(frames, rest)
+
+    def _iterate(self) -> Iterator[SourceFrame]:
+        """One pass over the range: :meth:`_frames` with the slicing applied (a subclass that slices
+        in :meth:`_frames` itself returns that)."""
         for frame in self._frames():
             if frame.index < self.start:
                 continue

@@ -144,26 +144,6 @@ class ImageFilesSource(FrameSource):
         wanted = range(self.start, stop, self.step)
         return wanted, int(MAX_UNREADABLE_FRACTION * len(wanted))
 
-    def check_some_decodable(self) -> None:
-        """:class:`InputError` unless an image of the range decodes before more than the unreadable
-        share allowed have failed: what a run would stop at, told before a command clears its last
-        results (decodes one image where the first is good)."""
-        wanted, limit = self._wanted()
-        failed: list[str] = []
-        for index in wanted:
-            try:
-                read_image_checked(self.files[index], self.partial_images)
-                return
-            except UnreadableImage as exc:
-                failed.append(f"{exc.path.name} ({exc.reason})")
-            if len(failed) > limit:
-                break
-        if failed:
-            shown = ", ".join(failed[:5]) + (", ..." if len(failed) > 5 else "")
-            raise InputError(
-                f"{self.description}: none of its first {len(failed)} image(s) can be read: {shown}"
-            )
-
     def _frames(self) -> Iterator[SourceFrame]:
         if self.start >= len(self.files):
             raise range_error(self.description, self.start, len(self.files))
@@ -191,7 +171,7 @@ class ImageFilesSource(FrameSource):
             names = ", ".join(name for name, _ in self.unreadable)
             self.warn(f"{self.description}: skipped {len(self.unreadable)} unreadable image(s): {names}")
 
-    def __iter__(self) -> Iterator[SourceFrame]:
+    def _iterate(self) -> Iterator[SourceFrame]:
         # Slicing is done in _frames so skipped files are never decoded.
         return self._frames()
 

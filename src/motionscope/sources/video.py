@@ -115,7 +115,7 @@ class VideoFileSource(FrameSource):
                 f"{self.path}: video ended at frame {index - corrupt_run} but its header says {self._count} frames (truncated?)"
             )
 
-    def __iter__(self) -> Iterator[SourceFrame]:
+    def _iterate(self) -> Iterator[SourceFrame]:
         return self._frames()
 
     def close(self) -> None:
