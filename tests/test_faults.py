@@ -575,6 +575,30 @@ def test_a_rerun_whose_input_fails_in_its_first_frames_keeps_the_earlier_run(
         assert len(list((out / "masks").glob("*.png"))) == 6, argv
 
 
+@pytest.mark.skipif(sys.platform != "linux", reason="a file name of bytes that are not UTF-8 is a Linux one")
+def test_frame_names_that_are_not_utf8_are_read_reported_exported_and_scored(
+    tmp_path, image_folder, difference_profile, capsys
+):
+    # OpenCV's imread crashed the process (report, eval) on such a name; the CSV export failed.
+    odd = tmp_path / os.fsdecode(b"fr\xff")
+    odd.mkdir()
+    for png in image_folder.glob("*.png"):
+        shutil.copy(png, odd / os.fsdecode(b"fr\xff" + png.name.encode()))
+    out = tmp_path / "out"
+    assert run_cli(["detect", odd, "--out", out, "--masks", "--video", "--quiet"], capsys)[0] == 0
+    assert main(["report", str(out)]) == 0 and (out / "report.html").is_file()
+    assert main(["export", str(out), "--to", "csv"]) == 0
+    assert os.fsencode(odd.name) in (out / "detections.csv").read_bytes()  # the name's own bytes
+    gt = tmp_path / "gt" / "Annotations" / "480p" / odd.name
+    gt.mkdir(parents=True)
+    for mask in (out / "masks").glob("*.png"):
+        shutil.copy(mask, gt / mask.name)
+    from motionscope.evaluate import evaluate_run
+
+    scored = evaluate_run(tmp_path / "gt", out, warmup=0)
+    assert scored.sequences[0].j_frames > 0 and scored.J == 1.0  # the masks scored against themselves
+
+
 @pytest.mark.parametrize("verb", ["detect", "batch", "scene", "demo", "report"])
 def test_an_empty_out_is_refused_not_the_current_folder(tmp_path, image_folder, capsys, monkeypatch, verb):
     monkeypatch.chdir(tmp_path)

@@ -41,6 +41,15 @@ def test_folder_source_natural_order_and_stems(image_folder):
     assert names == ["img_0", "img_1", "img_2", "img_3", "img_4", "img_5", "img_10"]
 
 
+def test_names_with_digit_signs_that_are_not_decimal_sort_in_natural_order(image_folder):
+    # "²" passes str.isdigit but not int(): the folder's sort raised ValueError.
+    for frame in image_folder.glob("img_*.png"):
+        frame.rename(image_folder / f"1²{frame.stem[4:]}{frame.suffix}")
+    cv2.imwrite(str(image_folder / "1²10.png"), np.zeros((64, 96, 3), np.uint8))
+    names = [f.name for f in open_source(image_folder)]
+    assert names == ["1²0", "1²1", "1²2", "1²3", "1²4", "1²5", "1²10"]
+
+
 def test_hidden_files_in_a_folder_are_not_frames(image_folder):
     # A folder copied from a Mac: an AppleDouble file ("._img_0.png", not an image) beside each frame.
     for frame in list(image_folder.glob("img_*.png")):

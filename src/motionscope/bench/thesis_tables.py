@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..sources import read_image_file
 from ..thesis import keypoints as keypoint_stage
 from ..thesis.camera import apply_transform, estimate_camera_shift
 from ..thesis.edges import edge_filter
@@ -117,11 +118,11 @@ def choose_pairs(root: Path, pairs: int, frame: int = 10, gap: int = 1) -> list[
 
 def _load(root: Path, seq: str, index: int, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray | None]:
     path = root / "JPEGImages" / "480p" / seq / f"{index:05d}.jpg"
-    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    gray = read_image_file(path, cv2.IMREAD_GRAYSCALE)
     if gray is None:
         raise InputError(f"cannot read {path}")
     gray = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
-    mask = cv2.imread(str(root / "Annotations" / "480p" / seq / f"{index:05d}.png"), cv2.IMREAD_GRAYSCALE)
+    mask = read_image_file(root / "Annotations" / "480p" / seq / f"{index:05d}.png", cv2.IMREAD_GRAYSCALE)
     if mask is not None:
         mask = cv2.resize(mask, size, interpolation=cv2.INTER_NEAREST) > 127
     return gray, mask
@@ -363,7 +364,7 @@ def thesis_profile_speed(
         clip = []
         for i in range(first_frame, first_frame + frames):
             path = root / "JPEGImages" / "480p" / seq / f"{i:05d}.jpg"
-            bgr = cv2.imread(str(path))
+            bgr = read_image_file(path)
             if bgr is None:
                 raise InputError(f"cannot read {path}")
             bgr = cv2.resize(bgr, size, interpolation=cv2.INTER_AREA)

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..results import CameraMotion, Detection
+from ..sources import read_image_file
 from .groundtruth import load_labels
 from .metrics import mask_bbox
 
@@ -184,7 +185,7 @@ class _FrameReader:
 
     def read(self, ref: Path | int) -> np.ndarray | None:
         if isinstance(ref, Path):
-            return cv2.imread(str(ref), cv2.IMREAD_COLOR)
+            return read_image_file(ref, cv2.IMREAD_COLOR)
         return self._frames.get(ref)
 
 
@@ -333,7 +334,7 @@ def evaluate_object_classes(
             img_path, ann = pairs[index]
             frame = reader.read(img_path)
             if isinstance(ann, Path):
-                mask = cv2.imread(str(ann), cv2.IMREAD_GRAYSCALE)
+                mask = read_image_file(ann, cv2.IMREAD_GRAYSCALE)
                 box = mask_bbox(mask) if mask is not None else None
             else:
                 mask, box = None, ann

@@ -29,6 +29,7 @@ import numpy as np
 
 from ..errors import InputError, warn
 from ..recognition.cases import LABELS
+from ..sources import natural_key, read_image_file
 
 BOX_FILE_NAMES = ("groundtruth.txt", "groundtruth_rect.txt")
 #: Per-clip box file with corner coordinates ``x1,y1,x2,y2`` (the moving-camera-boxes layout).
@@ -36,14 +37,9 @@ CORNER_BOX_FILE_NAME = "gt.txt"
 _SPLIT = re.compile(r"[,\s;]+")
 
 
-def natural_key(name: str):
-    """Sort key that orders ``2.png`` before ``10.png`` (and zero-padded names as usual)."""
-    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
-
-
 def read_mask(path: Path, shape: tuple[int, int] | None = None) -> np.ndarray:
     """Read a mask PNG as bool (nonzero = object); :class:`InputError` if unreadable or of wrong size."""
-    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    img = read_image_file(path, cv2.IMREAD_GRAYSCALE)
     if img is None:
         raise InputError(f"cannot read mask image {path} (missing, unreadable or not an image)")
     if shape is not None and img.shape[:2] != tuple(shape):
@@ -202,7 +198,7 @@ def load_ground_truth(root) -> dict[str, GTSequence]:
             pngs = sorted(
                 # Hidden files are not masks (macOS's "._00000.png" resource forks).
                 (p for p in d.iterdir() if p.suffix.lower() == ".png" and not p.name.startswith(".")),
-                key=lambda p: natural_key(p.name),
+                key=natural_key,
             )
             if pngs:
                 seqs[d.name] = GTSequence(

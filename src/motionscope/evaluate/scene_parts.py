@@ -21,6 +21,7 @@ from ..errors import InputError
 from ..jsonio import read_json_file
 from ..recognition.scene import SCENE_CLASSES
 from ..results import read_scene_records
+from ..sources import read_image_file
 
 MEAN_IOU_PARTS = ("sky", "grass", "tree", "road", "building", "water")
 #: Images labelled ``indoor`` that are visibly outdoors (MSRC class 14: garden benches on grass or earth
@@ -107,14 +108,14 @@ def evaluate_scene_parts(
     confusion = np.zeros((16, 16), np.int64)
     scored, missing = 0, []
     for name in sorted(index["images"]):
-        gt = cv2.imread(str(root / "labels" / f"{name}.png"), cv2.IMREAD_UNCHANGED)
+        gt = read_image_file(root / "labels" / f"{name}.png", cv2.IMREAD_UNCHANGED)
         if gt is None:
             raise InputError(f"cannot read ground truth {root / 'labels' / (name + '.png')}")
         pred_path = pred_dir / f"{name}.png"
         if not pred_path.is_file():
             missing.append(name)
             continue
-        pred = cv2.imread(str(pred_path), cv2.IMREAD_UNCHANGED)
+        pred = read_image_file(pred_path, cv2.IMREAD_UNCHANGED)
         if pred is None:
             raise InputError(f"{pred_path}: cannot decode the predicted map")
         if pred.ndim != 2:
@@ -162,7 +163,7 @@ def predict_and_evaluate(root: str | Path | None, out_dir: str | Path, predict) 
     spent = 0.0
     with open(out_dir / "scene.jsonl", "w", encoding="utf-8") as fh:
         for name in sorted(index["images"]):
-            bgr = cv2.imread(str(root / "images" / f"{name}.jpg"), cv2.IMREAD_COLOR)
+            bgr = read_image_file(root / "images" / f"{name}.jpg", cv2.IMREAD_COLOR)
             if bgr is None:
                 raise InputError(f"cannot read {root / 'images' / (name + '.jpg')}")
             start = time.perf_counter()

@@ -16,14 +16,21 @@ LABEL_COLOURS = {
 }
 
 
+def _drawable(text: str) -> str:
+    """``text`` as OpenCV's Hershey font draws it: ASCII, every other character a ``?`` (a frame name
+    that is not valid UTF-8, as Python holds it, crashed ``cv2.putText``)."""
+    return text.encode("ascii", "replace").decode("ascii")
+
+
 def _text_extent(text: str, scale: float) -> tuple[int, int]:
     """(height above the baseline, depth below it) of ``text`` as :func:`_text` draws it, outline included."""
     outline = max(2, int(3 * scale))
-    (_, height), baseline = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, outline)
+    (_, height), baseline = cv2.getTextSize(_drawable(text), cv2.FONT_HERSHEY_SIMPLEX, scale, outline)
     return height + outline, baseline + outline
 
 
 def _text(img: np.ndarray, text: str, org: tuple[int, int], colour, scale: float) -> None:
+    text = _drawable(text)
     cv2.putText(
         img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), max(2, int(3 * scale)), cv2.LINE_AA
     )

@@ -41,6 +41,7 @@ import numpy as np
 from ..errors import InputError, OptionError, OutputError, warn
 from ..jsonio import read_json_file
 from ..results import FrameResult, read_jsonl
+from ..sources import read_image_file
 from .annotate import annotate_frame
 from .writers import write_text_file
 
@@ -174,7 +175,7 @@ def _same_input(given: str, recorded: str) -> bool:
 def _frames_from_masks(mask_dir: Path, wanted: list[FrameResult]) -> list[tuple[str, np.ndarray]]:
     out: list[tuple[str, np.ndarray]] = []
     for result in wanted:
-        mask = cv2.imread(str(mask_dir / f"{result.frame_name}.png"), cv2.IMREAD_GRAYSCALE)
+        mask = read_image_file(mask_dir / f"{result.frame_name}.png", cv2.IMREAD_GRAYSCALE)
         if mask is None:
             continue
         # Moving pixels light grey on dark grey, so boxes and labels stay readable on top.

@@ -67,7 +67,7 @@ def write_text_file(path: Path, text: str, reads: tuple[Path, ...] = ()) -> Path
     named = _DESCRIPTOR_PATH.fullmatch(str(path))
     if named:
         fd = {"stdout": 1, "stderr": 2}[named[1]] if named[1] else int(named[2])
-        data = memoryview(text.encode("utf-8"))
+        data = memoryview(text.encode("utf-8", "surrogateescape"))
         try:
             sys.stdout.flush()
             while data:
@@ -88,14 +88,14 @@ def write_text_file(path: Path, text: str, reads: tuple[Path, ...] = ()) -> Path
             raise OutputError(f"--out {path} is the file this command reads; give another file")
     if target.exists() and not target.is_file():
         try:
-            with open(target, "w", encoding="utf-8", newline="") as fh:
+            with open(target, "w", encoding="utf-8", errors="surrogateescape", newline="") as fh:
                 fh.write(text)
         except OSError as exc:
             raise _write_error(path, exc) from None
         return path
     tmp = target.with_name(target.name + ".tmp")
     try:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+        with open(tmp, "w", encoding="utf-8", errors="surrogateescape", newline="") as fh:
             fh.write(text)
         os.replace(tmp, target)
     except OSError as exc:

@@ -6,7 +6,15 @@ from pathlib import Path
 
 from ..errors import InputError
 from .base import FrameSource, SourceFrame, library_stderr_hidden, set_library_logging, to_bgr8
-from .images import IMAGE_SUFFIXES, ImageFilesSource, folder_source, glob_source, read_image
+from .images import (
+    IMAGE_SUFFIXES,
+    ImageFilesSource,
+    folder_source,
+    glob_source,
+    natural_key,
+    read_image,
+    read_image_file,
+)
 from .live import LiveSource
 from .video import VideoFileSource
 
@@ -23,6 +31,8 @@ def is_pattern(spec: str) -> bool:
 
 
 __all__ = [
+    "natural_key",
+    "read_image_file",
     "FrameSource",
     "ImageFilesSource",
     "LiveSource",

@@ -28,9 +28,15 @@ MAX_UNREADABLE_FRACTION = 0.25
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pnm"}
 
 
-def natural_key(path: Path) -> list:
-    """Sort key so that ``frame2.png`` comes before ``frame10.png``."""
-    return [int(tok) if tok.isdigit() else tok.lower() for tok in re.split(r"(\d+)", path.name)]
+def natural_key(path: Path | str) -> list:
+    """Sort key of a file (or its name) so that ``frame2.png`` comes before ``frame10.png``, letters
+    whatever their case.
+
+    The split's odd tokens are the runs of decimal digits; every other character, a ``²`` too,
+    is text (``str.isdigit`` took ``²`` for a number, and ``int`` refused it).
+    """
+    name = path if isinstance(path, str) else path.name
+    return [int(tok) if i % 2 else tok.lower() for i, tok in enumerate(re.split(r"(\d+)", name))]
 
 
 class UnreadableImage(InputError):
@@ -47,6 +53,16 @@ def is_cut_short_jpeg(data: np.ndarray) -> bool:
         return False
     tail = np.trim_zeros(data[-64:], "b")  # some writers pad the file with zero bytes
     return not (tail.size >= 2 and tail[-2] == 0xFF and tail[-1] == 0xD9)
+
+
+def read_image_file(path: Path | str, flags: int = cv2.IMREAD_COLOR) -> np.ndarray | None:
+    """What ``cv2.imread(path, flags)`` gives, the file read by Python: OpenCV's own file reading
+    crashed the process on a name that is not valid UTF-8. ``None`` where it cannot be read."""
+    try:
+        data = np.fromfile(str(path), dtype=np.uint8)
+    except OSError:
+        return None
+    return cv2.imdecode(data, flags) if data.size else None
 
 
 def read_image(path: Path, partial_images: bool = False) -> np.ndarray:
