@@ -409,6 +409,49 @@ def test_sparse_ground_truth_is_matched_and_warmed_up_by_frame_number(tmp_path):
     assert (score.frames_scored, score.tp) == (2, 2)
 
 
+def test_sparse_ground_truth_takes_records_named_otherwise_by_their_frame_index(tmp_path, capsys):
+    # Records named img_000 ... img_010 (not the ground truth's names) belong to the frame of their
+    # frame_index: 5 and 10 hold the object, the others a box elsewhere. They were paired with the
+    # ground truth's frames by position (00005 with record 1), and the frames between the annotated
+    # ones were said to "match none of the ground truth's" frames.
+    for k in (0, 5, 10):
+        write_png(tmp_path / "gt" / "Annotations" / "480p" / "a" / f"{k:05d}.png", rect_mask(GT_BOX))
+    lines = []
+    for k in range(11):
+        box = GT_BOX if k in (5, 10) else (0, 0, 10, 10)
+        line = json.loads(frame_line(k, [(box, "person")]))
+        line["frame_name"] = f"img_{k:03d}"
+        lines.append(json.dumps(line) + "\n")
+    (tmp_path / "pred" / "a").mkdir(parents=True)
+    (tmp_path / "pred" / "a" / "detections.jsonl").write_text("".join(lines))
+    report = evaluate_run(tmp_path / "gt", tmp_path / "pred")
+    (score,) = report.sequences
+    assert (score.tp, score.fp, score.fn) == (2, 0, 0)
+    assert not report.warnings
+    # Records past the last annotated frame are still said to be left out.
+    lines.append(json.dumps({**json.loads(lines[-1]), "frame_index": 11, "frame_name": "img_011"}) + "\n")
+    (tmp_path / "pred" / "a" / "detections.jsonl").write_text("".join(lines))
+    report = evaluate_run(tmp_path / "gt", tmp_path / "pred")
+    assert [w for w in report.warnings if "1 result frame(s) match none" in w]
+
+
+def test_a_batchs_unfinished_hidden_folder_is_not_a_predicted_sequence(tmp_path, capsys):
+    davis_gt(tmp_path / "gt", "a", [GT_BOX] * 4)
+    pred_jsonl(tmp_path / "pred", "a", {k: [(GT_BOX, "vehicle")] for k in range(4)})
+    pred_jsonl(tmp_path / "pred", ".b.partial-123", {0: []})
+    report = evaluate_run(tmp_path / "gt", tmp_path / "pred")
+    assert [s.name for s in report.sequences] == ["a"] and report.ignored == []
+
+
+def test_unknown_is_never_a_right_label_even_where_accepted(tmp_path, capsys):
+    davis_gt(tmp_path / "gt", "a", [GT_BOX] * 6)
+    pred_jsonl(tmp_path / "pred", "a", {k: [(GT_BOX, "unknown" if k == 3 else "vehicle")] for k in range(6)})
+    labels = {"a": {"label": "vehicle", "accept": ["vehicle", "unknown"]}}
+    (score,) = evaluate_run(tmp_path / "gt", tmp_path / "pred", labels=labels).sequences
+    assert (score.label_tp, score.label_correct) == (4, 3)
+    assert "'unknown': a detection labelled so is never counted right" in capsys.readouterr().err
+
+
 def test_a_warmup_that_leaves_nothing_to_score_is_refused(tmp_path, capsys):
     gt = davis_gt(tmp_path / "gt", "a", [GT_BOX] * 4)
     pred = pred_masks(tmp_path / "pred", "a", [GT_BOX] * 4)

@@ -78,7 +78,8 @@ def test_eval_scene_says_what_it_scored_and_refuses_what_it_cannot(tmp_path, cap
     assert main(["eval", "--scene", "--gt", str(root), "--pred", str(pred)]) == 0
     out = capsys.readouterr().out
     assert "1 of 2 images" in out and "1 image(s) have no predicted map" in out
-    assert "mean IoU of 6 parts (sky, grass, tree, road, building, water)" in out
+    # the parts averaged: those this image has (it said "of 6 parts" over these two)
+    assert "mean IoU of 2 parts (sky, road) 1.000" in out
     # ids past the classes were clamped to 15 without a word; options of the box scoring did nothing
     cv2.imwrite(str(pred / "street.png"), np.where(labels == 1, 255, 4).astype(np.uint8))
     assert main(["eval", "--scene", "--gt", str(root), "--pred", str(pred)]) == 2
@@ -96,7 +97,7 @@ def test_scene_keeps_the_last_results_when_the_new_input_cannot_be_read(tmp_path
     empty.write_bytes(b"")
     capsys.readouterr()
     assert main(["scene", str(empty), "--out", str(out)]) == 2
-    assert "can be read" in capsys.readouterr().err
+    assert "cannot be read: empty.jpg (empty file)" in capsys.readouterr().err
     assert sorted(p.name for p in (out / "scene").iterdir()) == ["street.png", "street2.png"]  # were 0
 
 

@@ -105,9 +105,16 @@ def test_accuracy_section_has_per_sequence_rows_and_the_baseline(results_dir, ev
     page = render_html(load_report_data(out, eval_json=eval_json, baseline_eval_json=eval_json), plots=False)
     accuracy = page[page.index('<section id="accuracy">') :]
     assert "<td>car-turn</td>" in accuracy and "<td>boat</td>" in accuracy
-    assert f"{BASELINE['J']:.3f}" in accuracy and f"{BASELINE['box_f1']:.3f}" in accuracy
+    given = json.loads(eval_json.read_text())
+    # The overall baseline row is the baseline run given, not the figures it is known by.
+    overall = accuracy[accuracy.rindex('<tr class="baseline">') :]
+    assert "all 2 sequences" in overall and f"{given['box_f1']:.3f}" in overall
     assert "0.646" in accuracy  # per-sequence F1
     assert accuracy.count('class="baseline"') == 3  # two per-sequence baseline rows + the overall one
+    known = render_html(load_report_data(out, eval_json=eval_json), plots=False)
+    known = known[known.rindex('<tr class="baseline">') :]
+    assert f"{BASELINE['J']:.3f}" in known and f"{BASELINE['box_f1']:.3f}" in known
+    assert BASELINE["box_f1"] == 0.332  # what eval prints for fastMCD's run (0.3325)
     # Without an eval file there is no accuracy section.
     assert '<section id="accuracy">' not in render_html(load_report_data(out), plots=False)
 

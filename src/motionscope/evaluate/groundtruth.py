@@ -269,15 +269,18 @@ def normalise_labels(data, where: str = "labels") -> dict[str, dict]:
             raise InputError(
                 f"{where}: 'setting' of {seq!r} must be indoor or outdoor, got {entry['setting']!r}"
             )
-        unknown = sorted({label, *accept} - set(LABELS))
+        named = {label, *accept}
+        unknown = sorted(named - set(LABELS) - {"unknown"})
         if unknown:
             warn(
                 f"{where}: {seq!r} names {', '.join(map(repr, unknown))}, which no detection is labelled "
                 f"(labels: {', '.join(LABELS)})"
             )
+        if "unknown" in named:  # (it was counted right where accepted, and said to be no label)
+            warn(f"{where}: {seq!r} names 'unknown': a detection labelled so is never counted right")
         out[str(seq)] = {
             **entry,
             "label": label,
-            "accept": {str(a) for a in accept},
+            "accept": {str(a) for a in accept} - {"unknown"},
         }
     return out

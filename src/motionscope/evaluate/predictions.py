@@ -71,7 +71,7 @@ class PredSequence:
         mask is named after a ground-truth frame, the mask whose numeric name is the position."""
         self.index_masks()
         out = by_frame_name(frame_names, self._by_name)
-        return out if out else {k: p for k, p in self._by_int.items() if k < len(frame_names)}
+        return out if out else by_frame_number(frame_names, self._by_int)
 
     def frames(self) -> dict[int, FrameResult]:
         """Results by ``frame_index`` (empty when there is no results file)."""
@@ -91,7 +91,36 @@ class PredSequence:
         by_name = {PurePath(r.frame_name).stem: r for r in frames.values()}  # (a name with its suffix)
         by_name.update({r.frame_name: r for r in frames.values()})
         out = by_frame_name(frame_names, by_name)
-        return out if out else {k: r for k, r in frames.items() if k < len(frame_names)}
+        return out if out else by_frame_number(frame_names, frames)
+
+    def unmatched(self, frame_names: list[str]) -> int:
+        """Results that belong to no frame of ``frame_names``, beyond the frames the ground truth
+        leaves out: where its frames are named by number, the results past its last frame (ground
+        truth of every 5th frame, or from frame 40, does not annotate the frames between); else all."""
+        frames = self.frames()
+        matched = {id(r) for r in self.aligned(frame_names).values()}
+        left = [(k, r) for k, r in frames.items() if id(r) not in matched]
+        if frame_names and all(name.isdecimal() for name in frame_names):
+            last = max(int(name) for name in frame_names)
+            return sum(1 for k, r in left if _frame_number(r, k) > last)
+        return len(left)
+
+
+def _frame_number(result: FrameResult, index: int) -> int | None:
+    """The frame number a result stands for: its name's where that is a number, else its index."""
+    stem = PurePath(result.frame_name).stem
+    return int(stem) if stem.isdecimal() else index
+
+
+def by_frame_number(frame_names: list[str], items: dict[int, T]) -> dict[int, T]:
+    """``{position in frame_names: item}`` for items keyed by frame number (a record's
+    ``frame_index``, a mask's numeric name): where the ground truth's frames are named by number
+    (``00005``), the frame of that number, so ground truth annotated every 5th frame or from frame 40
+    gets the frames it names; otherwise the frame at that position."""
+    if frame_names and all(name.isdecimal() for name in frame_names):
+        position = {int(name): k for k, name in enumerate(frame_names)}
+        return {position[n]: item for n, item in items.items() if n in position}
+    return {k: item for k, item in items.items() if k < len(frame_names)}
 
 
 def by_frame_name(frame_names: list[str], named: dict[str, T]) -> dict[int, T]:
@@ -207,7 +236,8 @@ def load_predictions(pred_dir) -> dict[str, PredSequence]:
     if single is not None:
         return {single.name: single}
     out: dict[str, PredSequence] = {}
-    for sub in sorted(p for p in d.iterdir() if p.is_dir()):
+    # Not hidden folders: a batch's ".<name>.partial-<pid>" is an input it has not finished.
+    for sub in sorted(p for p in d.iterdir() if p.is_dir() and not p.name.startswith(".")):
         ps = _as_pred(sub, sub.name)
         if ps is not None:
             out[sub.name] = ps

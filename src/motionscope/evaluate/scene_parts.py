@@ -93,7 +93,8 @@ def evaluate_scene_parts(
     Returns
     -------
     dict
-        ``iou`` (per part), ``mean_iou`` (over :data:`MEAN_IOU_PARTS`), ``setting`` (balanced accuracy
+        ``iou`` (per part), ``mean_iou`` (over the parts of :data:`MEAN_IOU_PARTS` that have an IoU,
+        listed in ``mean_iou_parts``), ``setting`` (balanced accuracy
         and recalls), ``setting_without_suspect`` (the same without :data:`SUSPECT_INDOOR_LABELS`),
         ``images`` (count scored), ``missing`` (predictions absent) and ``ms_per_image``.
     """
@@ -134,7 +135,9 @@ def evaluate_scene_parts(
             "images: 'motionscope scene' on its images/ writes them)"
         )
     iou = confusion_iou(confusion)
-    chosen = [iou[p] for p in MEAN_IOU_PARTS if iou.get(p) is not None]
+    # A part no image has (in the truth or the maps) has no IoU: the mean is over those that do.
+    averaged = [p for p in MEAN_IOU_PARTS if iou.get(p) is not None]
+    chosen = [iou[p] for p in averaged]
     truth = {n: str(v.get("setting", "unknown")) for n, v in index["images"].items()}
     # the setting over the images whose maps were scored, as the parts are
     absent = set(missing)
@@ -145,7 +148,7 @@ def evaluate_scene_parts(
     return {
         "iou": iou,
         "mean_iou": float(np.mean(chosen)) if chosen else None,
-        "mean_iou_parts": list(MEAN_IOU_PARTS),
+        "mean_iou_parts": averaged,
         "setting": setting,
         "setting_without_suspect": setting_trusted,
         "images": scored,

@@ -55,7 +55,7 @@ BASELINE: dict[str, Any] = {
     "J": 0.359,
     "box_recall": 0.547,
     "box_precision": 0.239,
-    "box_f1": 0.333,
+    "box_f1": 0.332,  # 0.3325 (713 / 2273 / 590): 0.333 here said more than eval prints
 }
 
 THUMB_WIDTH = 360
@@ -339,9 +339,15 @@ def plot_accuracy(evaluation: dict[str, Any], baseline_eval: dict[str, Any] | No
             ax.axvline(
                 evaluation[key], color="#4c72b0", linestyle="--", label=f"this run {evaluation[key]:.3f}"
             )
-        ax.axvline(
-            BASELINE[key], color="#dd8452", linestyle=":", label=f"{BASELINE['name']} {BASELINE[key]:.3f}"
-        )
+        # The overall figure of the baseline run given (--baseline-eval), else the one it is known by.
+        theirs_overall = (baseline_eval or {}).get(key, BASELINE[key])
+        if theirs_overall is not None:
+            ax.axvline(
+                theirs_overall,
+                color="#dd8452",
+                linestyle=":",
+                label=f"{BASELINE['name']} {theirs_overall:.3f}",
+            )
         ax.set_title(title)
         ax.set_xlim(0, 1)
         # Below the axes: inside, the legend would cover the bars of the last sequences.
@@ -602,10 +608,16 @@ def _section_accuracy(data: ReportData, plots: bool) -> str:
         + [_td(ev.get("frames_scored"), True)]
     )
     classes.append("overall")
+    overall = data.baseline_eval or BASELINE  # the baseline run given, else its known figures
+    where = (
+        BASELINE["data"]
+        if data.baseline_eval is None
+        else f"all {len(data.baseline_eval.get('sequences') or [])} sequences"
+    )
     rows.append(
-        [_td(f"{BASELINE['name']}, {BASELINE['data']}")]
-        + [_td(BASELINE.get(k), True) for k, _ in METRICS]
-        + [_td("")]
+        [_td(f"{BASELINE['name']}, {where}")]
+        + [_td(overall.get(k), True) for k, _ in METRICS]
+        + [_td(overall.get("frames_scored", ""), True)]
     )
     classes.append("baseline")
     chart = (
