@@ -11,9 +11,10 @@ Scored frames
     in order. Every other frame of the ground truth is scored; predictions for frames the ground truth
     does not have are ignored. A result line belongs to the ground-truth frame of its ``frame_name`` (a
     number however it is padded), or, where no record's name is one of the ground truth's, to the frame
-    at its ``frame_index``. A predicted mask is ``masks/<frame name>.png`` (e.g. ``00005.png``), or,
-    where no mask is named after a ground-truth frame, the mask whose numeric name is the frame's
-    position; a frame without its mask has no prediction (the run did not reach it, and eval says so).
+    of its ``frame_index`` (the frame of that number where the ground truth's frames are numbered,
+    else the frame at that position). A predicted mask is ``masks/<frame name>.png`` (e.g.
+    ``00005.png``), or, where no mask is named after a ground-truth frame, the mask whose numeric name
+    is the frame's number (or position, as for records); a frame without its mask has no prediction (the run did not reach it, and eval says so).
     Boxes are ``[x1, y1, x2, y2]`` pixels with exclusive ends, so a mask's bounding box is
     ``[min x, min y, max x + 1, max y + 1]``.
 
