@@ -110,6 +110,19 @@ def test_bad_options_raise_option_error_at_call_time(difference_profile, image_f
         ms.detect(image_folder, **options)
 
 
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        # a recogniser setting that is no path: a TypeError from pathlib
+        ({"overrides": {"models_dir": 5}}, "the models folder must be a folder's path, got 5"),
+        ({"models_dir": ""}, "the models folder must be a folder's path, got ''"),  # not the current folder
+    ],
+)
+def test_a_models_folder_that_is_no_path_is_an_option_error(static_square_frames, options, message):
+    with pytest.raises(OptionError, match=message):
+        ms.detect(static_square_frames, **options)
+
+
 def test_unknown_profile_and_missing_input(difference_profile, tmp_path):
     with pytest.raises(OptionError, match="unknown profile"):
         ms.detect(tmp_path, profile="nope")

@@ -97,7 +97,7 @@ def test_scene_keeps_the_last_results_when_the_new_input_cannot_be_read(tmp_path
     empty.write_bytes(b"")
     capsys.readouterr()
     assert main(["scene", str(empty), "--out", str(out)]) == 2
-    assert "cannot be read: empty.jpg (empty file)" in capsys.readouterr().err
+    assert "cannot decode images empty.jpg" in capsys.readouterr().err
     assert sorted(p.name for p in (out / "scene").iterdir()) == ["street.png", "street2.png"]  # were 0
 
 

@@ -176,6 +176,21 @@ def corrupt_mjpeg_frames(path: Path, frames: list[int]) -> None:
     path.write_bytes(bytes(data))
 
 
+def test_a_frame_the_decoder_drops_without_a_word_is_said(tmp_path):
+    # Bytes of one MJPG chunk's header damaged: FFmpeg drops that frame and every later one comes one
+    # index early. Only the header's count tells; one frame short was let pass.
+    path = tmp_path / "clip.avi"
+    write_video(str(path), make_sequence(20, size=(160, 120), seed=1).frames)
+    data = bytearray(path.read_bytes())
+    third = len(data) // 3
+    data[third : third + 3000] = np.random.default_rng(0).integers(0, 256, 3000, dtype=np.uint8).tobytes()
+    path.write_bytes(bytes(data))
+    source = open_source(path)
+    frames = [f.index for f in source]
+    assert len(frames) == 19
+    assert any("header says 20 frames" in w and "indices are off" in w for w in source.warnings)
+
+
 @pytest.fixture
 def corrupt_video(tmp_path) -> Path:
     path = tmp_path / "corrupt.avi"

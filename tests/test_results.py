@@ -127,3 +127,5 @@ def test_results_json_cannot_hold_says_so_in_the_librarys_error():
         built.to_json()  # json's "Out of range float values are not JSON compliant"
     with pytest.raises(InputError, match="a scene must be a mapping"):
         Scene.from_dict([1, 2])  # a TypeError from dict()
+    with pytest.raises(InputError, match="a scene's parts must be a mapping of part to share, got list"):
+        Scene.from_dict({"parts": [1]})  # read as it was, to_json failed later

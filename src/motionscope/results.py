@@ -323,10 +323,15 @@ class Scene(Mapping):
             raise InputError(f"a scene must be a mapping (a JSON object), got {type(d).__name__}")
         d = dict(d or {})
         parts = d.get("parts")
+        if parts is not None and not isinstance(parts, Mapping):
+            # (read as it was, it failed later: to_json raised TypeError, report an internal error)
+            raise InputError(
+                f"a scene's parts must be a mapping of part to share, got {type(parts).__name__}"
+            )
         return cls(
             setting=d.get("setting"),
             setting_confidence=d.get("setting_confidence"),
-            parts=dict(parts) if isinstance(parts, Mapping) else parts,
+            parts=dict(parts) if parts is not None else None,
             extra={k: v for k, v in d.items() if k not in SCENE_FIELDS},
         )
 

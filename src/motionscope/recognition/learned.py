@@ -14,6 +14,7 @@ models folder is given:
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from importlib import resources
 from importlib.resources.abc import Traversable
@@ -23,7 +24,7 @@ import cv2
 import numpy as np
 
 from ..boxes import iou_and_inside
-from ..errors import InputError
+from ..errors import InputError, OptionError
 from .colour import ColourThresholds
 from .motion_cue import MOVING_LABELS
 from .scene import CLASS_IDS, SceneRules
@@ -925,7 +926,11 @@ def sky_holes_to_tree(part_map: np.ndarray, max_area: float = 0.02) -> np.ndarra
 
 
 def check_models_folder(models_dir: str | Path | None) -> None:
-    """Raise :class:`~motionscope.errors.InputError` when a models folder is given but is not one."""
+    """Raise :class:`~motionscope.errors.InputError` when a models folder is given but is not one
+    (:class:`~motionscope.errors.OptionError` when what is given is no path, or an empty one)."""
+    if models_dir is not None and (not isinstance(models_dir, (str, os.PathLike)) or not str(models_dir)):
+        # (a number raised TypeError from pathlib; "" was taken for the current folder)
+        raise OptionError(f"the models folder must be a folder's path, got {models_dir!r}")
     if models_dir is not None and not Path(models_dir).is_dir():
         what = "is a file, not a folder" if Path(models_dir).exists() else "not found"
         raise InputError(f"models folder {what}: {models_dir}")

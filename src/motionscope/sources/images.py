@@ -172,12 +172,11 @@ class ImageFilesSource(FrameSource):
                 self.skipped_frames.append(index)
                 self.unreadable.append((path.name, exc.reason))
                 if len(self.unreadable) > limit:
-                    shown = ", ".join(f"{name} ({reason})" for name, reason in self.unreadable[:5])
+                    names = ", ".join(name for name, _ in self.unreadable)
                     raise InputError(
-                        f"{self.description}: {len(self.unreadable)} of the {len(wanted)} image(s) in "
-                        f"the requested range cannot be read: {shown}"
-                        + (", ..." if len(self.unreadable) > 5 else "")
-                        + f" (a run stops when more than {MAX_UNREADABLE_FRACTION:.0%} are unreadable)"
+                        f"{self.description}: cannot decode images {names} ({len(self.unreadable)} of "
+                        f"{len(wanted)} in the requested range; a run stops when more than "
+                        f"{MAX_UNREADABLE_FRACTION:.0%} are unreadable)"
                     ) from None
                 self.warn(f"skipped {path} ({exc.reason})")
                 continue

@@ -110,9 +110,14 @@ class VideoFileSource(FrameSource):
             raise InputError(
                 f"cannot decode any frame of {self.path} in the requested range (corrupt, truncated or empty video)"
             )
-        if self._count is not None and index - corrupt_run < min(self._count, self.end or self._count) - 1:
+        # One frame short counts too: a damaged MJPG chunk is dropped by the decoder without a word,
+        # and every later frame then carries the index of the one after it.
+        ended = index - corrupt_run
+        if self._count is not None and ended < min(self._count, self.end or self._count):
             self.warn(
-                f"{self.path}: video ended at frame {index - corrupt_run} but its header says {self._count} frames (truncated?)"
+                f"{self.path}: video ended at frame {ended} but its header says {self._count} frames "
+                "(truncated, or frames the decoder dropped: then later frames' indices are off by the "
+                "difference)"
             )
 
     def _iterate(self) -> Iterator[SourceFrame]:
