@@ -122,7 +122,7 @@ def test_a_quoted_pattern_of_videos_is_one_input_per_video_and_one_of_images_a_s
     assert expand_inputs([str(tmp_path / "clip[1].avi")]) == [str(tmp_path / "clip[1].avi")]
 
 
-def test_an_interrupt_counts_the_frames_this_run_kept_not_an_earlier_runs(tmp_path):
+def test_an_interrupt_counts_the_frames_this_run_kept_and_the_manifest_those_each_folder_holds(tmp_path):
     from motionscope.batch import BatchItem, _mark_interrupted
 
     def folder(name, status, frames, age_s=0.0):
@@ -136,11 +136,11 @@ def test_an_interrupt_counts_the_frames_this_run_kept_not_an_earlier_runs(tmp_pa
     folder("stale", "error", 40, age_s=3600)  # an earlier run's: this run never started it
     items = [BatchItem(input=n, folder=n) for n in ("stopped", "finished", "stale", "never")]
     items.append(BatchItem(input="failed", folder="failed", status="error"))
-    _mark_interrupted(items, tmp_path, since=time.time() - 60)
+    assert _mark_interrupted(items, tmp_path, since=time.time() - 60) == 12 + 30
     assert [(i.status, i.frames) for i in items] == [
         ("interrupted", 12),
         ("done", 30),
-        ("interrupted", 0),
+        ("interrupted", 40),  # what its folder holds (the manifest said 0 beside 40 records)
         ("interrupted", 0),
         ("error", 0),  # already recorded: left as it is
     ]

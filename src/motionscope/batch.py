@@ -460,9 +460,14 @@ def process_input(spec: str, out_dir: str, folder: str, options: BatchOptions) -
     return outcome
 
 
-def _mark_interrupted(items: Sequence[BatchItem], out_dir: Path, since: float) -> None:
-    """After an interrupt, the inputs still pending: ``interrupted`` with the frames their folder kept
-    (``done`` where it finished just before), counting only folders this run wrote (since ``since``)."""
+def _mark_interrupted(items: Sequence[BatchItem], out_dir: Path, since: float) -> int:
+    """After an interrupt, the inputs still pending: ``interrupted`` with the frames their folder
+    holds (``done`` where this run finished it just before). Returns how many of those frames this
+    run wrote: the folders whose summary it wrote (since ``since``).
+
+    A redo stopped before it came as far as an earlier stop is not kept (:func:`keep_partial`): its
+    folder holds the earlier stop's frames, which the manifest now says (it said 0)."""
+    written = 0
     for item in items:
         if item.status != "pending":
             continue
@@ -473,9 +478,11 @@ def _mark_interrupted(items: Sequence[BatchItem], out_dir: Path, since: float) -
             fresh = summary is not None and (folder / "summary.json").stat().st_mtime >= since - 1.0
         except OSError:
             fresh = False
-        kept = summary if fresh else {}
-        item.status = "done" if kept.get("status") == "done" else "interrupted"
+        kept = summary or {}
+        item.status = "done" if fresh and kept.get("status") == "done" else "interrupted"
         item.frames = int(kept.get("frames") or 0)
+        written += item.frames if fresh else 0
+    return written
 
 
 def _worker_init() -> None:
@@ -741,13 +748,12 @@ def run_batch(
                 _run_ray(todo, out_dir, options, workers, max_retries, done, process, address)
             keep_partials(out_dir)  # what a worker that died left (its input was retried) goes now
         except KeyboardInterrupt as exc:
-            with interrupts_deferred(drop=True):  # (as in _run_local)
-                _mark_interrupted(result.items, out_dir, started)
             # this run's frames: inputs done in an earlier run were not written now
-            frames = sum(
-                i.frames for i in result.items if i.status in ("done", "interrupted") and not i.skipped
-            )
-            raise Interrupted(str(out_dir), frames) from exc
+            frames = sum(i.frames for i in result.items if i.status == "done" and not i.skipped)
+            with interrupts_deferred(drop=True):  # (as in _run_local)
+                frames += _mark_interrupted(result.items, out_dir, started)
+            # what was kept is named only when this run wrote something (README, Reliability)
+            raise Interrupted(str(out_dir) if frames else None, frames) from exc
         finally:
             result.wall_s = time.perf_counter() - t0
             with interrupts_deferred(drop=True):  # the manifest is written whole, whatever comes
