@@ -304,6 +304,18 @@ def test_a_rerun_with_other_settings_is_refused_not_mixed_in(tmp_path, clips, st
     assert len(err) == 1 and "holds results made with other settings" in err[0]
 
 
+def test_set_values_are_compared_as_the_values_they_give(tmp_path):
+    from motionscope.batch import check_same_settings
+
+    done = {"settings": {"overrides": {"cue_z": "6", "second_plane": "true"}, "step": 1}}
+    # --set cue_z=6.0 is --set cue_z=6: it was refused as other settings
+    check_same_settings(tmp_path, done, {"overrides": {"cue_z": "6.0", "second_plane": "True"}, "step": 1})
+    with pytest.raises(OptionError, match='overrides: .*"6".* there'):
+        check_same_settings(tmp_path, done, {"overrides": {"cue_z": "7", "second_plane": "true"}, "step": 1})
+    with pytest.raises(OptionError, match="overrides"):
+        check_same_settings(tmp_path, done, {"overrides": {"cue_z": "6"}, "step": 1})
+
+
 def test_ctrl_c_stops_the_workers_and_a_rerun_finishes(tmp_path, clips, stand_in_workers):
     out = tmp_path / "out"
     good = [str(p) for p in clips[:3]]

@@ -336,10 +336,30 @@ def check_same_settings(folder: Path, summary: dict[str, Any], wanted: dict[str,
     for key in sorted(set(recorded) | set(wanted)):
         if key in SETTINGS_THAT_DO_NOT_MATTER or recorded.get(key) == wanted.get(key):
             continue
+        if key == "overrides" and _same_overrides(recorded.get(key), wanted.get(key)):
+            continue
         raise OptionError(
             f"{folder} holds results made with other settings ({key}: {json.dumps(recorded.get(key))} "
             f"there, {json.dumps(wanted.get(key))} now); give another --out, or delete that folder to redo it"
         )
+
+
+def _same_overrides(recorded: Any, wanted: Any) -> bool:
+    """Whether two ``--set`` mappings give the same settings: they are kept as typed (``6`` and
+    ``6.0``, ``true`` and ``True`` are one value; a rerun with the other was refused)."""
+
+    def value(raw: Any) -> Any:
+        text = str(raw).strip()
+        if text.lower() in ("true", "false"):
+            return text.lower() == "true"
+        try:
+            return float(text)
+        except ValueError:
+            return text
+
+    if not isinstance(recorded, dict) or not isinstance(wanted, dict) or set(recorded) != set(wanted):
+        return False
+    return all(value(recorded[k]) == value(wanted[k]) for k in recorded)
 
 
 def write_manifest(out_dir: Path, result: BatchResult, options: BatchOptions) -> None:
