@@ -98,6 +98,7 @@ def test_detect_options_reach_the_pipeline(difference_profile, image_folder):
         ({"overrides": [1, 2]}, "overrides must be a dict"),
         ({"exposure_floor": "bright"}, "--exposure-floor must be a gray level"),
         ({"models_dir": 5}, "--models must be a folder's path"),
+        ({"threads": 1, "overrides": {"threads": "2"}}, "give --threads or --set threads, not both"),
         ({"models_dir": ".", "recognise": False}, "cannot go with --no-recognition"),
         # A string for a switch would count as true: "no" ran recognition.
         ({"recognise": "no"}, "recognise must be True or False"),
@@ -231,6 +232,8 @@ def test_detect_on_arrays(difference_profile, static_square_frames):
         ms.detect(static_square_frames[0])
     with pytest.raises(InputError, match="not a NumPy image"):
         list(ms.detect([static_square_frames[0], "frame.png"]))
+    with pytest.raises(InputError, match=r"frame 1 is an empty array \(shape \(0, 5, 3\)\)"):
+        list(ms.detect([static_square_frames[0], np.zeros((0, 5, 3), np.uint8)]))
 
 
 class _CountingSource(FrameSource):

@@ -68,6 +68,8 @@ class ArraySource(FrameSource):
         for index, image in enumerate(self._images):
             if not isinstance(image, np.ndarray):
                 raise InputError(f"frame {index} is a {type(image).__name__}, not a NumPy image array")
+            if image.size == 0:  # ("empty image" did not say which)
+                raise InputError(f"frame {index} is an empty array (shape {image.shape})")
             scale = None
             if np.issubdtype(image.dtype, np.floating):
                 above_one = above_one or float_range_scale(image) == 1.0

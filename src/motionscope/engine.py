@@ -176,6 +176,10 @@ class EngineSettings:
             )
         if self.models_dir is not None and not isinstance(self.models_dir, (str, os.PathLike)):
             raise OptionError(f"--models must be a folder's path, got {self.models_dir!r}")
+        if self.threads is not None and "threads" in self.overrides:
+            raise OptionError(
+                "give --threads or --set threads, not both (--set threads won for the learned models, unsaid)"
+            )
         if self.models_dir is not None and "models_dir" in self.overrides:
             raise OptionError("give --models or --set models_dir, not both (--set models_dir won, unsaid)")
         if self.recogniser == "heuristics" and "models_dir" in self.overrides:
