@@ -199,6 +199,15 @@ def corrupt_video(tmp_path) -> Path:
     return path
 
 
+def test_corrupt_frames_at_the_start_of_a_range_are_not_the_videos_first(corrupt_video):
+    # Frames 10-12 are damaged; with --start 10 the frames before were read fine: it said "could
+    # not decode the first 3 frame(s)".
+    source = open_source(corrupt_video, start=10)
+    assert [f.index for f in source][:2] == [13, 14]
+    assert any("skipped 3 undecodable frame(s) before frame 13" in w for w in source.warnings)
+    assert not any("the first" in w for w in source.warnings)
+
+
 def test_corrupt_frames_mid_video_are_skipped_and_reported(corrupt_video):
     source = open_source(corrupt_video)
     assert isinstance(source, VideoFileSource)

@@ -90,7 +90,7 @@ class VideoFileSource(FrameSource):
                     index += 1
                     continue
                 break
-            if corrupt_run and decoded_any:
+            if corrupt_run and readable:  # (frames before --start count: they were read too)
                 self.warn(f"{self.path}: skipped {corrupt_run} undecodable frame(s) before frame {index}")
             elif corrupt_run:
                 self.warn(f"{self.path}: could not decode the first {corrupt_run} frame(s)")
