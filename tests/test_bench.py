@@ -60,6 +60,16 @@ def test_bench_selects_sequences_and_rejects_unknown(difference_profile, tmp_pat
     assert "--sequences: no sequence name in ','" in capsys.readouterr().err
 
 
+def test_a_sequence_of_mixed_frame_sizes_is_named(difference_profile, tmp_path, capsys):
+    root = make_dataset(tmp_path / "data")
+    odd = root / "JPEGImages" / "480p" / "b" / "00003.jpg"
+    cv2.imwrite(str(odd), cv2.resize(cv2.imread(str(odd)), (140, 100)))
+    assert main(["bench", "--data", str(root)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("motionscope: error: sequence b: frame 00003 is 140x100") and "\n" not in err
+    assert "kept" not in err  # a bench keeps no results
+
+
 def test_bench_thesis_refuses_the_profile_benchs_options(tmp_path, capsys):
     # it would have run the thesis tables with its own settings, the options dropped without a word
     root = make_dataset(tmp_path / "data")

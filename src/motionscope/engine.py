@@ -494,8 +494,7 @@ class Engine:
             if first_size is not None and (frame_w, frame_h) != first_size:
                 raise InputError(
                     f"frame {frame.name} is {frame_w}x{frame_h} but earlier frames are "
-                    f"{first_size[0]}x{first_size[1]}; all frames of one input must have the same size "
-                    "(results up to here are kept)"
+                    f"{first_size[0]}x{first_size[1]}; all frames of one input must have the same size"
                 )
             t0 = time.perf_counter()
             # The profile sees the active picture only (black bars cut off); results are mapped back.

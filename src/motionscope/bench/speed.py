@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 
 from .. import __version__
-from ..engine import AUTO_MAX_SIDE, Engine, EngineSettings
+from ..engine import AUTO_MAX_SIDE, Engine, EngineSettings, EngineStep
 from ..errors import InputError
 from ..sources import VIDEO_SUFFIXES, open_source
 
@@ -81,6 +82,14 @@ def find_sequences(root: Path) -> list[tuple[str, Path]]:
     return seqs
 
 
+def _naming(name: str, steps: Iterator[EngineStep]) -> Iterator[EngineStep]:
+    """``steps``, an input error prefixed by the sequence's name (it did not say which one)."""
+    try:
+        yield from steps
+    except InputError as exc:
+        raise InputError(f"sequence {name}: {exc}") from None
+
+
 def bench_profile(
     root: Path,
     settings: EngineSettings,
@@ -103,7 +112,7 @@ def bench_profile(
     for name, path in available:
         seq = SequenceTiming(name=name, frames=0)
         prev_gray = None
-        for i, step in enumerate(engine.steps(open_source(path, end=max_frames))):
+        for i, step in enumerate(_naming(name, engine.steps(open_source(path, end=max_frames)))):
             gray = cv2.cvtColor(step.frame.image, cv2.COLOR_BGR2GRAY)
             seq.size = (gray.shape[1], gray.shape[0])
             if prev_gray is not None:
