@@ -274,6 +274,22 @@ def test_a_stopped_redo_does_not_replace_the_longer_results_kept_before(tmp_path
     assert json.loads((final / "summary.json").read_text())["frames"] == 70
 
 
+def test_a_stopped_inputs_summary_says_its_input_and_settings(tmp_path):
+    # (it held version, status, error and frames only: report showed no input and no profile)
+    from motionscope.batch import keep_partial
+
+    settings = {"profile": "default", "overrides": {}}
+    manifest = {"settings": settings, "inputs": [{"input": "/data/bear.mp4", "folder": "bear"}]}
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    partial = tmp_path / ".bear.partial-1-abc"
+    partial.mkdir()
+    (partial / "detections.jsonl").write_text("{}\n" * 5)
+    keep_partial(partial, tmp_path / "bear")
+    summary = json.loads((tmp_path / "bear" / "summary.json").read_text())
+    assert summary["input"] == "/data/bear.mp4" and summary["settings"] == settings
+    assert (summary["status"], summary["frames"]) == ("interrupted", 5)
+
+
 def test_a_worker_ends_when_its_batch_is_gone():
     import subprocess
     import sys

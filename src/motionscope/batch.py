@@ -402,6 +402,17 @@ def partial_target(partial: Path) -> Path:
     return partial.with_name(partial.name[1:].rsplit(".partial-", 1)[0])
 
 
+def _manifest_entry(final: Path) -> dict[str, Any]:
+    """``input`` and ``settings`` of the batch manifest beside ``final`` for that folder's input
+    (nothing where the manifest does not have it)."""
+    manifest = read_manifest(final.parent) or {}
+    for item in manifest["inputs"] if manifest else []:
+        if isinstance(item, dict) and item.get("folder") == final.name and isinstance(item.get("input"), str):
+            settings = manifest.get("settings")
+            return {"input": item["input"], **({"settings": settings} if isinstance(settings, dict) else {})}
+    return {}
+
+
 def keep_partial(partial: Path, final: Path) -> None:
     """Keep an unfinished input's results: move ``partial`` into place unless ``final`` is done.
 
@@ -418,7 +429,13 @@ def keep_partial(partial: Path, final: Path) -> None:
         if not (partial / "summary.json").exists():  # the worker was stopped before it could say so
             write_json_atomic(
                 partial / "summary.json",
-                {"version": __version__, "status": "interrupted", "error": None, "frames": frames},
+                {
+                    "version": __version__,
+                    **_manifest_entry(final),  # what report and eval read of a run: its input, settings
+                    "status": "interrupted",
+                    "error": None,
+                    "frames": frames,
+                },
             )
         if frames < int((read_run_summary(final) or {}).get("frames") or 0):
             # a redo stopped before it came as far as the results kept from an earlier stop
