@@ -77,7 +77,10 @@ def test_folder_names_are_stems_made_unique_and_stable():
         "v",
     ]
     assert input_stem("frames/seq01/") == "seq01"
-    assert input_stem("data/*.png") == "data_.png"
+    # a pattern is named after the folder it reads from (it was the pattern mangled: "data_.png",
+    # and "work_shared_..._bus_0001_.jpg" for a long one, a folder named like an image)
+    assert input_stem("data/*.png") == "data"
+    assert input_stem("/data/JPEGImages/480p/bus/000*.jpg") == "bus"
     assert input_stem("../..") == "input"
 
 
@@ -89,8 +92,8 @@ def test_an_existing_file_with_glob_characters_in_its_name_is_named_as_a_file(tm
     a, b = (str(tmp_path / p / "take[1].mp4") for p in ("a", "b"))
     assert input_stem(a) == "take_1"
     assert assign_folders([a, b]) == ["a", "b"]
-    # one that does not exist is a pattern, cleaned up whole
-    assert input_stem("clips/take[2].mp4") == "clips_take_2_.mp4"
+    # one that does not exist is a pattern, named after its folder
+    assert input_stem("clips/take[2].mp4") == "clips"
 
 
 def test_a_quoted_pattern_of_videos_is_one_input_per_video_and_one_of_images_a_sequence(tmp_path, clips):

@@ -168,7 +168,13 @@ def input_stem(spec: str) -> str:
     text = spec.rstrip("/\\")
     if STREAM_PREFIX.match(text):
         text = STREAM_PREFIX.sub("", text)
-    elif not is_pattern(text):  # (an existing clip[1].mp4 is a file, as open_source reads it)
+    elif is_pattern(text):
+        # The folder it reads from (".../bus/*.jpg" -> bus, as eval names it), not the whole
+        # pattern mangled ("work_shared_..._bus_0001_.jpg", a folder named like an image).
+        parents = Path(os.path.abspath(text)).parents
+        folder = next((p for p in parents if not is_pattern(str(p)) and p.name), None)
+        text = folder.name if folder is not None and is_pattern(Path(text).name) else text
+    else:  # (an existing clip[1].mp4 is a file, as open_source reads it)
         # a folder keeps its whole name (cam.01 is not a file "cam" of type ".01")
         text = Path(text).stem if Path(text).suffix and not Path(text).is_dir() else Path(text).name
     stem = re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("._") or "input"
