@@ -236,6 +236,22 @@ def test_detect_on_arrays(difference_profile, static_square_frames):
         list(ms.detect([static_square_frames[0], np.zeros((0, 5, 3), np.uint8)]))
 
 
+def test_16_bit_values_held_in_wider_integers_are_read_as_16_bit(difference_profile, static_square_frames):
+    # int32 frames of a 16-bit image (as some readers give them) were clipped to white: nothing found.
+    as_uint16 = [f.astype(np.uint16) * 257 for f in static_square_frames]
+    expected = [r.to_dict() for r in ms.detect(as_uint16, recognise=False)]
+    for dtype in (np.int32, np.int64):
+        wide = [f.astype(dtype) for f in as_uint16]
+        found = [r.to_dict() for r in ms.detect(iter(wide), recognise=False)]
+        assert [r["detections"] for r in found] == [r["detections"] for r in expected]
+        assert any(r["detections"] for r in found)
+    # 8-bit values in int32 stay 8-bit
+    small = [
+        r.to_dict() for r in ms.detect([f.astype(np.int32) for f in static_square_frames], recognise=False)
+    ]
+    assert [r["detections"] for r in small] == [r["detections"] for r in expected]
+
+
 class _CountingSource(FrameSource):
     def __init__(self, frames):
         super().__init__()

@@ -65,6 +65,9 @@ class ArraySource(FrameSource):
         above_one = (
             whole is not None and np.issubdtype(whole.dtype, np.floating) and float_range_scale(whole) == 1.0
         )
+        # Integers other than 8 and 16 bits (int32 from some readers): once values over 255 show,
+        # the sequence holds 16-bit values (they were clipped to white); negatives are clipped.
+        sixteen_bit = whole is not None and _wide_integers(whole) and int(whole.max()) > 255
         for index, image in enumerate(self._images):
             if not isinstance(image, np.ndarray):
                 raise InputError(f"frame {index} is a {type(image).__name__}, not a NumPy image array")
@@ -74,7 +77,16 @@ class ArraySource(FrameSource):
             if np.issubdtype(image.dtype, np.floating):
                 above_one = above_one or float_range_scale(image) == 1.0
                 scale = 1.0 if above_one else 255.0
+            elif _wide_integers(image):
+                sixteen_bit = sixteen_bit or int(image.max()) > 255
+                if sixteen_bit:  # read as the 16-bit image it holds (to_bgr8 scales those by 1/257)
+                    image = np.clip(image, 0, 65535).astype(np.uint16)
             yield SourceFrame(index=index, name=f"{index:05d}", image=to_bgr8(image, scale))
+
+
+def _wide_integers(image: np.ndarray) -> bool:
+    """An integer image neither 8-bit unsigned nor 16-bit unsigned (nor boolean)."""
+    return np.issubdtype(image.dtype, np.integer) and image.dtype not in (np.uint8, np.uint16)
 
 
 def settings_from_options(profile: str = "default", **options: Any) -> EngineSettings:
