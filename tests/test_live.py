@@ -243,6 +243,34 @@ def test_detect_cli_reads_a_stream(tmp_path: Path, difference_profile):
     assert len(lines) >= 10
 
 
+def test_a_recorded_video_served_over_http_is_read_once(tmp_path: Path):
+    # Each end of the file was a "break": the run reconnected, read it again from its start, and
+    # never ended (frame 1319 after 25 s of a 30-frame clip).
+    import functools
+
+    from motionscope.synthetic import make_sequence, write_video
+
+    write_video(str(tmp_path / "clip.avi"), make_sequence(30, size=(160, 120), seed=2).frames)
+
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=tmp_path))
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    try:
+        source = open_source(f"http://127.0.0.1:{httpd.server_address[1]}/clip.avi")
+        assert isinstance(source, LiveSource) and source.recorded_frames == 30
+        started = time.monotonic()
+        indices = [f.index for f in source]
+        source.close()
+    finally:
+        httpd.shutdown()
+    assert time.monotonic() - started < 10
+    assert indices and max(indices) == 29 and indices == sorted(set(indices))
+    assert not any("reconnect" in w for w in source.warnings)
+
+
 def test_a_server_sending_one_frame_a_connection_is_given_up_on():
     # a snapshot URL: each reconnection brought one frame, which restarted the count: for ever
     with MjpegServer(fps=50, max_frames=1, max_seconds=20, max_connections=1000) as server:

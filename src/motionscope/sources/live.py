@@ -143,6 +143,11 @@ class LiveSource(FrameSource):
         if self._cap is None:
             raise InputError(f"cannot open {'camera' if isinstance(target, int) else 'stream'} {target}")
         self._raw_mjpeg = self._take_raw_mjpeg(self._cap)
+        # A recorded file served over the network (http://.../clip.avi) has a frame count; a live
+        # stream has none. The file is read once: a reconnect would replay it from its start (it
+        # was read for ever, a "break" at each end).
+        count = self._cap.get(cv2.CAP_PROP_FRAME_COUNT) if not isinstance(target, int) else 0
+        self.recorded_frames = int(count) if count and count > 0 else 0
         fps = self._cap.get(cv2.CAP_PROP_FPS)
         self.fps = float(fps) if fps and fps > 0 else None
         self._pending: deque[SourceFrame] = deque()  # newest last; at most one when dropping
@@ -228,6 +233,13 @@ class LiveSource(FrameSource):
                     self.warn(f"{self.target}: skipped frame {index} (cut short or undecodable)")
                     index += 1
                     continue
+                if not ok and self.recorded_frames:
+                    if index < self.recorded_frames - 1 and not self._stop.is_set():
+                        self.warn(
+                            f"{self.target}: the recorded video broke off at frame {index} of "
+                            f"{self.recorded_frames}; not reconnected (it would play again from its start)"
+                        )
+                    return
                 if not ok:
                     tried = self._reopen(attempts)
                     if tried is None:
