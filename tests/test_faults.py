@@ -15,6 +15,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -66,6 +67,54 @@ def without_timings(results) -> list[dict]:
 
 def subprocess_env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(REPO / "src"), "PYTHONDONTWRITEBYTECODE": "1"}
+
+
+# -- stderr ----------------------------------------------------------------------------------------
+
+
+def test_a_reader_of_stderr_that_goes_away_does_not_end_the_run(tmp_path, image_folder):
+    # `2>&1 | head -1`: the progress events' BrokenPipeError ended the run (exit 1, no summary.json)
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "motionscope.cli.main", "detect", str(image_folder), "--out", str(out),
+            "--json-progress", "--no-recognition"]  # fmt: skip
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=subprocess_env())
+    proc.stderr.readline()  # one line, then the reader goes away
+    proc.stderr.close()
+    assert proc.wait(timeout=120) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "done" and summary["frames"] == 6
+    assert len(whole_records(out / "detections.jsonl")) == 6
+
+
+def test_messages_from_several_threads_are_whole_lines(monkeypatch):
+    # A live stream's reader thread warned beside the main thread's frame events: print() writes a
+    # line and its end apart, and two JSON objects came out on one line.
+    import io
+
+    from motionscope.errors import set_json_messages, warn
+
+    class SwitchingStream(io.StringIO):
+        def write(self, text: str) -> int:  # lets another thread in after each write, as a pipe may
+            written = super().write(text)
+            time.sleep(0.0002)
+            return written
+
+    captured = SwitchingStream()
+    monkeypatch.setattr(sys, "stderr", captured)
+    set_json_messages(True)
+    try:
+        threads = [
+            threading.Thread(target=lambda k=k: [warn(f"thread {k} message {i}") for i in range(100)])
+            for k in range(4)
+        ]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        set_json_messages(False)
+    lines = captured.getvalue().splitlines()
+    assert len(lines) == 4 * 100 and all(json.loads(line)["event"] == "warning" for line in lines)
 
 
 # -- disk full -------------------------------------------------------------------------------------

@@ -7,6 +7,7 @@ Warnings go through :func:`warn`: one ``motionscope: warning: ...`` line on stde
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sys
 import threading
@@ -30,6 +31,35 @@ def json_messages() -> bool:
 
 _warning_source: str | None = None
 
+_stderr_lock = threading.Lock()
+_stderr_gone = False
+
+
+def write_stderr(text: str) -> None:
+    """Write ``text`` to stderr in one piece, one writer at a time, and never fail.
+
+    Every message and progress event goes through here: a stream reader's warning written beside a
+    frame event came out as two JSON objects on one line, and a reader of stderr that went away
+    (``2>&1 | head -1``) ended the run with a BrokenPipeError and no ``summary.json``. Once stderr is
+    gone nothing more is written to it (its descriptor then leads to the null device, so the
+    interpreter's last flush stays quiet too) and the run goes on.
+    """
+    global _stderr_gone
+    with _stderr_lock:
+        if _stderr_gone:
+            return
+        try:
+            sys.stderr.write(text)
+            sys.stderr.flush()
+        except (OSError, ValueError):  # a closed pipe (EPIPE), a closed file
+            _stderr_gone = True
+            try:
+                null = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(null, 2)
+                os.close(null)
+            except OSError:
+                pass
+
 
 @contextmanager
 def warnings_about(source: str):
@@ -48,9 +78,9 @@ def warn(message: str) -> None:
     if _warning_source is not None:
         message = f"{_warning_source}: {message}"
     if _json_messages:
-        print(json.dumps({"event": "warning", "message": message}), file=sys.stderr, flush=True)
+        write_stderr(json.dumps({"event": "warning", "message": message}) + "\n")
     else:
-        print(f"motionscope: warning: {message}", file=sys.stderr)
+        write_stderr(f"motionscope: warning: {message}\n")
 
 
 class MotionscopeError(Exception):

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
+from ..errors import write_stderr
 from ..pipeline import OutputOptions
 from .common import add_frame_range_options, add_pipeline_options, output_path, settings_from_args
 
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         what = f"{item.frames} frames" + (f", {item.fps:.1f} fps" if item.fps else "")
         if item.status != "done":
             what = f"{item.status}: {item.error or 'no error message'}"
-        print(f"[{finished}] {item.folder}: {what}", file=sys.stderr)
+        write_stderr(f"[{finished}] {item.folder}: {what}\n")
 
     result = run_batch(
         expand_inputs(args.inputs),
@@ -88,5 +88,5 @@ def run(args: argparse.Namespace) -> int:
         line = f"{len(result.processed)} done, {skipped} already done, {len(result.failed)} failed"
         if rate["videos_per_min"]:
             line += f" ({rate['videos_per_min']:.1f} videos/min, {rate['frames_per_s']:.1f} frames/s)"
-        print(f"{line} -> {args.out}/manifest.json", file=sys.stderr)
+        write_stderr(f"{line} -> {args.out}/manifest.json\n")
     return 1 if result.failed else 0

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-from ..errors import OptionError
+from ..errors import OptionError, write_stderr
 from ..pipeline import OutputOptions, detect_to_folder
 from .common import (
     add_frame_range_options,
@@ -89,12 +88,8 @@ def run(args: argparse.Namespace) -> int:
         partial_images=args.partial_images,
     )
     if not args.quiet and not args.json_progress:
-        print(closing_line(summary, args.out), file=sys.stderr)
+        write_stderr(closing_line(summary, args.out) + "\n")
     elif args.json_progress:
-        print(
-            json.dumps(
-                {"event": "summary", **{k: summary[k] for k in ("frames", "median_ms_per_frame", "fps")}}
-            ),
-            file=sys.stderr,
-        )
+        event = {"event": "summary", **{k: summary[k] for k in ("frames", "median_ms_per_frame", "fps")}}
+        write_stderr(json.dumps(event) + "\n")
     return 0

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-from ..errors import InputError, MotionscopeError, warn
+from ..errors import InputError, MotionscopeError, warn, write_stderr
 from ..jsonio import read_run_summary, unfinished_run_note
 from ..outputs.export import EXPORT_FORMATS, export_results
 from ..results import read_jsonl, results_by_frame
@@ -83,5 +82,5 @@ def run(args: argparse.Namespace) -> int:
     written = export_results(results, args.to, out, file_names, reads=reads)
     if written is not None:
         n = sum(len(r.detections) for r in results)
-        print(f"{n} detections in {len(results)} frames -> {written}", file=sys.stderr)
+        write_stderr(f"{n} detections in {len(results)} frames -> {written}\n")
     return 0

@@ -14,7 +14,7 @@ import sys
 import threading
 
 from .. import __version__
-from ..errors import Interrupted, MotionscopeError, Terminated, json_messages, set_json_messages
+from ..errors import Interrupted, MotionscopeError, Terminated, json_messages, set_json_messages, write_stderr
 from ..sources import set_library_logging
 
 VERBOSE_HELP = "also show OpenCV's and FFmpeg's own messages, and the traceback of an internal error"
@@ -94,11 +94,10 @@ def print_error(message: str, exit_code: int, event: str = "error") -> None:
     <message>`` for another ``event``), or with ``--json-progress`` a JSON event with the message
     alone."""
     if json_messages():
-        print(json.dumps({"event": event, "message": message, "exit_code": exit_code}), file=sys.stderr)
+        write_stderr(json.dumps({"event": event, "message": message, "exit_code": exit_code}) + "\n")
     else:
-        print(
-            f"motionscope: error: {message}" if event == "error" else f"motionscope: {message}",
-            file=sys.stderr,
+        write_stderr(
+            (f"motionscope: error: {message}" if event == "error" else f"motionscope: {message}") + "\n"
         )
 
 

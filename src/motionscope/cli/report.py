@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-from ..errors import OptionError, warn
+from ..errors import OptionError, warn, write_stderr
 from .common import output_path
 
 
@@ -56,5 +55,5 @@ def run(args: argparse.Namespace) -> int:
     out = write_report(data, args.out or args.dir / "report.html", reads=reads)
     if not have_matplotlib():
         warn("matplotlib is not installed, plots left out (pip install 'motionscope[report]')")
-    print(f"report -> {out}", file=sys.stderr)
+    write_stderr(f"report -> {out}\n")
     return 0

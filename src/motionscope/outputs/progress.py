@@ -6,6 +6,8 @@ import json
 import sys
 import time
 
+from ..errors import write_stderr
+
 
 class Progress:
     """``mode`` is ``bar`` (only drawn when stderr is a terminal), ``json`` or ``quiet``.
@@ -27,20 +29,15 @@ class Progress:
         self.count += 1
         now = time.perf_counter()
         if self.mode == "json":
-            print(
-                json.dumps(
-                    {
-                        "event": "frame",
-                        "frame_index": frame_index,
-                        "done": self.count,
-                        "total": self.total,
-                        "detections": detections,
-                        "ms": round(ms, 2),
-                    }
-                ),
-                file=sys.stderr,
-                flush=True,
-            )
+            event = {
+                "event": "frame",
+                "frame_index": frame_index,
+                "done": self.count,
+                "total": self.total,
+                "detections": detections,
+                "ms": round(ms, 2),
+            }
+            write_stderr(json.dumps(event) + "\n")
         elif self.mode == "bar" and (now - self._last_draw > 0.1 or self.count == self.total):
             self._last_draw = now
             rate = self.count / max(now - self._t0, 1e-9)
@@ -50,16 +47,12 @@ class Progress:
                 text = f"\r[{bar}] {self.count}/{self.total} {self.label} {rate:5.1f}/s wall clock"
             else:
                 text = f"\r{self.count} {self.label} {rate:5.1f}/s wall clock"
-            sys.stderr.write(text)
-            sys.stderr.flush()
+            write_stderr(text)
 
     def close(self, status: str = "done", error: str | None = None) -> None:
         if self.mode == "bar":
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+            write_stderr("\n")
         elif self.mode == "json":
-            print(
-                json.dumps({"event": "end", "status": status, "done": self.count, "error": error}),
-                file=sys.stderr,
-                flush=True,
+            write_stderr(
+                json.dumps({"event": "end", "status": status, "done": self.count, "error": error}) + "\n"
             )
