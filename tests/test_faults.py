@@ -69,6 +69,30 @@ def subprocess_env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(REPO / "src"), "PYTHONDONTWRITEBYTECODE": "1"}
 
 
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX locks")
+def test_a_second_writer_into_a_results_folder_is_refused(tmp_path, image_folder, difference_profile, capsys):
+    # Two detects into one folder removed each other's files and mixed their masks; a detect into a
+    # folder of a running batch left the batch's records under its own summary.
+    import fcntl
+
+    out = tmp_path / "out"
+    assert run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)[0] == 0
+    assert not (out / ".motionscope.lock").exists()  # a finished run leaves no lock behind
+    earlier = (out / "detections.jsonl").read_bytes()
+    with open(out / ".motionscope.lock", "a+") as held:  # as a run writing there holds it
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        code, err = run_cli(["detect", image_folder, "--out", out, "--quiet"], capsys)
+    assert code == 3 and "another run is writing into" in one_error_line(err)
+    assert (out / "detections.jsonl").read_bytes() == earlier
+    batch = tmp_path / "batch"
+    batch.mkdir()
+    with open(batch / ".batch.lock", "a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        code, err = run_cli(["detect", image_folder, "--out", batch / "a", "--quiet"], capsys)
+    assert code == 3 and "a batch is writing into" in one_error_line(err)
+    assert not (batch / "a" / "detections.jsonl").exists()
+
+
 # -- stderr ----------------------------------------------------------------------------------------
 
 

@@ -38,10 +38,9 @@ import signal
 import threading
 import time
 import uuid
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -56,19 +55,18 @@ from .errors import (
     Interrupted,
     MotionscopeError,
     OptionError,
-    OutputError,
     interrupts_deferred,
     warnings_about,
 )
 from .jsonio import read_run_summary
-from .outputs.writers import ensure_dir, write_json_atomic
-from .pipeline import OutputOptions, check_outputs, detect_to_folder
+from .outputs.writers import ensure_dir, folder_lock, write_json_atomic
+from .pipeline import BATCH_LOCK, OutputOptions, check_outputs, detect_to_folder
 from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES, VIDEO_SUFFIXES, is_pattern
 from .sources.base import check_slicing
 
 MANIFEST = "manifest.json"
 #: Held (an exclusive lock) by the batch writing into a folder, so a second one refuses to start.
-LOCK = ".batch.lock"
+LOCK = BATCH_LOCK
 ENGINES = ("local", "ray")
 STREAM_PREFIX = re.compile(r"^[a-z][a-z0-9+.-]*://", re.IGNORECASE)
 
@@ -241,29 +239,12 @@ def folders_in_use(out_dir: Path) -> dict[str, str | None]:
     return out
 
 
-@contextmanager
-def batch_lock(out_dir: Path) -> Iterator[None]:
+def batch_lock(out_dir: Path):
     """Hold ``out_dir``'s lock for one batch: a second batch writing there at the same time would
     take the first one's unfinished folders for a killed run's and move them under it."""
-    try:
-        import fcntl
-    except ImportError:  # (no POSIX locks: Windows) nothing to hold
-        yield
-        return
-    try:
-        handle = open(out_dir / LOCK, "a+")  # noqa: SIM115 - held for the whole batch
-    except OSError as exc:
-        raise OutputError(f"cannot write {out_dir / LOCK}: {exc.strerror or exc}") from None
-    try:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise OutputError(
-                f"another batch is writing into {out_dir}: wait for it to end, or give another --out"
-            ) from None
-        yield
-    finally:
-        handle.close()  # (closing releases the lock)
+    return folder_lock(
+        out_dir / LOCK, f"another batch is writing into {out_dir}: wait for it to end, or give another --out"
+    )
 
 
 def lacks_outputs(folder: Path, outputs: OutputOptions) -> bool:
@@ -486,7 +467,14 @@ def process_input(spec: str, out_dir: str, folder: str, options: BatchOptions) -
     try:
         with warnings_about(folder):
             summary = detect_to_folder(
-                spec, tmp, options.settings, outputs, start=options.start, end=options.end, step=options.step
+                spec,
+                tmp,
+                options.settings,
+                outputs,
+                start=options.start,
+                end=options.end,
+                step=options.step,
+                in_batch=True,
             )
         outcome.update(status="done", frames=summary["frames"], fps=summary.get("fps"))
     except KeyboardInterrupt:

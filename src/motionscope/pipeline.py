@@ -12,6 +12,7 @@ The pre-0.2 names of the engine live on here for one release: :class:`Pipeline` 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import warnings
@@ -36,7 +37,7 @@ from .outputs.sinks import (
     SummarySink,
     VideoSink,
 )
-from .outputs.writers import ensure_dir
+from .outputs.writers import ensure_dir, folder_lock, lock_is_held
 from .sources import FrameSource, open_source
 
 __all__ = [
@@ -61,6 +62,10 @@ OWNED_FILES: tuple[str, ...] = ("detections.jsonl", "summary.json", "annotated.m
 )
 #: Folders of a results folder whose ``*.png`` files motionscope writes.
 OWNED_FOLDERS: tuple[str, ...] = ("masks", "scene")
+#: The lock a batch holds on its output folder (:func:`motionscope.batch.batch_lock`).
+BATCH_LOCK = ".batch.lock"
+#: The lock a run holds on its results folder while it writes there (removed when it ends).
+RUN_LOCK = ".motionscope.lock"
 
 #: Pre-0.2 name of :class:`~motionscope.engine.EngineSettings` (the same class).
 PipelineSettings = EngineSettings
@@ -324,6 +329,7 @@ def detect_to_folder(
     end: int | None = None,
     step: int = 1,
     partial_images: bool = False,
+    in_batch: bool = False,
 ) -> dict[str, Any]:
     """Run ``settings`` over ``source_spec`` and write the result files into ``out_dir``.
 
@@ -349,6 +355,9 @@ def detect_to_folder(
         Frame slicing.
     partial_images : bool
         Use the decodable part of a cut-short JPEG instead of skipping it.
+    in_batch : bool
+        Run for a batch, into its folder (the batch's own lock on the folder above is no other
+        writer's).
 
     Returns
     -------
@@ -367,22 +376,32 @@ def detect_to_folder(
     engine = Engine(settings)  # validates options before any file is touched
     source = open_source(source_spec, start=start, end=end, step=step, partial_images=partial_images)
     out_dir = Path(out_dir)
-    try:
-        # The first frames are decoded before the last results go: an input cut short, past its end
-        # with --start, of one frame or of broken images fails while they are still there.
-        engine.refuse_too_few(source.prefetch(engine.min_frames), str(source_spec))
-        ensure_dir(out_dir)
-        check_writable(out_dir, outputs)
-        clear_results(out_dir, outputs, _input_files(source))
-        sinks, summary = folder_sinks(out_dir, outputs)
-    except BaseException:
-        source.close()
-        raise
-    run_settings = settings.to_dict()
-    run_settings.update({"start": start, "end": end, "step": step})
-    try:
-        engine.run_into(source, sinks, RunInfo(input=str(source_spec), source=source, settings=run_settings))
-    except KeyboardInterrupt as exc:
-        frames = (summary.summary or {}).get("frames", 0)
-        raise Interrupted(str(out_dir) if summary.summary is not None else None, frames) from exc
+    with contextlib.ExitStack() as held:
+        try:
+            # The first frames are decoded before the last results go: an input cut short, past its
+            # end with --start, of one frame or of broken images fails while they are still there.
+            engine.refuse_too_few(source.prefetch(engine.min_frames), str(source_spec))
+            ensure_dir(out_dir)
+            if not in_batch and lock_is_held(out_dir.parent / BATCH_LOCK):
+                raise OutputError(
+                    f"a batch is writing into {out_dir.parent}: wait for it to end, or give another --out"
+                )
+            # Two runs into one folder removed each other's files and mixed their masks.
+            busy = f"another run is writing into {out_dir}: wait for it to end, or give another --out"
+            held.enter_context(folder_lock(out_dir / RUN_LOCK, busy, remove=True, required=False))
+            check_writable(out_dir, outputs)
+            clear_results(out_dir, outputs, _input_files(source))
+            sinks, summary = folder_sinks(out_dir, outputs)
+        except BaseException:
+            source.close()
+            raise
+        run_settings = settings.to_dict()
+        run_settings.update({"start": start, "end": end, "step": step})
+        try:
+            engine.run_into(
+                source, sinks, RunInfo(input=str(source_spec), source=source, settings=run_settings)
+            )
+        except KeyboardInterrupt as exc:
+            frames = (summary.summary or {}).get("frames", 0)
+            raise Interrupted(str(out_dir) if summary.summary is not None else None, frames) from exc
     return summary.summary  # type: ignore[return-value]

@@ -9,11 +9,13 @@ leaves no temporary file behind and raises :class:`~motionscope.errors.OutputErr
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -223,3 +225,58 @@ class VideoWriter:
             self._open_measured()
         if self._writer is not None:
             self._writer.close()
+
+
+@contextlib.contextmanager
+def folder_lock(lock_file: Path, busy: str, remove: bool = False, required: bool = True) -> Iterator[None]:
+    """Hold an exclusive lock on ``lock_file`` (made where missing) while the block runs.
+
+    :class:`OutputError` ``busy`` at once where another process holds it. ``remove``: the file goes
+    when the block ends (a results folder keeps no trace of its lock). A lock file that cannot be
+    made is an :class:`OutputError` where ``required``, else the block runs unlocked (its own writes
+    then say what is wrong with the folder). Nothing is held where the platform has no POSIX locks
+    (Windows).
+    """
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    try:
+        handle = open(lock_file, "a+")  # noqa: SIM115 - held for the whole block
+    except OSError as exc:
+        if required:
+            raise OutputError(f"cannot write {lock_file}: {exc.strerror or exc}") from None
+        yield
+        return
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise OutputError(busy) from None
+        try:
+            yield
+        finally:
+            if remove:
+                with contextlib.suppress(OSError):
+                    lock_file.unlink()
+    finally:
+        handle.close()  # (closing releases the lock)
+
+
+def lock_is_held(lock_file: Path) -> bool:
+    """Whether another process holds ``lock_file``'s exclusive lock (False where it is missing or the
+    platform has no POSIX locks)."""
+    try:
+        import fcntl
+    except ImportError:
+        return False
+    try:
+        with open(lock_file, "rb") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except OSError:
+                return True
+    except OSError:
+        return False
+    return False
