@@ -163,6 +163,9 @@ def test_bad_inputs_are_one_line_errors_not_crashes(difference_profile, static_s
         ms.detect(-1)  # OpenCV's V4L2 back end segfaulted on it
     with pytest.raises(InputError, match="camera index must be 0 or more"):
         ms.detect("camera:-1")
+    for index in (2**31, "camera:99999999999999999999"):  # OpenCV's own error: an internal one
+        with pytest.raises(InputError, match="an index is at most 2147483647"):
+            ms.detect(index)
     with pytest.raises(InputError, match="no input given"):
         ms.detect("")  # it read the current folder
     with pytest.raises(OptionError, match="Engine takes EngineSettings, got a dict"):

@@ -188,6 +188,9 @@ def test_json_progress_makes_a_bad_option_beside_it_a_json_event(image_folder, t
     }
     code, _, err = run_cli(["detect", image_folder, "--out", tmp_path / "out", "--resize", "abc"], capsys)
     assert err.startswith("motionscope: error: argument --resize")
+    # argparse takes "--json" for --json-progress: its errors were plain lines then
+    code, _, err = run_cli(["detect", image_folder, "--out", tmp_path / "out", "--json", "--bogus"], capsys)
+    assert code == 2 and json.loads(err)["message"] == "unrecognized arguments: --bogus"
 
 
 def test_mixed_frame_sizes_error_keeps_earlier_results(difference_profile, image_folder, tmp_path, capsys):

@@ -107,7 +107,9 @@ def _main(argv: list[str] | None) -> int:
     try:
         parser = build_parser()
         # Known before parsing, so that a bad option next to it is reported as JSON too.
-        set_json_messages("--json-progress" in (sys.argv[1:] if argv is None else argv))
+        words = sys.argv[1:] if argv is None else argv
+        # argparse takes "--json" (any unambiguous start) for --json-progress: so does this.
+        set_json_messages(any(len(w) > 3 and "--json-progress".startswith(w) for w in words))
         try:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version, or a bad option already reported in one line

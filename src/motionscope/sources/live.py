@@ -132,6 +132,8 @@ class LiveSource(FrameSource):
         super().__init__(**slicing)
         if isinstance(target, int) and target < 0:  # (OpenCV's V4L2 back end crashes on one)
             raise InputError(f"camera index must be 0 or more, got {target}")
+        if isinstance(target, int) and target > 2**31 - 1:  # (OpenCV's own error, an internal one)
+            raise InputError(f"no camera {target}: an index is at most {2**31 - 1}")
         self.target = target
         self.reconnect = DEFAULT_RECONNECT if reconnect is None else reconnect
         self.backoff_s = DEFAULT_BACKOFF_S if backoff_s is None else backoff_s
