@@ -69,6 +69,24 @@ def subprocess_env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(REPO / "src"), "PYTHONDONTWRITEBYTECODE": "1"}
 
 
+def test_figures_options_that_would_write_nothing_or_in_the_wrong_place_are_refused(
+    tmp_path, image_folder, capsys, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "out"
+    # an empty FIGDIR wrote the panels into the current folder
+    code, err = run_cli(["detect", image_folder, "--out", out, "--figures", ""], capsys)
+    assert code == 2 and "--figures: expected a path, got an empty one" in one_error_line(err)
+    # the default profile's only panels are the recognition's: FIGDIR stayed empty without a word
+    code, err = run_cli(["detect", image_folder, "--out", out, "--figures", "f", "--no-recognition"], capsys)
+    assert code == 2 and "cannot go with --no-recognition" in one_error_line(err)
+    # the input in the figures folder: the message blamed --out
+    code, err = run_cli(["detect", image_folder, "--out", out, "--figures", image_folder], capsys)
+    assert code == 3 and "choose another --figures" in one_error_line(err)
+    assert not list(tmp_path.glob("*.png")) and not (tmp_path / "f").exists()
+    assert sorted(p.name for p in image_folder.iterdir()) == [f"img_{i}.png" for i in range(6)]
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX locks")
 def test_a_second_writer_into_a_results_folder_is_refused(tmp_path, image_folder, difference_profile, capsys):
     # Two detects into one folder removed each other's files and mixed their masks; a detect into a

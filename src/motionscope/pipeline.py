@@ -38,6 +38,7 @@ from .outputs.sinks import (
     VideoSink,
 )
 from .outputs.writers import ensure_dir, folder_lock, lock_is_held
+from .profiles import has_setting
 from .sources import FrameSource, open_source
 
 __all__ = [
@@ -222,27 +223,32 @@ def clear_earlier_run(
     earlier = any((out_dir / n).is_file() or (out_dir / f"{n}.tmp").is_file() for n in markers)
     targets = [Path(os.path.abspath(p)) for p in written]
 
-    def written_over(path: Path) -> bool:
+    def written_over(path: Path) -> Path | None:
+        """The written file or folder ``path`` is or lies in, if any."""
         path = Path(os.path.abspath(path))
-        return any(path == t or t in path.parents for t in targets)
+        return next((t for t in targets if path == t or t in path.parents), None)
+
+    def option(target: Path | None) -> str:
+        """The option that names where ``target`` is written (the figures folder is apart)."""
+        home = Path(os.path.abspath(out_dir))
+        return "--out" if target is None or target == home or home in target.parents else "--figures"
 
     removed = owned if earlier else []
     for source in inputs:
         real = Path(os.path.realpath(source))
-        if (
-            any(real == Path(os.path.realpath(p)) for p in removed)
-            or written_over(source)
-            or written_over(real)
-        ):
+        gone = next((Path(os.path.abspath(p)) for p in removed if real == Path(os.path.realpath(p))), None)
+        target = written_over(source) or written_over(real) or gone
+        if target is not None:
             raise OutputError(
-                f"the input {source} lies among the files a run writes into {out_dir}: choose another --out"
+                f"the input {source} lies among the files a run writes (into {target.parent}): "
+                f"choose another {option(target)}"
             )
     if not earlier:
         in_the_way = next((p for p in owned if written_over(p)), None)
         if in_the_way is not None:
             raise OutputError(
                 f"{in_the_way} is in the way: {out_dir} holds no earlier motionscope run, so it is "
-                "not removed; move it or choose another --out"
+                f"not removed; move it or choose another {option(written_over(in_the_way))}"
             )
         return []
     return _remove_owned(owned, emptied)
@@ -318,6 +324,16 @@ def check_outputs(settings: EngineSettings, outputs: OutputOptions) -> None:
     """:class:`OptionError` for outputs the settings cannot give (nothing would be written)."""
     if outputs.scene_maps and not settings.recognise:
         raise OptionError("--scene-maps draws the recognised scene parts: it cannot go with --no-recognition")
+    if (
+        outputs.figures_dir is not None
+        and not settings.recognise
+        and not has_setting(settings.profile, "figures")
+    ):
+        # (the recognition panels are this profile's only figures: FIGDIR stayed empty)
+        raise OptionError(
+            f"--figures draws the {settings.profile} profile's recognition panels: it cannot go with "
+            "--no-recognition"
+        )
 
 
 def detect_to_folder(

@@ -33,7 +33,7 @@ def register(sub) -> None:
     o.add_argument("--masks", action="store_true", help="write DIR/masks/<frame>.png (255 = moving)")
     o.add_argument("--video", action="store_true", help="write DIR/annotated.mp4")
     o.add_argument(
-        "--figures", type=Path, metavar="FIGDIR", help="write the method's figure panels per frame"
+        "--figures", type=output_path, metavar="FIGDIR", help="write the method's figure panels per frame"
     )
     o.add_argument("--scene-maps", action="store_true", help="write DIR/scene/<frame>.png scene-part maps")
     q = o.add_mutually_exclusive_group()
