@@ -245,6 +245,16 @@ def test_the_demo_names_every_file_it_wrote(tmp_path, capsys):
     listed = last.split("(", 1)[1].rstrip(")").split(", ")
     written = sorted(p.name + ("/" if p.is_dir() else "") for p in (tmp_path / "demo" / "results").iterdir())
     assert listed == written and "summary.json" in listed
+    # A second demo into it writes over its own clip; a file of the user's beside its results is
+    # not listed as its own, and a demo.avi no demo wrote is not overwritten.
+    (tmp_path / "demo" / "results" / "notes.txt").write_text("mine")
+    assert main(["demo", "--out", str(tmp_path / "demo"), "--frames", "3", "--quiet"]) == 0
+    assert "notes.txt" not in capsys.readouterr().out
+    (tmp_path / "user").mkdir()
+    (tmp_path / "user" / "demo.avi").write_text("precious")
+    assert main(["demo", "--out", str(tmp_path / "user"), "--frames", "3", "--quiet"]) == 3
+    assert "demo.avi is in the way" in capsys.readouterr().err
+    assert (tmp_path / "user" / "demo.avi").read_text() == "precious"
 
 
 @pytest.mark.parametrize("frames", ["2", "601", "100000000"])

@@ -10,7 +10,8 @@ import numpy as np
 
 from ..boxes import pairwise_iou
 from ..engine import EngineSettings
-from ..errors import OptionError
+from ..errors import OptionError, OutputError
+from ..jsonio import read_run_summary
 from ..outputs.writers import ensure_dir
 from ..pipeline import OutputOptions, detect_to_folder
 from ..results import read_jsonl
@@ -57,6 +58,14 @@ def demo_objects(width: int, height: int) -> list[SyntheticObject]:
     ]
 
 
+def _same_path(recorded, path: Path) -> bool:
+    """Whether ``recorded`` (a summary's ``input``) names ``path``."""
+    try:
+        return isinstance(recorded, str) and Path(recorded).resolve() == path.resolve()
+    except (OSError, RuntimeError):
+        return False
+
+
 def run(args: argparse.Namespace) -> int:
     if args.frames < 3:
         raise OptionError(
@@ -68,6 +77,13 @@ def run(args: argparse.Namespace) -> int:
             f"--frames must be at most {MAX_DEMO_FRAMES} (the clip is made in memory first), got {args.frames}"
         )
     out = ensure_dir(args.out)
+    clip = out / "demo.avi"
+    earlier = read_run_summary(out / "results") or {}
+    if clip.exists() and not _same_path(earlier.get("input"), clip):
+        # (a file of that name no demo wrote was overwritten without a word)
+        raise OutputError(
+            f"{clip} is in the way: it is no earlier demo's clip; move it or choose another --out"
+        )
     width, height = 480, 270
     seq = make_sequence(
         args.frames,
@@ -76,7 +92,6 @@ def run(args: argparse.Namespace) -> int:
         objects=demo_objects(width, height),
         seed=7,
     )
-    clip = out / "demo.avi"
     write_video(str(clip), seq.frames)
     summary = detect_to_folder(
         str(clip),
@@ -97,6 +112,11 @@ def run(args: argparse.Namespace) -> int:
         f"objects found (IoU>=0.5) in {found:.0%} of cases, mean best IoU {mean_iou:.2f}",
         file=sys.stdout,
     )
-    written = sorted(p.name + ("/" if p.is_dir() else "") for p in (out / "results").iterdir())
+    # what this run wrote (not a file of the user's beside it)
+    written = [
+        n
+        for n in ("annotated.mp4", "detections.jsonl", "masks/", "summary.json")
+        if (out / "results" / n).exists()
+    ]
     print(f"demo: clip {clip}, results in {out / 'results'} ({', '.join(written)})", file=sys.stdout)
     return 0
