@@ -70,6 +70,16 @@ def test_a_sequence_of_mixed_frame_sizes_is_named(difference_profile, tmp_path, 
     assert "kept" not in err  # a bench keeps no results
 
 
+def test_the_stage_nesting_names_the_profiles_own_stages():
+    from motionscope.bench.speed import stage_nesting
+
+    # bench --profile thesis described the default profile's stages
+    thesis = ["decode", "prepare", "contrast", "edges", "keypoints", "camera", "flow", "outliers"]
+    text = stage_nesting([*thesis, "clustering", "detect", "learned", "cue", "recognition", "total"])
+    assert "detect holds contrast, edges, keypoints, camera, flow, outliers and clustering;" in text
+    assert "segmentation" not in text and "_long" not in text
+
+
 def test_bench_thesis_refuses_the_profile_benchs_options(tmp_path, capsys):
     # it would have run the thesis tables with its own settings, the options dropped without a word
     root = make_dataset(tmp_path / "data")

@@ -26,12 +26,31 @@ from ..sources import VIDEO_SUFFIXES, open_source
 #: Stages that run on some frames only, reported by their mean (amortised) cost as well.
 AMORTISED = ("learned", "cue", "recognition")
 
-#: How the stage times add up (they are listed flat): summing every listed one double-counts.
-STAGE_NESTING = (
-    "total = prepare + detect + recognition; detect holds resize, flow, camera, evidence, "
-    "segmentation, tracking, shadows and upsample (and their _long parts); recognition holds learned "
-    "and cue; decode is outside the total"
-)
+
+def stage_nesting(names: list[str]) -> str:
+    """How the stage times add up (they are listed flat: summing every listed one double-counts).
+
+    ``names`` are the stage keys in the order a frame's ``timings_ms`` gives them: the profile's
+    own steps come between ``prepare`` and ``detect`` (the thesis profile's are not the default's),
+    the recogniser's between ``detect`` and ``recognition``.
+    """
+
+    def between(first: str, last: str) -> list[str]:
+        if first not in names or last not in names:
+            return []
+        inner = names[names.index(first) + 1 : names.index(last)]
+        return [n for n in inner if not n.endswith("_long")]
+
+    def listed(parts: list[str]) -> str:
+        return ", ".join(parts[:-1]) + f" and {parts[-1]}" if len(parts) > 1 else "".join(parts)
+
+    steps, recognition = between("prepare", "detect"), between("detect", "recognition")
+    long = " (and their _long parts)" if any(n.endswith("_long") for n in names) else ""
+    text = "total = prepare + detect + recognition"
+    text += f"; detect holds {listed(steps)}{long}" if steps else ""
+    text += f"; recognition holds {listed(recognition)}" if recognition else ""
+    return text + "; decode is outside the total"
+
 
 #: fastMCD's time per 854x480 frame as a multiple of DIS ULTRAFAST (shared/baselines/fastmcd/README.md).
 FASTMCD_DIS_RATIO = 1.9
@@ -167,7 +186,7 @@ def bench_profile(
         "sequences": [s.summary() for s in timings],
         "note": "single-threaded (cv2.setNumThreads(1)); pipeline time excludes decoding; DIS ULTRAFAST on the "
         "same gray frames at source size; first frames (warm-up) not timed",
-        "stage_nesting": STAGE_NESTING,
+        "stage_nesting": stage_nesting(list(stages)),
     }
 
 
@@ -206,7 +225,7 @@ def format_report(report: dict) -> str:
         f"{report['ratio_to_dis']:.2f}x DIS"
         + (f" = {fastmcd:.2f}x fastMCD (which is ~{FASTMCD_DIS_RATIO}x DIS at 854x480)" if fastmcd else ""),
         "stages (median ms): " + ", ".join(f"{k} {v:.2f}" for k, v in report["stages_median_ms"].items()),
-        f"  ({STAGE_NESTING})",
+        f"  ({report['stage_nesting']})",
         means,
         report["note"],
     ]

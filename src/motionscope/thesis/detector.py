@@ -358,7 +358,7 @@ def thesis_figure_data(
     camera: CameraShift,
     shape: tuple[int, int],
 ) -> dict:
-    """What :func:`motionscope.outputs.figures.render_thesis_panels` needs, in processing pixels."""
+    """What :func:`motionscope.thesis.figures.render_thesis_panels` needs, in processing pixels."""
     valid = flow.valid
     return {
         "frame_size": [int(shape[1]), int(shape[0])],

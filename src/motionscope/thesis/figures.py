@@ -63,7 +63,7 @@ def render_thesis_panels(frame_bgr: np.ndarray, figures: dict, panel_size: int =
     frame_bgr : ndarray
         ``(H, W, 3)`` uint8 current frame (any size: coordinates are scaled from ``figures["frame_size"]``).
     figures : dict
-        From :func:`motionscope.detectors.thesis.thesis_figure_data`: ``frame_size`` [W, H],
+        From :func:`motionscope.thesis.detector.thesis_figure_data`: ``frame_size`` [W, H],
         ``flow_points1/2``, ``kept_points1/2``, ``cluster_labels``, ``boxes``, ``counts``, ``skipped``,
         ``camera_shift``, ``camera_angle``, ``camera_direction``.
     panel_size : int
