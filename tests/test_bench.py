@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 
 import cv2
 
@@ -93,6 +94,22 @@ def test_bench_thesis_refuses_the_profile_benchs_options(tmp_path, capsys):
         assert f"{named}: options of the profile bench" in err and len(err.strip().splitlines()) == 1
     # and the profile bench's header says what a frame over 1920 px gets
     assert _processing_text({}) == "source, scaled to 1920 px a side where larger"
+
+
+def test_bench_thesis_refuses_pairs_and_speed_frames_the_data_lacks_before_measuring(tmp_path, capsys):
+    # It measured for a minute, then failed on the first missing frame, the tables lost.
+    root = make_dataset(tmp_path / "data", n=17)  # frames 0-16: pairs at 10-11 and 15-16 only
+    from motionscope.bench.thesis_tables import choose_pairs
+
+    assert choose_pairs(root, 4) == [("a", 10, 11), ("b", 10, 11), ("a", 15, 16), ("b", 15, 16)]
+    started = time.monotonic()
+    assert main(["bench", "thesis", "--data", str(root), "--pairs", "5"]) == 2
+    err = capsys.readouterr().err
+    assert "--pairs 5: " in err and "holds 4 pair(s)" in err and len(err.strip().splitlines()) == 1
+    assert main(["bench", "thesis", "--data", str(root), "--pairs", "1", "--speed"]) == 2
+    err = capsys.readouterr().err
+    assert "--speed times frames 10-13 of bmx-bumps" in err and "is missing" in err
+    assert time.monotonic() - started < 20  # refused, not measured first
 
 
 def test_help_texts_show_no_rest_markup(capsys):

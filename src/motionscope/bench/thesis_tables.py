@@ -103,16 +103,34 @@ def _davis_root(data_root: str | Path) -> Path:
     return root
 
 
+def _frame_file(root: Path, seq: str, index: int) -> Path:
+    return root / "JPEGImages" / "480p" / seq / f"{index:05d}.jpg"
+
+
 def choose_pairs(root: Path, pairs: int, frame: int = 10, gap: int = 1) -> list[tuple[str, int, int]]:
-    """``pairs`` (sequence, frame, frame + gap) pairs, one per sequence in name order, then again later."""
+    """``pairs`` (sequence, frame, frame + gap) pairs, one per sequence in name order, then again 5
+    frames later; a sequence whose frames end sooner gives no more.
+
+    Raises :class:`InputError` before anything is measured where the data holds fewer pairs than
+    asked for (it failed on the first missing frame, after minutes of measuring).
+    """
     sequences = sorted(p.name for p in (root / "JPEGImages" / "480p").iterdir() if p.is_dir())
     if not sequences:
         raise InputError(f"no sequences under {root / 'JPEGImages' / '480p'}")
-    chosen = []
-    for i in range(pairs):
-        seq = sequences[i % len(sequences)]
-        start = frame + 5 * (i // len(sequences))
-        chosen.append((seq, start, start + gap))
+    chosen: list[tuple[str, int, int]] = []
+    start = frame
+    while len(chosen) < pairs:
+        round_ = [
+            (seq, start, start + gap) for seq in sequences if _frame_file(root, seq, start + gap).is_file()
+        ]
+        round_ = [p for p in round_ if _frame_file(root, p[0], start).is_file()]
+        if not round_:
+            raise InputError(
+                f"--pairs {pairs}: {root} holds {len(chosen)} pair(s) of frames {frame}, {frame + 5}, ... "
+                "and the frame after each"
+            )
+        chosen.extend(round_[: pairs - len(chosen)])
+        start += 5
     return chosen
 
 
@@ -335,6 +353,24 @@ def format_tables(d: dict) -> str:
 
 
 SPEED_SEQUENCES = ("bmx-bumps", "car-turn", "hockey", "motocross-bumps", "paragliding", "tennis")
+
+
+def check_speed_sequences(
+    data_root: str | Path,
+    sequences: tuple[str, ...] = SPEED_SEQUENCES,
+    first_frame: int = 10,
+    frames: int = 4,
+) -> None:
+    """:class:`InputError` where a frame :func:`thesis_profile_speed` reads is missing: told before
+    the tables are measured (it failed after them, and their output was lost)."""
+    root = _davis_root(data_root)
+    for seq in sequences:
+        for index in range(first_frame, first_frame + frames):
+            if not _frame_file(root, seq, index).is_file():
+                raise InputError(
+                    f"--speed times frames {first_frame}-{first_frame + frames - 1} of "
+                    f"{', '.join(sequences)}: {_frame_file(root, seq, index)} is missing"
+                )
 
 
 def thesis_profile_speed(

@@ -78,11 +78,19 @@ def run(args: argparse.Namespace) -> int:
     if args.what != "thesis" and args.speed:
         raise OptionError("--speed times the thesis profile: use it with 'bench thesis'")
     if args.what == "thesis":
-        from ..bench.thesis_tables import format_speed, format_tables, thesis_profile_speed, thesis_tables
+        from ..bench.thesis_tables import (
+            check_speed_sequences,
+            format_speed,
+            format_tables,
+            thesis_profile_speed,
+            thesis_tables,
+        )
 
         if args.pairs < 1 or args.heavy_pairs < 1:
             raise OptionError("--pairs and --heavy-pairs must be >= 1")
         cv2.setNumThreads(1)
+        if args.speed:
+            check_speed_sequences(root)
         tables = thesis_tables(root, pairs=args.pairs, heavy_pairs=min(args.heavy_pairs, args.pairs))
         speed = thesis_profile_speed(root) if args.speed else None
         if args.json:
