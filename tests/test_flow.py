@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from motionscope.errors import InputError, OptionError
 from motionscope.thesis.flow import block_flow, block_grid, keypoint_flow
 
 
@@ -98,9 +99,18 @@ def test_block_methods_via_keypoint_flow_use_the_grid():
     np.testing.assert_array_equal(flow.displacement, 0)
 
 
-def test_bad_method_raises():
+def test_bad_arguments_raise_the_librarys_own_errors():
+    # They were ValueError, ZeroDivisionError and AttributeError, which `except MotionscopeError` missed.
     g = np.zeros((20, 20), np.uint8)
-    with pytest.raises(ValueError):
+    with pytest.raises(OptionError, match="unknown flow method 'farneback'"):
         keypoint_flow(g, g, np.zeros((1, 2)), method="farneback")
-    with pytest.raises(ValueError):
+    with pytest.raises(OptionError, match="unknown block flow method"):
         block_flow(g, g, "ncc")
+    with pytest.raises(InputError, match="two grayscale frames of one size"):
+        keypoint_flow(g, g[:10], np.zeros((1, 2)))
+    with pytest.raises(InputError, match=r"points must be \(N, 2\)"):
+        keypoint_flow(g, g, np.array([1.0, 2.0, 3.0]))
+    with pytest.raises(OptionError, match="block_size must be"):
+        block_flow(g, g, "block_sad", 0)
+    with pytest.raises(InputError, match="hold no whole 8-px block"):
+        block_flow(g[:4, :4], g[:4, :4], "block_sad", 8)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from motionscope.errors import OptionError
 from motionscope.thesis.camera import CameraShift
 from motionscope.thesis.flow import Flow
 from motionscope.thesis.outliers import THESIS_RULES, eliminate_outliers, point_spread
@@ -89,5 +90,7 @@ def test_camera_residual_rule_drops_background():
 
 def test_unknown_rule_raises():
     flow, _ = _flow()
-    with pytest.raises(ValueError):
+    with pytest.raises(OptionError, match="unknown elimination rules"):
         eliminate_outliers(flow, None, rules=("angle_45",))
+    with pytest.raises(OptionError, match="camera_shift is needed"):
+        eliminate_outliers(flow, None, rules=("camera_residual",))

@@ -61,6 +61,7 @@ import numpy as np
 
 from ..boxes import mask_within
 from ..detector import DetectorOutput, FrameInput, MotionField
+from ..errors import OptionError
 from ..results import CameraMotion, Detection
 from .camera import HOMOGRAPHY_METHODS, CameraFit, scale_transform, summarise_transform
 from .flow import DIS_PRESETS
@@ -126,9 +127,9 @@ class DefaultDetector:
         s = self.settings
         for key in ("flow_preset", "aux_flow_preset", "back_flow_preset"):
             if getattr(s, key) not in DIS_PRESETS:
-                raise ValueError(f"{key} must be one of {sorted(DIS_PRESETS)}")
+                raise OptionError(f"{key} must be one of {sorted(DIS_PRESETS)}")
         if s.camera_method not in HOMOGRAPHY_METHODS:
-            raise ValueError(f"camera_method must be one of {sorted(HOMOGRAPHY_METHODS)}")
+            raise OptionError(f"camera_method must be one of {sorted(HOMOGRAPHY_METHODS)}")
         self.motion = MotionEstimator(s.motion)
         self.state = self._fresh_state()
 

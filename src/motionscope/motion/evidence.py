@@ -17,6 +17,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..errors import OptionError
 from .camera import is_identity
 from .flow import pixel_grid
 
@@ -251,7 +252,7 @@ class EvidenceAccumulator:
 
     def __init__(self, keep: float = 0.5) -> None:
         if not 0.0 <= keep < 1.0:
-            raise ValueError(f"keep must be in [0, 1), got {keep}")
+            raise OptionError(f"keep must be in [0, 1), got {keep}")
         self.keep = keep
         self._evidence: np.ndarray | None = None
 

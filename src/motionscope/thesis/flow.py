@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..errors import InputError, OptionError
+
 FLOW_METHODS = ("ncc", "lk", "block_sad", "block_xcorr")
 
 #: Object-motion search radius at 640 px frame width, scaled linearly with width.
@@ -115,7 +117,7 @@ def _surface_peaks(surfaces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def _check_pair(gray1: np.ndarray, gray2: np.ndarray) -> None:
     if gray1.ndim != 2 or gray1.shape != gray2.shape:
-        raise ValueError(f"need two grayscale frames of one size, got {gray1.shape} and {gray2.shape}")
+        raise InputError(f"need two grayscale frames of one size, got {gray1.shape} and {gray2.shape}")
 
 
 def _full_frame_ncc(
@@ -288,17 +290,21 @@ def keypoint_flow(
     Flow
     """
     _check_pair(gray1, gray2)
-    pts = np.asarray(points, np.float32).reshape(-1, 2)
+    pts = np.asarray(points, np.float32)
+    if pts.size % 2:
+        raise InputError(f"points must be (N, 2) positions, got an array of shape {pts.shape}")
+    pts = pts.reshape(-1, 2)
     if predicted is not None:
-        predicted = np.asarray(predicted, np.float32).reshape(-1, 2)
-        if predicted.shape != pts.shape:
-            raise ValueError("predicted must have one row per point")
+        predicted = np.asarray(predicted, np.float32)
+        if predicted.size != pts.size:
+            raise InputError("predicted must have one row per point")
+        predicted = predicted.reshape(-1, 2)
     if len(pts) == 0:
         empty = np.zeros((0, 2), np.float32)
         return Flow(empty, empty.copy(), np.zeros(0, np.float32), np.zeros(0, bool), method)
     if method == "ncc":
         if search not in ("window", "full"):
-            raise ValueError(f"unknown search {search!r}; use 'window' or 'full'")
+            raise OptionError(f"unknown search {search!r}; use 'window' or 'full'")
         radius = (
             window_radius
             if window_radius is not None
@@ -309,7 +315,7 @@ def keypoint_flow(
         return _lk_flow(gray1, gray2, pts, patch_radius, predicted)
     if method in ("block_sad", "block_xcorr"):
         return block_flow(gray1, gray2, method)
-    raise ValueError(f"unknown flow method {method!r}; use one of {', '.join(FLOW_METHODS)}")
+    raise OptionError(f"unknown flow method {method!r}; use one of {', '.join(FLOW_METHODS)}")
 
 
 def block_grid(shape: tuple[int, int], block_size: int = 8) -> np.ndarray:
@@ -396,6 +402,10 @@ def block_flow(
         One vector per whole block, starting at the block centre; integer-pixel matches.
     """
     _check_pair(gray1, gray2)
+    if not isinstance(block_size, int) or block_size < 1:
+        raise OptionError(f"block_size must be a whole number of pixels >= 1, got {block_size!r}")
+    if min(gray1.shape) < block_size:
+        raise InputError(f"frames of {gray1.shape[1]}x{gray1.shape[0]} hold no whole {block_size}-px block")
     if method == "block_sad":
         radius = (
             search_radius if search_radius is not None else scaled_radius(SAD_RADIUS_AT_640, gray1.shape[1])
@@ -403,4 +413,4 @@ def block_flow(
         return _block_sad(gray1, gray2, block_size, int(radius))
     if method == "block_xcorr":
         return _block_xcorr(gray1, gray2, block_size, search_radius)
-    raise ValueError(f"unknown block flow method {method!r}; use 'block_sad' or 'block_xcorr'")
+    raise OptionError(f"unknown block flow method {method!r}; use 'block_sad' or 'block_xcorr'")

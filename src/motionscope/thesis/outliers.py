@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import OptionError
 from .camera import CameraShift, apply_transform
 from .flow import Flow
 
@@ -139,11 +140,11 @@ def eliminate_outliers(
     """
     unknown = set(rules) - set(ALL_RULES)
     if unknown:
-        raise ValueError(f"unknown elimination rules {sorted(unknown)}; known: {', '.join(ALL_RULES)}")
+        raise OptionError(f"unknown elimination rules {sorted(unknown)}; known: {', '.join(ALL_RULES)}")
     if dominant not in ("flow_mode", "camera_shift"):
-        raise ValueError(f"unknown dominant-length source {dominant!r}")
+        raise OptionError(f"unknown dominant-length source {dominant!r}; use 'flow_mode' or 'camera_shift'")
     if (dominant == "camera_shift" or "camera_residual" in rules) and camera_shift is None:
-        raise ValueError("camera_shift is needed for dominant='camera_shift' or the camera_residual rule")
+        raise OptionError("camera_shift is needed for dominant='camera_shift' or the camera_residual rule")
     keep = np.asarray(flow.valid, bool).copy()
     counts = {"invalid": int((~keep).sum())} | {rule: 0 for rule in ALL_RULES}
     spread = point_spread(flow.points1[keep], frame_shape) if frame_shape is not None else float("nan")
