@@ -186,3 +186,19 @@ def test_the_tables_do_not_claim_one_thread_when_cpu_exceeds_wall():
     text = format_tables(tables)
     assert "single thread" not in text and "one thread" not in text
     assert "more than one core used) for: lk." in text
+
+
+def test_stage_functions_raise_the_librarys_errors_on_empty_or_non_finite_input():
+    # cv2.error, SciPy's ValueError and ZeroDivisionError escaped `except MotionscopeError`.
+    import motionscope as ms
+    from motionscope.errors import MotionscopeError
+
+    calls = [
+        lambda: ms.edge_filter(np.zeros((0, 5), np.uint8), "sobel"),
+        lambda: ms.cluster_points(np.array([[np.nan, 1.0], [2.0, 3.0]]), 10, 20, 2),
+        lambda: ms.recognise_scene(np.zeros((0, 0, 3), np.uint8)),
+        lambda: render_thesis_panels(np.zeros((0, 0, 3), np.uint8), {}),
+    ]
+    for call in calls:
+        with pytest.raises(MotionscopeError):
+            call()

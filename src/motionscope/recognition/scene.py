@@ -546,7 +546,7 @@ def _as_bgr(image: np.ndarray) -> np.ndarray:
     """A uint8 gray (``(H, W)`` or ``(H, W, 1)``) or BGRA image as BGR; BGR as it is; an error that
     names the image as given for anything else."""
     channels = image.shape[2] if image.ndim == 3 else (1 if image.ndim == 2 else 0)
-    if image.dtype != np.uint8 or channels not in (1, 3, 4):
+    if image.dtype != np.uint8 or channels not in (1, 3, 4) or image.size == 0:  # (empty: cv2.error)
         raise InputError(f"expected a uint8 BGR, gray or BGRA image, got {image.shape} {image.dtype}")
     if channels == 1:
         return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)

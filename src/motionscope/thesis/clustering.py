@@ -64,6 +64,8 @@ def _as_points(points: np.ndarray) -> np.ndarray:
     pts = np.asarray(points, np.float64)
     if pts.size and (pts.ndim != 2 or pts.shape[1] != 2):
         raise InputError(f"points must be (N, 2) x, y, got an array of shape {pts.shape}")
+    if not np.all(np.isfinite(pts)):  # (SciPy's k-d tree raised its own ValueError)
+        raise InputError("points must be finite: NaN or infinite coordinates given")
     return pts.reshape(-1, 2)
 
 

@@ -113,7 +113,7 @@ def edge_filter(gray: np.ndarray, method: str) -> np.ndarray:
         If ``method`` is unknown or the image is not 2-D uint8.
     """
     gray = np.asarray(gray)
-    if gray.ndim != 2 or gray.dtype != np.uint8:
+    if gray.ndim != 2 or gray.dtype != np.uint8 or gray.size == 0:  # (an empty one: cv2.error)
         raise OptionError(f"edge filter needs a 2-D uint8 image, got {gray.dtype} with shape {gray.shape}")
     key = method.strip().lower()
     if key == "none":

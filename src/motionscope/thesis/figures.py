@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..errors import OutputError
+from ..errors import InputError, OutputError
 from ..geometry import fit_longer_side
 
 _YELLOW = (0, 255, 255)
@@ -76,6 +76,8 @@ def render_thesis_panels(frame_bgr: np.ndarray, figures: dict, panel_size: int =
         ``(2h, 2w, 3)`` uint8 image.
     """
     frame = np.asarray(frame_bgr)
+    if frame.size == 0:  # (ZeroDivisionError)
+        raise InputError(f"no frame to draw on: an empty image of shape {frame.shape}")
     if frame.ndim == 2:
         frame = cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
     src_w, src_h = figures.get("frame_size", [frame.shape[1], frame.shape[0]])
