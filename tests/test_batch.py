@@ -287,7 +287,9 @@ def test_a_stopped_inputs_summary_says_its_input_and_settings(tmp_path):
     partial = tmp_path / ".bear.partial-1-abc"
     partial.mkdir()
     (partial / "detections.jsonl").write_text("{}\n" * 5)
+    (partial / ".motionscope.lock").write_text("")  # a worker ended by the batch left its run's lock
     keep_partial(partial, tmp_path / "bear")
+    assert not (tmp_path / "bear" / ".motionscope.lock").exists()
     summary = json.loads((tmp_path / "bear" / "summary.json").read_text())
     assert summary["input"] == "/data/bear.mp4" and summary["settings"] == settings
     assert (summary["status"], summary["frames"]) == ("interrupted", 5)

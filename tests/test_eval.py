@@ -443,6 +443,23 @@ def test_a_batchs_unfinished_hidden_folder_is_not_a_predicted_sequence(tmp_path,
     assert [s.name for s in report.sequences] == ["a"] and report.ignored == []
 
 
+def test_dense_ground_truth_numbered_from_one_takes_records_named_otherwise_by_position(tmp_path):
+    # 00001 ... 00005 and records img_0001 ... with frame_index 0-4: the clip's first frame is the
+    # ground truth's first (numbers without gaps are no frame indices to go by).
+    for k in range(1, 6):
+        write_png(tmp_path / "gt" / "Annotations" / "480p" / "a" / f"{k:05d}.png", rect_mask(GT_BOX))
+    lines = []
+    for k in range(5):
+        line = json.loads(frame_line(k, [(GT_BOX if k == 0 else (0, 0, 10, 10), "person")]))
+        line["frame_name"] = f"img_{k + 1:04d}"
+        lines.append(json.dumps(line) + "\n")
+    (tmp_path / "pred" / "a").mkdir(parents=True)
+    (tmp_path / "pred" / "a" / "detections.jsonl").write_text("".join(lines))
+    report = evaluate_run(tmp_path / "gt", tmp_path / "pred", warmup=0)
+    (score,) = report.sequences
+    assert score.tp == 1 and not report.warnings
+
+
 def test_unknown_is_never_a_right_label_even_where_accepted(tmp_path, capsys):
     davis_gt(tmp_path / "gt", "a", [GT_BOX] * 6)
     pred_jsonl(tmp_path / "pred", "a", {k: [(GT_BOX, "unknown" if k == 3 else "vehicle")] for k in range(6)})

@@ -69,6 +69,20 @@ def subprocess_env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(REPO / "src"), "PYTHONDONTWRITEBYTECODE": "1"}
 
 
+def test_runs_into_several_results_folders_may_share_one_figures_folder(
+    tmp_path, image_folder, difference_profile, capsys
+):
+    # The second run's --out held no earlier run, so the first run's panels were "in the way".
+    figures = tmp_path / "figs"
+    (figures).mkdir()
+    (figures / "img_0_detection.png").write_bytes(b"a panel of an earlier run")
+    for out in ("r1", "r2"):
+        argv = ["detect", image_folder, "--out", tmp_path / out, "--figures", figures, "--quiet"]
+        code, err = run_cli(argv, capsys)
+        assert code == 0, err
+    assert not (figures / "img_0_detection.png").exists()  # the panels are the tool's, replaced
+
+
 def test_figures_options_that_would_write_nothing_or_in_the_wrong_place_are_refused(
     tmp_path, image_folder, capsys, monkeypatch
 ):
@@ -126,6 +140,14 @@ def test_a_reader_of_stderr_that_goes_away_does_not_end_the_run(tmp_path, image_
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "done" and summary["frames"] == 6
     assert len(whole_records(out / "detections.jsonl")) == 6
+
+
+def test_a_process_without_stderr_warns_without_failing(monkeypatch):
+    # (pythonw, a service: sys.stderr is None) print() said nothing; a write to it raised
+    from motionscope.errors import warn
+
+    monkeypatch.setattr(sys, "stderr", None)
+    warn("nobody reads this")
 
 
 def test_messages_from_several_threads_are_whole_lines(monkeypatch):

@@ -191,6 +191,9 @@ def test_json_progress_makes_a_bad_option_beside_it_a_json_event(image_folder, t
     # argparse takes "--json" for --json-progress: its errors were plain lines then
     code, _, err = run_cli(["detect", image_folder, "--out", tmp_path / "out", "--json", "--bogus"], capsys)
     assert code == 2 and json.loads(err)["message"] == "unrecognized arguments: --bogus"
+    # eval's own --json prints a report: its errors stay plain lines
+    code, _, err = run_cli(["eval", "--gt", tmp_path, "--pred", tmp_path, "--json", "--bogus"], capsys)
+    assert code == 2 and err.startswith("motionscope: error: unrecognized arguments: --bogus")
 
 
 def test_mixed_frame_sizes_error_keeps_earlier_results(difference_profile, image_folder, tmp_path, capsys):

@@ -27,6 +27,7 @@ later run with more inputs keeps every folder where it was.
 
 from __future__ import annotations
 
+import contextlib
 import glob as globlib
 import importlib.util
 import json
@@ -60,7 +61,7 @@ from .errors import (
 )
 from .jsonio import read_run_summary
 from .outputs.writers import ensure_dir, folder_lock, write_json_atomic
-from .pipeline import BATCH_LOCK, OutputOptions, check_outputs, detect_to_folder
+from .pipeline import BATCH_LOCK, RUN_LOCK, OutputOptions, check_outputs, detect_to_folder
 from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES, VIDEO_SUFFIXES, is_pattern
 from .sources.base import check_slicing
 
@@ -407,6 +408,9 @@ def keep_partial(partial: Path, final: Path) -> None:
     """
     if not partial.is_dir():
         return
+    # A worker ended by the batch (SIGTERM) did not remove its run's lock: no part of the results.
+    with contextlib.suppress(OSError):
+        (partial / RUN_LOCK).unlink()
     if finished_summary(final) is not None or not any(partial.iterdir()):
         shutil.rmtree(partial, ignore_errors=True)
         return

@@ -7,7 +7,6 @@ Warnings go through :func:`warn`: one ``motionscope: warning: ...`` line on stde
 from __future__ import annotations
 
 import json
-import os
 import signal
 import sys
 import threading
@@ -40,25 +39,28 @@ def write_stderr(text: str) -> None:
 
     Every message and progress event goes through here: a stream reader's warning written beside a
     frame event came out as two JSON objects on one line, and a reader of stderr that went away
-    (``2>&1 | head -1``) ended the run with a BrokenPipeError and no ``summary.json``. Once stderr is
-    gone nothing more is written to it (its descriptor then leads to the null device, so the
-    interpreter's last flush stays quiet too) and the run goes on.
+    (``2>&1 | head -1``) ended the run with a BrokenPipeError and no ``summary.json``. Once the pipe
+    is broken nothing more is written to it (:func:`stderr_gone`; the command line then quiets the
+    descriptor itself) and the run goes on. Without a stderr at all (``sys.stderr`` None, as under
+    pythonw) nothing is written.
     """
     global _stderr_gone
     with _stderr_lock:
-        if _stderr_gone:
+        stream = sys.stderr
+        if _stderr_gone or stream is None:
             return
         try:
-            sys.stderr.write(text)
-            sys.stderr.flush()
-        except (OSError, ValueError):  # a closed pipe (EPIPE), a closed file
+            stream.write(text)
+            stream.flush()
+        except BrokenPipeError:
             _stderr_gone = True
-            try:
-                null = os.open(os.devnull, os.O_WRONLY)
-                os.dup2(null, 2)
-                os.close(null)
-            except OSError:
-                pass
+        except (OSError, ValueError):  # a full or closed stream: this message is lost, not the run
+            pass
+
+
+def stderr_gone() -> bool:
+    """Whether stderr's reader went away during this process (a pipe closed early)."""
+    return _stderr_gone
 
 
 @contextmanager

@@ -51,6 +51,7 @@ __all__ = [
     "RECOGNISERS",
     "check_settings",
     "clear_earlier_run",
+    "clear_owned",
     "clear_results",
     "clear_scene_results",
     "detect_to_folder",
@@ -196,6 +197,7 @@ def clear_earlier_run(
     emptied: list[Path],
     written: Sequence[Path],
     inputs: Sequence[Path] = (),
+    always: Sequence[Path] = (),
 ) -> list[Path]:
     """Remove the ``owned`` files of an earlier run from ``out_dir``; returns the paths removed.
 
@@ -218,6 +220,8 @@ def clear_earlier_run(
         The files and folders this run writes.
     inputs : list of Path
         The files the run reads.
+    always : list of Path
+        Files removed whether or not ``out_dir`` holds an earlier run (the figures folder's panels).
     """
     out_dir = Path(out_dir)
     earlier = any((out_dir / n).is_file() or (out_dir / f"{n}.tmp").is_file() for n in markers)
@@ -233,7 +237,7 @@ def clear_earlier_run(
         home = Path(os.path.abspath(out_dir))
         return "--out" if target is None or target == home or home in target.parents else "--figures"
 
-    removed = owned if earlier else []
+    removed = [*(owned if earlier else []), *always]
     for source in inputs:
         real = Path(os.path.realpath(source))
         gone = next((Path(os.path.abspath(p)) for p in removed if real == Path(os.path.realpath(p))), None)
@@ -250,8 +254,7 @@ def clear_earlier_run(
                 f"{in_the_way} is in the way: {out_dir} holds no earlier motionscope run, so it is "
                 f"not removed; move it or choose another {option(written_over(in_the_way))}"
             )
-        return []
-    return _remove_owned(owned, emptied)
+    return _remove_owned(removed, emptied if earlier else [])
 
 
 def clear_scene_results(out_dir: Path, inputs: Sequence[Path] = (), legend: bool = False) -> list[Path]:
@@ -269,6 +272,16 @@ def clear_scene_results(out_dir: Path, inputs: Sequence[Path] = (), legend: bool
     )
 
 
+def clear_owned(out_dir: Path, files: tuple[str, ...], folders: tuple[str, ...]) -> list[Path]:
+    """Remove ``files`` and the ``*.png`` of ``folders`` (with their ``.tmp`` leftovers) from
+    ``out_dir``, whether or not a run wrote them; a folder goes too when nothing else is left in it.
+
+    The pre-0.2 helper, kept for one release: :func:`clear_results` (``detect``) and
+    :func:`clear_scene_results` (``scene``) remove only an earlier run's files, never the input.
+    """
+    return _remove_owned(_owned_files(out_dir, files, folders), [Path(out_dir) / name for name in folders])
+
+
 def clear_results(out_dir: Path, outputs: OutputOptions, inputs: Sequence[Path] = ()) -> list[Path]:
     """Remove an earlier ``detect`` run's files from ``out_dir`` (only the files motionscope writes there).
 
@@ -282,18 +295,23 @@ def clear_results(out_dir: Path, outputs: OutputOptions, inputs: Sequence[Path] 
     out_dir = Path(out_dir)
     paths = _owned_files(out_dir, OWNED_FILES, OWNED_FOLDERS)
     figures_dir = outputs.figures_dir
+    panels: list[Path] = []
     if figures_dir is not None and Path(figures_dir).is_dir():
-        panels = tuple(
+        # Panels are replaced whatever --out holds: runs into several results folders may share one
+        # FIGDIR, and the panels' names (<frame>_detection.png, _recognition.png) are the tool's.
+        names = tuple(
             p.name for s, _ in FIGURE_RENDERERS.values() for p in Path(figures_dir).glob(f"*_{s}.png")
         )
-        paths += _owned_files(Path(figures_dir), panels, ())
+        panels = _owned_files(Path(figures_dir), names, ())
     written = [out_dir / "detections.jsonl", out_dir / "summary.json"]
     written += [out_dir / "masks"] if outputs.masks else []
     written += [out_dir / "scene"] if outputs.scene_maps else []
     written += [out_dir / "annotated.mp4"] if outputs.video else []
     written += [Path(figures_dir)] if figures_dir is not None else []
     emptied = [out_dir / name for name in OWNED_FOLDERS]
-    return clear_earlier_run(out_dir, ("detections.jsonl", "summary.json"), paths, emptied, written, inputs)
+    return clear_earlier_run(
+        out_dir, ("detections.jsonl", "summary.json"), paths, emptied, written, inputs, always=panels
+    )
 
 
 def check_writable(out_dir: Path, outputs: OutputOptions) -> None:

@@ -58,14 +58,6 @@ def demo_objects(width: int, height: int) -> list[SyntheticObject]:
     ]
 
 
-def _same_path(recorded, path: Path) -> bool:
-    """Whether ``recorded`` (a summary's ``input``) names ``path``."""
-    try:
-        return isinstance(recorded, str) and Path(recorded).resolve() == path.resolve()
-    except (OSError, RuntimeError):
-        return False
-
-
 def run(args: argparse.Namespace) -> int:
     if args.frames < 3:
         raise OptionError(
@@ -79,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
     out = ensure_dir(args.out)
     clip = out / "demo.avi"
     earlier = read_run_summary(out / "results") or {}
-    if clip.exists() and not _same_path(earlier.get("input"), clip):
+    recorded = earlier.get("input_path")  # absolute (``input`` is as typed, from another folder)
+    if clip.exists() and not (isinstance(recorded, str) and Path(recorded) == clip.resolve()):
         # (a file of that name no demo wrote was overwritten without a word)
         raise OutputError(
             f"{clip} is in the way: it is no earlier demo's clip; move it or choose another --out"

@@ -9,12 +9,21 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import signal
 import sys
 import threading
 
 from .. import __version__
-from ..errors import Interrupted, MotionscopeError, Terminated, json_messages, set_json_messages, write_stderr
+from ..errors import (
+    Interrupted,
+    MotionscopeError,
+    Terminated,
+    json_messages,
+    set_json_messages,
+    stderr_gone,
+    write_stderr,
+)
 from ..sources import set_library_logging
 
 VERBOSE_HELP = "also show OpenCV's and FFmpeg's own messages, and the traceback of an internal error"
@@ -87,6 +96,12 @@ def main(argv: list[str] | None = None) -> int:
         set_json_messages(json_before)
         if installed:
             signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+        if argv is None and stderr_gone():
+            # The process's own command line, its stderr's reader gone: the interpreter's last
+            # flush of what could not be written goes to the null device, not to a traceback.
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, 2)
+            os.close(null)
 
 
 def print_error(message: str, exit_code: int, event: str = "error") -> None:
@@ -108,8 +123,14 @@ def _main(argv: list[str] | None) -> int:
         parser = build_parser()
         # Known before parsing, so that a bad option next to it is reported as JSON too.
         words = sys.argv[1:] if argv is None else argv
-        # argparse takes "--json" (any unambiguous start) for --json-progress: so does this.
-        set_json_messages(any(len(w) > 3 and "--json-progress".startswith(w) for w in words))
+        # argparse takes "--json" (any unambiguous start) for --json-progress: so does this, but
+        # not for the verbs whose own --json prints a report (eval, bench).
+        verb = next((w for w in words if not str(w).startswith("-")), None)
+        own_json = verb in ("eval", "bench")
+        set_json_messages(
+            "--json-progress" in words
+            or (not own_json and any(len(w) > 3 and "--json-progress".startswith(w) for w in words))
+        )
         try:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version, or a bad option already reported in one line

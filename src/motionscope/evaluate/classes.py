@@ -159,7 +159,7 @@ def _annotated_frames(root: Path, sequence: str) -> list[tuple[Path | int, Path 
             img = img_dir / f"{ann.stem}.jpg"
             if img.is_file():
                 pairs.append((img, ann))
-        elif ann.stem.isdigit():
+        elif ann.stem.isdecimal():  # (isdigit took '²' for a number; int() refused it)
             pairs.append((int(ann.stem), ann))
     return pairs
 

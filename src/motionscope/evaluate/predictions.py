@@ -95,14 +95,14 @@ class PredSequence:
 
     def unmatched(self, frame_names: list[str]) -> int:
         """Results that belong to no frame of ``frame_names``, beyond the frames the ground truth
-        leaves out: where its frames are named by number, the results past its last frame (ground
-        truth of every 5th frame, or from frame 40, does not annotate the frames between); else all."""
+        leaves out: where its frames are numbered with gaps, the results past its last frame (ground
+        truth of every 5th frame does not annotate the frames between); else all."""
         frames = self.frames()
         matched = {id(r) for r in self.aligned(frame_names).values()}
         left = [(k, r) for k, r in frames.items() if id(r) not in matched]
-        if frame_names and all(name.isdecimal() for name in frame_names):
-            last = max(int(name) for name in frame_names)
-            return sum(1 for k, r in left if _frame_number(r, k) > last)
+        numbers = _numbers_with_gaps(frame_names)
+        if numbers is not None:
+            return sum(1 for k, r in left if _frame_number(r, k) > max(numbers))
         return len(left)
 
 
@@ -114,13 +114,26 @@ def _frame_number(result: FrameResult, index: int) -> int | None:
 
 def by_frame_number(frame_names: list[str], items: dict[int, T]) -> dict[int, T]:
     """``{position in frame_names: item}`` for items keyed by frame number (a record's
-    ``frame_index``, a mask's numeric name): where the ground truth's frames are named by number
-    (``00005``), the frame of that number, so ground truth annotated every 5th frame or from frame 40
-    gets the frames it names; otherwise the frame at that position."""
-    if frame_names and all(name.isdecimal() for name in frame_names):
-        position = {int(name): k for k, name in enumerate(frame_names)}
+    ``frame_index``, a mask's numeric name).
+
+    Where the ground truth's frames are numbered with gaps (every 5th frame: ``00000``, ``00005``),
+    the frame of that number: it was paired by position (``00005`` with record 1). Where they are
+    numbered without gaps or not numbered, the frame at that position: ground truth numbered from 1
+    (``00001`` ...) is then the clip's first frame, not its second.
+    """
+    numbers = _numbers_with_gaps(frame_names)
+    if numbers is not None:
+        position = {n: k for k, n in enumerate(numbers)}
         return {position[n]: item for n, item in items.items() if n in position}
     return {k: item for k, item in items.items() if k < len(frame_names)}
+
+
+def _numbers_with_gaps(frame_names: list[str]) -> list[int] | None:
+    """The frames' numbers where all are numbered and some are left out between them, else None."""
+    numbers = [int(name) for name in frame_names if name.isdecimal()]
+    if not numbers or len(numbers) != len(frame_names):
+        return None
+    return None if numbers == list(range(numbers[0], numbers[0] + len(numbers))) else numbers
 
 
 def by_frame_name(frame_names: list[str], named: dict[str, T]) -> dict[int, T]:

@@ -10,6 +10,7 @@ leaves no temporary file behind and raises :class:`~motionscope.errors.OutputErr
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import re
@@ -232,35 +233,46 @@ def folder_lock(lock_file: Path, busy: str, remove: bool = False, required: bool
     """Hold an exclusive lock on ``lock_file`` (made where missing) while the block runs.
 
     :class:`OutputError` ``busy`` at once where another process holds it. ``remove``: the file goes
-    when the block ends (a results folder keeps no trace of its lock). A lock file that cannot be
-    made is an :class:`OutputError` where ``required``, else the block runs unlocked (its own writes
-    then say what is wrong with the folder). Nothing is held where the platform has no POSIX locks
-    (Windows).
+    when the block ends (a results folder keeps no trace of its lock); a run that opened it just
+    before locks the file then at that path instead. A lock file that cannot be made or locked
+    (a read-only folder, a file system without locks) is an :class:`OutputError` where
+    ``required``, else the block runs unlocked (its own writes then say what is wrong). Nothing is
+    held where the platform has no POSIX locks (Windows).
     """
     try:
         import fcntl
     except ImportError:
         yield
         return
-    try:
-        handle = open(lock_file, "a+")  # noqa: SIM115 - held for the whole block
-    except OSError as exc:
-        if required:
-            raise OutputError(f"cannot write {lock_file}: {exc.strerror or exc}") from None
-        yield
-        return
-    try:
+    handle = None
+    for _ in range(5):
         try:
+            handle = open(lock_file, "a+")  # noqa: SIM115 - held for the whole block
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise OutputError(busy) from None
-        try:
+        except OSError as exc:
+            if handle is not None:
+                handle.close()
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES) and handle is not None:
+                raise OutputError(busy) from None
+            if required:
+                raise OutputError(f"cannot lock {lock_file}: {exc.strerror or exc}") from None
             yield
-        finally:
-            if remove:
-                with contextlib.suppress(OSError):
-                    lock_file.unlink()
+            return
+        try:  # the holder before may have removed the file it locked: the lock is on the one there
+            if os.fstat(handle.fileno()).st_ino == os.stat(lock_file).st_ino:
+                break
+        except OSError:
+            pass
+        handle.close()
+        handle = None
+    if handle is None:
+        raise OutputError(busy)
+    try:
+        yield
     finally:
+        if remove:
+            with contextlib.suppress(OSError):
+                lock_file.unlink()
         handle.close()  # (closing releases the lock)
 
 
