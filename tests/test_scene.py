@@ -228,3 +228,20 @@ def test_bright_warm_paving_filling_the_frame_is_ground_seen_from_above():
     # the same warm surface above a bed, cut from it by an edge, is still a wall (indoors)
     wall = _bands([(215, 200, 180), (215, 200, 180), (150, 150, 150)], height=120, width=160)
     assert recognise_scene(wall).setting == "indoor"
+
+
+def test_a_panorama_keeps_rows_enough_for_its_layout():
+    # 8000x500 at the 160 px working width was 10 rows: the sky's top rows were gone (sky 0).
+    import cv2
+
+    from motionscope.recognition.scene import MIN_WORK_HEIGHT
+
+    h, w = 120, 160
+    street = np.zeros((h, w, 3), np.uint8)
+    street[: h // 3] = (235, 190, 150)  # sky blue (BGR)
+    street[h // 3 :] = (110, 110, 110)  # grey road
+    wide = cv2.resize(street, (w * 50, h * 4), interpolation=cv2.INTER_NEAREST)
+    assert wide.shape[1] * MIN_WORK_HEIGHT / wide.shape[0] > 160  # the working width grows for it
+    as_is, panorama = recognise_scene(street), recognise_scene(wide)
+    assert as_is.parts["sky"] > 0.2
+    assert abs(panorama.parts["sky"] - as_is.parts["sky"]) < 0.05

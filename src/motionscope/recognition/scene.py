@@ -13,6 +13,7 @@ Class ids follow ``scene-parts/index.json`` (0-12) plus 13 wall, 14 ceiling, 15 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -236,6 +237,11 @@ def _blue_components(mask: np.ndarray, bgr: np.ndarray, max_b: float) -> np.ndar
 
 def _components_touching_bottom(mask: np.ndarray, bottom_rows: int) -> np.ndarray:
     return _components_touching_top(mask[::-1], bottom_rows)[::-1]
+
+
+#: Fewest rows the colour rules work on (a 160-px-wide 8:3 image has these): the layout rules read
+#: rows (the sky's top rows, the road's bottom tenth), which a strip of a few rows does not have.
+MIN_WORK_HEIGHT = 60
 
 
 def _resize_to_width(bgr: np.ndarray, width: int) -> np.ndarray:
@@ -586,7 +592,11 @@ def recognise_scene(
         raise OptionError(f"setting_hint must be indoor, outdoor or None, got {setting_hint!r}")
     thresholds = thresholds or _default_thresholds()
     rules = rules or SceneRules()
-    small = _resize_to_width(_as_bgr(bgr), rules.work_width)
+    image = _as_bgr(bgr)
+    # A panorama keeps MIN_WORK_HEIGHT rows (8000x500 at 160 px wide was 10 rows, and lost its
+    # sky); an image of usual shape (up to 8:3) is worked at work_width as before.
+    width = max(rules.work_width, math.ceil(MIN_WORK_HEIGHT * image.shape[1] / image.shape[0]))
+    small = _resize_to_width(image, width)
     h, w = small.shape[:2]
     names = None if all_colours else [c for c in SCENE_RULE_COLOURS if c in thresholds.colours]
     masks = colour_masks(small, thresholds, names)
