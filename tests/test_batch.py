@@ -282,7 +282,8 @@ def test_a_stopped_inputs_summary_says_its_input_and_settings(tmp_path):
     from motionscope.batch import keep_partial
 
     settings = {"profile": "default", "overrides": {}}
-    manifest = {"settings": settings, "inputs": [{"input": "/data/bear.mp4", "folder": "bear"}]}
+    (tmp_path / "bear.mp4").write_bytes(b"")
+    manifest = {"settings": settings, "inputs": [{"input": str(tmp_path / "bear.mp4"), "folder": "bear"}]}
     (tmp_path / "manifest.json").write_text(json.dumps(manifest))
     partial = tmp_path / ".bear.partial-1-abc"
     partial.mkdir()
@@ -291,7 +292,8 @@ def test_a_stopped_inputs_summary_says_its_input_and_settings(tmp_path):
     keep_partial(partial, tmp_path / "bear")
     assert not (tmp_path / "bear" / ".motionscope.lock").exists()
     summary = json.loads((tmp_path / "bear" / "summary.json").read_text())
-    assert summary["input"] == "/data/bear.mp4" and summary["settings"] == settings
+    assert summary["input"] == str(tmp_path / "bear.mp4") and summary["settings"] == settings
+    assert summary["input_path"] == str(tmp_path / "bear.mp4")  # a later batch finds its folder by it
     assert (summary["status"], summary["frames"]) == ("interrupted", 5)
 
 

@@ -83,6 +83,48 @@ def test_runs_into_several_results_folders_may_share_one_figures_folder(
     assert not (figures / "img_0_detection.png").exists()  # the panels are the tool's, replaced
 
 
+def test_a_rerun_whose_second_frame_has_another_size_keeps_the_earlier_run(
+    tmp_path, image_folder, difference_profile, capsys
+):
+    out = tmp_path / "out"
+    assert run_cli(["detect", image_folder, "--out", out, "--masks", "--quiet"], capsys)[0] == 0
+    earlier = (out / "detections.jsonl").read_bytes()
+    mixed = tmp_path / "mixed"
+    shutil.copytree(image_folder, mixed)
+    cv2.imwrite(str(mixed / "img_1.png"), np.zeros((30, 40, 3), np.uint8))
+    code, err = run_cli(["detect", mixed, "--out", out, "--masks", "--quiet"], capsys)
+    assert code == 2 and "frame img_1 is 40x30 but earlier frames are" in one_error_line(err)
+    assert (out / "detections.jsonl").read_bytes() == earlier and len(
+        list((out / "masks").glob("*.png"))
+    ) == 6
+
+
+def test_scene_reruns_are_locked_and_stop_before_clearing_what_they_cannot_write(
+    tmp_path, image_folder, capsys
+):
+    import fcntl
+
+    out = tmp_path / "out"
+    assert main(["scene", str(image_folder), "--out", str(out), "--legend"]) == 0
+    earlier = (out / "scene.jsonl").read_bytes()
+    with open(out / ".motionscope.lock", "a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        code, err = run_cli(["scene", image_folder, "--out", out], capsys)
+    assert code == 3 and "another run is writing into" in err
+    shutil.rmtree(out / "scene")
+    (out / "scene").write_text("in the way")
+    code, err = run_cli(["scene", image_folder, "--out", out], capsys)
+    assert code == 3 and "a file of that name is in the way" in err
+    assert (out / "scene.jsonl").read_bytes() == earlier and len(list((out / "legend").glob("*.png"))) == 6
+
+
+def test_a_demo_reruns_into_its_folder_from_another_working_folder(tmp_path, capsys, monkeypatch):
+    (tmp_path / "sub").mkdir()
+    monkeypatch.chdir(tmp_path / "sub")
+    for _ in range(2):  # its recorded input path was "sub/../d/demo.avi", not its clip's
+        assert main(["demo", "--out", "../d", "--frames", "3", "--quiet"]) == 0, capsys.readouterr().err
+
+
 def test_figures_options_that_would_write_nothing_or_in_the_wrong_place_are_refused(
     tmp_path, image_folder, capsys, monkeypatch
 ):

@@ -397,7 +397,11 @@ def _manifest_entry(final: Path) -> dict[str, Any]:
     for item in manifest["inputs"] if manifest else []:
         if isinstance(item, dict) and item.get("folder") == final.name and isinstance(item.get("input"), str):
             settings = manifest.get("settings")
-            return {"input": item["input"], **({"settings": settings} if isinstance(settings, dict) else {})}
+            entry = {"input": item["input"], **({"settings": settings} if isinstance(settings, dict) else {})}
+            # The absolute path tells a later batch, from another folder, which input this is (it
+            # redid it into "<stem>-2" beside the kept one); only where it names the input from here.
+            key = input_key(item["input"])
+            return {**entry, "input_path": key} if STREAM_PREFIX.match(key) or os.path.exists(key) else entry
     return {}
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from .engine import AUTO_MAX_SIDE, RECOGNISERS, Engine, EngineSettings, EngineStep, check_settings
-from .errors import Interrupted, OptionError, OutputError
+from .errors import InputError, Interrupted, OptionError, OutputError
 from .outputs.export import EXPORT_FORMATS
 from .outputs.sinks import (
     FIGURE_RENDERERS,
@@ -179,6 +179,22 @@ def _remove_owned(paths: list[Path], emptied: list[Path]) -> list[Path]:
         if folder.is_dir() and not any(folder.iterdir()):
             shutil.rmtree(folder, ignore_errors=True)
     return paths
+
+
+def _check_same_size(source: FrameSource) -> None:
+    """The engine's error for frames of two sizes, where the first frames already show it (a
+    camera or stream starts afresh at a new size instead): said before the last results go."""
+    frames = source.prefetched()
+    if source.kind == "live" or not frames:
+        return
+    h, w = frames[0].image.shape[:2]
+    for frame in frames[1:]:
+        if frame.image.shape[:2] != (h, w):
+            fh, fw = frame.image.shape[:2]
+            raise InputError(
+                f"frame {frame.name} is {fw}x{fh} but earlier frames are {w}x{h}; all frames of one "
+                "input must have the same size"
+            )
 
 
 def _input_files(source: FrameSource) -> list[Path]:
@@ -415,6 +431,7 @@ def detect_to_folder(
             # The first frames are decoded before the last results go: an input cut short, past its
             # end with --start, of one frame or of broken images fails while they are still there.
             engine.refuse_too_few(source.prefetch(engine.min_frames), str(source_spec))
+            _check_same_size(source)
             ensure_dir(out_dir)
             if not in_batch and lock_is_held(out_dir.parent / BATCH_LOCK):
                 raise OutputError(

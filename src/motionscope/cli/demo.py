@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -72,7 +73,10 @@ def run(args: argparse.Namespace) -> int:
     clip = out / "demo.avi"
     earlier = read_run_summary(out / "results") or {}
     recorded = earlier.get("input_path")  # absolute (``input`` is as typed, from another folder)
-    if clip.exists() and not (isinstance(recorded, str) and Path(recorded) == clip.resolve()):
+    ours = (isinstance(recorded, str) and os.path.realpath(recorded) == os.path.realpath(clip)) or (
+        not earlier and (out / "results" / "detections.jsonl").is_file()  # a demo stopped mid-run
+    )
+    if clip.exists() and not ours:
         # (a file of that name no demo wrote was overwritten without a word)
         raise OutputError(
             f"{clip} is in the way: it is no earlier demo's clip; move it or choose another --out"

@@ -9,13 +9,14 @@ With ``--models`` the ADE20K scene model is used (it needs the optional ``ai-edg
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 from ..engine import Engine
-from ..errors import InputError, OptionError
+from ..errors import InputError, OptionError, OutputError
 from ..outputs.sinks import RunInfo, SceneLegendSink, SceneMapSink, SceneRecordSink
-from ..outputs.writers import ensure_dir
-from ..pipeline import clear_scene_results
+from ..outputs.writers import ensure_dir, folder_lock
+from ..pipeline import RUN_LOCK, clear_scene_results
 from ..sources import IMAGE_SUFFIXES, ImageFilesSource, open_source
 from .common import add_partial_images_option, output_path
 
@@ -71,14 +72,21 @@ def run(args) -> int:
     if args.legend:
         sinks.append(SceneLegendSink(out / "legend"))
     sinks.append(SceneRecordSink(out / "scene.jsonl"))  # a record after its image's files
-    try:
-        images.prefetch(1)  # before the last run's files go (a corrupt image alone cleared them)
-        ensure_dir(out)
-        clear_scene_results(out, images.files, legend=args.legend)  # one run's files only
-    except BaseException:
-        images.close()
-        raise
-    end = engine.run_into(images, sinks, RunInfo(input=str(args.input), source=images))
+    with contextlib.ExitStack() as held:
+        try:
+            images.prefetch(1)  # before the last run's files go (a corrupt image alone cleared them)
+            ensure_dir(out)
+            # Two scene runs into one folder cleared each other's maps, as two detects did.
+            busy = f"another run is writing into {out}: wait for it to end, or give another --out"
+            held.enter_context(folder_lock(out / RUN_LOCK, busy, remove=True, required=False))
+            for name in ("scene", "legend") if args.legend else ("scene",):
+                if (out / name).exists() and not (out / name).is_dir():  # (it failed after clearing)
+                    raise OutputError(f"cannot write {out / name}/: a file of that name is in the way")
+            clear_scene_results(out, images.files, legend=args.legend)  # one run's files only
+        except BaseException:
+            images.close()
+            raise
+        end = engine.run_into(images, sinks, RunInfo(input=str(args.input), source=images))
     skipped = len(images.skipped_frames)
     print(f"scene: {end.frames} image(s) -> {out}" + (f" ({skipped} unreadable, skipped)" if skipped else ""))
     return 0

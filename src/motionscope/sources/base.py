@@ -198,6 +198,10 @@ class FrameSource:
         self._prefetched = (frames, rest)
         return len(frames)
 
+    def prefetched(self) -> list[SourceFrame]:
+        """The frames :meth:`prefetch` decoded ahead (none before it is called)."""
+        return list(self._prefetched[0]) if self._prefetched is not None else []
+
     def __iter__(self) -> Iterator[SourceFrame]:
         if self._prefetched is None:
             return self._iterate()
