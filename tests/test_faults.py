@@ -680,6 +680,18 @@ def test_a_folder_without_an_earlier_run_keeps_the_users_files(
     assert code == 0, err
     assert (out / "masks" / "my_gt.png").read_bytes() == b"mine"
     assert (out / "report.html").read_text() == "mine" and (out / "annotated.mp4").read_bytes() == b"mine"
+    # A rerun removes what the earlier run says it wrote: it wrote no masks and no video, so the
+    # user's masks/my_gt.png and annotated.mp4 stay (the second run removed what the first had kept).
+    code, err = run_cli(["detect", image_folder, "--out", out, "--end", "4", "--quiet"], capsys)
+    assert code == 0, err
+    assert (out / "masks" / "my_gt.png").read_bytes() == b"mine" and (
+        out / "annotated.mp4"
+    ).read_bytes() == b"mine"
+    assert json.loads((out / "summary.json").read_text())["outputs"] == {
+        "masks": False,
+        "video": False,
+        "scene_maps": False,
+    }
 
 
 def test_a_run_never_removes_or_writes_over_its_own_input(tmp_path, image_folder, difference_profile, capsys):
@@ -696,9 +708,12 @@ def test_a_run_never_removes_or_writes_over_its_own_input(tmp_path, image_folder
     clip = make_sequence(n_frames=6, size=(64, 48), seed=3)
     write_video(out / "annotated.mp4", clip.frames, fps=10)
     video = (out / "annotated.mp4").read_bytes()
-    code, err = run_cli(["detect", out / "annotated.mp4", "--out", out, "--quiet"], capsys)
+    code, err = run_cli(["detect", out / "annotated.mp4", "--out", out, "--video", "--quiet"], capsys)
     assert code == 3 and "lies among the files a run writes" in err
     assert (out / "annotated.mp4").read_bytes() == video
+    # without --video it is only read (the earlier run wrote no annotated.mp4: not its to remove)
+    code, err = run_cli(["detect", out / "annotated.mp4", "--out", out, "--quiet"], capsys)
+    assert code == 0 and (out / "annotated.mp4").read_bytes() == video
     # the scene verb's legend images as its input
     scene_out = tmp_path / "scene"
     assert main(["scene", str(image_folder), "--out", str(scene_out), "--legend"]) == 0

@@ -23,6 +23,7 @@ from typing import Any
 
 from .engine import AUTO_MAX_SIDE, RECOGNISERS, Engine, EngineSettings, EngineStep, check_settings
 from .errors import InputError, Interrupted, OptionError, OutputError
+from .jsonio import read_run_summary
 from .outputs.export import EXPORT_FORMATS
 from .outputs.sinks import (
     FIGURE_RENDERERS,
@@ -138,7 +139,8 @@ def folder_sinks(out_dir: Path, outputs: OutputOptions) -> tuple[list[Sink], Sum
         sinks.append(VideoSink(out_dir / "annotated.mp4"))
     sinks.append(JsonlSink(out_dir / "detections.jsonl"))
     sinks.append(ProgressSink(outputs.progress))
-    summary = SummarySink(out_dir / "summary.json")
+    written = {"masks": outputs.masks, "video": outputs.video, "scene_maps": outputs.scene_maps}
+    summary = SummarySink(out_dir / "summary.json", written)
     sinks.append(summary)
     return sinks, summary
 
@@ -309,7 +311,16 @@ def clear_results(out_dir: Path, outputs: OutputOptions, inputs: Sequence[Path] 
     panels too). Returns the paths removed.
     """
     out_dir = Path(out_dir)
-    paths = _owned_files(out_dir, OWNED_FILES, OWNED_FOLDERS)
+    # What the earlier run says it wrote (masks/, scene/, annotated.mp4) is its; a file of those
+    # names it did not write is the user's (a first run left masks/gt0.png alone, a second removed it).
+    wrote = (read_run_summary(out_dir) or {}).get("outputs")
+    if isinstance(wrote, dict):
+        skip = {"masks": not wrote.get("masks"), "scene": not wrote.get("scene_maps")}
+        folders = tuple(name for name in OWNED_FOLDERS if not skip.get(name))
+        files = tuple(n for n in OWNED_FILES if n != "annotated.mp4" or wrote.get("video"))
+    else:  # a run of an earlier version: all of them, as it was
+        folders, files = OWNED_FOLDERS, OWNED_FILES
+    paths = _owned_files(out_dir, files, folders)
     figures_dir = outputs.figures_dir
     panels: list[Path] = []
     if figures_dir is not None and Path(figures_dir).is_dir():

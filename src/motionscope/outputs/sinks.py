@@ -303,8 +303,11 @@ class SummarySink:
     Written at close, atomically, whatever the ending; :attr:`summary` holds the same dict.
     """
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, outputs: dict[str, bool] | None = None):
         self.path = Path(path)
+        #: which of the folder's optional files the run writes (``masks``, ``video``, ``scene_maps``):
+        #: a rerun removes those only, not a user's files of those names beside them
+        self.outputs = outputs
         self.summary: dict[str, Any] | None = None
         self._run: RunInfo | None = None
         self._per_frame = MedianSample()
@@ -337,6 +340,7 @@ class SummarySink:
             # The same input from anywhere (export finds the image names by it); None for a stream.
             "input_path": _local_path(run.input),
             "settings": run.settings,
+            **({"outputs": dict(self.outputs)} if self.outputs is not None else {}),
             "frames": self._frames,
             "skipped_frames": list(source.skipped_frames),
             "scene_cuts": list(end.cuts),
