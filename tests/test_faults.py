@@ -163,7 +163,13 @@ def test_a_second_writer_into_a_results_folder_is_refused(tmp_path, image_folder
     with open(batch / ".batch.lock", "a+") as held:
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
         code, err = run_cli(["detect", image_folder, "--out", batch / "a", "--quiet"], capsys)
-    assert code == 3 and "a batch is writing into" in one_error_line(err)
+        assert code == 3 and "a batch is writing into" in one_error_line(err)
+        (batch / "b").mkdir()
+        (tmp_path / "link").symlink_to(batch / "b", target_is_directory=True)  # a link into it
+        code, err = run_cli(["detect", image_folder, "--out", tmp_path / "link", "--quiet"], capsys)
+        assert code == 3 and "a batch is writing into" in one_error_line(err)
+        code, err = run_cli(["batch", image_folder, "--out", batch / "c", "--quiet"], capsys)
+        assert code == 3 and "a batch is writing into" in one_error_line(err)  # a batch in a batch
     assert not (batch / "a" / "detections.jsonl").exists()
 
 

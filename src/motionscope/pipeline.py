@@ -444,9 +444,11 @@ def detect_to_folder(
             engine.refuse_too_few(source.prefetch(engine.min_frames), str(source_spec))
             _check_same_size(source)
             ensure_dir(out_dir)
-            if not in_batch and lock_is_held(out_dir.parent / BATCH_LOCK):
+            # (resolved: a link to a batch's folder is that folder)
+            if not in_batch and lock_is_held(out_dir.resolve().parent / BATCH_LOCK):
                 raise OutputError(
-                    f"a batch is writing into {out_dir.parent}: wait for it to end, or give another --out"
+                    f"a batch is writing into {out_dir.resolve().parent}: wait for it to end, or give "
+                    "another --out"
                 )
             # Two runs into one folder removed each other's files and mixed their masks.
             busy = f"another run is writing into {out_dir}: wait for it to end, or give another --out"
