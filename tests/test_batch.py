@@ -306,6 +306,27 @@ def test_a_worker_ends_when_its_batch_is_gone():
     assert done.returncode == 1 and "still here" not in done.stdout and done.stderr == ""
 
 
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="POSIX locks")
+def test_an_input_whose_folder_a_run_is_writing_is_not_redone(tmp_path, clips, stand_in_workers, capsys):
+    # The batch redid it and renamed the folder away under the running detect: its frames were lost.
+    import fcntl
+
+    out = tmp_path / "out"
+    good = [str(p) for p in clips[:2]]
+    run_batch(good, out, workers=1)
+    # a detect into out/a: it removed the batch's summary and writes its own records
+    (out / "a" / "summary.json").unlink()
+    (out / "a" / "detections.jsonl").write_text('{"frame_index": 0}\n')
+    with open(out / "a" / ".motionscope.lock", "a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        result = run_batch(good, out, workers=1)
+    statuses = {i.folder: (i.status, i.error) for i in result.items}
+    assert statuses["a"][0] == "error" and "another run is writing into" in statuses["a"][1]
+    assert statuses["b"][0] == "done"  # (done before: skipped)
+    assert (out / "a" / "detections.jsonl").read_text() == '{"frame_index": 0}\n'  # left to the detect
+    assert "another run is writing into" in capsys.readouterr().err
+
+
 def test_a_rerun_with_other_settings_is_refused_not_mixed_in(tmp_path, clips, stand_in_workers, capsys):
     out = tmp_path / "out"
     good = [str(p) for p in clips[:2]]

@@ -58,6 +58,7 @@ from .errors import (
     OptionError,
     OutputError,
     interrupts_deferred,
+    warn,
     warnings_about,
 )
 from .jsonio import read_run_summary
@@ -773,6 +774,12 @@ def run_batch(
             if summary is not None:
                 item.status, item.skipped, item.frames = "done", True, int(summary.get("frames") or 0)
                 item.fps, item.wall_s = summary.get("fps"), summary.get("wall_s")
+            elif lock_is_held(out_dir / item.folder / RUN_LOCK):
+                # A detect is writing there: redone, the folder was renamed away under it and its
+                # frames lost. The input fails now, the others go on.
+                item.status = "error"
+                item.error = f"another run is writing into {out_dir / item.folder}: not redone"
+                warn(f"{item.folder}: {item.error}")
             else:
                 todo.append(item)
         t0, started = time.perf_counter(), time.time()
