@@ -123,6 +123,15 @@ def test_a_demo_reruns_into_its_folder_from_another_working_folder(tmp_path, cap
     monkeypatch.chdir(tmp_path / "sub")
     for _ in range(2):  # its recorded input path was "sub/../d/demo.avi", not its clip's
         assert main(["demo", "--out", "../d", "--frames", "3", "--quiet"]) == 0, capsys.readouterr().err
+    # a second demo into the folder while one runs there: it rewrote demo.avi under the first
+    import fcntl
+
+    clip = (tmp_path / "d" / "demo.avi").read_bytes()
+    with open(tmp_path / "d" / ".motionscope.lock", "a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        code, err = run_cli(["demo", "--out", "../d", "--frames", "3", "--quiet"], capsys)
+    assert code == 3 and "another demo is running in" in one_error_line(err)
+    assert (tmp_path / "d" / "demo.avi").read_bytes() == clip
 
 
 def test_figures_options_that_would_write_nothing_or_in_the_wrong_place_are_refused(

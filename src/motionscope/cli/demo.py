@@ -13,8 +13,8 @@ from ..boxes import pairwise_iou
 from ..engine import EngineSettings
 from ..errors import OptionError, OutputError
 from ..jsonio import read_run_summary
-from ..outputs.writers import ensure_dir
-from ..pipeline import OutputOptions, detect_to_folder
+from ..outputs.writers import ensure_dir, folder_lock
+from ..pipeline import RUN_LOCK, OutputOptions, detect_to_folder
 from ..results import read_jsonl
 from ..synthetic import MOTIONS, SyntheticObject, make_sequence, write_video
 from .common import output_path
@@ -70,32 +70,36 @@ def run(args: argparse.Namespace) -> int:
             f"--frames must be at most {MAX_DEMO_FRAMES} (the clip is made in memory first), got {args.frames}"
         )
     out = ensure_dir(args.out)
-    clip = out / "demo.avi"
-    earlier = read_run_summary(out / "results") or {}
-    recorded = earlier.get("input_path")  # absolute (``input`` is as typed, from another folder)
-    ours = (isinstance(recorded, str) and os.path.realpath(recorded) == os.path.realpath(clip)) or (
-        not earlier and (out / "results" / "detections.jsonl").is_file()  # a demo stopped mid-run
-    )
-    if clip.exists() and not ours:
-        # (a file of that name no demo wrote was overwritten without a word)
-        raise OutputError(
-            f"{clip} is in the way: it is no earlier demo's clip; move it or choose another --out"
+    # Held while the clip is written and read: a second demo into this folder rewrote demo.avi
+    # under the first one (which then read half a clip).
+    busy = f"another demo is running in {out}: wait for it to end, or give another --out"
+    with folder_lock(out / RUN_LOCK, busy, remove=True, required=False):
+        clip = out / "demo.avi"
+        earlier = read_run_summary(out / "results") or {}
+        recorded = earlier.get("input_path")  # absolute (``input`` is as typed, from another folder)
+        ours = (isinstance(recorded, str) and os.path.realpath(recorded) == os.path.realpath(clip)) or (
+            not earlier and (out / "results" / "detections.jsonl").is_file()  # a demo stopped mid-run
         )
-    width, height = 480, 270
-    seq = make_sequence(
-        args.frames,
-        size=(width, height),
-        motion=args.motion,
-        objects=demo_objects(width, height),
-        seed=7,
-    )
-    write_video(str(clip), seq.frames)
-    summary = detect_to_folder(
-        str(clip),
-        out / "results",
-        EngineSettings(profile=args.profile),
-        OutputOptions(masks=True, video=True, progress="quiet" if args.quiet else "bar"),
-    )
+        if clip.exists() and not ours:
+            # (a file of that name no demo wrote was overwritten without a word)
+            raise OutputError(
+                f"{clip} is in the way: it is no earlier demo's clip; move it or choose another --out"
+            )
+        width, height = 480, 270
+        seq = make_sequence(
+            args.frames,
+            size=(width, height),
+            motion=args.motion,
+            objects=demo_objects(width, height),
+            seed=7,
+        )
+        write_video(str(clip), seq.frames)
+        summary = detect_to_folder(
+            str(clip),
+            out / "results",
+            EngineSettings(profile=args.profile),
+            OutputOptions(masks=True, video=True, progress="quiet" if args.quiet else "bar"),
+        )
     results = read_jsonl(out / "results" / "detections.jsonl")
     ious = []
     for res in results[2:]:
