@@ -56,14 +56,20 @@ from .errors import (
     Interrupted,
     MotionscopeError,
     OptionError,
-    OutputError,
     interrupts_deferred,
     warn,
     warnings_about,
 )
 from .jsonio import read_run_summary
 from .outputs.writers import ensure_dir, folder_lock, lock_is_held, write_json_atomic
-from .pipeline import BATCH_LOCK, RUN_LOCK, OutputOptions, check_outputs, detect_to_folder
+from .pipeline import (
+    BATCH_LOCK,
+    RUN_LOCK,
+    OutputOptions,
+    check_outputs,
+    detect_to_folder,
+    refuse_inside_running_batch,
+)
 from .sources import IMAGE_SUFFIXES, STREAM_SCHEMES, VIDEO_SUFFIXES, is_pattern
 from .sources.base import check_slicing
 
@@ -744,10 +750,7 @@ def run_batch(
     check_slicing(options.start, options.end, options.step)
     check_outputs(options.settings, options.outputs)
     out_dir = ensure_dir(Path(out_dir))
-    if lock_is_held(out_dir.resolve().parent / LOCK):  # (its results were removed by that batch's end)
-        raise OutputError(
-            f"a batch is writing into {out_dir.resolve().parent}: wait for it to end, or give another --out"
-        )
+    refuse_inside_running_batch(out_dir)
     with batch_lock(out_dir):
         keep_partials(out_dir)  # left by a run that was killed: kept in place until redone
         old = read_manifest(out_dir) or {}

@@ -55,6 +55,8 @@ __all__ = [
     "clear_owned",
     "clear_results",
     "clear_scene_results",
+    "refuse_inside_running_batch",
+    "run_lock",
     "detect_to_folder",
     "folder_sinks",
 ]
@@ -341,6 +343,31 @@ def clear_results(out_dir: Path, outputs: OutputOptions, inputs: Sequence[Path] 
     )
 
 
+def run_lock(out_dir: Path, busy: str | None = None):
+    """The lock a run holds on its results folder while it writes there (``OUT/.motionscope.lock``,
+    removed when it ends): a second run into the folder is refused with ``busy``. Two runs into one
+    folder removed each other's files and mixed their masks (``detect``, ``scene``, ``demo`` alike)."""
+    busy = busy or f"another run is writing into {out_dir}: wait for it to end, or give another --out"
+    return folder_lock(Path(out_dir) / RUN_LOCK, busy, remove=True, required=False)
+
+
+def refuse_inside_running_batch(out_dir: Path) -> None:
+    """:class:`OutputError` where ``out_dir`` is a folder of a batch that is running (resolved: a link
+    to it is that folder): the batch's end removed what was written there."""
+    parent = Path(out_dir).resolve().parent
+    if lock_is_held(parent / BATCH_LOCK):
+        raise OutputError(f"a batch is writing into {parent}: wait for it to end, or give another --out")
+
+
+def refuse_files_in_the_way(out_dir: Path, folders: Sequence[str]) -> None:
+    """:class:`OutputError` where a file stands where the run writes one of ``folders``: said before
+    an earlier run's files are removed (it failed after)."""
+    for name in folders:
+        folder = Path(out_dir) / name
+        if folder.exists() and not folder.is_dir():
+            raise OutputError(f"cannot write {folder}/: a file of that name is in the way")
+
+
 def check_writable(out_dir: Path, outputs: OutputOptions) -> None:
     """:class:`OutputError` where something is in the way of the files a run writes into ``out_dir``.
 
@@ -351,11 +378,9 @@ def check_writable(out_dir: Path, outputs: OutputOptions) -> None:
     after.)
     """
     out_dir = Path(out_dir)
-    needed = {"masks": outputs.masks, "scene": outputs.scene_maps}
-    for name in OWNED_FOLDERS:
-        folder = out_dir / name
-        if folder.exists() and not folder.is_dir() and needed[name]:
-            raise OutputError(f"cannot write {folder}/: a file of that name is in the way")
+    refuse_files_in_the_way(
+        out_dir, [n for n, on in (("masks", outputs.masks), ("scene", outputs.scene_maps)) if on]
+    )
     written = ["detections.jsonl", "summary.json"] + (["annotated.mp4"] if outputs.video else [])
     for name in written:
         if (out_dir / name).is_dir():
@@ -444,15 +469,9 @@ def detect_to_folder(
             engine.refuse_too_few(source.prefetch(engine.min_frames), str(source_spec))
             _check_same_size(source)
             ensure_dir(out_dir)
-            # (resolved: a link to a batch's folder is that folder)
-            if not in_batch and lock_is_held(out_dir.resolve().parent / BATCH_LOCK):
-                raise OutputError(
-                    f"a batch is writing into {out_dir.resolve().parent}: wait for it to end, or give "
-                    "another --out"
-                )
-            # Two runs into one folder removed each other's files and mixed their masks.
-            busy = f"another run is writing into {out_dir}: wait for it to end, or give another --out"
-            held.enter_context(folder_lock(out_dir / RUN_LOCK, busy, remove=True, required=False))
+            if not in_batch:
+                refuse_inside_running_batch(out_dir)
+            held.enter_context(run_lock(out_dir))
             check_writable(out_dir, outputs)
             clear_results(out_dir, outputs, _input_files(source))
             sinks, summary = folder_sinks(out_dir, outputs)

@@ -13,8 +13,8 @@ from ..boxes import pairwise_iou
 from ..engine import EngineSettings
 from ..errors import OptionError, OutputError
 from ..jsonio import read_run_summary
-from ..outputs.writers import ensure_dir, folder_lock
-from ..pipeline import RUN_LOCK, OutputOptions, detect_to_folder
+from ..outputs.writers import ensure_dir
+from ..pipeline import OutputOptions, detect_to_folder, run_lock
 from ..results import read_jsonl
 from ..synthetic import MOTIONS, SyntheticObject, make_sequence, write_video
 from .common import output_path
@@ -72,8 +72,7 @@ def run(args: argparse.Namespace) -> int:
     out = ensure_dir(args.out)
     # Held while the clip is written and read: a second demo into this folder rewrote demo.avi
     # under the first one (which then read half a clip).
-    busy = f"another demo is running in {out}: wait for it to end, or give another --out"
-    with folder_lock(out / RUN_LOCK, busy, remove=True, required=False):
+    with run_lock(out, f"another demo is running in {out}: wait for it to end, or give another --out"):
         clip = out / "demo.avi"
         earlier = read_run_summary(out / "results") or {}
         recorded = earlier.get("input_path")  # absolute (``input`` is as typed, from another folder)

@@ -13,10 +13,10 @@ import contextlib
 from pathlib import Path
 
 from ..engine import Engine
-from ..errors import InputError, OptionError, OutputError
+from ..errors import InputError, OptionError
 from ..outputs.sinks import RunInfo, SceneLegendSink, SceneMapSink, SceneRecordSink
-from ..outputs.writers import ensure_dir, folder_lock
-from ..pipeline import RUN_LOCK, clear_scene_results
+from ..outputs.writers import ensure_dir
+from ..pipeline import clear_scene_results, refuse_files_in_the_way, run_lock
 from ..sources import IMAGE_SUFFIXES, ImageFilesSource, open_source
 from .common import add_partial_images_option, output_path
 
@@ -76,12 +76,8 @@ def run(args) -> int:
         try:
             images.prefetch(1)  # before the last run's files go (a corrupt image alone cleared them)
             ensure_dir(out)
-            # Two scene runs into one folder cleared each other's maps, as two detects did.
-            busy = f"another run is writing into {out}: wait for it to end, or give another --out"
-            held.enter_context(folder_lock(out / RUN_LOCK, busy, remove=True, required=False))
-            for name in ("scene", "legend") if args.legend else ("scene",):
-                if (out / name).exists() and not (out / name).is_dir():  # (it failed after clearing)
-                    raise OutputError(f"cannot write {out / name}/: a file of that name is in the way")
+            held.enter_context(run_lock(out))  # (two scene runs cleared each other's maps)
+            refuse_files_in_the_way(out, ("scene", "legend") if args.legend else ("scene",))
             clear_scene_results(out, images.files, legend=args.legend)  # one run's files only
         except BaseException:
             images.close()

@@ -93,12 +93,13 @@ class PredSequence:
         out = by_frame_name(frame_names, by_name)
         return out if out else by_frame_number(frame_names, frames)
 
-    def unmatched(self, frame_names: list[str]) -> int:
+    def unmatched(self, frame_names: list[str], aligned: dict[int, FrameResult]) -> int:
         """Results that belong to no frame of ``frame_names``, beyond the frames the ground truth
         leaves out: where its frames are numbered with gaps, the results past its last frame (ground
-        truth of every 5th frame does not annotate the frames between); else all."""
+        truth of every 5th frame does not annotate the frames between); else all. ``aligned`` is
+        :meth:`aligned` of ``frame_names``, as the caller has it."""
         frames = self.frames()
-        matched = {id(r) for r in self.aligned(frame_names).values()}
+        matched = {id(r) for r in aligned.values()}
         left = [(k, r) for k, r in frames.items() if id(r) not in matched]
         numbers = _numbers_with_gaps(frame_names)
         if numbers is not None:

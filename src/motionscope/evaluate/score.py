@@ -370,7 +370,7 @@ def score_sequence(
     use_masks = pred is not None and pred.masks_dir is not None
     use_jsonl = pred is not None and pred.jsonl is not None
     if use_jsonl:
-        sc.unmatched_results = pred.unmatched(gt.frame_names)
+        sc.unmatched_results = pred.unmatched(gt.frame_names, frames)
     masks = pred.aligned_masks(gt.frame_names) if use_masks else {}
     count_labels = accept is not None and use_jsonl
     for k in warmed_up(gt.frame_names, warmup):
