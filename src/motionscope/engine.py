@@ -335,6 +335,14 @@ def make_recogniser(settings: EngineSettings):
     return recogniser
 
 
+def frame_size_error(name: str, size: tuple[int, int], first: tuple[int, int]) -> InputError:
+    """The error for frame ``name`` of ``size`` (w, h) in an input whose frames are ``first``."""
+    return InputError(
+        f"frame {name} is {size[0]}x{size[1]} but earlier frames are {first[0]}x{first[1]}; all frames "
+        "of one input must have the same size"
+    )
+
+
 class Engine:
     """Run one profile (or scene recognition alone) over frame sources.
 
@@ -492,10 +500,7 @@ class Engine:
                 start_afresh(picture=True)
                 first_size = None
             if first_size is not None and (frame_w, frame_h) != first_size:
-                raise InputError(
-                    f"frame {frame.name} is {frame_w}x{frame_h} but earlier frames are "
-                    f"{first_size[0]}x{first_size[1]}; all frames of one input must have the same size"
-                )
+                raise frame_size_error(frame.name, (frame_w, frame_h), first_size)
             t0 = time.perf_counter()
             # The profile sees the active picture only (black bars cut off); results are mapped back.
             px1, py1, px2, py2 = self.picture.update(frame.image)

@@ -21,8 +21,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .engine import AUTO_MAX_SIDE, RECOGNISERS, Engine, EngineSettings, EngineStep, check_settings
-from .errors import InputError, Interrupted, OptionError, OutputError
+from .engine import (
+    AUTO_MAX_SIDE,
+    RECOGNISERS,
+    Engine,
+    EngineSettings,
+    EngineStep,
+    check_settings,
+    frame_size_error,
+)
+from .errors import Interrupted, OptionError, OutputError
 from .jsonio import read_run_summary
 from .outputs.export import EXPORT_FORMATS
 from .outputs.sinks import (
@@ -194,11 +202,7 @@ def _check_same_size(source: FrameSource) -> None:
     h, w = frames[0].image.shape[:2]
     for frame in frames[1:]:
         if frame.image.shape[:2] != (h, w):
-            fh, fw = frame.image.shape[:2]
-            raise InputError(
-                f"frame {frame.name} is {fw}x{fh} but earlier frames are {w}x{h}; all frames of one "
-                "input must have the same size"
-            )
+            raise frame_size_error(frame.name, frame.image.shape[1::-1], (w, h))
 
 
 def _input_files(source: FrameSource) -> list[Path]:
